@@ -1,0 +1,22 @@
+"""The small exception hierarchy every sonify module raises.
+
+A leaf module (imports nothing of ours), so the contracts can use it too. The command line turns
+any :class:`SonifyError` into one line on stderr and exit status 2: these are errors a *user* can
+cause (a bad file, a bad value, a missing device). Anything else is a bug and keeps its traceback.
+"""
+
+
+class SonifyError(Exception):
+    """Base of all user-facing errors: the message is one complete line."""
+
+
+class InputError(SonifyError, ValueError):
+    """An input file is missing, unreadable or malformed (names the file and what is wrong)."""
+
+
+class ParameterError(SonifyError, ValueError):
+    """A parameter (preset key, --set value, function argument) is outside what is allowed."""
+
+
+class DeviceError(SonifyError, RuntimeError):
+    """An audio/MIDI/camera device or an optional system library is missing or failed."""
