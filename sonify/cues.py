@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Hashable, Mapping
+from typing import Any, Hashable, Mapping, Sequence
+
+import numpy as np
 
 from sonify.errors import ParameterError
 
@@ -81,16 +83,87 @@ class Event:
         return {"name": self.name, "t": round(float(self.t), 6), **dict(self.data)}
 
 
-@dataclass(frozen=True)
-class Cues:
-    t: float
-    voices: tuple[Voice, ...] = ()
-    haptic: HapticFrame | None = None
-    events: tuple[Event, ...] = ()
+class VoiceArrays:
+    """Many voices as columns (what an encoder with hundreds of cells returns, and what the audio
+    engine consumes without building one object per cell). Same units as :class:`Voice`."""
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "voices", tuple(self.voices))
-        object.__setattr__(self, "events", tuple(self.events))
-        keys = [v.key for v in self.voices]
-        if len(set(keys)) != len(keys):
+    __slots__ = ("keys", "freq_hz", "gain", "azimuth_deg", "elevation_deg", "timbre")
+
+    def __init__(self, keys: Sequence[Hashable], freq_hz, gain, azimuth_deg, elevation_deg=None,
+                 timbre: str | Sequence[str] = "sine") -> None:
+        n = len(keys)
+        self.keys = tuple(keys)
+        self.freq_hz = np.asarray(freq_hz, dtype=np.float64).reshape(n)
+        self.gain = np.asarray(gain, dtype=np.float64).reshape(n)
+        self.azimuth_deg = np.asarray(azimuth_deg, dtype=np.float64).reshape(n)
+        el = np.zeros(n) if elevation_deg is None else elevation_deg
+        self.elevation_deg = np.asarray(el, dtype=np.float64).reshape(n)
+        self.timbre = timbre if isinstance(timbre, str) else tuple(timbre)
+        if not isinstance(self.timbre, str) and len(self.timbre) != n:
+            raise ParameterError("VoiceArrays: one timbre, or one per voice")
+        if len(set(self.keys)) != n:
             raise ParameterError("Cues: two voices share one key; a key names one continuous sound")
+        if n and not (np.all(np.isfinite(self.freq_hz)) and self.freq_hz.min() > 0):
+            raise ParameterError("VoiceArrays: freq_hz must be positive numbers")
+        if n and not (np.all(np.isfinite(self.gain)) and self.gain.min() >= 0):
+            raise ParameterError("VoiceArrays: gain must be >= 0")
+        if n and not (np.all(np.isfinite(self.azimuth_deg)) and np.abs(self.azimuth_deg).max() <= 180):
+            raise ParameterError("VoiceArrays: azimuth_deg must be in -180..180")
+        if n and not (np.all(np.isfinite(self.elevation_deg)) and np.abs(self.elevation_deg).max() <= 90):
+            raise ParameterError("VoiceArrays: elevation_deg must be in -90..90")
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def timbre_of(self, i: int) -> str:
+        return self.timbre if isinstance(self.timbre, str) else self.timbre[i]
+
+    @staticmethod
+    def from_voices(voices: Sequence[Voice]) -> "VoiceArrays":
+        return VoiceArrays([v.key for v in voices], [v.freq_hz for v in voices], [v.gain for v in voices],
+                           [v.azimuth_deg for v in voices], [v.elevation_deg for v in voices],
+                           [v.timbre for v in voices])
+
+    def to_voices(self) -> tuple[Voice, ...]:
+        return tuple(Voice(k, float(f), float(g), float(a), float(e), self.timbre_of(i))
+                     for i, (k, f, g, a, e) in enumerate(zip(self.keys, self.freq_hz, self.gain,
+                                                            self.azimuth_deg, self.elevation_deg)))
+
+
+class Cues:
+    """What one frame should sound and feel like: ``Cues(t, voices, haptic, events)``.
+
+    ``voices`` may be given as a sequence of :class:`Voice` or as one :class:`VoiceArrays`;
+    both views are available (``.voices`` and ``.bank``), each built on first use.
+    """
+
+    __slots__ = ("t", "_voices", "_bank", "haptic", "events")
+
+    def __init__(self, t: float, voices: Sequence[Voice] | VoiceArrays = (), haptic: HapticFrame | None = None,
+                 events: Sequence[Event] = ()) -> None:
+        self.t = float(t)
+        self.haptic = haptic
+        self.events = tuple(events)
+        if isinstance(voices, VoiceArrays):
+            self._bank, self._voices = voices, None
+        else:
+            self._voices = tuple(voices)
+            keys = [v.key for v in self._voices]
+            if len(set(keys)) != len(keys):
+                raise ParameterError("Cues: two voices share one key; a key names one continuous sound")
+            self._bank = None
+
+    @property
+    def voices(self) -> tuple[Voice, ...]:
+        if self._voices is None:
+            self._voices = self._bank.to_voices()
+        return self._voices
+
+    @property
+    def bank(self) -> VoiceArrays:
+        if self._bank is None:
+            self._bank = VoiceArrays.from_voices(self._voices)
+        return self._bank
+
+    def __repr__(self) -> str:
+        return f"Cues(t={self.t}, voices={len(self.bank)}, haptic={self.haptic}, events={self.events})"

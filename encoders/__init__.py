@@ -1,0 +1,1 @@
+"""Pluggable encoders: DepthGrid -> Cues, one module per encoder (see :mod:`encoders.base`)."""

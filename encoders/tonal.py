@@ -1,0 +1,160 @@
+"""The Visual System tonal encoder: every near cell sounds at once (no scan).
+
+After shared/seeds/visual-system-auditory-transformation.txt: column -> stereo position (the
+cell's azimuth), row -> pitch on a ladder of scale degrees across octaves (default Do, Mi, Sol over
+octaves 2..6, C2 = 65.4 Hz ... G6 = 1568 Hz, top row highest, A4 = 440 Hz equal temperament),
+nearness -> loudness (louder = nearer).
+
+Level law (dB re the engine's reference level): ``level_near_db`` at ``min_distance_m`` (and
+nearer), falling linearly in dB to ``level_far_db`` at ``max_distance_m``; silent beyond. The
+amplitude is then weighted by the cell's confidence. Unknown cells are silent but counted: when
+the unknown fraction reaches ``no_depth_fraction`` a ``no_depth`` event is raised (on entering
+that condition and every ``no_depth_repeat_s`` while it lasts), so an all-unknown view is never
+silence alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from encoders.base import Encoder
+from sonify.cues import Cues, Event, VoiceArrays
+from sonify.errors import ParameterError
+from sonify.grid import DepthGrid
+from sonify.params import param
+
+NAMED_SCALES = {
+    "do-mi-sol": (0, 4, 7),
+    "major": (0, 2, 4, 5, 7, 9, 11),
+    "pentatonic": (0, 2, 4, 7, 9),
+    "chromatic": tuple(range(12)),
+}
+#: The seed's list of output frequencies (Hz): A4 up to G5, one octave of a natural scale.
+SEED_FREQUENCIES_HZ = (440.0, 494.0, 523.0, 587.0, 659.0, 698.0, 784.0)
+_JUST_RATIOS = {0: 1.0, 2: 9 / 8, 4: 5 / 4, 5: 4 / 3, 7: 3 / 2, 9: 5 / 3, 11: 15 / 8}
+
+
+@dataclass(frozen=True)
+class TonalParams:
+    scale: str = param("do-mi-sol", choices=tuple(NAMED_SCALES) + ("seed-list", "custom"),
+                       doc="scale degrees per octave; seed-list = the seed's 440..784 Hz; custom = frequencies_hz")
+    octave_low: int = param(2, min=0, max=9, doc="lowest octave (scientific pitch notation, C4 = middle C)")
+    octave_high: int = param(6, min=0, max=9, doc="highest octave")
+    a4_hz: float = param(440.0, min=400.0, max=480.0, doc="tuning reference")
+    tuning: str = param("equal", choices=("equal", "just"), doc="equal temperament or just ratios on C")
+    frequencies_hz: tuple[float, ...] = param((), gt=0, max=20000, doc="the ladder, low to high (scale = custom)")
+    min_distance_m: float = param(0.3, gt=0, max=100, doc="nearest distance: level_near_db here and nearer")
+    max_distance_m: float = param(5.0, gt=0, max=100, doc="farthest distance that sounds")
+    level_near_db: float = param(0.0, min=-60, max=0, doc="level at min_distance_m, dB re reference")
+    level_far_db: float = param(-30.0, min=-90, max=0, doc="level at max_distance_m, dB re reference")
+    confidence_weight: bool = param(True, doc="scale each cell's amplitude by its confidence")
+    max_voices: int = param(0, min=0, max=10000, doc="keep only the K loudest cells (0 = all)")
+    timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"))
+    no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction that raises a no_depth event")
+    no_depth_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the no_depth event while it lasts")
+
+    def validate(self) -> None:
+        if self.octave_high < self.octave_low:
+            raise ParameterError(f"octave_high = {self.octave_high} is not allowed: must be >= octave_low = {self.octave_low}")
+        if self.max_distance_m <= self.min_distance_m:
+            raise ParameterError(f"max_distance_m = {self.max_distance_m} is not allowed: must be > min_distance_m = {self.min_distance_m}")
+        if self.level_far_db > self.level_near_db:
+            raise ParameterError(f"level_far_db = {self.level_far_db} is not allowed: must be <= level_near_db = {self.level_near_db}")
+        if self.scale == "custom" and len(self.frequencies_hz) < 1:
+            raise ParameterError("scale = 'custom' needs frequencies_hz = [..] (low to high)")
+        if self.frequencies_hz and list(self.frequencies_hz) != sorted(set(self.frequencies_hz)):
+            raise ParameterError(f"frequencies_hz = {list(self.frequencies_hz)} is not allowed: must increase strictly")
+
+
+def pitch_ladder(p: TonalParams) -> np.ndarray:
+    """The pitches rows map onto, low to high, in Hz."""
+    if p.scale == "custom":
+        return np.array(p.frequencies_hz, dtype=np.float64)
+    if p.scale == "seed-list":
+        return np.array(SEED_FREQUENCIES_HZ, dtype=np.float64)
+    degrees = NAMED_SCALES[p.scale]
+    out = []
+    for octave in range(p.octave_low, p.octave_high + 1):
+        c = p.a4_hz * 2.0 ** ((12 * (octave - 4) - 9) / 12.0)  # C of that octave
+        for deg in degrees:
+            if p.tuning == "just" and deg in _JUST_RATIOS:
+                out.append(c * _JUST_RATIOS[deg])
+            else:
+                out.append(c * 2.0 ** (deg / 12.0))
+    return np.array(out, dtype=np.float64)
+
+
+def row_frequencies(p: TonalParams, rows: int) -> np.ndarray:
+    """Frequency for each grid row (row 0 = top = highest); other row counts map proportionally."""
+    ladder = pitch_ladder(p)
+    n = len(ladder)
+    if rows == 1:
+        idx = np.array([n // 2])
+    else:
+        idx = np.rint((rows - 1 - np.arange(rows)) * (n - 1) / (rows - 1)).astype(int)
+    return ladder[idx]
+
+
+def level_db(p: TonalParams, distance_m: np.ndarray) -> np.ndarray:
+    """Level in dB re reference for each distance; -inf where silent (beyond max, free, unknown)."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    frac = (np.clip(d, p.min_distance_m, p.max_distance_m) - p.min_distance_m) / (p.max_distance_m - p.min_distance_m)
+    lv = p.level_near_db + frac * (p.level_far_db - p.level_near_db)
+    with np.errstate(invalid="ignore"):
+        sounding = np.isfinite(d) & (d <= p.max_distance_m)
+    return np.where(sounding, lv, -np.inf)
+
+
+class TonalEncoder(Encoder):
+    name = "tonal"
+    description = "Visual System: all near cells at once; column -> stereo, row -> Do-Mi-Sol pitch, nearness -> loudness"
+    Params = TonalParams
+
+    def __init__(self, params: TonalParams | None = None) -> None:
+        super().__init__(params)
+        self._layout: tuple | None = None
+
+    def _cells(self, grid: DepthGrid):
+        """Per-cell constants (frequency, azimuth, elevation, keys), cached per grid geometry."""
+        layout = (grid.shape, grid.hfov_deg, grid.vfov_deg)
+        if self._layout is None or self._layout[0] != layout:
+            rows, cols = grid.shape
+            freq = np.repeat(row_frequencies(self.params, rows), cols)
+            az = np.tile(grid.azimuths_deg(), rows)
+            el = np.repeat(grid.elevations_deg(), cols)
+            keys = [("cell", r, c) for r in range(rows) for c in range(cols)]
+            self._layout = (layout, freq, az, el, keys)
+        return self._layout[1:]
+
+    def encode(self, grid: DepthGrid, state: dict) -> Cues:
+        p = self.params
+        freq, az, el, keys = self._cells(grid)
+        d = grid.distance.reshape(-1)
+        amp = 10.0 ** (level_db(p, d) / 20.0)
+        if p.confidence_weight:
+            amp = amp * grid.confidence.reshape(-1)
+        on = np.flatnonzero(amp > 0)
+        if p.max_voices and on.size > p.max_voices:
+            on = on[np.argsort(-amp[on], kind="stable")[: p.max_voices]]
+            on.sort()
+        events = []
+        unknown = float(np.mean(grid.unknown))
+        if unknown >= p.no_depth_fraction:
+            last = state.get("no_depth_t")
+            if last is None or grid.t - last >= p.no_depth_repeat_s - 1e-9:
+                events.append(Event("no_depth", grid.t, {"unknown_fraction": round(unknown, 3)}))
+                state["no_depth_t"] = grid.t
+        else:
+            state.pop("no_depth_t", None)
+        state["unknown_cells"] = int(np.count_nonzero(grid.unknown))
+        bank = VoiceArrays([keys[i] for i in on], freq[on], amp[on], az[on], el[on], p.timbre)
+        return Cues(grid.t, bank, None, events)
+
+
+def nearest_octave_name(freq_hz: float, a4_hz: float = 440.0) -> str:
+    """'C4'-style name of the nearest equal-tempered note: for pictures and printouts."""
+    n = round(12 * math.log2(freq_hz / a4_hz)) + 57
+    return ["C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B"][n % 12] + str(n // 12)
