@@ -1,0 +1,226 @@
+"""The ``sonify`` command line. Plain-text output, one line per fact, for screen readers.
+
+Errors a user can cause (a bad file, a bad value, a missing device) print one line
+``sonify: error: ...`` and exit with status 2, never a traceback, and leave no partial output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import sonify
+from sonify.errors import SonifyError
+
+EXIT_USER_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse's own prints the usage block too)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        raise SystemExit(EXIT_USER_ERROR)
+
+
+def _add_render_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default="visual-system", help="shipped preset name or a preset .toml file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one preset value, e.g. --set encoder.max_distance_m=4 (repeatable)")
+    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene and single-grid inputs (default 15)")
+    p.add_argument("--duration", type=float, default=None, help="seconds to render (default: the input's own)")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"), help="WAV sample format")
+    p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG")
+    p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sonify", description="Stereo depth to sound and touch, live and offline.")
+    parser.add_argument("--version", action="version", version=f"sonify {sonify.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("demo", help="render the built-in street scene (no input needed)")
+    p.add_argument("-o", "--out", default=".", help="output folder (created if missing; default .)")
+    p.add_argument("--preset", default="visual-system", help="preset name or file (default visual-system)")
+
+    p = sub.add_parser("render", help="render an input (grid .npz or scene .toml) to a WAV file")
+    p.add_argument("input", help="a grid file (.npz) or a scene file (.toml)")
+    p.add_argument("-o", "--out", required=True, help="output WAV path; the JSON sidecar goes beside it")
+    _add_render_options(p)
+
+    p = sub.add_parser("presets", help="list, show or check presets")
+    p.add_argument("action", nargs="?", default="list", choices=("list", "show", "check"))
+    p.add_argument("name", nargs="?", help="preset name (show) or file (check)")
+
+    sub.add_parser("encoders", help="list the registered encoders")
+
+    p = sub.add_parser("bench", help="measure rendering speed against naive baselines in the same run")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--seconds", type=float, default=60.0, help="length of the benchmark timeline (default 60)")
+    return parser
+
+
+# --- commands ---------------------------------------------------------------------------------------
+
+def _resolve(preset_name: str, overrides: list[str]):
+    from sonify.pipeline import resolve
+    from sonify.presets import load_preset
+
+    return resolve(load_preset(preset_name).with_overrides(overrides))
+
+
+def _check_out(path: str, suffix: str, what: str) -> Path:
+    out = Path(path)
+    if out.suffix.lower() != suffix:
+        raise SonifyError(f"{path}: {what} must end in {suffix}")
+    if not out.parent.is_dir():
+        raise SonifyError(f"{path}: output folder {out.parent} does not exist")
+    return out
+
+
+def _write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | None, title: str) -> None:
+    from encoders.tonal import TonalEncoder, row_frequencies
+    from sonify.picture import draw_snapshots, write_png
+    from sonify.wav import write_wav
+
+    result.sidecar["subtype"] = subtype
+    write_wav(out_wav, result.rendered.audio, result.rendered.sample_rate, subtype=subtype, sidecar=result.sidecar)
+    if png:
+        freqs = None
+        if isinstance(resolved.encoder, TonalEncoder) and result.snapshots:
+            freqs = row_frequencies(resolved.encoder.params, result.snapshots[0][0].rows)
+        write_png(png, draw_snapshots(result.snapshots, freqs, title=title))
+
+
+def cmd_render(args) -> int:
+    from sonify.pipeline import open_input, render_offline
+
+    out = _check_out(args.out, ".wav", "the output")
+    if args.png:
+        _check_out(args.png, ".png", "--png")
+    resolved = _resolve(args.preset, args.overrides)
+    timeline = open_input(args.input, resolved, fps=args.fps, duration_s=args.duration)
+    result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
+    _write_outputs(result, resolved, out, args.subtype, args.png, f"{args.input} - preset {resolved.preset.name}")
+    _report(result, out, args.png)
+    return 0
+
+
+def _report(result, out: Path, png: str | None) -> None:
+    sc = result.sidecar
+    peak = "silent" if sc["peak_dbfs"] is None else f"peak {sc['peak_dbfs']:.1f} dBFS"
+    print(f"wrote {out} ({sc['duration_s']:.2f} s, {sc['sample_rate']} Hz, {peak}, "
+          f"{sc['frames']} frames, {len(sc['events'])} events)")
+    print(f"wrote {out.with_suffix('.json')} (sidecar)")
+    if png:
+        print(f"wrote {png}")
+
+
+def cmd_demo(args) -> int:
+    from importlib import resources
+
+    from sonify.pipeline import render_offline, scene_timeline
+    from sonify.scene import Scene
+    from sonify.params import tomllib
+
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise SonifyError(f"{out_dir}: exists and is not a folder")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    resolved = _resolve(args.preset, [])
+    source = resources.files("sonify") / "data" / "demo-street.toml"
+    text = source.read_text(encoding="utf-8")
+    scene = Scene.from_table(tomllib.loads(text), where="built-in demo scene")
+    import hashlib
+
+    identity = {"kind": "scene", "path": "builtin:demo-street", "sha256": hashlib.sha256(text.encode()).hexdigest()}
+    timeline = scene_timeline(scene, resolved, 15.0, None, identity)
+    result = render_offline(timeline, resolved, snapshots=4)
+    print(f"scene '{scene.name}', {scene.duration_s:.1f} s: " + "; ".join(
+        f"{o.name or o.kind} ({o.kind}) at x {o.x_m:+.1f} m, y {o.y_m:.1f} m"
+        + (", approaching" if o.velocity_mps[1] < 0 else "") for o in scene.objects))
+    print(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}), grid "
+          f"{resolved.grid.rows}x{resolved.grid.cols}, {resolved.audio.sample_rate} Hz")
+    wav, png = out_dir / "demo.wav", out_dir / "demo.png"
+    _write_outputs(result, resolved, wav, "FLOAT", str(png), f"sonify demo - {scene.name} - preset {resolved.preset.name}")
+    _report(result, wav, str(png))
+    return 0
+
+
+def cmd_presets(args) -> int:
+    import presets as shipped
+    from sonify.params import describe, to_table
+    from sonify.pipeline import resolve
+    from sonify.presets import load_preset
+
+    if args.action == "list":
+        for name in shipped.names():
+            pre = load_preset(name)
+            print(f"{name}: {pre.description} (encoder {pre.encoder})")
+        return 0
+    if not args.name:
+        raise SonifyError(f"sonify presets {args.action} needs a preset {'name' if args.action == 'show' else 'file'}")
+    resolved = resolve(load_preset(args.name))
+    if args.action == "check":
+        print(f"ok: {args.name} (preset {resolved.preset.name}, encoder {resolved.preset.encoder})")
+        return 0
+    print(f"preset {resolved.preset.name}: {resolved.preset.description}")
+    print(f"encoder: {resolved.preset.encoder}")
+    for section, obj in (("grid", resolved.grid), ("camera", resolved.camera),
+                         ("encoder", resolved.encoder.params), ("audio", resolved.audio)):
+        print(f"[{section}]")
+        values = to_table(obj)
+        for name, kind, _default, limits in describe(type(obj)):
+            extra = f"  ({kind}; {limits})" if limits else f"  ({kind})"
+            print(f"  {name} = {values[name]!r}{extra}")
+    return 0
+
+
+def cmd_encoders(args) -> int:
+    from encoders.registry import available
+
+    for name, cls in available().items():
+        print(f"{name}: {cls.description}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    import json
+    import os
+    import subprocess
+
+    from sonify.bench import BLAS_SLOWDOWN_VARS, format_results, run_all
+
+    present = [v for v in BLAS_SLOWDOWN_VARS if v in os.environ]
+    if present and not os.environ.get("SONIFY_BENCH_CHILD"):
+        # These variables are read when numpy loads its BLAS: re-run this command without them,
+        # on one thread, and say so in the output.
+        env = {k: v for k, v in os.environ.items() if k not in BLAS_SLOWDOWN_VARS}
+        env.update(SONIFY_BENCH_CHILD="1", SONIFY_BENCH_UNSET=" and ".join(present), OPENBLAS_NUM_THREADS="1",
+                   OMP_NUM_THREADS="1")
+        argv = [sys.executable, "-m", "sonify", "bench", "--seconds", str(args.seconds)] + (["--json"] if args.json else [])
+        return subprocess.call(argv, env=env)
+    results = run_all(seconds=args.seconds)
+    print(json.dumps(results, indent=2) if args.json else format_results(results))
+    return 0
+
+
+COMMANDS = {"demo": cmd_demo, "render": cmd_render, "presets": cmd_presets, "encoders": cmd_encoders,
+            "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help()
+        return EXIT_USER_ERROR
+    try:
+        return COMMANDS[args.command](args)
+    except SonifyError as e:
+        sys.stderr.write(f"sonify: error: {e}\n")
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        sys.stderr.write("sonify: interrupted\n")
+        return 130

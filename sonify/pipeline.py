@@ -1,0 +1,204 @@
+"""The pipeline: source -> DepthGrid -> encoder -> Cues -> renderer, wired from a preset.
+
+Only this module and :mod:`sonify.cli` import the plug-in packages (``stereo``, ``encoders``);
+everything else depends on the contracts alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+import sonify
+from encoders import registry
+from encoders.base import Encoder
+from sonify.cues import Cues
+from sonify.errors import InputError, ParameterError
+from sonify.files import sha256_file
+from sonify.grid import DepthGrid, load_grids
+from sonify.offline import Rendered, render_timeline
+from sonify.params import build, to_table
+from sonify.presets import GridParams, Preset
+from sonify.scene import Camera, Scene
+from sonify.synth import AudioEngine, AudioParams
+
+DEFAULT_FPS = 15.0
+DEFAULT_GRID_DURATION_S = 2.0
+
+
+@dataclass
+class Resolved:
+    """A preset with every section checked and built into its parameter object."""
+
+    preset: Preset
+    encoder: Encoder
+    grid: GridParams
+    camera: Camera
+    audio: AudioParams
+
+    def new_encoder_state(self) -> Any:
+        return self.encoder.new_state()
+
+    def as_json(self) -> dict[str, Any]:
+        return {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
+                "overrides": list(self.preset.overrides),
+                "parameters": {"grid": to_table(self.grid), "camera": to_table(self.camera),
+                               "encoder": to_table(self.encoder.params), "audio": to_table(self.audio)}}
+
+
+def resolve(preset: Preset) -> Resolved:
+    """Check every section of ``preset`` (unknown keys, types, ranges) and build its objects."""
+    where = preset.origin
+    cls = registry.get(preset.encoder)
+    enc_params = build(cls.Params, preset.section("encoder"), f"{where} [encoder]")
+    grid = build(GridParams, preset.section("grid"), f"{where} [grid]")
+    camera = build(Camera, preset.section("camera"), f"{where} [camera]")
+    audio = build(AudioParams, preset.section("audio"), f"{where} [audio]")
+    for name in ("frontend", "belt"):
+        if preset.section(name):
+            raise ParameterError(f"{where} [{name}]: this build of sonify has no {name} support yet")
+    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio)
+
+
+# --- inputs -----------------------------------------------------------------------------------------
+
+@dataclass
+class Timeline:
+    """Grids in time order (lazily), the span to render, and what the input was (for the sidecar)."""
+
+    grids: Callable[[], Iterator[DepthGrid]]
+    t0: float
+    duration_s: float
+    identity: dict[str, Any] = field(default_factory=dict)
+    scene: Scene | None = None
+    fps: float = DEFAULT_FPS
+
+
+def _frame_times(duration_s: float, fps: float) -> np.ndarray:
+    return np.arange(int(math.ceil(duration_s * fps - 1e-9))) / fps
+
+
+def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: float | None,
+                   identity: dict[str, Any]) -> Timeline:
+    duration = scene.duration_s if duration_s is None else duration_s
+    g = resolved.grid
+
+    def grids() -> Iterator[DepthGrid]:
+        for t in _frame_times(duration, fps):
+            yield scene.grid(g.rows, g.cols, float(t), supersample=g.supersample, min_height_m=g.min_height_m)
+
+    return Timeline(grids=grids, t0=0.0, duration_s=duration, identity=identity, scene=scene, fps=fps)
+
+
+def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Timeline:
+    grids = load_grids(path)
+    identity = {"kind": "grid", "path": str(path), "sha256": sha256_file(path), "frames": len(grids)}
+    if len(grids) == 1:
+        one = grids[0]
+        duration = DEFAULT_GRID_DURATION_S if duration_s is None else duration_s
+
+        def repeat() -> Iterator[DepthGrid]:
+            for t in _frame_times(duration, fps):
+                yield one.replace(t=float(t))
+
+        return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps)
+    times = np.array([g.t for g in grids])
+    step = float(np.median(np.diff(times)))
+    duration = float(times[-1] - times[0] + step) if duration_s is None else duration_s
+    return Timeline(grids=lambda: iter(grids), t0=float(times[0]), duration_s=duration, identity=identity,
+                    fps=1.0 / step)
+
+
+def open_input(spec: str, resolved: Resolved, fps: float = DEFAULT_FPS,
+               duration_s: float | None = None) -> Timeline:
+    """An INPUT of ``sonify render``: a grid file (.npz) or a scene file (.toml)."""
+    if not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise ParameterError(f"--fps {fps} is not allowed: must be > 0 and <= 1000")
+    if duration_s is not None and not (math.isfinite(duration_s) and 0 < duration_s <= 24 * 3600):
+        raise ParameterError(f"--duration {duration_s} is not allowed: must be > 0 s and <= 24 h")
+    path = Path(spec)
+    if not path.exists():
+        raise InputError(f"{spec}: no such input file")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        return grid_file_timeline(path, fps, duration_s)
+    if suffix == ".toml":
+        scene = Scene.load(path)
+        identity = {"kind": "scene", "path": str(path), "sha256": sha256_file(path)}
+        return scene_timeline(scene, resolved, fps, duration_s, identity)
+    raise InputError(f"{spec}: unknown input kind {suffix or '(no extension)'}; "
+                     "allowed: a grid file (.npz) or a scene file (.toml)")
+
+
+# --- running ----------------------------------------------------------------------------------------
+
+def encode(timeline: Timeline, resolved: Resolved) -> Iterator[tuple[DepthGrid, Cues]]:
+    """Each grid of the timeline with the cues the preset's encoder makes of it."""
+    state = resolved.new_encoder_state()
+    for grid in timeline.grids():
+        yield grid, resolved.encoder.encode(grid, state)
+
+
+@dataclass
+class OfflineResult:
+    rendered: Rendered
+    snapshots: list[tuple[DepthGrid, Cues]]
+    sidecar: dict[str, Any]
+
+
+def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,
+                   seed: int | None = None) -> OfflineResult:
+    """Render the timeline to audio; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures."""
+    engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
+    kept: list[tuple[DepthGrid, Cues]] = []
+    wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
+
+    def cues() -> Iterator[Cues]:
+        for grid, c in encode(timeline, resolved):
+            if len(kept) < len(wanted) and grid.t >= wanted[len(kept)] - 1e-9:
+                kept.append((grid, c))
+            yield c
+
+    rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
+    sidecar = make_sidecar(resolved, timeline, rendered, seed=seed)
+    return OfflineResult(rendered=rendered, snapshots=kept, sidecar=sidecar)
+
+
+def offline_block(sample_rate: int, fps: float) -> int:
+    """One engine block per frame when a frame is a whole number of samples (the fast path:
+    no partial blocks), else 4096."""
+    per_frame = sample_rate / fps
+    if abs(per_frame - round(per_frame)) < 1e-6 and 64 <= round(per_frame) <= 8192:
+        return int(round(per_frame))
+    return 4096
+
+
+def _finite_or_none(x: float) -> float | None:
+    return round(x, 3) if math.isfinite(x) else None
+
+
+def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: Rendered, *, seed: int | None,
+                 subtype: str = "FLOAT", calibration: Any = None) -> dict[str, Any]:
+    from sonify.wav import peak_dbfs, rms_dbfs
+
+    return {
+        "software": {"name": "sonify", "version": sonify.__version__},
+        "preset": resolved.as_json(),
+        "encoder": resolved.preset.encoder,
+        "sample_rate": rendered.sample_rate,
+        "channels": int(rendered.audio.shape[1]),
+        "subtype": subtype,
+        "duration_s": round(timeline.duration_s, 6),
+        "frames": rendered.frames,
+        "input": timeline.identity,
+        "seed": seed,
+        "calibration": calibration,
+        "peak_dbfs": _finite_or_none(peak_dbfs(rendered.audio)),
+        "rms_dbfs": _finite_or_none(rms_dbfs(rendered.audio)),
+        "limited_blocks": rendered.limited_blocks,
+        "events": rendered.events,
+    }

@@ -1,0 +1,413 @@
+"""The AudioEngine: Cues in, stereo float32 blocks out; the same engine live and offline.
+
+How it is fast and click-free
+-----------------------------
+Voices are pooled by frequency: every partial of every voice at the same frequency (quantised to
+1 mHz) shares one oscillator, so the cost grows with the number of *distinct pitches* (15 for the
+Visual System ladder), not with the number of sounding cells. An oscillator's output over a block
+is ``Im(E[n, k] · p_k)`` with ``E`` a precomputed block of complex exponentials per pitch and
+``p_k`` its phasor, carried across blocks (phase continuity). Per-channel gains come from the pan
+law; when new Cues arrive every oscillator's gains ramp linearly to their new targets over
+``ramp_ms``, so one block is two small matrix products: ``Im(E @ (p·g))`` and, during a ramp,
+``Im(E @ (p·Δg))`` scaled by the ramp. A voice that moves to a new pitch fades out of its old
+oscillator and into the new one over the same ramp.
+
+Levels: a voice's ``gain`` is a linear factor on the reference level, ``master_gain_db`` dBFS
+(peak of a 0 dB sine panned hard to one side). The default reference (−12 dBFS) leaves 6 dB of
+headroom under the default limiter ceiling (−6 dBFS), so a single voice never touches the
+limiter and the encoder's level law holds exactly; many voices adding up are caught by the
+limiter. The limiter is a linked-stereo peak limiter with instant attack and a release in dB per
+second (computed with a cumulative minimum, vectorised), followed by a hard clip at the ceiling:
+no sample ever exceeds the ceiling.
+
+Steady state renders into preallocated buffers (no per-block array allocation); the only
+allocations happen when Cues arrive (a handful of small arrays) or an earcon starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sonify.cues import Cues, Event
+from sonify.errors import ParameterError
+from sonify.params import param
+
+#: Samples over which the limiter holds its gain (see AudioEngine._limit).
+LIMIT_CHUNK = 32
+SAMPLE_RATES = (16000, 22050, 32000, 44100, 48000, 96000)
+
+#: Partials of each timbre: (harmonic number, amplitude), normalised to the power of a sine.
+_TIMBRE_PARTIALS = {
+    "sine": ((1, 1.0),),
+    "harmonic": tuple((h, 1.0 / h) for h in range(1, 7)),
+    "square": tuple((h, 1.0 / h) for h in range(1, 12, 2)),
+    "triangle": tuple((h, (-1.0) ** k / h ** 2) for k, h in enumerate(range(1, 12, 2))),
+}
+TIMBRES = tuple(_TIMBRE_PARTIALS)
+
+
+def _normalised(partials):
+    norm = math.sqrt(sum(a * a for _, a in partials))
+    return tuple((h, a / norm) for h, a in partials)
+
+
+_TIMBRE_PARTIALS = {k: _normalised(v) for k, v in _TIMBRE_PARTIALS.items()}
+
+
+@dataclass(frozen=True)
+class AudioParams:
+    """The ``[audio]`` table of a preset."""
+
+    sample_rate: int = param(48000, choices=SAMPLE_RATES, doc="Hz")
+    master_gain_db: float = param(-12.0, min=-80, max=0, doc="dBFS peak of a 0 dB voice panned hard to one side")
+    ceiling_dbfs: float = param(-6.0, min=-60, max=0, doc="limiter ceiling, dBFS peak; nothing louder ever leaves")
+    limiter_release_db_s: float = param(24.0, gt=0, max=1000, doc="limiter recovery speed, dB per second")
+    pan_law: str = param("equal_power", choices=("equal_power", "linear"))
+    pan_span_deg: float = param(45.0, gt=0, max=180, doc="azimuth that pans hard left/right")
+    ramp_ms: float = param(20.0, min=1, max=1000, doc="gain glide when new cues arrive (no clicks)")
+    earcon_gain_db: float = param(0.0, min=-60, max=12, doc="earcon level re the reference level")
+    max_oscillators: int = param(256, min=16, max=8192, doc="distinct pitches sounding at once")
+
+
+def pan_gains(params: AudioParams, azimuth_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right gain factors for each azimuth (negative = left) under the pan law.
+
+    Azimuths at or beyond ±``pan_span_deg`` are hard left/right. Equal power: L = cos θ,
+    R = sin θ with θ = (x + 1)·π/4; linear: L = (1 − x)/2, R = (1 + x)/2; x in −1..1.
+    """
+    x = np.clip(np.asarray(azimuth_deg, dtype=np.float64) / params.pan_span_deg, -1.0, 1.0)
+    if params.pan_law == "linear":
+        return (1.0 - x) / 2.0, (1.0 + x) / 2.0
+    theta = (x + 1.0) * (math.pi / 4.0)
+    return np.cos(theta), np.sin(theta)
+
+
+def _tone(sr: int, parts: list[tuple[float, float, float]], gap_s: float = 0.0) -> np.ndarray:
+    """Concatenated tones (freq_start_hz, freq_end_hz, dur_s) with 5 ms raised-cosine edges."""
+    out = []
+    for f0, f1, dur in parts:
+        n = max(1, int(round(dur * sr)))
+        f = np.linspace(f0, f1, n)
+        phase = 2 * np.pi * np.cumsum(f) / sr
+        x = np.sin(phase)
+        edge = min(n // 2, int(0.005 * sr))
+        if edge > 0:
+            ramp = 0.5 - 0.5 * np.cos(np.linspace(0, np.pi, edge))
+            x[:edge] *= ramp
+            x[-edge:] *= ramp[::-1]
+        out.append(x)
+        out.append(np.zeros(int(round(gap_s * sr))))
+    return np.concatenate(out)
+
+
+def earcon_waveform(event: Event, sr: int) -> np.ndarray:
+    """The mono waveform (peak 1) an event sounds as. Distinct rhythm *and* pitch per kind."""
+    name = event.name
+    if name == "no_depth":
+        return _tone(sr, [(330, 330, 0.12)] * 2, gap_s=0.08)
+    if name == "no_free_path":
+        return _tone(sr, [(1000, 1000, 0.06)] * 3, gap_s=0.05)
+    if name == "head_height":
+        return _tone(sr, [(800, 1600, 0.15)])
+    if name == "hole":
+        return _tone(sr, [(440, 220, 0.2)])
+    if name == "sensor_lost":
+        return _tone(sr, [(660, 660, 0.1), (440, 440, 0.15)], gap_s=0.03)
+    if name == "sensor_resumed":
+        return _tone(sr, [(440, 440, 0.1), (660, 660, 0.1)], gap_s=0.03)
+    if name == "preset":
+        count = int(event.data.get("index", 1)) if str(event.data.get("index", "1")).isdigit() else 1
+        return _tone(sr, [(880, 880, 0.08)] * max(1, min(count, 16)), gap_s=0.12)
+    return _tone(sr, [(600, 600, 0.1)])
+
+
+class AudioEngine:
+    """A block renderer of Cues. ``set_cues`` at frame boundaries, ``render(n)`` per block.
+
+    ``block`` is the largest block ``render`` accepts (live: the device block size; offline: any).
+    Deterministic: the same calls give the same samples, bit for bit.
+    """
+
+    def __init__(self, params: AudioParams | None = None, block: int = 4096) -> None:
+        self.params = p = params or AudioParams()
+        if block < 1:
+            raise ParameterError(f"AudioEngine block must be >= 1 sample, got {block}")
+        self.sr = p.sample_rate
+        self.block = int(block)
+        kmax = p.max_oscillators
+        self._n = np.arange(self.block + 1, dtype=np.float64)
+        # E: for oscillator j, column 2j = cos(ωj·n) and column 2j+1 = sin(ωj·n), n = 0..block.
+        # Active oscillators are 0..K-1, so the active part is the contiguous E[:, :2K].
+        # Fortran order: a column is contiguous and BLAS reads E 5-6x faster (measured here).
+        self._e = np.zeros((self.block + 1, 2 * kmax), dtype=np.float32, order="F")
+        # F = E scaled by (n + 1): a linear gain ramp over the block is one more product with F.
+        self._f = np.zeros((self.block + 1, 2 * kmax), dtype=np.float32, order="F")
+        self._freq = np.zeros(kmax)
+        self._qkey = np.zeros(kmax, dtype=np.int64)
+        self._phase = np.ones(kmax, dtype=np.complex128)
+        self._advance = np.ones(kmax, dtype=np.complex128)  # exp(iω·block) per oscillator
+        self._cur = np.zeros((kmax, 2))  # per-channel gains at the start of the next block
+        self._tgt = np.zeros((kmax, 2))
+        self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
+        self._k = 0
+        self._ramp_left = 0
+        self._ramp_len = max(1, int(round(p.ramp_ms * 1e-3 * self.sr)))
+        self._ref = 10.0 ** (p.master_gain_db / 20.0)
+        self._ceiling = 10.0 ** (p.ceiling_dbfs / 20.0)
+        beta = 10.0 ** (p.limiter_release_db_s / 20.0 / self.sr)  # release factor per sample
+        steps = np.arange(self.block + 1, dtype=np.float64)
+        self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
+                                for c in (1, LIMIT_CHUNK)}
+        self._lim_gain = 1.0  # limiter gain after the last sample
+        self._hold = np.zeros(self.block + 2, dtype=np.float32)
+        self._gain = np.zeros(self.block, dtype=np.float32)
+        self._chunk_ramp = {c: (np.arange(1, c + 1, dtype=np.float32) / c)[None, :] for c in (1, LIMIT_CHUNK)}
+        # Preallocated work buffers: the steady state allocates no sample-sized arrays.
+        self._w = np.zeros((2 * kmax, 4), dtype=np.float32)
+        self._y = np.zeros((self.block, 2), dtype=np.float32)
+        self._out = np.zeros((self.block, 2), dtype=np.float32)
+        self._env = np.zeros(self.block, dtype=np.float32)
+        self._mag = np.zeros((self.block, 2), dtype=np.float32)
+        self._absbuf = np.zeros(kmax)
+        self._delta = np.zeros((kmax, 2))
+        self._step = np.zeros((kmax, 2))
+        self._sorted: tuple[np.ndarray, np.ndarray] | None = None  # (sorted keys, oscillator index)
+        self._earcons: list[list] = []  # [waveform (m, 2) float32, position]
+        self._earcon_cache: dict[tuple, np.ndarray] = {}
+        self.limited_blocks = 0
+
+    # --- cues -------------------------------------------------------------------------------------
+    def set_cues(self, cues: Cues) -> None:
+        """New targets for every oscillator (gliding over ``ramp_ms``) and earcons for its events."""
+        p = self.params
+        bank = cues.bank
+        self._drop_silent()
+        self._tgt[: self._k] = 0.0
+        if len(bank):
+            gl, gr = pan_gains(p, bank.azimuth_deg)
+            amp = bank.gain * self._ref
+            if isinstance(bank.timbre, str):
+                groups = [(bank.timbre, slice(None))]
+            else:
+                names = np.array(bank.timbre)
+                groups = [(t, names == t) for t in sorted(set(bank.timbre))]
+            for timbre, sel in groups:
+                if timbre not in _TIMBRE_PARTIALS:
+                    raise ParameterError(f"unknown timbre {timbre!r}; allowed: {', '.join(TIMBRES)}")
+                f0, a0, l0, r0 = bank.freq_hz[sel], amp[sel], gl[sel], gr[sel]
+                for h, a in _TIMBRE_PARTIALS[timbre]:
+                    f = f0 * h if h != 1 else f0
+                    ok = f < 0.45 * self.sr
+                    if ok.all():
+                        self._accumulate(f, a0 * a, l0, r0)
+                    elif ok.any():
+                        self._accumulate(f[ok], (a0 * a)[ok], l0[ok], r0[ok])
+        self._ramp_left = self._ramp_len
+        for ev in cues.events:
+            self.play_event(ev)
+
+    def _accumulate(self, f: np.ndarray, amp: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> None:
+        """Add voices to their oscillators' targets; voices of one frequency (1 mHz) share one."""
+        q = np.rint(f * 1000.0).astype(np.int64)
+        cols = self._lookup(q)
+        if cols is None:  # some pitch is new: give it an oscillator, then look up again
+            for key in np.unique(q).tolist():
+                if key not in self._ids:
+                    self._new_oscillator(key)
+            self._sorted = None
+            cols = self._lookup(q)
+        ok = cols >= 0  # beyond capacity a pitch is dropped rather than stalling the audio
+        if not ok.all():
+            cols, amp, gl, gr = cols[ok], amp[ok], gl[ok], gr[ok]
+        k = self._k
+        self._tgt[:k, 0] += np.bincount(cols, weights=amp * gl, minlength=k)
+        self._tgt[:k, 1] += np.bincount(cols, weights=amp * gr, minlength=k)
+
+    def _lookup(self, q: np.ndarray) -> np.ndarray | None:
+        """Oscillator index per quantised frequency (-1 = no room), or None if any is unknown."""
+        if self._sorted is None:
+            order = np.argsort(self._qkey[: self._k], kind="stable")
+            self._sorted = (self._qkey[: self._k][order], order)
+        keys, order = self._sorted
+        if not len(keys):
+            return None if len(q) and self._k < self.params.max_oscillators else np.full(len(q), -1)
+        idx = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
+        found = keys[idx] == q
+        if found.all():
+            return order[idx]
+        if self._k < self.params.max_oscillators:
+            return None
+        return np.where(found, order[idx], -1)
+
+    def _new_oscillator(self, key: int) -> int:
+        if self._k >= self.params.max_oscillators:
+            return -1
+        col = self._k
+        self._k += 1
+        w = 2 * math.pi * (key / 1000.0) / self.sr
+        self._e[:, 2 * col] = np.cos(w * self._n)
+        self._e[:, 2 * col + 1] = np.sin(w * self._n)
+        np.multiply(self._e[:, 2 * col:2 * col + 2], self._n[:, None] + 1.0, out=self._f[:, 2 * col:2 * col + 2],
+                    casting="unsafe")
+        self._freq[col] = key / 1000.0
+        self._qkey[col] = key
+        self._phase[col] = 1.0
+        self._advance[col] = complex(math.cos(w * self.block), math.sin(w * self.block))
+        self._cur[col] = 0.0
+        self._tgt[col] = 0.0
+        self._ids[key] = col
+        return col
+
+    def _drop_silent(self) -> None:
+        """Free oscillators that have faded out, keeping the active ones contiguous."""
+        k = self._k
+        if not k:
+            return
+        silent = ~(self._cur[:k].any(axis=1) | self._tgt[:k].any(axis=1))
+        if not silent.any():
+            return
+        new_k = k - int(silent.sum())
+        holes = np.flatnonzero(silent[:new_k])          # silent slots that stay in range
+        movers = np.flatnonzero(~silent[new_k:]) + new_k  # live slots that fall out of range
+        if len(holes):
+            for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt):
+                arr[holes] = arr[movers]
+            for h, m in zip(holes.tolist(), movers.tolist()):
+                self._e[:, 2 * h:2 * h + 2] = self._e[:, 2 * m:2 * m + 2]
+                self._f[:, 2 * h:2 * h + 2] = self._f[:, 2 * m:2 * m + 2]
+        self._k = new_k
+        self._ids = {int(q): j for j, q in enumerate(self._qkey[:new_k])}
+        self._sorted = None
+
+    # --- events -----------------------------------------------------------------------------------
+    def play_event(self, event: Event) -> None:
+        """Start the event's earcon at the next rendered sample (positioned by data['azimuth_deg'])."""
+        az = event.data.get("azimuth_deg", 0.0)
+        az = float(az) if isinstance(az, (int, float)) and math.isfinite(az) else 0.0
+        key = (event.name, str(event.data.get("index", "")), round(az, 1))
+        wave = self._earcon_cache.get(key)
+        if wave is None:
+            mono = earcon_waveform(event, self.sr) * (self._ref * 10.0 ** (self.params.earcon_gain_db / 20.0))
+            gl, gr = pan_gains(self.params, np.array([az]))
+            wave = np.stack([mono * gl[0], mono * gr[0]], axis=1).astype(np.float32)
+            self._earcon_cache[key] = wave
+        self._earcons.append([wave, 0])
+
+    # --- rendering --------------------------------------------------------------------------------
+    def render(self, n: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Render the next ``n`` (≤ block) stereo samples into ``out`` (float32, C-contiguous
+        (n, 2)) or, by default, into an internal buffer that the next call reuses."""
+        if not 0 < n <= self.block:
+            raise ParameterError(f"render: n = {n} is not allowed: must be 1..{self.block}")
+        if out is None:
+            out = self._out[:n]
+        k = self._k
+        if k:
+            self._synth(n, k, out)
+        else:
+            out.fill(0.0)
+            self._ramp_left = max(0, self._ramp_left - n)
+        if self._earcons:
+            self._mix_earcons(n, out)
+        self._limit(n, out)
+        return out
+
+    def _weights(self, k: int, gains: np.ndarray, col: int) -> None:
+        """Rows 2j, 2j+1 of W[:, col:col+2] = Im, Re of phasor_j · gain_j (per channel), so that
+        E[:, :2k] @ W = Σ_j gain_j · Im(phasor_j · exp(iω_j n)) = Σ_j gain_j · sin(ω_j n + φ_j)."""
+        ph = self._phase[:k]
+        w = self._w[: 2 * k, col:col + 2]
+        np.multiply(ph.imag[:, None], gains, out=w[0::2], casting="unsafe")
+        np.multiply(ph.real[:, None], gains, out=w[1::2], casting="unsafe")
+
+    def _synth(self, n: int, k: int, out: np.ndarray) -> None:
+        w = self._w[: 2 * k]
+        cur = self._cur[:k]
+        r = self._ramp_left
+        if r > 0:  # gains glide from cur by `slope` per sample: g(i) = cur + slope·(i + 1), i < r
+            m = min(n, r)
+            slope = np.subtract(self._tgt[:k], cur, out=self._delta[:k])
+            slope *= 1.0 / r
+            self._weights(k, cur, 0)
+            self._weights(k, slope, 2)
+            np.matmul(self._e[:m, : 2 * k], w[:, :2], out=out[:m])
+            y = self._y[:m, :2]
+            np.matmul(self._f[:m, : 2 * k], w[:, 2:], out=y)
+            out[:m] += y
+            if m == r:
+                cur[:] = self._tgt[:k]
+                self._ramp_left = 0
+                if m < n:  # the rest of the block holds the target
+                    self._weights(k, cur, 0)
+                    np.matmul(self._e[m:n, : 2 * k], w[:, :2], out=out[m:n])
+            else:
+                cur += np.multiply(slope, n, out=self._step[:k])
+                self._ramp_left = r - n
+        else:
+            self._weights(k, cur, 0)
+            np.matmul(self._e[:n, : 2 * k], w[:, :2], out=out)
+        ph = self._phase[:k]
+        if n == self.block:
+            ph *= self._advance[:k]
+        else:  # a partial block (offline frame ends): the advance is row n of E
+            row = self._e[n, : 2 * k].astype(np.float64)
+            ph *= row[0::2] + 1j * row[1::2]
+        np.divide(ph, np.abs(ph, out=self._absbuf[:k]), out=ph)
+
+    def _mix_earcons(self, n: int, out: np.ndarray) -> None:
+        alive = []
+        for item in self._earcons:
+            wave, pos = item
+            m = min(n, len(wave) - pos)
+            out[:m] += wave[pos:pos + m]
+            item[1] = pos + m
+            if item[1] < len(wave):
+                alive.append(item)
+        self._earcons = alive
+
+    def _limit(self, n: int, out: np.ndarray) -> None:
+        """Linked-stereo peak limiter: instant attack, release at ``limiter_release_db_s``.
+
+        The gain is held over chunks of ``LIMIT_CHUNK`` samples (0.67 ms at 48 kHz; release steps
+        of 0.02 dB, inaudible): chunk j gets g(j) = min(carry·B^(j+1), min over i <= j of
+        r(i)·B^(j-i)), r(i) the gain that puts chunk i's peak exactly at the ceiling (<= 1) and
+        B > 1 the per-chunk release factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector
+        operations per block. A final clip makes the ceiling exact."""
+        mag = np.abs(out, out=self._mag[:n])
+        if self._lim_gain >= 1.0 and float(mag.max()) <= self._ceiling:
+            return  # nothing to do: the common case for a single voice
+        self.limited_blocks += 1
+        c = LIMIT_CHUNK if n % LIMIT_CHUNK == 0 else 1
+        nc = n // c
+        env = np.max(mag.reshape(nc, 2 * c), axis=1, out=self._env[:nc])
+        np.maximum(env, 1e-30, out=env)
+        np.divide(self._ceiling, env, out=env)
+        np.minimum(env, 1.0, out=env)
+        up, down = self._release_tables[c]
+        env *= down[:nc]
+        env[0] = min(env[0], self._lim_gain * up[1])
+        np.minimum.accumulate(env, out=env)
+        env *= up[:nc]
+        np.minimum(env, 1.0, out=env)
+        # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
+        # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
+        # gain never steps; only a drop at the very first chunk of a block can reach the clip.
+        h = self._hold[: nc + 1]
+        h[0] = self._lim_gain
+        np.minimum(env[:-1], env[1:], out=h[1:nc])
+        h[nc] = env[-1]
+        self._lim_gain = float(env[-1])
+        g = self._gain[: nc * c].reshape(nc, c)
+        np.subtract(h[1:], h[:-1], out=env)
+        np.multiply(env[:, None], self._chunk_ramp[c], out=g)
+        g += h[:-1, None]
+        shaped = out.reshape(nc, c, 2)
+        shaped *= g[:, :, None]
+        np.clip(out, -self._ceiling, self._ceiling, out=out)
+
+    @property
+    def active_oscillators(self) -> int:
+        return self._k

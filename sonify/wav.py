@@ -1,0 +1,66 @@
+"""WAV output through soundfile, with its JSON sidecar, peaks checked, written atomically.
+
+soundfile's PCM subtypes clip silently, so the peak is checked here before anything is written;
+more than two channels go to WAVEX (channel mask); long metadata goes to the JSON sidecar
+(soundfile's INFO strings over 2 KB come back empty).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any
+
+import numpy as np
+import soundfile as sf
+
+from sonify.errors import ParameterError
+from sonify.files import atomic_paths, sidecar_path
+
+SUBTYPES = ("FLOAT", "PCM_24", "PCM_16")
+
+
+def peak_dbfs(audio: np.ndarray) -> float:
+    peak = float(np.max(np.abs(audio))) if audio.size else 0.0
+    return 20 * np.log10(peak) if peak > 0 else float("-inf")
+
+
+def rms_dbfs(audio: np.ndarray) -> float:
+    rms = float(np.sqrt(np.mean(np.square(audio, dtype=np.float64)))) if audio.size else 0.0
+    return 20 * np.log10(rms) if rms > 0 else float("-inf")
+
+
+def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, subtype: str = "FLOAT",
+              sidecar: dict[str, Any] | None = None) -> None:
+    """Write ``audio`` (frames, channels) float and, if given, ``sidecar`` as ``OUT.json``.
+
+    Both appear together or not at all. PCM output refuses samples beyond full scale instead of
+    clipping them.
+    """
+    if subtype not in SUBTYPES:
+        raise ParameterError(f"WAV subtype {subtype!r} is not allowed: must be one of {', '.join(SUBTYPES)}")
+    audio = np.asarray(audio)
+    if audio.ndim == 1:
+        audio = audio[:, None]
+    if not np.all(np.isfinite(audio)):
+        raise ParameterError(f"{path}: refusing to write non-finite samples")
+    peak = float(np.max(np.abs(audio))) if audio.size else 0.0
+    if subtype.startswith("PCM") and peak > 1.0:
+        raise ParameterError(f"{path}: peak {peak:.3f} exceeds full scale; {subtype} would clip (use FLOAT)")
+    fmt = "WAVEX" if audio.shape[1] > 2 else "WAV"
+    targets = [path] + ([sidecar_path(path)] if sidecar is not None else [])
+    with atomic_paths(*targets) as temps:
+        sf.write(str(temps[0]), audio, sample_rate, subtype=subtype, format=fmt)
+        if sidecar is not None:
+            temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
+                                encoding="utf-8")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    raise TypeError(f"not JSON-able: {type(value).__name__}")
