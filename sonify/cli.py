@@ -117,12 +117,24 @@ def _report(result, out: Path, png: str | None) -> None:
         print(f"wrote {png}")
 
 
+def _describe(obj) -> str:
+    """One plain-text phrase for a scene object: what, where (x to the right, y ahead), moving."""
+    if obj.kind == "wall":
+        (x1, y1), (x2, y2) = obj.start_m, obj.end_m
+        where = f"from x {x1:+.1f} m, y {y1:.1f} m to x {x2:+.1f} m, y {y2:.1f} m"
+    else:
+        where = f"at x {obj.x_m:+.1f} m, y {obj.y_m:.1f} m"
+    moving = ", approaching" if obj.velocity_mps[1] < 0 else (", moving" if any(obj.velocity_mps) else "")
+    return f"{obj.name or obj.kind} ({obj.kind}) {where}{moving}"
+
+
 def cmd_demo(args) -> int:
+    import hashlib
     from importlib import resources
 
+    from sonify.params import tomllib
     from sonify.pipeline import render_offline, scene_timeline
     from sonify.scene import Scene
-    from sonify.params import tomllib
 
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():
@@ -132,14 +144,10 @@ def cmd_demo(args) -> int:
     source = resources.files("sonify") / "data" / "demo-street.toml"
     text = source.read_text(encoding="utf-8")
     scene = Scene.from_table(tomllib.loads(text), where="built-in demo scene")
-    import hashlib
-
     identity = {"kind": "scene", "path": "builtin:demo-street", "sha256": hashlib.sha256(text.encode()).hexdigest()}
     timeline = scene_timeline(scene, resolved, 15.0, None, identity)
     result = render_offline(timeline, resolved, snapshots=4)
-    print(f"scene '{scene.name}', {scene.duration_s:.1f} s: " + "; ".join(
-        f"{o.name or o.kind} ({o.kind}) at x {o.x_m:+.1f} m, y {o.y_m:.1f} m"
-        + (", approaching" if o.velocity_mps[1] < 0 else "") for o in scene.objects))
+    print(f"scene '{scene.name}', {scene.duration_s:.1f} s: " + "; ".join(_describe(o) for o in scene.objects))
     print(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}), grid "
           f"{resolved.grid.rows}x{resolved.grid.cols}, {resolved.audio.sample_rate} Hz")
     wav, png = out_dir / "demo.wav", out_dir / "demo.png"

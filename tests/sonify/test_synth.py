@@ -1,0 +1,147 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from sonify.cues import Cues, Event, Voice
+from sonify.errors import ParameterError
+from sonify.synth import TIMBRES, AudioEngine, AudioParams, pan_gains
+
+from measure import dominant_freq, rms_db
+
+SR = 48000
+
+
+def render(engine, cues_by_block, n_blocks, block):
+    out = []
+    for i in range(n_blocks):
+        if i in cues_by_block:
+            engine.set_cues(cues_by_block[i])
+        out.append(engine.render(block).copy())
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("freq", [65.4, 440.0, 1568.0, 5000.0])
+@pytest.mark.parametrize("block", [256, 1000, 3200])
+def test_one_voice_is_an_exact_continuous_sine(freq, block):
+    e = AudioEngine(AudioParams(), block=block)
+    x = render(e, {0: Cues(0, [Voice("a", freq, 1.0, -90)])}, 40, block)[:, 0]
+    n = np.arange(len(x))
+    ideal = 10 ** (-12 / 20) * np.sin(2 * np.pi * freq * n / SR)
+    settled = int(0.02 * SR) + 1
+    assert np.max(np.abs(x[settled:] - ideal[settled:])) < 1e-6
+    assert dominant_freq(x[settled:], SR) == pytest.approx(freq, rel=0.01)
+
+
+@pytest.mark.parametrize("law", ["equal_power", "linear"])
+@pytest.mark.parametrize("az", [-60.0, -20.0, 0.0, 10.0, 45.0])
+def test_pan_law_sets_the_left_right_ratio(law, az):
+    p = AudioParams(pan_law=law)
+    e = AudioEngine(p, block=1024)
+    x = render(e, {0: Cues(0, [Voice("a", 440.0, 1.0, az)])}, 20, 1024)[2048:]
+    gl, gr = pan_gains(p, np.array([az]))
+    if gl[0] > 1e-6 and gr[0] > 1e-6:
+        assert rms_db(x[:, 0]) - rms_db(x[:, 1]) == pytest.approx(20 * np.log10(gl[0] / gr[0]), abs=0.05)
+    if law == "equal_power":
+        assert gl[0] ** 2 + gr[0] ** 2 == pytest.approx(1.0)
+
+
+def test_single_full_level_voice_passes_the_limiter_untouched():
+    e = AudioEngine(AudioParams(), block=512)
+    x = render(e, {0: Cues(0, [Voice("a", 440.0, 1.0, 90)])}, 50, 512)
+    assert e.limited_blocks == 0
+    assert 20 * np.log10(np.abs(x).max()) == pytest.approx(-12.0, abs=0.01)
+
+
+def test_many_voices_are_limited_to_the_ceiling():
+    p = AudioParams(ceiling_dbfs=-6.0)
+    e = AudioEngine(p, block=512)
+    voices = [Voice(i, 200.0 + 37 * i, 1.0, 0.0) for i in range(40)]
+    x = render(e, {0: Cues(0, voices)}, 60, 512)
+    assert e.limited_blocks > 0
+    assert np.abs(x).max() <= 10 ** (-6 / 20) + 1e-7
+
+
+def test_shared_frequency_voices_share_one_oscillator():
+    e = AudioEngine(AudioParams(), block=256)
+    e.set_cues(Cues(0, [Voice(("c", r, c), 440.0, 0.01, 0.0) for r in range(1) for c in range(16)]
+                    + [Voice("x", 880.0, 0.1, 0.0)]))
+    e.render(256)
+    assert e.active_oscillators == 2
+
+
+def test_frame_changes_do_not_click():
+    """A voice jumping from silence to full level, moving side and pitch, at frame boundaries:
+    the sample-to-sample step stays at what a steady sine of that level and pitch makes."""
+    e = AudioEngine(AudioParams(), block=3200)
+    frames = {0: Cues(0, [Voice("a", 1000.0, 1.0, -45)]),
+              3: Cues(0, [Voice("a", 1000.0, 0.0, -45)]),
+              5: Cues(0, [Voice("a", 1000.0, 1.0, 45)]),
+              7: Cues(0, [Voice("a", 1500.0, 1.0, 45)]),
+              9: Cues(0, [])}
+    x = render(e, frames, 12, 3200)
+    steady_step = 10 ** (-12 / 20) * 2 * np.pi * 1500 / SR
+    assert np.abs(np.diff(x, axis=0)).max() <= steady_step * 1.02
+
+
+def test_gain_glides_over_ramp_ms():
+    e = AudioEngine(AudioParams(ramp_ms=20.0), block=4800)
+    x = render(e, {0: Cues(0, [Voice("a", 2400.0, 1.0, -90)])}, 1, 4800)[:, 0]
+    env = np.abs(x).reshape(-1, 20).max(axis=1)  # one 2400 Hz period = 20 samples
+    full = 10 ** (-12 / 20)
+    assert env[0] < 0.05 * full
+    assert env[24] == pytest.approx(0.5 * full, rel=0.05)  # halfway through 960 samples
+    assert env[60] == pytest.approx(full, rel=1e-3)
+
+
+@pytest.mark.parametrize("timbre", TIMBRES)
+def test_timbres_have_their_fundamental(timbre):
+    e = AudioEngine(AudioParams(), block=2048)
+    x = render(e, {0: Cues(0, [Voice("a", 220.0, 1.0, 0.0, timbre=timbre)])}, 24, 2048)[4096:, 0]
+    assert dominant_freq(x, SR) == pytest.approx(220.0, rel=0.01)
+
+
+def test_earcons_sound_for_events_and_differ():
+    e = AudioEngine(AudioParams(), block=1024)
+    x = render(e, {0: Cues(0, (), events=[Event("no_free_path", 0.0)])}, 20, 1024)
+    y = render(AudioEngine(AudioParams(), block=1024), {0: Cues(0, (), events=[Event("no_depth", 0.0)])}, 20, 1024)
+    assert rms_db(x) > -40 and rms_db(y) > -40
+    assert dominant_freq(x[:, 0], SR) == pytest.approx(1000, rel=0.02)
+    assert dominant_freq(y[:, 0], SR) == pytest.approx(330, rel=0.02)
+
+
+def test_rendering_is_deterministic():
+    cues = {0: Cues(0, [Voice(i, 100.0 * (i + 1), 0.3, -30 + 4 * i) for i in range(15)]),
+            4: Cues(0, [Voice(i, 100.0 * (i + 2), 0.2, 10) for i in range(9)], events=[Event("hole", 0)])}
+    a = render(AudioEngine(AudioParams(), block=700), cues, 12, 700)
+    b = render(AudioEngine(AudioParams(), block=700), cues, 12, 700)
+    assert a.tobytes() == b.tobytes()
+
+
+def test_render_block_limits():
+    e = AudioEngine(AudioParams(), block=64)
+    with pytest.raises(ParameterError):
+        e.render(65)
+
+
+def test_oscillator_capacity_drops_pitches_instead_of_failing():
+    e = AudioEngine(AudioParams(max_oscillators=16), block=256)
+    e.set_cues(Cues(0, [Voice(i, 100.0 + i, 0.01) for i in range(40)]))
+    assert e.active_oscillators == 16
+    assert np.all(np.isfinite(e.render(256)))
+
+
+voice = st.builds(lambda f, g, a, t: (f, g, a, t), st.floats(20, 20000), st.floats(0, 50),
+                  st.floats(-180, 180), st.sampled_from(TIMBRES))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(voice, max_size=40), min_size=1, max_size=5), st.sampled_from([-20.0, -6.0, -1.0]))
+def test_peak_never_exceeds_the_ceiling(frames, ceiling):
+    p = AudioParams(ceiling_dbfs=ceiling)
+    e = AudioEngine(p, block=800)
+    peak = 0.0
+    for voices in frames:
+        e.set_cues(Cues(0, [Voice(i, f, g, a, timbre=t) for i, (f, g, a, t) in enumerate(voices)]))
+        for _ in range(3):
+            peak = max(peak, float(np.abs(e.render(800)).max()))
+    assert peak <= 10 ** (ceiling / 20) * (1 + 1e-6)
