@@ -1,0 +1,1 @@
+"""The stereo-depth front end: calibrated stereo pairs -> metres -> coarse DepthGrid."""
