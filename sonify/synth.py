@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sonify.binaural import itd_ild_gains
 from sonify.cues import Cues, Event
 from sonify.errors import ParameterError
 from sonify.params import param
@@ -65,19 +66,27 @@ class AudioParams:
     master_gain_db: float = param(-12.0, min=-80, max=0, doc="dBFS peak of a 0 dB voice panned hard to one side")
     ceiling_dbfs: float = param(-6.0, min=-60, max=0, doc="limiter ceiling, dBFS peak; nothing louder ever leaves")
     limiter_release_db_s: float = param(24.0, gt=0, max=1000, doc="limiter recovery speed, dB per second")
-    pan_law: str = param("equal_power", choices=("equal_power", "linear"))
+    pan_law: str = param("equal_power", choices=("equal_power", "linear", "itd_ild"),
+                         doc="itd_ild = binaural: Woodworth delay + head-shadow level (sonify.binaural)")
     pan_span_deg: float = param(45.0, gt=0, max=180, doc="azimuth that pans hard left/right")
     ramp_ms: float = param(20.0, min=1, max=1000, doc="gain glide when new cues arrive (no clicks)")
     earcon_gain_db: float = param(0.0, min=-60, max=12, doc="earcon level re the reference level")
     max_oscillators: int = param(256, min=16, max=8192, doc="distinct pitches sounding at once")
 
 
-def pan_gains(params: AudioParams, azimuth_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right gain factors for each azimuth (negative = left) under the pan law.
+def pan_gains(params: AudioParams, azimuth_deg: np.ndarray, freq_hz: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right gains for each azimuth (negative = left) under the pan law.
 
-    Azimuths at or beyond ±``pan_span_deg`` are hard left/right. Equal power: L = cos θ,
-    R = sin θ with θ = (x + 1)·π/4; linear: L = (1 − x)/2, R = (1 + x)/2; x in −1..1.
+    Equal power and linear: azimuths at or beyond ±``pan_span_deg`` are hard left/right;
+    equal power L = cos θ, R = sin θ with θ = (x + 1)·π/4, linear L = (1 − x)/2, R = (1 + x)/2,
+    x in −1..1 (real gains). ``itd_ild``: complex gains from :mod:`sonify.binaural` at the
+    physical azimuth, which need ``freq_hz`` (a delay is a frequency-dependent phase).
     """
+    if params.pan_law == "itd_ild":
+        if freq_hz is None:
+            raise ParameterError("pan law itd_ild needs the tone frequencies")
+        return itd_ild_gains(azimuth_deg, freq_hz)
     x = np.clip(np.asarray(azimuth_deg, dtype=np.float64) / params.pan_span_deg, -1.0, 1.0)
     if params.pan_law == "linear":
         return (1.0 - x) / 2.0, (1.0 + x) / 2.0
@@ -149,8 +158,10 @@ class AudioEngine:
         self._qkey = np.zeros(kmax, dtype=np.int64)
         self._phase = np.ones(kmax, dtype=np.complex128)
         self._advance = np.ones(kmax, dtype=np.complex128)  # exp(iω·block) per oscillator
-        self._cur = np.zeros((kmax, 2))  # per-channel gains at the start of the next block
-        self._tgt = np.zeros((kmax, 2))
+        # Per-channel gains at the start of the next block and their targets. Complex: a binaural
+        # delay is a per-frequency phase (sonify.binaural); the other pan laws keep them real.
+        self._cur = np.zeros((kmax, 2), dtype=np.complex128)
+        self._tgt = np.zeros((kmax, 2), dtype=np.complex128)
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
         self._k = 0
         self._ramp_left = 0
@@ -172,9 +183,15 @@ class AudioEngine:
         self._env = np.zeros(self.block, dtype=np.float32)
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
         self._absbuf = np.zeros(kmax)
-        self._delta = np.zeros((kmax, 2))
-        self._step = np.zeros((kmax, 2))
+        self._delta = np.zeros((kmax, 2), dtype=np.complex128)
+        self._step = np.zeros((kmax, 2), dtype=np.complex128)
+        self._pg = np.zeros((kmax, 2), dtype=np.complex128)
         self._sorted: tuple[np.ndarray, np.ndarray] | None = None  # (sorted keys, oscillator index)
+        self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
+        self._out_target = 1.0
+        self._out_step = 0.0          # change per sample while gliding
+        self._out_ramp = np.arange(1, self.block + 1, dtype=np.float32)
+        self._out_env = np.zeros(self.block, dtype=np.float32)
         self._earcons: list[list] = []  # [waveform (m, 2) float32, position]
         self._earcon_cache: dict[tuple, np.ndarray] = {}
         self.limited_blocks = 0
@@ -187,7 +204,9 @@ class AudioEngine:
         self._drop_silent()
         self._tgt[: self._k] = 0.0
         if len(bank):
-            gl, gr = pan_gains(p, bank.azimuth_deg)
+            per_partial = p.pan_law == "itd_ild"
+            if not per_partial:
+                gl, gr = pan_gains(p, bank.azimuth_deg)
             amp = bank.gain * self._ref
             if isinstance(bank.timbre, str):
                 groups = [(bank.timbre, slice(None))]
@@ -197,9 +216,13 @@ class AudioEngine:
             for timbre, sel in groups:
                 if timbre not in _TIMBRE_PARTIALS:
                     raise ParameterError(f"unknown timbre {timbre!r}; allowed: {', '.join(TIMBRES)}")
-                f0, a0, l0, r0 = bank.freq_hz[sel], amp[sel], gl[sel], gr[sel]
+                f0, a0, az0 = bank.freq_hz[sel], amp[sel], bank.azimuth_deg[sel]
+                if not per_partial:
+                    l0, r0 = gl[sel], gr[sel]
                 for h, a in _TIMBRE_PARTIALS[timbre]:
                     f = f0 * h if h != 1 else f0
+                    if per_partial:
+                        l0, r0 = pan_gains(p, az0, f)
                     ok = f < 0.45 * self.sr
                     if ok.all():
                         self._accumulate(f, a0 * a, l0, r0)
@@ -223,8 +246,13 @@ class AudioEngine:
         if not ok.all():
             cols, amp, gl, gr = cols[ok], amp[ok], gl[ok], gr[ok]
         k = self._k
-        self._tgt[:k, 0] += np.bincount(cols, weights=amp * gl, minlength=k)
-        self._tgt[:k, 1] += np.bincount(cols, weights=amp * gr, minlength=k)
+        for ch, g in ((0, gl), (1, gr)):
+            w = amp * g
+            if np.iscomplexobj(w):
+                self._tgt[:k, ch] += np.bincount(cols, weights=w.real, minlength=k)
+                self._tgt[:k, ch] += 1j * np.bincount(cols, weights=w.imag, minlength=k)
+            else:
+                self._tgt[:k, ch] += np.bincount(cols, weights=w, minlength=k)
 
     def _lookup(self, q: np.ndarray) -> np.ndarray | None:
         """Oscillator index per quantised frequency (-1 = no room), or None if any is unknown."""
@@ -282,6 +310,36 @@ class AudioEngine:
         self._ids = {int(q): j for j, q in enumerate(self._qkey[:new_k])}
         self._sorted = None
 
+    # --- volume and fades ----------------------------------------------------------------------
+    def set_output_gain(self, gain: float, ramp_ms: float = 50.0) -> None:
+        """Glide the output gain (linear, applied after voices and earcons, before the limiter)
+        to ``gain`` over ``ramp_ms``: volume steps, fades to silence and back. The limiter's
+        ceiling still caps whatever the gain."""
+        if not (math.isfinite(gain) and 0.0 <= gain <= 16.0):
+            raise ParameterError(f"output gain {gain!r} is not allowed: must be within 0..16")
+        samples = max(1.0, ramp_ms * 1e-3 * self.sr)
+        self._out_target = float(gain)
+        self._out_step = (self._out_target - self._out_gain) / samples
+
+    @property
+    def output_gain(self) -> float:
+        return self._out_gain
+
+    def _apply_output_gain(self, n: int, out: np.ndarray) -> None:
+        g0, step, target = self._out_gain, self._out_step, self._out_target
+        if step == 0.0:
+            if g0 != 1.0:
+                out *= g0
+            return
+        env = np.multiply(self._out_ramp[:n], step, out=self._out_env[:n])
+        env += g0
+        np.clip(env, min(g0, target), max(g0, target), out=env)
+        out[:, 0] *= env
+        out[:, 1] *= env
+        self._out_gain = float(env[-1])
+        if self._out_gain == target:
+            self._out_step = 0.0
+
     # --- events -----------------------------------------------------------------------------------
     def play_event(self, event: Event) -> None:
         """Start the event's earcon at the next rendered sample (positioned by data['azimuth_deg'])."""
@@ -291,8 +349,8 @@ class AudioEngine:
         wave = self._earcon_cache.get(key)
         if wave is None:
             mono = earcon_waveform(event, self.sr) * (self._ref * 10.0 ** (self.params.earcon_gain_db / 20.0))
-            gl, gr = pan_gains(self.params, np.array([az]))
-            wave = np.stack([mono * gl[0], mono * gr[0]], axis=1).astype(np.float32)
+            gl, gr = pan_gains(self.params, np.array([az]), np.array([1000.0]))
+            wave = np.stack([mono * abs(gl[0]), mono * abs(gr[0])], axis=1).astype(np.float32)
             self._earcon_cache[key] = wave
         self._earcons.append([wave, 0])
 
@@ -312,16 +370,18 @@ class AudioEngine:
             self._ramp_left = max(0, self._ramp_left - n)
         if self._earcons:
             self._mix_earcons(n, out)
+        if self._out_gain != 1.0 or self._out_step != 0.0:
+            self._apply_output_gain(n, out)
         self._limit(n, out)
         return out
 
     def _weights(self, k: int, gains: np.ndarray, col: int) -> None:
         """Rows 2j, 2j+1 of W[:, col:col+2] = Im, Re of phasor_j · gain_j (per channel), so that
-        E[:, :2k] @ W = Σ_j gain_j · Im(phasor_j · exp(iω_j n)) = Σ_j gain_j · sin(ω_j n + φ_j)."""
-        ph = self._phase[:k]
+        E[:, :2k] @ W = Σ_j Im(gain_j · phasor_j · exp(iω_j n)) = Σ_j |gain_j|·sin(ω_j n + φ_j + arg gain_j)."""
+        pg = np.multiply(self._phase[:k, None], gains, out=self._pg[:k])
         w = self._w[: 2 * k, col:col + 2]
-        np.multiply(ph.imag[:, None], gains, out=w[0::2], casting="unsafe")
-        np.multiply(ph.real[:, None], gains, out=w[1::2], casting="unsafe")
+        np.copyto(w[0::2], pg.imag, casting="unsafe")
+        np.copyto(w[1::2], pg.real, casting="unsafe")
 
     def _synth(self, n: int, k: int, out: np.ndarray) -> None:
         w = self._w[: 2 * k]

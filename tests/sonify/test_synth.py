@@ -145,3 +145,34 @@ def test_peak_never_exceeds_the_ceiling(frames, ceiling):
         for _ in range(3):
             peak = max(peak, float(np.abs(e.render(800)).max()))
     assert peak <= 10 ** (ceiling / 20) * (1 + 1e-6)
+
+
+def test_output_gain_fades_smoothly_and_the_ceiling_still_caps():
+    e = AudioEngine(AudioParams(), block=480)
+    e.set_cues(Cues(0, [Voice("a", 500.0, 1.0, -90)]))
+    for _ in range(10):
+        e.render(480)
+    e.set_output_gain(0.0, ramp_ms=100.0)
+    x = np.concatenate([e.render(480).copy() for _ in range(12)])[:, 0]
+    env = np.abs(x).reshape(-1, 96).max(axis=1)
+    assert np.all(np.diff(env) <= 1e-6) and env[-1] == 0.0
+    assert np.abs(x[4800:]).max() == 0.0  # silent after 100 ms
+    e.set_output_gain(16.0, ramp_ms=10.0)
+    y = np.concatenate([e.render(480).copy() for _ in range(10)])
+    assert np.abs(y).max() <= 10 ** (-6 / 20) + 1e-7
+
+
+def test_itd_ild_law_delays_the_far_ear():
+    from sonify.binaural import woodworth_itd_s
+
+    e = AudioEngine(AudioParams(pan_law="itd_ild"), block=4800)
+    e.set_cues(Cues(0, [Voice("a", 150.0, 1.0, 40.0, timbre="harmonic")]))
+    x = np.concatenate([e.render(4800).copy() for _ in range(6)])[4800:]
+    left, right = x[:, 0], x[:, 1]
+    up = 16
+    cc = np.fft.irfft(np.fft.rfft(left) * np.conj(np.fft.rfft(right)), len(left) * up)
+    window = int(0.001 * SR * up)  # search lags within ±1 ms (one 150 Hz period is 6.7 ms)
+    lags = np.r_[np.arange(0, window), np.arange(-window, 0)]
+    lag = lags[np.argmax(np.r_[cc[:window], cc[-window:]])] / up / SR
+    assert lag == pytest.approx(woodworth_itd_s(40.0), abs=20e-6)
+    assert rms_db(right) > rms_db(left)
