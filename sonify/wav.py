@@ -2,7 +2,9 @@
 
 soundfile's PCM subtypes clip silently, so the peak is checked here before anything is written;
 more than two channels go to WAVEX (channel mask); long metadata goes to the JSON sidecar
-(soundfile's INFO strings over 2 KB come back empty).
+(soundfile's INFO strings over 2 KB come back empty). libsndfile adds a PEAK chunk with a wall-clock
+timestamp to FLOAT files, so two renders a second apart differed in bytes: it is switched off,
+which makes the same input give byte-identical files whenever it is rendered.
 """
 
 from __future__ import annotations
@@ -50,10 +52,22 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
     fmt = "WAVEX" if audio.shape[1] > 2 else "WAV"
     targets = [path] + ([sidecar_path(path)] if sidecar is not None else [])
     with atomic_paths(*targets) as temps:
-        sf.write(str(temps[0]), audio, sample_rate, subtype=subtype, format=fmt)
+        _write_samples(temps[0], audio, sample_rate, subtype, fmt)
         if sidecar is not None:
             temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
                                 encoding="utf-8")
+
+
+_SFC_SET_ADD_PEAK_CHUNK = 0x1050  # libsndfile's sf_command; SF_FALSE turns the PEAK chunk off
+
+
+def _write_samples(path, audio: np.ndarray, sample_rate: int, subtype: str, fmt: str) -> None:
+    """sf.write without the PEAK chunk (its timestamp made identical renders differ in bytes)."""
+    from soundfile import _ffi, _snd
+
+    with sf.SoundFile(str(path), "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
+        _snd.sf_command(f._file, _SFC_SET_ADD_PEAK_CHUNK, _ffi.NULL, 0)
+        f.write(audio)
 
 
 def _jsonable(value: Any) -> Any:
