@@ -55,10 +55,50 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("encoders", help="list the registered encoders")
 
+    _add_stimuli_parsers(sub)
+
     p = sub.add_parser("bench", help="measure rendering speed against naive baselines in the same run")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--seconds", type=float, default=60.0, help="length of the benchmark timeline (default 60)")
     return parser
+
+
+def _add_stimuli_parsers(sub) -> None:
+    p = sub.add_parser("stimuli", help="render a trial table (or a shipped battery) to calibrated stimulus WAVs")
+    p.add_argument("table", nargs="?", help="trial table (.csv); see sonify.trials for the columns")
+    p.add_argument("-o", "--out", help="output folder (created if missing)")
+    p.add_argument("--battery", help="a shipped battery instead of a table; 'list' lists them")
+    p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default 1)")
+    p.add_argument("--calibration", help="headphone calibration JSON (dB SPL at 0 dBFS per channel)")
+    p.add_argument("--ceiling-spl", type=float, default=80.0,
+                   help="refuse stimuli louder than this, dB SPL (default 80: ITU-T H.870, 40 h/week)")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format")
+    p.add_argument("--png", action="store_true", help="also draw each trial's grid and cue map to ID.png")
+    p.add_argument("--sheet", help="one contact sheet PNG of the whole batch")
+    p.add_argument("--progress", default="auto", choices=("auto", "bar", "plain", "none"),
+                   help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none")
+    p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
+    p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
+
+    p = sub.add_parser("trials", help="make or check trial tables")
+    tsub = p.add_subparsers(dest="trials_command", metavar="ACTION", parser_class=_Parser)
+    m = tsub.add_parser("make", help="a full-factorial trial table, blocked or shuffled, seeded")
+    m.add_argument("--factor", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="a factor and its levels, e.g. distance_m=0.3,1,2,3 (repeatable)")
+    m.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
+                   help="a column with the same value in every trial, e.g. elevation_deg=0 (repeatable)")
+    m.add_argument("--preset", default="visual-system", help="preset column unless a factor/const sets it")
+    m.add_argument("--reps", type=int, default=1, help="repetitions of the factorial (default 1)")
+    m.add_argument("--seed", type=int, default=0, help="seed for the shuffle and the per-trial seeds")
+    order = m.add_mutually_exclusive_group()
+    order.add_argument("--shuffle", action="store_true", help="shuffle all trials")
+    order.add_argument("--shuffle-blocks", action="store_true", help="keep repetitions as blocks, shuffle within each")
+    m.add_argument("--prefix", default="t", help="trial_id prefix (default t)")
+    m.add_argument("-o", "--out", required=True, help="output table (.csv)")
+    c = tsub.add_parser("check", help="check a trial table against its presets without rendering")
+    c.add_argument("table")
+    c.add_argument("--calibration", help="headphone calibration JSON")
+    c.add_argument("--ceiling-spl", type=float, default=80.0)
 
 
 # --- commands ---------------------------------------------------------------------------------------
@@ -214,8 +254,80 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _stimuli_options(args, out: str):
+    from sonify.levels import check_ceiling, load_calibration
+    from sonify.stimuli import Options
+
+    cal = load_calibration(args.calibration) if args.calibration else None
+    return Options(out_dir=Path(out), calibration=cal, ceiling_spl=check_ceiling(args.ceiling_spl),
+                   subtype=getattr(args, "subtype", "FLOAT"), png=getattr(args, "png", False),
+                   force=getattr(args, "force", False))
+
+
+def cmd_stimuli(args) -> int:
+    from sonify.stimuli import describe_batteries, load_trials, run_batch
+
+    if args.battery == "list":
+        for line in describe_batteries():
+            print(line)
+        return 0
+    if bool(args.table) == bool(args.battery):
+        raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
+    if not args.out:
+        raise SonifyError("sonify stimuli needs -o DIR (the output folder)")
+    if args.sheet and Path(args.sheet).parent.resolve() != Path(args.out).resolve():
+        _check_out(args.sheet, ".png", "--sheet")
+    elif args.sheet and not args.sheet.lower().endswith(".png"):
+        raise SonifyError(f"{args.sheet}: --sheet must end in .png")
+    opts = _stimuli_options(args, args.out)
+    trials, name = load_trials(args.table, args.battery, args.limit)
+    res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
+                    sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
+    cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling {opts.ceiling_spl:g} dB SPL"
+    limited = sum(1 for r in res.rows if r["limited_blocks"])
+    print(f"{res.total} trials from {name}: {res.rendered} rendered, {res.unchanged} unchanged, "
+          f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "
+          f"({res.seconds:.1f} s)")
+    if res.failures:
+        raise SonifyError(f"{len(res.failures)} of {res.total} trials failed; first: {res.failures[0]}")
+    return 0
+
+
+def cmd_trials(args) -> int:
+    from sonify.files import atomic_paths
+    from sonify.trials import make_trials, parse_factor, parse_table, rows_to_csv
+
+    if args.trials_command == "make":
+        out = _check_out(args.out, ".csv", "the trial table")
+        factors = [parse_factor(f) for f in args.factor]
+        consts = []
+        for text in args.const:
+            k, sep, v = text.partition("=")
+            if not sep or not k.strip() or not v.strip():
+                raise SonifyError(f"--const {text!r}: expected NAME=VALUE")
+            consts.append((k.strip(), v.strip()))
+        order = "shuffled" if args.shuffle else "shuffled-blocks" if args.shuffle_blocks else "blocked"
+        header, rows = make_trials(factors, reps=args.reps, seed=args.seed, order=order, constants=consts,
+                                   preset=args.preset, prefix=args.prefix)
+        with atomic_paths(out) as (tmp,):
+            tmp.write_text(rows_to_csv(header, rows), encoding="utf-8")
+        print(f"wrote {out} ({len(rows)} trials: {' x '.join(str(len(v)) for _, v in factors)} x {args.reps} reps, "
+              f"{order}, seed {args.seed})")
+        return 0
+    if args.trials_command == "check":
+        from sonify.stimuli import prepare
+
+        opts = _stimuli_options(args, ".")
+        trials = parse_table(args.table)
+        for t in trials:
+            prepare(t, opts)
+        print(f"ok: {args.table} ({len(trials)} trials)")
+        return 0
+    raise SonifyError("sonify trials needs an action: make or check")
+
+
 COMMANDS = {"demo": cmd_demo, "render": cmd_render, "presets": cmd_presets, "encoders": cmd_encoders,
-            "bench": cmd_bench}
+            "bench": cmd_bench, "stimuli": cmd_stimuli, "trials": cmd_trials}
 
 
 def main(argv: list[str] | None = None) -> int:

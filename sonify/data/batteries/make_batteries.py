@@ -1,0 +1,23 @@
+"""Regenerates the battery tables here: PYTHONPATH=. python sonify/data/batteries/make_batteries.py"""
+import math
+from sonify.trials import make_trials, rows_to_csv
+from sonify.grid import cell_angles_deg
+az = [round(float(a), 3) for a in cell_angles_deg(16, 60.0)]
+el = [round(float(-a), 3) + 0.0 for a in cell_angles_deg(15, 45.0)]  # row 0 (top) first
+A8, E7 = az[8], el[7]
+common = [("ramp_ms", "10")]
+def write(name, factors, consts, prefix, reps=1, order="blocked", preset="visual-system", seed=0):
+    h, rows = make_trials(factors, reps=reps, seed=seed, order=order, constants=consts, preset=preset, prefix=prefix)
+    open(f"sonify/data/batteries/{name}.csv", "w").write(rows_to_csv(h, rows))
+    print(name, len(rows))
+s = lambda xs: [f"{x:g}" for x in xs]
+write("visual-system-distance", [("distance_m", s([0.3, 0.5, 0.75, 1, 1.5, 2, 2.5, 3]))],
+      [("azimuth_deg", f"{A8:g}"), ("elevation_deg", f"{E7:g}"), ("duration_s", "1")] + common, "dist-")
+write("visual-system-vertical", [("elevation_deg", s(el))],
+      [("azimuth_deg", f"{A8:g}"), ("distance_m", "1"), ("duration_s", "1")] + common, "vert-")
+write("visual-system-horizontal", [("azimuth_deg", s(az))],
+      [("elevation_deg", f"{E7:g}"), ("distance_m", "1"), ("duration_s", "1")] + common, "horiz-")
+write("visual-system-combined", [("distance_m", s([0.5, 1.5, 3])), ("elevation_deg", s([el[i] for i in (1, 4, 7, 10, 13)])),
+      ("azimuth_deg", s([az[i] for i in (1, 4, 8, 11, 14)]))], [("duration_s", "2")] + common, "comb-")
+write("varde-belt-training", [("belt_pattern", ["left", "centre", "right", "blocked"]), ("distance_m", ["1.2", "2.5", "4.5"])],
+      [("duration_s", "2")] + common, "belt-", reps=3, order="shuffled", preset="varde-belt", seed=4)
