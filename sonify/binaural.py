@@ -40,14 +40,22 @@ def _shadow(freq_hz: np.ndarray, angle_from_ear_deg: np.ndarray, radius_m: float
     return np.abs((1 + 1j * alpha * w / (2 * w0)) / (1 + 1j * w / (2 * w0)))
 
 
+def _angle_between(az_deg: np.ndarray, ear_deg: float) -> np.ndarray:
+    """Great-circle angle (0..180 deg) between a source azimuth and an ear on the horizontal plane.
+    (A plain |az - ear| ran past 180 deg for sources behind the head: at -170 deg the right ear's
+    angle came out 260 instead of 100 deg, and the head shadow was that of a source in front.)"""
+    d = np.mod(np.asarray(az_deg, dtype=np.float64) - ear_deg + 180.0, 360.0) - 180.0
+    return np.abs(d)
+
+
 def itd_ild_gains(azimuth_deg: np.ndarray, freq_hz: np.ndarray, radius_m: float = HEAD_RADIUS_M,
                   c_mps: float = SPEED_OF_SOUND_MPS) -> tuple[np.ndarray, np.ndarray]:
     """Complex (left, right) gains for tones at ``freq_hz`` from ``azimuth_deg`` (negative = left)."""
     az = np.asarray(azimuth_deg, dtype=np.float64)
     f = np.asarray(freq_hz, dtype=np.float64)
     centre = _shadow(f, np.full_like(az, 90.0), radius_m, c_mps)
-    left = _shadow(f, np.abs(az + 90.0), radius_m, c_mps) / centre / np.sqrt(2)
-    right = _shadow(f, np.abs(az - 90.0), radius_m, c_mps) / centre / np.sqrt(2)
+    left = _shadow(f, _angle_between(az, -90.0), radius_m, c_mps) / centre / np.sqrt(2)
+    right = _shadow(f, _angle_between(az, 90.0), radius_m, c_mps) / centre / np.sqrt(2)
     itd = woodworth_itd_s(az, radius_m, c_mps)
     phase = -2j * np.pi * f
     left = left * np.exp(phase * np.maximum(itd, 0.0))
