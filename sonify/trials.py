@@ -9,8 +9,9 @@ Columns (header row required; empty cells mean "not given"; column order free):
   - an **object** in an empty scene: ``azimuth_deg`` (negative = left), ``elevation_deg``
     (positive = up), both relative to the preset camera's optical axis, and ``distance_m`` (the
     depth of its front face along that axis: what a stereo camera measures and the encoder maps to
-    loudness); optional ``size_m`` (edge of the square face; default half the cell it lands in, so
-    it sounds as exactly one cell), ``approach_mps`` (speed towards the walker, along the ground)
+    loudness); optional ``size_m`` (edge of the square face; by default the object is half the size
+    of the cell the angles fall in and sits at its centre, so it sounds as exactly that cell),
+    ``approach_mps`` (speed towards the walker, along the ground)
     and ``lateral_mps`` (speed to the right);
   - ``scene``: a scene file (``.toml``); ``grid``: a grid file (``.npz``);
   - a **stereo pair**: ``left``, ``right`` and optionally ``calib`` (image and calibration files);
