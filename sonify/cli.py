@@ -158,7 +158,7 @@ def cmd_demo(args) -> int:
 
 def cmd_presets(args) -> int:
     import presets as shipped
-    from sonify.params import describe, to_table
+    from sonify.params import describe, format_value, to_table
     from sonify.pipeline import resolve
     from sonify.presets import load_preset
 
@@ -181,7 +181,7 @@ def cmd_presets(args) -> int:
         values = to_table(obj)
         for name, kind, _default, limits in describe(type(obj)):
             extra = f"  ({kind}; {limits})" if limits else f"  ({kind})"
-            print(f"  {name} = {values[name]!r}{extra}")
+            print(f"  {name} = {format_value(values[name])}{extra}")
     return 0
 
 

@@ -40,13 +40,14 @@ def param(default: Any, *, min: float | None = None, max: float | None = None,
     return dataclasses.field(default=default, metadata=meta)
 
 
-def _fmt(value: Any) -> str:
+def format_value(value: Any) -> str:
+    """A value as it would be written in TOML (true, 'text', [1, 2])."""
     if isinstance(value, str):
         return repr(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
     return str(value)
 
 
@@ -67,14 +68,14 @@ def _type_name(kind: Any) -> str:
     origin = typing.get_origin(kind)
     if origin is tuple:
         inner = typing.get_args(kind)[0]
-        return f"a list of {_type_name(inner)}s"
+        return "a list of " + {bool: "true/false values", int: "integers", float: "numbers", str: "strings"}.get(inner, str(inner))
     return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}.get(kind, str(kind))
 
 
 def _limits_text(meta: Mapping[str, Any]) -> str:
     parts = []
     if meta.get("choices") is not None:
-        parts.append("one of " + ", ".join(_fmt(c) for c in meta["choices"]))
+        parts.append("one of " + ", ".join(format_value(c) for c in meta["choices"]))
     for key, op in (("gt", ">"), ("min", ">="), ("lt", "<"), ("max", "<=")):
         if meta.get(key) is not None:
             parts.append(f"{op} {meta[key]}")
@@ -98,7 +99,7 @@ def _in_limits(value: Any, meta: Mapping[str, Any]) -> bool:
 def coerce(f: dataclasses.Field, kind: Any, value: Any, where: str) -> Any:
     """Check ``value`` against field ``f`` of type ``kind``; return it in the field's Python type."""
     meta = f.metadata
-    bad = f"{where}: {f.name} = {_fmt(value)} is not allowed: must be "
+    bad = f"{where}: {f.name} = {format_value(value)} is not allowed: must be "
     if typing.get_origin(kind) is tuple:
         inner = typing.get_args(kind)[0]
         if not isinstance(value, (list, tuple)):

@@ -50,10 +50,22 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
     fmt = "WAVEX" if audio.shape[1] > 2 else "WAV"
     targets = [path] + ([sidecar_path(path)] if sidecar is not None else [])
     with atomic_paths(*targets) as temps:
-        sf.write(str(temps[0]), audio, sample_rate, subtype=subtype, format=fmt)
+        with sf.SoundFile(str(temps[0]), "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
+            _no_peak_chunk(f)
+            f.write(audio)
         if sidecar is not None:
             temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
                                 encoding="utf-8")
+
+
+#: libsndfile's SFC_SET_ADD_PEAK_CHUNK (sndfile.h); python-soundfile does not name it.
+_SFC_SET_ADD_PEAK_CHUNK = 0x1050
+
+
+def _no_peak_chunk(f: sf.SoundFile) -> None:
+    """libsndfile adds a PEAK chunk with a wall-clock timestamp to float WAVs, so two renders of
+    the same input would differ in their header bytes. Turn it off (the sidecar has the peak)."""
+    sf._snd.sf_command(f._file, _SFC_SET_ADD_PEAK_CHUNK, sf._ffi.NULL, 0)
 
 
 def _jsonable(value: Any) -> Any:

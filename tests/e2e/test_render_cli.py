@@ -75,7 +75,10 @@ def test_nearest_voice_is_not_touched_by_the_limiter(tmp_path, run_cli):
 
 
 def test_same_input_renders_byte_identical_files(tmp_path, run_cli):
+    import time
+
     for name in ("a", "b"):
+        time.sleep(1.1 if name == "b" else 0)  # a timestamp in the header would now differ
         assert run_cli("render", "samples/scenes/street.toml", "-o", tmp_path / f"{name}.wav", "--duration", "3")[0] == 0
     assert (tmp_path / "a.wav").read_bytes() == (tmp_path / "b.wav").read_bytes()
 
