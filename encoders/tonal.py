@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from encoders.base import Encoder
-from sonify.cues import Cues, Event, VoiceArrays
+from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
@@ -117,21 +117,21 @@ class TonalEncoder(Encoder):
         super().__init__(params)
         self._layout: tuple | None = None
 
-    def _cells(self, grid: DepthGrid):
-        """Per-cell constants (frequency, azimuth, elevation, keys), cached per grid geometry."""
-        layout = (grid.shape, grid.hfov_deg, grid.vfov_deg)
-        if self._layout is None or self._layout[0] != layout:
+    def _cells(self, grid: DepthGrid) -> VoiceLayout:
+        """One possible voice per cell (frequency by row, direction by cell), cached per geometry."""
+        geometry = (grid.shape, grid.hfov_deg, grid.vfov_deg)
+        if self._layout is None or self._layout[0] != geometry:
             rows, cols = grid.shape
-            freq = np.repeat(row_frequencies(self.params, rows), cols)
-            az = np.tile(grid.azimuths_deg(), rows)
-            el = np.repeat(grid.elevations_deg(), cols)
-            keys = [("cell", r, c) for r in range(rows) for c in range(cols)]
-            self._layout = (layout, freq, az, el, keys)
-        return self._layout[1:]
+            layout = VoiceLayout([("cell", r, c) for r in range(rows) for c in range(cols)],
+                                 np.repeat(row_frequencies(self.params, rows), cols),
+                                 np.tile(grid.azimuths_deg(), rows), np.repeat(grid.elevations_deg(), cols),
+                                 self.params.timbre)
+            self._layout = (geometry, layout)
+        return self._layout[1]
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
-        freq, az, el, keys = self._cells(grid)
+        layout = self._cells(grid)
         d = grid.distance.reshape(-1)
         amp = 10.0 ** (level_db(p, d) / 20.0)
         if p.confidence_weight:
@@ -150,8 +150,7 @@ class TonalEncoder(Encoder):
         else:
             state.pop("no_depth_t", None)
         state["unknown_cells"] = int(np.count_nonzero(grid.unknown))
-        bank = VoiceArrays([keys[i] for i in on], freq[on], amp[on], az[on], el[on], p.timbre)
-        return Cues(grid.t, bank, None, events)
+        return Cues(grid.t, VoiceArrays.from_layout(layout, on, amp[on]), None, events)
 
 
 def nearest_octave_name(freq_hz: float, a4_hz: float = 440.0) -> str:

@@ -87,12 +87,13 @@ class VoiceArrays:
     """Many voices as columns (what an encoder with hundreds of cells returns, and what the audio
     engine consumes without building one object per cell). Same units as :class:`Voice`."""
 
-    __slots__ = ("keys", "freq_hz", "gain", "azimuth_deg", "elevation_deg", "timbre")
+    __slots__ = ("_keys", "freq_hz", "gain", "azimuth_deg", "elevation_deg", "timbre", "layout", "index")
 
     def __init__(self, keys: Sequence[Hashable], freq_hz, gain, azimuth_deg, elevation_deg=None,
                  timbre: str | Sequence[str] = "sine") -> None:
         n = len(keys)
-        self.keys = tuple(keys)
+        self.layout = self.index = None
+        self._keys = tuple(keys)
         self.freq_hz = np.asarray(freq_hz, dtype=np.float64).reshape(n)
         self.gain = np.asarray(gain, dtype=np.float64).reshape(n)
         self.azimuth_deg = np.asarray(azimuth_deg, dtype=np.float64).reshape(n)
@@ -101,7 +102,7 @@ class VoiceArrays:
         self.timbre = timbre if isinstance(timbre, str) else tuple(timbre)
         if not isinstance(self.timbre, str) and len(self.timbre) != n:
             raise ParameterError("VoiceArrays: one timbre, or one per voice")
-        if len(set(self.keys)) != n:
+        if len(set(self._keys)) != n:
             raise ParameterError("Cues: two voices share one key; a key names one continuous sound")
         if n and not (np.all(np.isfinite(self.freq_hz)) and self.freq_hz.min() > 0):
             raise ParameterError("VoiceArrays: freq_hz must be positive numbers")
@@ -112,8 +113,34 @@ class VoiceArrays:
         if n and not (np.all(np.isfinite(self.elevation_deg)) and np.abs(self.elevation_deg).max() <= 90):
             raise ParameterError("VoiceArrays: elevation_deg must be in -90..90")
 
+    @property
+    def keys(self) -> tuple:
+        if self._keys is None:
+            all_keys = self.layout.keys
+            self._keys = tuple(all_keys[i] for i in self.index.tolist())
+        return self._keys
+
     def __len__(self) -> int:
-        return len(self.keys)
+        return len(self.gain)
+
+    @staticmethod
+    def from_layout(layout: "VoiceLayout", index, gain) -> "VoiceArrays":
+        """The voices ``index`` of a fixed layout at linear ``gain``: the fast way for encoders
+        whose voices come from a fixed set (one per cell). Only the gains are checked per frame."""
+        index = np.asarray(index, dtype=np.intp).reshape(-1)
+        gain = np.asarray(gain, dtype=np.float64).reshape(-1)
+        if len(gain) != len(index):
+            raise ParameterError("VoiceArrays.from_layout: one gain per index")
+        if len(index) and (index.min() < 0 or index.max() >= len(layout.freq_hz)):
+            raise ParameterError("VoiceArrays.from_layout: index outside the layout")
+        if len(gain) and not (np.all(np.isfinite(gain)) and gain.min() >= 0):
+            raise ParameterError("VoiceArrays: gain must be >= 0")
+        v = VoiceArrays.__new__(VoiceArrays)
+        v.layout, v.index, v._keys, v.gain, v.timbre = layout, index, None, gain, layout.timbre
+        v.freq_hz = layout.freq_hz[index]
+        v.azimuth_deg = layout.azimuth_deg[index]
+        v.elevation_deg = layout.elevation_deg[index]
+        return v
 
     def timbre_of(self, i: int) -> str:
         return self.timbre if isinstance(self.timbre, str) else self.timbre[i]
@@ -128,6 +155,24 @@ class VoiceArrays:
         return tuple(Voice(k, float(f), float(g), float(a), float(e), self.timbre_of(i))
                      for i, (k, f, g, a, e) in enumerate(zip(self.keys, self.freq_hz, self.gain,
                                                             self.azimuth_deg, self.elevation_deg)))
+
+
+class VoiceLayout:
+    """A fixed set of possible voices (typically one per grid cell), checked once. A frame then
+    names only which of them sound and how loud (:meth:`VoiceArrays.from_layout`), and the audio
+    engine caches its per-voice work (pan gains, oscillator lookup) per layout."""
+
+    __slots__ = ("keys", "freq_hz", "azimuth_deg", "elevation_deg", "timbre")
+
+    def __init__(self, keys: Sequence[Hashable], freq_hz, azimuth_deg, elevation_deg=None, timbre: str = "sine") -> None:
+        if not isinstance(timbre, str):
+            raise ParameterError("VoiceLayout: one timbre for the whole layout")
+        checked = VoiceArrays(keys, freq_hz, np.zeros(len(keys)), azimuth_deg, elevation_deg, timbre)
+        self.keys = checked.keys
+        self.freq_hz, self.azimuth_deg, self.elevation_deg = checked.freq_hz, checked.azimuth_deg, checked.elevation_deg
+        self.timbre = timbre
+        for a in (self.freq_hz, self.azimuth_deg, self.elevation_deg):
+            a.setflags(write=False)
 
 
 class Cues:

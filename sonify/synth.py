@@ -36,6 +36,8 @@ from sonify.cues import Cues, Event
 from sonify.errors import ParameterError
 from sonify.params import param
 
+#: Frames an oscillator stays allocated after falling silent (a pitch that returns reuses it).
+KEEP_SILENT_FRAMES = 16
 #: Samples over which the limiter holds its gain (see AudioEngine._limit).
 LIMIT_CHUNK = 32
 SAMPLE_RATES = (16000, 22050, 32000, 44100, 48000, 96000)
@@ -187,6 +189,9 @@ class AudioEngine:
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
         self._pg = np.zeros((kmax, 2), dtype=np.complex128)
         self._sorted: tuple[np.ndarray, np.ndarray] | None = None  # (sorted keys, oscillator index)
+        self._quiet = np.zeros(kmax, dtype=np.int64)  # consecutive silent frames per oscillator
+        self._version = 0  # changes whenever oscillators are added, moved or removed
+        self._layouts: dict[int, tuple] = {}
         self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
         self._out_target = 1.0
         self._out_step = 0.0          # change per sample while gliding
@@ -203,34 +208,89 @@ class AudioEngine:
         bank = cues.bank
         self._drop_silent()
         self._tgt[: self._k] = 0.0
-        if len(bank):
-            per_partial = p.pan_law == "itd_ild"
-            if not per_partial:
-                gl, gr = pan_gains(p, bank.azimuth_deg)
-            amp = bank.gain * self._ref
-            if isinstance(bank.timbre, str):
-                groups = [(bank.timbre, slice(None))]
-            else:
-                names = np.array(bank.timbre)
-                groups = [(t, names == t) for t in sorted(set(bank.timbre))]
-            for timbre, sel in groups:
-                if timbre not in _TIMBRE_PARTIALS:
-                    raise ParameterError(f"unknown timbre {timbre!r}; allowed: {', '.join(TIMBRES)}")
-                f0, a0, az0 = bank.freq_hz[sel], amp[sel], bank.azimuth_deg[sel]
-                if not per_partial:
-                    l0, r0 = gl[sel], gr[sel]
-                for h, a in _TIMBRE_PARTIALS[timbre]:
-                    f = f0 * h if h != 1 else f0
-                    if per_partial:
-                        l0, r0 = pan_gains(p, az0, f)
-                    ok = f < 0.45 * self.sr
-                    if ok.all():
-                        self._accumulate(f, a0 * a, l0, r0)
-                    elif ok.any():
-                        self._accumulate(f[ok], (a0 * a)[ok], l0[ok], r0[ok])
+        if not len(bank):
+            pass
+        elif bank.layout is not None and p.pan_law != "itd_ild":
+            self._accumulate_layout(bank)
+        else:
+            self._accumulate_bank(bank)
         self._ramp_left = self._ramp_len
         for ev in cues.events:
             self.play_event(ev)
+
+    def _accumulate_bank(self, bank) -> None:
+        """Voices given as plain columns: pan, expand into partials, pool by frequency."""
+        p = self.params
+        per_partial = p.pan_law == "itd_ild"  # a delay is a per-frequency phase
+        if not per_partial:
+            gl, gr = pan_gains(p, bank.azimuth_deg)
+        amp = bank.gain * self._ref
+        if isinstance(bank.timbre, str):
+            groups = [(bank.timbre, slice(None))]
+        else:
+            names = np.array(bank.timbre)
+            groups = [(t, names == t) for t in sorted(set(bank.timbre))]
+        for timbre, sel in groups:
+            if timbre not in _TIMBRE_PARTIALS:
+                raise ParameterError(f"unknown timbre {timbre!r}; allowed: {', '.join(TIMBRES)}")
+            f0, a0, az0 = bank.freq_hz[sel], amp[sel], bank.azimuth_deg[sel]
+            if not per_partial:
+                l0, r0 = gl[sel], gr[sel]
+            for h, a in _TIMBRE_PARTIALS[timbre]:
+                f = f0 * h if h != 1 else f0
+                if per_partial:
+                    l0, r0 = pan_gains(p, az0, f)
+                ok = f < 0.45 * self.sr
+                if ok.all():
+                    self._accumulate(f, a0 * a, l0, r0)
+                elif ok.any():
+                    self._accumulate(f[ok], (a0 * a)[ok], l0[ok], r0[ok])
+
+    def _accumulate_layout(self, bank) -> None:
+        """Voices drawn from a fixed layout: pan gains and each cell's partial pitches are cached
+        per layout; per frame only the sounding cells' gains are pooled (a few vector operations)."""
+        entry = self._layouts.get(id(bank.layout))
+        if entry is None or entry[0] is not bank.layout:
+            entry = self._layout_entry(bank.layout)
+        _, gl, gr, partials = entry
+        idx = bank.index
+        amp = bank.gain * self._ref
+        left, right = amp * gl[idx], amp * gr[idx]
+        for part in partials:
+            pitch_q, cell_pitch, nyquist_ok, a, cols_cache = part
+            if cols_cache[0] != self._version:
+                cols_cache[1] = np.array([self._ids.get(q, -1) for q in pitch_q.tolist()], dtype=np.intp)
+                cols_cache[0] = self._version
+            pitch = cell_pitch[idx]
+            cols = cols_cache[1][pitch]
+            if (cols < 0).any():  # pitches without an oscillator yet (or no room): make them
+                for u in np.unique(pitch[cols < 0]).tolist():
+                    if self._new_oscillator(int(pitch_q[u])) < 0:
+                        break
+                cols_cache[1] = np.array([self._ids.get(q, -1) for q in pitch_q.tolist()], dtype=np.intp)
+                cols_cache[0] = self._version
+                cols = cols_cache[1][pitch]
+            ok = nyquist_ok[idx] & (cols >= 0)
+            k = self._k
+            if ok.all():
+                self._tgt[:k, 0] += np.bincount(cols, weights=left * a, minlength=k)
+                self._tgt[:k, 1] += np.bincount(cols, weights=right * a, minlength=k)
+            else:
+                self._tgt[:k, 0] += np.bincount(cols[ok], weights=(left * a)[ok], minlength=k)
+                self._tgt[:k, 1] += np.bincount(cols[ok], weights=(right * a)[ok], minlength=k)
+
+    def _layout_entry(self, layout):
+        if self._layouts and len(self._layouts) >= 8:
+            self._layouts.clear()
+        gl, gr = pan_gains(self.params, layout.azimuth_deg)
+        partials = []
+        for h, a in _TIMBRE_PARTIALS[layout.timbre]:
+            q = np.rint(layout.freq_hz * h * 1000.0).astype(np.int64)
+            pitch_q, cell_pitch = np.unique(q, return_inverse=True)
+            partials.append((pitch_q, cell_pitch, layout.freq_hz * h < 0.45 * self.sr, a, [-1, None]))
+        entry = (layout, gl, gr, partials)
+        self._layouts[id(layout)] = entry
+        return entry
 
     def _accumulate(self, f: np.ndarray, amp: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> None:
         """Add voices to their oscillators' targets; voices of one frequency (1 mHz) share one."""
@@ -241,7 +301,7 @@ class AudioEngine:
                 if key not in self._ids:
                     self._new_oscillator(key)
             self._sorted = None
-            cols = self._lookup(q)
+            cols = self._lookup(q, final=True)
         ok = cols >= 0  # beyond capacity a pitch is dropped rather than stalling the audio
         if not ok.all():
             cols, amp, gl, gr = cols[ok], amp[ok], gl[ok], gr[ok]
@@ -254,19 +314,21 @@ class AudioEngine:
             else:
                 self._tgt[:k, ch] += np.bincount(cols, weights=w, minlength=k)
 
-    def _lookup(self, q: np.ndarray) -> np.ndarray | None:
-        """Oscillator index per quantised frequency (-1 = no room), or None if any is unknown."""
+    def _lookup(self, q: np.ndarray, final: bool = False) -> np.ndarray | None:
+        """Oscillator index per quantised frequency (-1 = none), or None if any is unknown and
+        there is room to create it (unless ``final``)."""
         if self._sorted is None:
             order = np.argsort(self._qkey[: self._k], kind="stable")
             self._sorted = (self._qkey[: self._k][order], order)
         keys, order = self._sorted
+        room = self._k < self.params.max_oscillators and not final
         if not len(keys):
-            return None if len(q) and self._k < self.params.max_oscillators else np.full(len(q), -1)
+            return None if len(q) and room else np.full(len(q), -1, dtype=np.intp)
         idx = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
         found = keys[idx] == q
         if found.all():
             return order[idx]
-        if self._k < self.params.max_oscillators:
+        if room:
             return None
         return np.where(found, order[idx], -1)
 
@@ -286,22 +348,31 @@ class AudioEngine:
         self._advance[col] = complex(math.cos(w * self.block), math.sin(w * self.block))
         self._cur[col] = 0.0
         self._tgt[col] = 0.0
+        self._quiet[col] = 0
         self._ids[key] = col
+        self._version += 1
         return col
 
     def _drop_silent(self) -> None:
-        """Free oscillators that have faded out, keeping the active ones contiguous."""
+        """Free oscillators that have been silent for ``KEEP_SILENT_FRAMES`` frames (a pitch that
+        comes back soon keeps its table column), keeping the active ones contiguous."""
         k = self._k
         if not k:
             return
         silent = ~(self._cur[:k].any(axis=1) | self._tgt[:k].any(axis=1))
-        if not silent.any():
+        quiet = self._quiet[:k]
+        quiet += 1
+        quiet[~silent] = 0
+        if k > self.params.max_oscillators * 3 // 4:  # running out of room: no grace period
+            quiet[silent] = KEEP_SILENT_FRAMES
+        stale = quiet >= KEEP_SILENT_FRAMES
+        if not stale.any():
             return
-        new_k = k - int(silent.sum())
-        holes = np.flatnonzero(silent[:new_k])          # silent slots that stay in range
-        movers = np.flatnonzero(~silent[new_k:]) + new_k  # live slots that fall out of range
+        new_k = k - int(stale.sum())
+        holes = np.flatnonzero(stale[:new_k])           # stale slots that stay in range
+        movers = np.flatnonzero(~stale[new_k:]) + new_k  # live slots that fall out of range
         if len(holes):
-            for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt):
+            for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt, self._quiet):
                 arr[holes] = arr[movers]
             for h, m in zip(holes.tolist(), movers.tolist()):
                 self._e[:, 2 * h:2 * h + 2] = self._e[:, 2 * m:2 * m + 2]
@@ -309,6 +380,7 @@ class AudioEngine:
         self._k = new_k
         self._ids = {int(q): j for j, q in enumerate(self._qkey[:new_k])}
         self._sorted = None
+        self._version += 1
 
     # --- volume and fades ----------------------------------------------------------------------
     def set_output_gain(self, gain: float, ramp_ms: float = 50.0) -> None:
