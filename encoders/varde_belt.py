@@ -82,7 +82,7 @@ class VardeBeltParams:
         for i, a in enumerate(names):
             for b in names[i + 1:]:
                 if regions_overlap(regions[a], regions[b]):
-                    raise ParameterError(f"{a} = {list(regions[a])} overlaps {b} = {list(regions[b])}: "
+                    raise ParameterError(f"{a} = {_r(regions[a])} overlaps {b} = {_r(regions[b])}: "
                                          "regions must not overlap")
         check_table(self.distances_m, self.duties)
         if self.mode_far_m <= self.mode_near_m:
@@ -180,6 +180,10 @@ class VardeBeltEncoder(Encoder):
                 duty[half:] = level
         state["distances"] = dict(dist)
         return Cues(grid.t, (), HapticFrame(tuple(duty), None, "linear"), events)
+
+
+def _r(region) -> list:
+    return [round(v, 4) for v in region]
 
 
 def _json_m(d: float):
