@@ -224,3 +224,17 @@ def test_encoder_outputs_linear_haptic_frames_only():
     c = enc.encode(scene_at("free-left", 2.0).grid(12, 16), enc.new_state())
     assert isinstance(c.haptic, HapticFrame) and c.haptic.layout == "linear" and c.haptic.motors == 4
     assert len(c.bank) == 0
+
+
+def test_shipped_belt_table_kicks_the_low_duty_and_keeps_the_mean(tmp_path):
+    """With the preset's [belt] (ERM kick 20 ms below 50 %), 25 % starts with a kick, then holds."""
+    t = read_toml(ROOT / "presets" / "varde-belt.toml")
+    belt = build(BeltParams, t["belt"], "varde-belt.toml [belt]")
+    enc_params = build(VardeBeltParams, t["encoder"], "varde-belt.toml [encoder]")
+    sched, _ = run(scene_at("free-right", 4.5), enc_params, belt=belt)
+    back = BeltSchedule.read_csv(sched.write_csv(tmp_path / "k.csv"))
+    assert [(round(t, 3), m, d) for t, m, d in back.rows()] == [
+        (0.0, 0, 0.0), (0.0, 1, 0.0), (0.0, 2, 1.0), (0.0, 3, 1.0), (0.02, 2, 0.25), (0.02, 3, 0.25),
+        (1.0, 2, 0.0), (1.0, 3, 0.0)]
+    x, sr = sf.read(sched.write_wav(tmp_path / "k.wav"), always_2d=True)
+    assert x[int(0.1 * sr): int(0.9 * sr)].mean(axis=0) == pytest.approx([0, 0, 0.25, 0.25], abs=0.01)
