@@ -72,6 +72,8 @@ class BeltParams:
     carrier_hz: float = param(250.0, gt=0, max=96000, doc="carrier frequency, Hz")
     level: float = param(1.0, gt=0, max=1, doc="WAV amplitude of duty 1 (full scale = 1)")
     subtype: str = param("PCM_16", choices=("PCM_16", "PCM_24", "FLOAT"), doc="WAV sample format")
+    channel_mask: int = param(0, min=0, max=0xFFFFFFFF,
+                              doc="WAVEX speaker mask; 0 = none: channel n is motor n, never routed to a speaker (LFE)")
 
     def validate(self) -> None:
         nyq = self.sample_rate / 2
@@ -229,6 +231,8 @@ class BeltSchedule:
                               format=fmt) as out:
                 for blk in self.iter_blocks(mode, sr):
                     out.write(_to_pcm(blk, p.subtype))
+            if fmt == "WAVEX":
+                _set_channel_mask(tmp, p.channel_mask)
             if sidecar is not None:
                 meta = {"wav": {"path": path.name, "mode": mode, "sample_rate": sr, "channels": self.motors,
                                 "channel_motor": list(range(self.motors)), "format": fmt, "subtype": p.subtype},
@@ -236,6 +240,19 @@ class BeltSchedule:
                 with atomic_path(path.with_suffix(".json")) as jtmp:
                     jtmp.write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
         return path
+
+
+def _set_channel_mask(path: Path, mask: int) -> None:
+    """Overwrite WAVEX's dwChannelMask (libsndfile writes speaker masks for 4 and 8 channels, e.g.
+    channel 3 = LFE, which a sound card may low-pass or route to a subwoofer)."""
+    with open(path, "r+b") as f:
+        head = f.read(4096)
+        i = head.find(b"fmt ", 12)
+        size = int.from_bytes(head[i + 4:i + 8], "little") if i >= 0 else 0
+        if i < 0 or size < 40 or head[i + 8:i + 10] != b"\xfe\xff":
+            raise ParameterError(f"{path}: not a WAVE_FORMAT_EXTENSIBLE file, cannot set its channel mask")
+        f.seek(i + 8 + 20)
+        f.write(int(mask).to_bytes(4, "little"))
 
 
 def _fmt_duty(d: float) -> str:

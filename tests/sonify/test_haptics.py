@@ -235,6 +235,11 @@ def test_one_channel_per_motor_wavex_above_two(tmp_path, motors, fmt):
     wav = steady((0.5,) * motors, seconds=0.2).write_wav(tmp_path / "m.wav")
     info = sf.info(wav)
     assert info.channels == motors and info.format == fmt and info.subtype == "PCM_16"
+    if fmt == "WAVEX":  # no speaker assignment: motor n is channel n, no LFE routing
+        head = wav.read_bytes()[:200]
+        i = head.index(b"fmt ")
+        assert int.from_bytes(head[i + 28:i + 32], "little") == 0
+    assert sf.read(wav, always_2d=True)[0].mean(axis=0) == pytest.approx([0.5] * motors, abs=0.01)
 
 
 def test_sidecar_json_and_subtypes(tmp_path):
