@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders._haptic import Alert, check_table, table_duty
+from encoders._haptic import Alert, check_table, relax, table_duty
 from encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -44,6 +44,7 @@ class LeChalParams:
     unknown_distance_m: float = param(1.5, gt=0, max=100, doc="a measured obstacle nearer than this overrides it")
     unknown_duty: float = param(0.6, gt=0, max=1, doc="duty of the unknown cue")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="pulse rate of the unknown cue (0 = steady)")
+    hysteresis_m: float = param(0.1, min=0, max=5, doc="intensity relaxes only this far past a table step")
     no_depth_fraction: float = param(1.0, gt=0, max=1)
     no_depth_repeat_s: float = param(2.0, min=0, max=60)
 
@@ -74,18 +75,22 @@ class LeChalEncoder(Encoder):
             in_corr = (d * inner[None, :] <= p.corridor_half_width_m) & (d < p.max_distance_m)
         sides = [np.ones(cols, bool)] if p.motors == 1 else [lo < 0, hi > 0]
         duty, pulse = [], []
-        for side in sides:
+        prev = state.get("duty") or [None] * len(sides)
+        duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
+        for k, side in enumerate(sides):
             hit = in_corr & side[None, :]
             near = float(np.min(d[hit])) if np.any(hit) else np.inf
             # unknown cells that could hide a corridor obstacle: those whose corridor reach is open
             reach = side & (inner * p.unknown_distance_m <= p.corridor_half_width_m)
             frac = float(unknown[:, reach].mean()) if np.any(reach) else 0.0
+            level = relax(prev[k], near, p.hysteresis_m, duty_of)
             if frac >= p.unknown_fraction and not near < p.unknown_distance_m:
-                duty.append(max(p.unknown_duty, float(table_duty(near, p.distances_m, p.duties, p.curve))))
+                duty.append(max(p.unknown_duty, level))
                 pulse.append(p.unknown_pulse_hz)
             else:
-                duty.append(float(table_duty(near, p.distances_m, p.duties, p.curve)))
+                duty.append(level)
                 pulse.append(0.0)
+        state["duty"] = list(duty)
         events: list = []
         frac = float(np.mean(unknown))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)

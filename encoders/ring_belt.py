@@ -6,7 +6,8 @@ the sector holding its centre ray; motors behind the camera's field of view simp
 
 Per sector, the nearest obstacle (over the rows of ``rows``) sets the motor's intensity through the
 preset's curve (``distances_m`` / ``duties``, ``steps`` or ``linear``); only the ``max_on`` nearest
-sectors vibrate (ties: the motor already on, then the lower number). ``mode = "pulse"`` keeps the
+sectors vibrate (ties: the motor already on, then the lower number). A motor's intensity becomes
+more urgent at once but relaxes only ``hysteresis_m`` past a curve step (no flicker on an edge). ``mode = "pulse"`` keeps the
 duty at ``pulse_duty`` and encodes distance as pulse rate instead (the curve's value 1 ->
 ``pulse_max_hz``, towards 0 -> ``pulse_min_hz``; beyond the curve: off).
 
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders._haptic import Alert, check_table, table_duty
+from encoders._haptic import Alert, check_table, relax, table_duty
 from encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -51,6 +52,7 @@ class RingBeltParams:
     unknown_fraction: float = param(0.5, gt=0, max=1, doc="a sector this unknown counts as an obstacle")
     unknown_distance_m: float = param(1.5, gt=0, max=100, doc="where an unknown sector's obstacle is assumed")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="unknown sectors pulse at this rate (0 = steady)")
+    hysteresis_m: float = param(0.1, min=0, max=5, doc="a motor's intensity relaxes only this far past a curve step")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the grid that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts (0 = only on entering)")
 
@@ -113,7 +115,11 @@ class RingBeltEncoder(Encoder):
         is_unknown = (cells > 0) & (unk_frac >= p.unknown_fraction) & ~(near < p.unknown_distance_m)
         near = np.where(is_unknown, p.unknown_distance_m, near)
 
-        value = table_duty(near, p.distances_m, p.duties, p.curve)
+        prev = state.get("value")
+        duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
+        value = np.array([relax(None if prev is None else prev[i], float(near[i]), p.hysteresis_m, duty_of)
+                          for i in range(p.motors)])
+        state["value"] = value
         prev_on = state["on"]
         ranked = sorted((i for i in range(p.motors) if value[i] > 0),
                         key=lambda i: (near[i], i not in prev_on, i))

@@ -148,3 +148,15 @@ def test_shipped_preset_builds():
     p = build(RingBeltParams, t["encoder"], "ring-belt.toml [encoder]")
     b = build(BeltParams, t["belt"], "ring-belt.toml [belt]")
     assert p.motors == 8 and b.wav_mode == "carrier" and b.carrier_hz == 250.0
+
+
+def test_intensity_hysteresis_on_a_curve_step():
+    enc = RingBeltEncoder(RingBeltParams(hysteresis_m=0.1))
+    state = enc.new_state()
+    seq = []
+    for k, r in enumerate([1.95, 2.05, 1.97, 2.06, 2.3, 1.9]):  # pole surface range around the 2 m step
+        d = np.full((12, 32), np.inf, np.float32)
+        d[5:7, 15:17] = r / 1.0  # near the axis: range ~ depth
+        c = enc.encode(DepthGrid(d, np.ones_like(d), 120.0, 60.0, t=k / 10), state)
+        seq.append(c.haptic.duty[0])
+    assert seq == [0.75, 0.75, 0.75, 0.75, 0.5, 0.75]

@@ -238,3 +238,13 @@ def test_shipped_belt_table_kicks_the_low_duty_and_keeps_the_mean(tmp_path):
         (1.0, 2, 0.0), (1.0, 3, 0.0)]
     x, sr = sf.read(sched.write_wav(tmp_path / "k.wav"), always_2d=True)
     assert x[int(0.1 * sr): int(0.9 * sr)].mean(axis=0) == pytest.approx([0, 0, 0.25, 0.25], abs=0.01)
+
+
+@pytest.mark.parametrize("statistic,duty", [("mode", (0, 0, 0, 0)), ("p90", (1, 1, 0, 0))])
+def test_thin_pole_ahead_mode_misses_it_p90_does_not(statistic, duty):
+    """A 20 cm pole 1.5 m straight ahead covers a few cells of the centre region: the seed's mode sees
+    the free majority (a documented limitation of the seed); p90, the nearest 10 %, steers around it."""
+    base = Scene.load(SCENES / "free-centre.toml")
+    pole = dataclasses.replace(base.objects[0], kind="pole", x_m=0.0, y_m=1.5, radius_m=0.1, height_m=2.0)
+    sched, _ = run(dataclasses.replace(base, objects=(pole,)), VardeBeltParams(statistic=statistic), seconds=0.3)
+    assert tuple(sched.duty_at(0.1)) == duty
