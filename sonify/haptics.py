@@ -48,7 +48,7 @@ import numpy as np
 
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import InputError, ParameterError
-from sonify.params import param, to_table
+from sonify.params import build, param, to_table
 
 _EPS = 1e-9
 SCHEDULE_FORMAT = "sonify-belt-schedule"
@@ -81,6 +81,11 @@ class BeltParams:
             raise ParameterError(f"pwm_hz = {self.pwm_hz} is not allowed: must be <= sample_rate / 2 = {nyq:g}")
         if self.carrier_hz >= nyq:
             raise ParameterError(f"carrier_hz = {self.carrier_hz} is not allowed: must be < sample_rate / 2 = {nyq:g}")
+
+
+def belt_params(table: Mapping[str, Any] | None, where: str = "[belt]") -> BeltParams:
+    """BeltParams from a preset's ``[belt]`` table (unknown keys and bad values: one-line ParameterError)."""
+    return build(BeltParams, table, where)
 
 
 # --- the schedule -------------------------------------------------------------------------------
@@ -313,7 +318,6 @@ class BeltRenderer:
         self._layout_first: str | None = None
         self._layout_changes: list = []
         self._rows: list[tuple[float, int, float]] = []
-        self._new_rows = 0
         self._heap: list = []
         self._seq = 0
         self._t: float | None = None       # time of the last frame

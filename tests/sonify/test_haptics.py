@@ -273,3 +273,10 @@ def test_no_haptic_frames(tmp_path):
     with pytest.raises(ParameterError, match="drives no motors"):
         sched.write_wav(tmp_path / "e.wav")
     assert not (tmp_path / "e.wav").exists()
+
+
+def test_belt_params_from_a_table():
+    from sonify.haptics import belt_params
+    assert belt_params({"kick_ms": 20}, "p.toml [belt]").kick_ms == 20.0
+    with pytest.raises(ParameterError, match=r"^p.toml \[belt\]: unknown key 'kick'"):
+        belt_params({"kick": 1}, "p.toml [belt]")
