@@ -23,7 +23,6 @@ entering and every ``no_depth_repeat_s``), as the tonal encoder does.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
