@@ -280,3 +280,10 @@ def test_belt_params_from_a_table():
     assert belt_params({"kick_ms": 20}, "p.toml [belt]").kick_ms == 20.0
     with pytest.raises(ParameterError, match=r"^p.toml \[belt\]: unknown key 'kick'"):
         belt_params({"kick": 1}, "p.toml [belt]")
+
+
+def test_pulse_level_change_keeps_the_rhythm():
+    frames = [(0.0, HapticFrame((0.8,), (4.0,))), (0.1, HapticFrame((0.4,), (4.0,)))]
+    sched = BeltRenderer(BeltParams()).render(frames, 0.5)
+    assert [(round(t, 4), d) for t, _, d in sched.rows()] == [(0.0, 0.8), (0.1, 0.4), (0.125, 0.0), (0.25, 0.4),
+                                                              (0.375, 0.0)]
