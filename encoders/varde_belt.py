@@ -16,7 +16,8 @@ Unknown is never free: a region whose unknown (NaN) cells exceed ``unknown_block
 as blocked at 0 m (it can never be chosen as the free path); an unknown head band raises
 ``head_unknown`` (a distinct, softer alert) unless ``head_unknown_alerts`` is false.
 
-Hysteresis: the side changes only when another region is freer by ``switch_margin_m``; intensity
+Hysteresis: the side changes only when another region is freer by ``switch_margin_m`` (or at once,
+to any freer region, when the current one is nearer than ``no_free_path_m``); intensity
 and alerts become *more* urgent at once but relax only after the distance has moved
 ``distance_hysteresis_m`` past the threshold. Alerts fire on entering the condition and every
 ``alert_repeat_s`` while it lasts.
@@ -146,7 +147,9 @@ class VardeBeltEncoder(Encoder):
         cur = state["choice"]
         order = sorted(PATHS, key=lambda n: (-dist[n], n != "centre", n != cur, PATHS.index(n)))
         best = order[0]
-        if best != cur and not (dist[best] > dist[cur] + p.switch_margin_m):
+        # (no margin when the current region is itself blocked: never stay on a blocked path)
+        if best != cur and not (dist[best] > dist[cur] + p.switch_margin_m
+                                or (dist[cur] < p.no_free_path_m and dist[best] > dist[cur])):
             best = cur
         state["choice"] = best
 

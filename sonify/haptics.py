@@ -198,6 +198,9 @@ class BeltSchedule:
             idx.append(np.rint((ts - origin) * sr).astype(np.int64))
             val.append(np.concatenate([[0.0], ds]))
         f = p.pwm_hz if mode == "pwm" else p.carrier_hz
+        if f >= sr / 2 and not (mode == "pwm" and f == sr / 2):
+            raise ParameterError(f"belt WAV: {mode} frequency {f:g} Hz is not allowed at sample_rate = {sr}: "
+                                 f"must be below {sr / 2:g} Hz")
         step = f / sr
         for s0 in range(0, total, block):
             n = min(block, total - s0)

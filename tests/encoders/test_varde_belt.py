@@ -248,3 +248,12 @@ def test_thin_pole_ahead_mode_misses_it_p90_does_not(statistic, duty):
     pole = dataclasses.replace(base.objects[0], kind="pole", x_m=0.0, y_m=1.5, radius_m=0.1, height_m=2.0)
     sched, _ = run(dataclasses.replace(base, objects=(pole,)), VardeBeltParams(statistic=statistic), seconds=0.3)
     assert tuple(sched.duty_at(0.1)) == duty
+
+
+def test_never_stays_on_a_blocked_path_for_the_margin():
+    enc = VardeBeltEncoder(VardeBeltParams(statistic="p90", switch_margin_m=0.3))
+    state = enc.new_state()
+    assert enc.encode(_grid(2.9, 2.8, 2.85), state).haptic.duty == (0, 0, 0, 0)  # centre, within the margin
+    # the centre closes in below the no-free-path distance; the left is only a little freer: go left now
+    c = enc.encode(_grid(2.75, 2.5, 2.2).replace(t=0.1), state)
+    assert c.haptic.duty == (0.75, 0.75, 0, 0) and not c.events
