@@ -8,8 +8,9 @@ encoder sees already treats anything lower as ground (free).
 
 The encoder looks at the walking corridor: cells whose lateral offset (depth × tan azimuth, at the
 cell's edge nearest the axis) lies within ``corridor_half_width_m`` and nearer than
-``max_distance_m`` (the detection range, 5 m). Nearer obstacles count too: an obstacle does not
-become safe by being close. The nearest one sets the duty through the preset's table. With
+``max_distance_m`` (the detection range, 5 m). Nearer obstacles count too (``min_distance_m = 0``):
+an obstacle does not become safe by being close; set ``min_distance_m = 3`` to reproduce the seed's
+3-5 m band literally. The nearest one sets the duty through the preset's table. With
 ``motors = 2`` (a left/right pair, linear layout 0 = left) each motor takes its half of the corridor;
 cells straddling the axis drive both.
 
@@ -36,6 +37,8 @@ from sonify.params import param
 class LeChalParams:
     motors: int = param(1, choices=(1, 2), doc="one motor, or a left/right pair")
     max_distance_m: float = param(5.0, gt=0, max=100, doc="detection range: obstacles nearer than this count")
+    min_distance_m: float = param(0.0, min=0, max=100,
+                                  doc="ignore obstacles nearer than this (seed: 3-5 m look-ahead; 0 = nearer ones count, safe)")
     corridor_half_width_m: float = param(0.4, gt=0, max=10, doc="half width of the walking corridor")
     distances_m: tuple[float, ...] = param((1.0, 3.0, 5.0), gt=0, max=100, doc="intensity table: distances")
     duties: tuple[float, ...] = param((1.0, 0.6, 0.3), min=0, max=1, doc="intensity table: duty per band")
@@ -50,6 +53,8 @@ class LeChalParams:
 
     def validate(self) -> None:
         check_table(self.distances_m, self.duties)
+        if self.min_distance_m >= self.max_distance_m:
+            raise ParameterError(f"min_distance_m = {self.min_distance_m} is not allowed: must be < max_distance_m = {self.max_distance_m}")
         if self.distances_m[-1] > self.max_distance_m:
             raise ParameterError(f"distances_m = {list(self.distances_m)} is not allowed: must end at or before "
                                  f"max_distance_m = {self.max_distance_m}")
@@ -72,7 +77,7 @@ class LeChalEncoder(Encoder):
         d = grid.distance.astype(np.float64)
         unknown = np.isnan(d)
         with np.errstate(invalid="ignore"):
-            in_corr = (d * inner[None, :] <= p.corridor_half_width_m) & (d < p.max_distance_m)
+            in_corr = (d * inner[None, :] <= p.corridor_half_width_m) & (d < p.max_distance_m) & (d >= p.min_distance_m)
         sides = [np.ones(cols, bool)] if p.motors == 1 else [lo < 0, hi > 0]
         duty, pulse = [], []
         prev = state.get("duty") or [None] * len(sides)

@@ -85,3 +85,11 @@ def test_bad_values():
         build(LeChalParams, {"motors": 3}, "lechal [encoder]")
     with pytest.raises(ParameterError, match="must end at or before max_distance_m = 4.0"):
         build(LeChalParams, {"max_distance_m": 4.0}, "lechal [encoder]")
+
+
+def test_seed_band_literally_ignores_nearer_obstacles():
+    box = next(o for o in SCENE.objects if o.name == "box-30cm")
+    near = dataclasses.replace(SCENE, objects=(dataclasses.replace(box, y_m=2.0),))
+    params = build(LeChalParams, dict(PRESET["encoder"], min_distance_m=3.0), "lechal [encoder]")
+    assert encode(near, params).haptic.duty == (0.0,)
+    assert encode(SCENE, params).haptic.duty == (0.3,)
