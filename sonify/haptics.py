@@ -26,7 +26,7 @@ blocks so a long belt file never sits in memory:
 - ``pwm``: a rectangular PWM at ``pwm_hz`` whose mean equals the duty. Edges are area-sampled
   (each sample holds the fraction of its interval that is on), so the mean is exact at any rate;
 - ``carrier``: a sine at ``carrier_hz`` (default 250 Hz, for LRAs / voice-coil tactors) whose
-  amplitude is the duty.
+  amplitude is the duty (``carrier_ramp_ms`` > 0 ramps each change linearly to avoid clicks).
 
 Every file is written to a temporary name in the target folder and renamed into place: a failed
 write leaves nothing behind.
@@ -70,6 +70,8 @@ class BeltParams:
     sample_rate: int = param(8000, min=1000, max=192000, doc="WAV sample rate, Hz")
     pwm_hz: float = param(200.0, gt=0, max=96000, doc="PWM frequency, Hz")
     carrier_hz: float = param(250.0, gt=0, max=96000, doc="carrier frequency, Hz")
+    carrier_ramp_ms: float = param(0.0, min=0, max=100,
+                                   doc="carrier: linear amplitude ramp at each change (0 = steps; 2-5 ms avoids clicks)")
     level: float = param(1.0, gt=0, max=1, doc="WAV amplitude of duty 1 (full scale = 1)")
     subtype: str = param("PCM_16", choices=("PCM_16", "PCM_24", "FLOAT"), doc="WAV sample format")
     channel_mask: int = param(0, min=0, max=0xFFFFFFFF,
@@ -202,12 +204,20 @@ class BeltSchedule:
             raise ParameterError(f"belt WAV: {mode} frequency {f:g} Hz is not allowed at sample_rate = {sr}: "
                                  f"must be below {sr / 2:g} Hz")
         step = f / sr
+        ramp = p.carrier_ramp_ms / 1000.0 * sr if mode == "carrier" else 0.0
         for s0 in range(0, total, block):
             n = min(block, total - s0)
             pos = np.arange(s0, s0 + n, dtype=np.int64)
             duty = np.empty((n, self.motors))
             for m in range(self.motors):
-                duty[:, m] = val[m][np.searchsorted(idx[m], pos, side="right")]
+                k = np.searchsorted(idx[m], pos, side="right")
+                duty[:, m] = val[m][k]
+                if ramp > 0 and idx[m].size:
+                    # from the previous duty to this one over `ramp` samples after each change
+                    start = idx[m][np.maximum(k - 1, 0)]
+                    a = np.clip((pos - start + 1) / ramp, 0.0, 1.0)
+                    prev = val[m][np.maximum(k - 1, 0)]
+                    duty[:, m] = np.where(k > 0, prev + (duty[:, m] - prev) * a, 0.0)
             if mode == "pwm":
                 u0 = pos * step  # PWM cycles at each sample's start
                 u1 = u0 + step

@@ -287,3 +287,14 @@ def test_pulse_level_change_keeps_the_rhythm():
     sched = BeltRenderer(BeltParams()).render(frames, 0.5)
     assert [(round(t, 4), d) for t, _, d in sched.rows()] == [(0.0, 0.8), (0.1, 0.4), (0.125, 0.0), (0.25, 0.4),
                                                               (0.375, 0.0)]
+
+
+def test_carrier_ramp_smooths_changes(tmp_path):
+    p = BeltParams(wav_mode="carrier", carrier_ramp_ms=5.0, sample_rate=8000, min_on_ms=0)
+    sched = BeltRenderer(p).render([(0.0, HapticFrame((0.0,))), (0.5, HapticFrame((1.0,)))], 1.0)
+    x, sr = sf.read(sched.write_wav(tmp_path / "r.wav"), always_2d=True)
+    env = np.abs(x[:, 0])
+    i = int(0.5 * sr)
+    assert env[:i].max() == 0
+    assert env[i: i + 20].max() < 0.5              # 2.5 ms into a 5 ms ramp: still under half
+    assert env[i + 40: i + 80].max() == pytest.approx(1.0, abs=1e-3)  # ramp done: full amplitude
