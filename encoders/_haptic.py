@@ -57,6 +57,17 @@ def relax(prev: float | None, distance_m: float, hysteresis_m: float, duty_of) -
     return near if near < prev else prev
 
 
+def relax_array(prev: np.ndarray | None, distance_m: np.ndarray, hysteresis_m: float, duty_of) -> np.ndarray:
+    """:func:`relax` for many motors at once (``prev`` None on the first frame)."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    raw = np.asarray(duty_of(d), dtype=np.float64)
+    if prev is None or hysteresis_m <= 0:
+        return raw
+    with np.errstate(invalid="ignore"):
+        near = np.where(np.isfinite(d), duty_of(np.maximum(d - hysteresis_m, 1e-6)), raw)
+    return np.where(raw >= prev, raw, np.where(near < prev, near, prev))
+
+
 class Alert:
     """A condition that raises an Event on entering it and every ``repeat_s`` while it lasts."""
 

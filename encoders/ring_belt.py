@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders._haptic import Alert, check_table, relax, table_duty
+from encoders._haptic import Alert, check_table, relax_array, table_duty
 from encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -116,8 +116,7 @@ class RingBeltEncoder(Encoder):
 
         prev = state.get("value")
         duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
-        value = np.array([relax(None if prev is None else prev[i], float(near[i]), p.hysteresis_m, duty_of)
-                          for i in range(p.motors)])
+        value = relax_array(prev, near, p.hysteresis_m, duty_of)
         state["value"] = value
         prev_on = state["on"]
         ranked = sorted((i for i in range(p.motors) if value[i] > 0),

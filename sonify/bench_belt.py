@@ -33,7 +33,7 @@ def street_scene() -> Scene:
                  objects=objs, name="bench-street", duration_s=8.0)
 
 
-def _per_frame(fn: Callable[[], Any], frames: int, repeats: int = 3) -> float:
+def _per_frame(fn: Callable[[], Any], frames: int, repeats: int = 5) -> float:
     """Best of ``repeats`` runs of ``fn`` (which processes ``frames`` frames), in seconds per frame."""
     best = float("inf")
     for _ in range(repeats):
@@ -124,7 +124,7 @@ def bench_belt(frames: int = 200, shape: tuple[int, int] = (12, 16), fps: float 
 
 def format_report(r: dict) -> str:
     """A few human lines for ``sonify bench``."""
-    lines = [f"belt encoders, {r['grid'][0]}x{r['grid'][1]} grids, {r['frames']} frames (best of 3):"]
+    lines = [f"belt encoders, {r['grid'][0]}x{r['grid'][1]} grids, {r['frames']} frames (best of 5):"]
     for name, row in r["per_frame"].items():
         extra = f", +schedule {row['encode_schedule_us']:.0f} us" if "encode_schedule_us" in row else ""
         lines.append(f"  {name:24s} encode {row['encode_us']:7.0f} us/frame{extra}  ({row['x_tonal_encode']:.2f}x tonal)")
