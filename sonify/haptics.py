@@ -210,22 +210,27 @@ class BeltSchedule:
             pos = np.arange(s0, s0 + n, dtype=np.int64)
             duty = np.empty((n, self.motors))
             for m in range(self.motors):
-                k = np.searchsorted(idx[m], pos, side="right")
-                duty[:, m] = val[m][k]
                 if ramp > 0 and idx[m].size:
-                    # from the previous duty to this one over `ramp` samples after each change
-                    start = idx[m][np.maximum(k - 1, 0)]
-                    a = np.clip((pos - start + 1) / ramp, 0.0, 1.0)
-                    prev = val[m][np.maximum(k - 1, 0)]
-                    duty[:, m] = np.where(k > 0, prev + (duty[:, m] - prev) * a, 0.0)
+                    duty[:, m] = _ramped(idx[m], val[m], pos, ramp)
+                    continue
+                # piecewise constant: one slice per change inside the block
+                ix, vm = idx[m], val[m]
+                j = int(np.searchsorted(ix, s0, side="right"))
+                j1 = int(np.searchsorted(ix, s0 + n - 1, side="right"))
+                a = 0
+                for jj in range(j, j1):
+                    b = int(ix[jj]) - s0
+                    duty[a:b, m] = vm[j]
+                    a, j = b, jj + 1
+                duty[a:, m] = vm[j]
             if mode == "pwm":
-                u0 = pos * step  # PWM cycles at each sample's start
+                # the integral of the on-indicator (frac(u) < D) over u is F(u) = floor(u)·D + min(frac(u), D);
+                # each sample holds (F(u1) - F(u0)) / step, u0/u1 its start/end in PWM cycles
+                u0 = np.mod(pos * step, 1.0)
                 u1 = u0 + step
-                # integral of the on-indicator (frac(u) < D) from 0 to u, per unit u
-                fl0, fl1 = np.floor(u0)[:, None], np.floor(u1)[:, None]
-                F0 = fl0 * duty + np.minimum(u0[:, None] - fl0, duty)
-                F1 = fl1 * duty + np.minimum(u1[:, None] - fl1, duty)
-                sig = (F1 - F0) / step
+                wrap = np.floor(u1)
+                u1 -= wrap
+                sig = (wrap[:, None] * duty + np.minimum(u1[:, None], duty) - np.minimum(u0[:, None], duty)) * (1.0 / step)
             else:
                 ph = (pos % sr) * (p.carrier_hz / sr) + (pos // sr) * p.carrier_hz
                 sig = np.sin(2 * np.pi * np.mod(ph, 1.0))[:, None] * duty
@@ -258,6 +263,16 @@ class BeltSchedule:
                 with atomic_path(path.with_suffix(".json")) as jtmp:
                     jtmp.write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
         return path
+
+
+def _ramped(idx: np.ndarray, val: np.ndarray, pos: np.ndarray, ramp: float) -> np.ndarray:
+    """Per-sample duty moving linearly from the previous duty to the new one over ``ramp`` samples
+    after each change (``val`` has a leading 0: the duty before the first change)."""
+    k = np.searchsorted(idx, pos, side="right")
+    km = np.maximum(k - 1, 0)
+    a = np.clip((pos - idx[km] + 1) / ramp, 0.0, 1.0)
+    prev = val[km]
+    return np.where(k > 0, prev + (val[k] - prev) * a, 0.0)
 
 
 def _set_channel_mask(path: Path, mask: int) -> None:
