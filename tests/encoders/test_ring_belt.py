@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from encoders.ring_belt import RingBeltEncoder, RingBeltParams, sector_of_azimuth
 from sonify.errors import ParameterError
@@ -160,3 +162,22 @@ def test_intensity_hysteresis_on_a_curve_step():
         c = enc.encode(DepthGrid(d, np.ones_like(d), 120.0, 60.0, t=k / 10), state)
         seq.append(c.haptic.duty[0])
     assert seq == [0.75, 0.75, 0.75, 0.75, 0.5, 0.75]
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), motors=st.sampled_from([4, 8, 16]), max_on=st.integers(1, 4))
+def test_random_grids_never_exceed_max_on(seed, motors, max_on):
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(0.3, 6.0, (12, 32)).astype(np.float32)
+    d[rng.random((12, 32)) < 0.3] = np.inf
+    d[rng.random((12, 32)) < 0.2] = np.nan
+    enc = RingBeltEncoder(RingBeltParams(motors=motors, max_on=max_on))
+    state = enc.new_state()
+    c = enc.encode(DepthGrid(d, np.ones_like(d), 120.0, 60.0), state)
+    on = [i for i, x in enumerate(c.haptic.duty) if x > 0]
+    assert len(on) <= max_on
+    # the ones on are the nearest sectors within the curve's reach
+    near = state["nearest_m"]
+    left_out = [i for i in range(motors) if i not in on and near[i] <= 4.0]
+    if left_out:
+        assert len(on) == max_on and max(near[on]) <= min(near[left_out])

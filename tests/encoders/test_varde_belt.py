@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from encoders.varde_belt import VardeBeltEncoder, VardeBeltParams
 from sonify.cues import HapticFrame
@@ -257,3 +259,37 @@ def test_never_stays_on_a_blocked_path_for_the_margin():
     # the centre closes in below the no-free-path distance; the left is only a little freer: go left now
     c = enc.encode(_grid(2.75, 2.5, 2.2).replace(t=0.1), state)
     assert c.haptic.duty == (0.75, 0.75, 0, 0) and not c.events
+
+
+_values = st.one_of(st.just(np.inf), st.just(np.nan), st.floats(0.3, 9.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(left=_values, centre=_values, right=_values, statistic=st.sampled_from(["mode", "p90"]))
+def test_decision_rules_for_any_region_values(left, centre, right, statistic):
+    """Fresh state, uniform regions: the seed's rules, with unknown counted as blocked at 0 m."""
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic))
+    c = enc.encode(_grid(left, centre, right), enc.new_state())
+    dist = {k: (0.0 if np.isnan(v) else v) for k, v in (("left", left), ("centre", centre), ("right", right))}
+    if statistic == "mode":  # the grey levels: 7 m and beyond is grey 0, free
+        dist = {k: np.inf if v >= 7.0 else v for k, v in dist.items()}
+    names = {e.name for e in c.events}
+    duty = c.haptic.duty
+    if all(v < 2.6 - 0.02 for v in dist.values()):
+        assert duty == (1, 1, 1, 1) and "no_free_path" in names
+        return
+    if any(v > 2.6 + 0.02 for v in dist.values()):
+        assert "no_free_path" not in names
+        best = max(dist.values())
+        on_left, on_right = duty[0] > 0, duty[2] > 0
+        assert not (on_left and on_right)
+        if on_left:
+            assert dist["left"] > 0 and dist["left"] >= best - 0.3 and dist["left"] > dist["centre"] + 0.3
+        if on_right:
+            assert dist["right"] > 0 and dist["right"] >= best - 0.3 and dist["right"] > dist["centre"] + 0.3
+        if on_left or on_right:
+            assert max(duty) == pytest.approx(seed_duty(dist["centre"]), abs=1e-9) or abs(dist["centre"] - 1.7) < 0.02 \
+                or abs(dist["centre"] - 3.7) < 0.05 or abs(dist["centre"] - 5.7) < 0.1
+        elif dist["centre"] < best - 0.3:
+            # the freer side was not taken: only because the centre obstacle is beyond the table
+            assert seed_duty(dist["centre"]) == 0
