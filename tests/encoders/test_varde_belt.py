@@ -293,3 +293,26 @@ def test_decision_rules_for_any_region_values(left, centre, right, statistic):
         elif dist["centre"] < best - 0.3:
             # the freer side was not taken: only because the centre obstacle is beyond the table
             assert seed_duty(dist["centre"]) == 0
+
+
+@pytest.mark.parametrize("statistic,slack", [("p90", 0.0), ("mode", 0.1)])
+def test_walking_towards_the_wall_steps_up_the_intensity_on_time(tmp_path, statistic, slack):
+    """Free left, the wall approaching from 6.5 m at 1 m/s: the CSV changes at the table's distances."""
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic))
+    state, renderer, events = enc.new_state(), BeltRenderer(BeltParams()), []
+    for k in range(60):
+        D = 6.5 - k / 10
+        cues = enc.encode(scene_at("free-left", D).grid(12, 16, t=k / 10), state)
+        events += cues.events
+        renderer.feed_cues(cues)
+    back = BeltSchedule.read_csv(renderer.finish(6.0).write_csv(tmp_path / "walk.csv"))
+    for m in (0, 1):
+        t, d = back.motor_rows(m)
+        assert d.tolist() == [0, 0.25, 0.75, 1.0, 0]
+        # depth D - 0.01 m reaches 5.7, 3.7, 1.7 m at t = 0.8, 2.8, 4.8 s
+        assert t.tolist() == pytest.approx([0.0, 0.8, 2.8, 4.8, 6.0], abs=slack + 1e-6)
+    for m in (2, 3):
+        assert back.motor_rows(m)[1].tolist() == [0]
+    head = [e.t for e in events if e.name == "head_height"]
+    assert head[0] == pytest.approx(3.5, abs=slack + 1e-6) and head[1] == pytest.approx(head[0] + 2.0)
+    assert "no_free_path" not in {e.name for e in events}
