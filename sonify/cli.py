@@ -32,6 +32,10 @@ def _add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="seconds to render (default: the input's own)")
     p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"), help="WAV sample format")
     p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG")
+    p.add_argument("--belt", default=None, metavar="OUT.csv",
+                   help="also write the belt schedule (t_s,motor,duty) and its JSON beside it")
+    p.add_argument("--belt-wav", default=None, metavar="OUT.wav",
+                   help="also write the belt as a WAV, one channel per motor (PWM or carrier, from [belt])")
     p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it)")
 
 
@@ -79,13 +83,25 @@ def _check_out(path: str, suffix: str, what: str) -> Path:
     return out
 
 
-def _write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | None, title: str) -> None:
+def _write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | None, title: str,
+                   belt_csv: str | None = None, belt_wav: str | None = None) -> None:
+    """Check that every requested output can be made, then write them (each atomically)."""
     from encoders.tonal import TonalEncoder, row_frequencies
     from sonify.picture import draw_snapshots, write_png
     from sonify.wav import write_wav
 
+    if (belt_csv or belt_wav) and result.schedule.motors == 0:
+        raise SonifyError(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}) drives no belt "
+                          "motors; use a belt preset (varde-belt, ring-belt, lechal) for --belt/--belt-wav")
     result.sidecar["subtype"] = subtype
     write_wav(out_wav, result.rendered.audio, result.rendered.sample_rate, subtype=subtype, sidecar=result.sidecar)
+    belt_meta = {"audio_wav": out_wav.name, "preset": result.sidecar["preset"], "input": result.sidecar["input"],
+                 "software": result.sidecar["software"], "events": result.sidecar["events"]}
+    if belt_csv:
+        result.schedule.write_csv(belt_csv)
+        result.schedule.write_json(Path(belt_csv).with_suffix(".json"), belt_meta)
+    if belt_wav:
+        result.schedule.write_wav(belt_wav, sidecar=belt_meta)
     if png:
         freqs = None
         if isinstance(resolved.encoder, TonalEncoder) and result.snapshots:
@@ -99,11 +115,22 @@ def cmd_render(args) -> int:
     out = _check_out(args.out, ".wav", "the output")
     if args.png:
         _check_out(args.png, ".png", "--png")
+    if args.belt:
+        _check_out(args.belt, ".csv", "--belt")
+    if args.belt_wav:
+        _check_out(args.belt_wav, ".wav", "--belt-wav")
+        if Path(args.belt_wav).resolve() == out.resolve():
+            raise SonifyError(f"{args.belt_wav}: --belt-wav must differ from the audio output")
     resolved = _resolve(args.preset, args.overrides)
     timeline = open_input(args.input, resolved, fps=args.fps, duration_s=args.duration)
     result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
-    _write_outputs(result, resolved, out, args.subtype, args.png, f"{args.input} - preset {resolved.preset.name}")
+    _write_outputs(result, resolved, out, args.subtype, args.png, f"{args.input} - preset {resolved.preset.name}",
+                   args.belt, args.belt_wav)
     _report(result, out, args.png)
+    if args.belt:
+        print(f"wrote {args.belt} ({len(result.schedule)} rows, {result.schedule.motors} motors) and its JSON")
+    if args.belt_wav:
+        print(f"wrote {args.belt_wav} ({result.schedule.motors} channels)")
     return 0
 
 
@@ -151,8 +178,17 @@ def cmd_demo(args) -> int:
     print(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}), grid "
           f"{resolved.grid.rows}x{resolved.grid.cols}, {resolved.audio.sample_rate} Hz")
     wav, png = out_dir / "demo.wav", out_dir / "demo.png"
-    _write_outputs(result, resolved, wav, "FLOAT", str(png), f"sonify demo - {scene.name} - preset {resolved.preset.name}")
+    # The belt files come from the belt preset on the same scene: what a walker wearing both feels.
+    belt_preset = _resolve("varde-belt", [])
+    belt_result = render_offline(scene_timeline(scene, belt_preset, 15.0, None, identity), belt_preset)
+    result.schedule = belt_result.schedule
+    result.sidecar["belt"] = {"preset": belt_preset.preset.name, "events": belt_result.sidecar["events"]}
+    belt_csv, belt_wav = out_dir / "demo.belt.csv", out_dir / "demo.belt.wav"
+    _write_outputs(result, resolved, wav, "FLOAT", str(png), f"sonify demo - {scene.name} - preset {resolved.preset.name}",
+                   str(belt_csv), str(belt_wav))
     _report(result, wav, str(png))
+    print(f"wrote {belt_csv} and {belt_wav} (belt preset {belt_preset.preset.name}, "
+          f"{result.schedule.motors} motors, {len(result.schedule)} changes)")
     return 0
 
 

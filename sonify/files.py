@@ -7,6 +7,7 @@ import contextlib
 import hashlib
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -21,15 +22,27 @@ def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
     for f in finals:
         if not f.parent.is_dir():
             raise InputError(f"{f}: output folder {f.parent} does not exist")
-    temps = [f.with_name(f".{f.name}.{os.getpid()}.tmp") for f in finals]
+    temps = []
     try:
+        for f in finals:  # unique names: parallel jobs may write beside each other
+            fd, name = tempfile.mkstemp(prefix=f".{f.name}.", suffix=".tmp", dir=f.parent)
+            os.close(fd)
+            temps.append(Path(name))
         yield temps
+        mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give them the usual permissions
         for tmp, final in zip(temps, finals):
+            os.chmod(tmp, mode)
             os.replace(tmp, final)
     finally:
         for tmp in temps:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
+
+
+def _umask() -> int:
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
 
 
 def write_json(path: str | os.PathLike, data: Any) -> None:

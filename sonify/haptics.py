@@ -38,8 +38,6 @@ import heapq
 import json
 import math
 import os
-import tempfile
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
@@ -48,6 +46,7 @@ import numpy as np
 
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import InputError, ParameterError
+from sonify.files import atomic_paths
 from sonify.params import build, param, to_table
 
 _EPS = 1e-9
@@ -146,12 +145,12 @@ class BeltSchedule:
         return out
 
     def write_csv(self, path: str | os.PathLike) -> Path:
-        with atomic_path(path) as tmp:
+        with atomic_paths(path) as (tmp,):
             tmp.write_text(self.csv_text(), encoding="utf-8")
         return Path(path)
 
     def write_json(self, path: str | os.PathLike, meta: Mapping[str, Any] | None = None) -> Path:
-        with atomic_path(path) as tmp:
+        with atomic_paths(path) as (tmp,):
             tmp.write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
         return Path(path)
 
@@ -249,7 +248,7 @@ class BeltSchedule:
             raise ParameterError("belt WAV: the schedule drives no motors (the encoder produced no HapticFrames)")
         fmt = "WAVEX" if self.motors > 2 else "WAV"
         path = Path(path)
-        with atomic_path(path) as tmp:
+        with atomic_paths(path) as (tmp,):
             with sf.SoundFile(str(tmp), "w", samplerate=sr, channels=self.motors, subtype=p.subtype,
                               format=fmt) as out:
                 for blk in self.iter_blocks(mode, sr):
@@ -260,7 +259,7 @@ class BeltSchedule:
                 meta = {"wav": {"path": path.name, "mode": mode, "sample_rate": sr, "channels": self.motors,
                                 "channel_motor": list(range(self.motors)), "format": fmt, "subtype": p.subtype},
                         **dict(sidecar)}
-                with atomic_path(path.with_suffix(".json")) as jtmp:
+                with atomic_paths(path.with_suffix(".json")) as (jtmp,):
                     jtmp.write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
         return path
 
@@ -299,30 +298,6 @@ def _to_pcm(x: np.ndarray, subtype: str) -> np.ndarray:
     if subtype == "PCM_16":
         return np.rint(np.clip(x, -1.0, 1.0) * 32767.0).astype(np.int16)
     return (np.rint(np.clip(x, -1.0, 1.0) * 8388607.0).astype(np.int32) << 8)
-
-
-def _umask() -> int:
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
-@contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary path next to ``path``; renamed onto it when the block succeeds, removed if not."""
-    path = Path(path)
-    if path.parent and not path.parent.is_dir():
-        raise InputError(f"{path}: the folder {path.parent} does not exist")
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 # --- the renderer ---------------------------------------------------------------------------------

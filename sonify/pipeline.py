@@ -20,6 +20,7 @@ from sonify.cues import Cues
 from sonify.errors import InputError, ParameterError
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid, load_grids
+from sonify.haptics import BeltParams, BeltRenderer, BeltSchedule
 from sonify.offline import Rendered, render_timeline
 from sonify.params import build, to_table
 from sonify.presets import GridParams, Preset
@@ -39,6 +40,7 @@ class Resolved:
     grid: GridParams
     camera: Camera
     audio: AudioParams
+    belt: BeltParams
 
     def new_encoder_state(self) -> Any:
         return self.encoder.new_state()
@@ -47,7 +49,8 @@ class Resolved:
         return {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
                 "overrides": list(self.preset.overrides),
                 "parameters": {"grid": to_table(self.grid), "camera": to_table(self.camera),
-                               "encoder": to_table(self.encoder.params), "audio": to_table(self.audio)}}
+                               "encoder": to_table(self.encoder.params), "audio": to_table(self.audio),
+                               "belt": to_table(self.belt)}}
 
 
 def resolve(preset: Preset) -> Resolved:
@@ -58,10 +61,10 @@ def resolve(preset: Preset) -> Resolved:
     grid = build(GridParams, preset.section("grid"), f"{where} [grid]")
     camera = build(Camera, preset.section("camera"), f"{where} [camera]")
     audio = build(AudioParams, preset.section("audio"), f"{where} [audio]")
-    for name in ("frontend", "belt"):
-        if preset.section(name):
-            raise ParameterError(f"{where} [{name}]: this build of sonify has no {name} support yet")
-    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio)
+    belt = build(BeltParams, preset.section("belt"), f"{where} [belt]")
+    if preset.section("frontend"):
+        raise ParameterError(f"{where} [frontend]: this build of sonify has no stereo front end yet")
+    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt)
 
 
 # --- inputs -----------------------------------------------------------------------------------------
@@ -145,7 +148,11 @@ def encode(timeline: Timeline, resolved: Resolved) -> Iterator[tuple[DepthGrid, 
 
 @dataclass
 class OfflineResult:
+    """The audio, the belt schedule (``schedule.motors == 0`` when the encoder drives no belt),
+    a few (grid, cues) snapshots for pictures, and the sidecar."""
+
     rendered: Rendered
+    schedule: BeltSchedule
     snapshots: list[tuple[DepthGrid, Cues]]
     sidecar: dict[str, Any]
 
@@ -157,15 +164,21 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0
     kept: list[tuple[DepthGrid, Cues]] = []
     wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
 
+    belt = BeltRenderer(resolved.belt)
+    end = timeline.t0 + timeline.duration_s
+
     def cues() -> Iterator[Cues]:
         for grid, c in encode(timeline, resolved):
             if len(kept) < len(wanted) and grid.t >= wanted[len(kept)] - 1e-9:
                 kept.append((grid, c))
+            if c.t < end:
+                belt.feed(c.t - timeline.t0, c.haptic)  # belt times, like audio, start at 0
             yield c
 
     rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
+    schedule = belt.finish(end_t=timeline.duration_s)
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed)
-    return OfflineResult(rendered=rendered, snapshots=kept, sidecar=sidecar)
+    return OfflineResult(rendered=rendered, schedule=schedule, snapshots=kept, sidecar=sidecar)
 
 
 def offline_block(sample_rate: int, fps: float) -> int:

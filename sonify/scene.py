@@ -27,7 +27,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from sonify.errors import InputError, ParameterError
+from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import build, param, read_toml
 
