@@ -104,7 +104,22 @@ def run_all(seconds: float = 60.0) -> dict[str, Any]:
         "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
     }}
     results["audio"] = bench_audio(seconds)
+    from sonify.bench_belt import bench_belt
+
+    results["belt"] = _flatten(bench_belt())
     return results
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested result dicts as one level of 'a.b' keys, for the plain-text report."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
 
 
 def format_results(results: dict[str, Any]) -> str:
@@ -117,5 +132,5 @@ def format_results(results: dict[str, Any]) -> str:
             continue
         lines.append(f"[{section}]")
         for k, v in values.items():
-            lines.append(f"  {k}: {v}")
+            lines.append(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
     return "\n".join(lines)
