@@ -30,3 +30,32 @@ def test_readme_demo_command_works(tmp_path):
     assert r.returncode == 0, r.stderr
     out = tmp_path / command[command.index("-o") + 1]
     assert {p.name for p in out.iterdir()} >= {"demo.wav", "demo.json", "demo.png"}
+
+
+def readme_examples():
+    """Every `sonify ...` command in README's indented blocks (continuations joined), except
+    placeholders in capitals and the benchmark."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    commands, current = [], ""
+    for line in lines:
+        text = line.strip()
+        if current:
+            current += " " + text.rstrip("\\").strip()
+            if not text.endswith("\\"):
+                commands.append(current)
+                current = ""
+        elif line.startswith("    sonify "):
+            if text.endswith("\\"):
+                current = text.rstrip("\\").strip()
+            else:
+                commands.append(text)
+    return [c for c in commands if "GRID.npz" not in c and " bench" not in c]
+
+
+def test_readme_examples_run(tmp_path):
+    (tmp_path / "samples").symlink_to(ROOT / "samples")
+    examples = readme_examples()
+    assert len(examples) >= 5
+    for command in examples:
+        r = subprocess.run(shlex.split(command), cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"{command}: {r.stderr}"
