@@ -84,9 +84,6 @@ class Prepared:
     def stem(self) -> str:
         return self.trial.trial_id
 
-    @property
-    def has_belt(self) -> bool:
-        return bool(self.resolved.preset.section("belt"))
 
 
 # --- preparing (checking) trials ---------------------------------------------------------------------
@@ -276,8 +273,10 @@ def raised_cosine(n_total: int, n_ramp: int) -> np.ndarray | None:
 
 
 def _render_audio(prep: Prepared, timeline, snapshots: int):
-    """Pre-rolled engine, the cue stream, the offline renderer. Returns (rendered, kept, all cues)."""
+    """Pre-rolled engine, the cue stream, the offline renderer and the belt renderer (as in
+    sonify.pipeline.render_offline). Returns (rendered, belt schedule, kept snapshots)."""
     from sonify.cues import Cues
+    from sonify.haptics import BeltRenderer
     from sonify.offline import render_timeline
     from sonify.pipeline import encode, offline_block
     from sonify.synth import AudioEngine
@@ -297,17 +296,20 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
             left -= n
     engine.limited_blocks = 0
     wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
-    kept, every = [], []
+    kept = []
+    belt = BeltRenderer(r.belt)
+    end = timeline.t0 + timeline.duration_s
 
     def cues() -> Iterator:
         for grid, c in encode(timeline, r):
             if len(kept) < len(wanted) and grid.t >= wanted[len(kept)] - 1e-9:
                 kept.append((grid, c))
-            every.append(c)
+            if c.t < end:
+                belt.feed(c.t - timeline.t0, c.haptic)  # belt times, like audio, start at 0
             yield c
 
     rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
-    return rendered, kept, every
+    return rendered, belt.finish(end_t=timeline.duration_s), kept
 
 
 def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
@@ -317,7 +319,7 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
 
     t, r, cal = prep.trial, prep.resolved, opts.calibration
     timeline = timeline_for(prep)
-    rendered, kept, every = _render_audio(prep, timeline, 2 if opts.png else 0)
+    rendered, schedule, kept = _render_audio(prep, timeline, 2 if opts.png else 0)
     sr = rendered.sample_rate
     audio = rendered.audio.astype(np.float64)
     if cal is not None:
@@ -349,8 +351,8 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     out = opts.out_dir
     wav = out / f"{prep.stem}.wav"
     extra: dict[str, str] = {}
-    if prep.has_belt:
-        extra.update(write_belt(prep, every, timeline.duration_s, out))
+    if schedule.motors > 0:
+        extra.update(write_belt(prep, schedule, side, out))
     if opts.png:
         png = out / f"{prep.stem}.png"
         write_trial_png(prep, kept, png)
@@ -364,22 +366,17 @@ def _round(x: float) -> float | None:
     return round(x, 3) if math.isfinite(x) else None
 
 
-def write_belt(prep: Prepared, cues: list, duration_s: float, out: Path) -> dict[str, str]:
-    """The belt hook: a preset with a ``[belt]`` table gets ``ID.belt.csv`` and ``ID.belt.wav`` from
-    the belt renderer (sonify.haptics: ``belt_params(table, where)``, ``render_schedule(cues, params,
-    end_t)`` -> a schedule with ``write_csv(path)`` and ``write_wav(path, sidecar=...)``)."""
+def write_belt(prep: Prepared, schedule, side: dict[str, Any], out: Path) -> dict[str, str]:
+    """A preset whose encoder drives belt motors also gets ``ID.belt.csv`` (the schedule,
+    ``t_s,motor,duty``) and ``ID.belt.wav`` (one channel per motor, PWM or carrier from ``[belt]``)
+    with ``ID.belt.json`` (the schedule as JSON, the WAV's format and the trial)."""
     t = prep.trial
-    try:
-        from sonify import haptics  # built in parallel (issue 4)
-    except ImportError:
-        raise ParameterError(f"{t.where()}: preset {t.preset} has a [belt] table but this build has no belt "
-                             "renderer (sonify.haptics, issue 4)") from None
-    params = haptics.belt_params(prep.resolved.preset.section("belt"), f"{t.preset} [belt]")
-    schedule = haptics.render_schedule(cues, params, end_t=duration_s)
     csv_path, wav_path = out / f"{prep.stem}.belt.csv", out / f"{prep.stem}.belt.wav"
+    meta = {"audio_wav": f"{prep.stem}.wav", "trial_id": t.trial_id, "spec_sha256": prep.spec_sha256,
+            "preset": side["preset"], "input": side["input"], "events": side["events"]}
     schedule.write_csv(csv_path)
-    schedule.write_wav(wav_path, sidecar={"trial_id": t.trial_id, "spec_sha256": prep.spec_sha256})
-    return {"belt_csv": csv_path.name, "belt_wav": wav_path.name}
+    schedule.write_wav(wav_path, sidecar=meta)
+    return {"belt_csv": csv_path.name, "belt_wav": wav_path.name, "belt_json": wav_path.with_suffix(".json").name}
 
 
 # --- pictures -------------------------------------------------------------------------------------------

@@ -334,13 +334,39 @@ def test_stereo_rows_fail_clearly_until_the_front_end_exists(tmp_path):
         assert "row 1 (trial s)" in res.failures[0] and "\n" not in res.failures[0]
 
 
-def test_belt_battery_says_what_it_needs():
-    import importlib.util
-
-    if importlib.util.find_spec("sonify.haptics") is not None:
-        pytest.skip("the belt renderer is here: tests/e2e covers the battery")
-    with pytest.raises(ParameterError, match="needs the belt renderer"):
-        load_trials(None, "varde-belt-training", None)
+def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
+    """Varde belt (seed table 3 and 4): the free side's motors at the duty of the obstacle's
+    distance band, none for a free centre, all at 100 % plus the no-free-path alert when blocked."""
+    res, rows = battery(tmp_path, "varde-belt-training", limit=16)
+    out = tmp_path / "varde-belt-training"
+    band = {1.2: 1.0, 2.5: 0.75, 4.5: 0.25}
+    seen = set()
+    for r in rows:
+        pattern, d = r["belt_pattern"], float(r["distance_m"])
+        lines = (out / r["belt_csv"]).read_text().splitlines()
+        assert lines[0] == "t_s,motor,duty"
+        at_half = {}  # each motor's duty at 0.5 s: after any ERM kick at the start
+        for t, m, v in (ln.split(",") for ln in lines[1:]):
+            if float(t) <= 0.5:
+                at_half[int(m)] = float(v)
+        duty = [at_half[m] for m in range(4)]
+        events = [e["name"] for e in json.loads((out / f"{r['trial_id']}.json").read_text())["events"]]
+        if pattern == "left":
+            assert duty[:2] == [band[d]] * 2 and duty[2:] == [0.0, 0.0]
+        elif pattern == "right":
+            assert duty[2:] == [band[d]] * 2 and duty[:2] == [0.0, 0.0]
+        elif pattern == "centre":
+            assert duty == [0.0] * 4
+        elif d < 2.6:
+            assert duty == [1.0] * 4 and "no_free_path" in events
+            x = read(out, r)
+            assert rms_db(x) > -50 and np.abs(x).max() <= CEILING  # the alert earcon is the audio cue
+        seen.add(pattern)
+        belt, bsr = sf.read(str(out / r["belt_wav"]), dtype="float64")
+        assert belt.shape[1] == 4 and len(belt) == 2 * bsr
+        # PWM: each motor's mean over its steady stretch is its duty (the kick comes first)
+        np.testing.assert_allclose(belt[bsr // 2:bsr].mean(axis=0), duty, atol=0.02)
+    assert seen == {"left", "centre", "right", "blocked"}
 
 
 def test_belt_pattern_blocks_the_thirds_of_the_view(tmp_path):
