@@ -99,14 +99,22 @@ def _load_preset(name: str):
     return _PRESET_CACHE[name]
 
 
+_RESOLVED_CACHE: dict[tuple, Any] = {}
+
+
 def _resolve(trial: Trial, extra: Sequence[str]):
+    """The resolved preset, cached per (preset, overrides): a battery resolves each once (the
+    encoder registry reads the installed entry points, ~7 ms a time)."""
     from sonify.pipeline import resolve
 
-    try:
-        pre = _load_preset(trial.preset).with_overrides(list(trial.overrides) + list(extra))
-        return resolve(pre)
-    except SonifyError as e:
-        raise type(e)(f"{trial.where()}: {e}") from None
+    key = (trial.preset, tuple(trial.overrides), tuple(extra))
+    if key not in _RESOLVED_CACHE:
+        try:
+            pre = _load_preset(trial.preset).with_overrides(list(trial.overrides) + list(extra))
+            _RESOLVED_CACHE[key] = resolve(pre)
+        except SonifyError as e:
+            raise type(e)(f"{trial.where()}: {e}") from None
+    return _RESOLVED_CACHE[key]
 
 
 def prepare(trial: Trial, opts: Options) -> Prepared:
@@ -244,7 +252,13 @@ def timeline_for(prep: Prepared):
     if t.kind in ("object", "pattern"):
         build = object_scene if t.kind == "object" else pattern_scene
         scene, identity = build(t, r, t.duration_s)
-        return pipeline.scene_timeline(scene, r, t.fps, t.duration_s, identity)
+        timeline = pipeline.scene_timeline(scene, r, t.fps, t.duration_s, identity)
+        if not any(any(o.velocity_mps) for o in scene.objects):
+            # Nothing moves: every frame's grid is the first one's (the same ray cast), so cast once.
+            first = next(iter(timeline.grids()))
+            times = [float(x) for x in pipeline._frame_times(t.duration_s, t.fps)]
+            timeline.grids = lambda: (first.replace(t=x) for x in times)
+        return timeline
     try:
         if t.kind == "stereo":
             try:
