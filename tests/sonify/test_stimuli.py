@@ -426,3 +426,33 @@ def test_itd_ild_stimuli_delay_matches_woodworth(tmp_path, col):
     # cross-correlation sum_n left[n + k] right[n] peaks at k = itd
     assert woodworth_lag(x) == pytest.approx(float(woodworth_itd_s(az)), abs=20e-6)
     assert (rms_db(x[:, 1]) > rms_db(x[:, 0])) == (az > 0)
+
+
+def test_scene_and_grid_file_trials_render_through_the_pipeline(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    shutil.copy(root / "samples" / "scenes" / "street.toml", tmp_path / "street.toml")
+    d = np.full((15, 16), np.inf, np.float32)
+    d[3, 12] = 1.0
+    DepthGrid(d, np.ones_like(d), 60.0, 45.0).save(tmp_path / "one.npz")
+    trials = table(tmp_path, "trial_id,preset,scene,grid,duration_s\ns,visual-system,street.toml,,1.5\n"
+                             "g,visual-system,,one.npz,0.5\n")
+    run_batch(trials, Options(out_dir=tmp_path / "o", subtype="PCM_24"), progress="none")
+    s, g = manifest(tmp_path / "o")
+    assert s["kind"] == "scene" and s["input"].endswith("street.toml")
+    assert sf.info(str(tmp_path / "o" / "s.wav")).subtype == "PCM_24"
+    assert sf.info(str(tmp_path / "o" / "s.wav")).duration == pytest.approx(1.5)
+    x = steady(read(tmp_path / "o", g))
+    assert dominant_freq(x.sum(axis=1), SR) == pytest.approx(row_frequencies(TonalParams(), 15)[3], rel=0.003)
+    side = json.loads((tmp_path / "o" / "s.json").read_text())
+    assert side["input"]["kind"] == "scene" and len(side["input"]["sha256"]) == 64
+
+
+def test_bench_stimuli_smoke():
+    from sonify.bench_stimuli import bench_stimuli
+
+    r = bench_stimuli(limit=4)
+    assert r["sonify_stimuli_per_s_1_job"] > 0 and r["sonify_stimuli_per_s_2_jobs"] > 0
+    assert r["slab_stimuli_per_s"] is None or r["slab_stimuli_per_s"] > 0
