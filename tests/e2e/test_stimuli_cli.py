@@ -134,8 +134,9 @@ def hashes(out: Path):
 def test_killed_batch_resumes_to_the_same_files(tmp_path):
     """SIGKILL a real batch mid-way; the re-run renders only the rest, leaves no temporary files,
     and every file is byte-identical to an uninterrupted run's."""
-    rows = [f"k{i:02d},visual-system,{-25 + 4 * i},{12 - 2 * i},{0.4 + 0.2 * i},3" for i in range(12)]
-    table = write(tmp_path, HEAD + ",duration_s\n" + "\n".join(rows) + "\n")
+    # approaching objects: every frame is ray-cast, so a trial takes long enough to be killed mid-batch
+    rows = [f"k{i:02d},visual-system,{-25 + 4 * i},{12 - 2 * i},{0.6 + 0.2 * i},3,0.1" for i in range(12)]
+    table = write(tmp_path, HEAD + ",duration_s,approach_mps\n" + "\n".join(rows) + "\n")
     whole = tmp_path / "whole"
     p = sonify("stimuli", table, "-o", whole, "--progress", "none")
     assert p.wait(timeout=120) == 0, p.stderr.read()

@@ -26,7 +26,11 @@ def battery(tmp_path, name, limit=None, **kw):
     trials, _ = load_trials(None, name, limit)
     res = run_batch(trials, Options(out_dir=tmp_path / name, **kw), progress="none")
     assert not res.failures
-    return res, manifest(tmp_path / name)
+    rows = manifest(tmp_path / name)
+    for r in rows:  # every stimulus peaks within the limiter ceiling, and has its ramps
+        x = read(tmp_path / name, r)
+        assert np.abs(x).max() <= CEILING + 1e-7 and not x[0].any() and not x[-1].any()
+    return res, rows
 
 
 def manifest(out):
