@@ -331,11 +331,14 @@ def test_moving_object_approaches_and_gets_louder(tmp_path):
 def test_stereo_rows_fail_clearly_until_the_front_end_exists(tmp_path):
     for n in ("l.png", "r.png"):
         (tmp_path / n).write_bytes(b"x")
+    from sonify.stimuli import stereo_supported
+
     trials = table(tmp_path, "trial_id,preset,left,right\ns,visual-system,l.png,r.png\n")
-    res = run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
-    # either the stereo front end renders it, or the failure is one clear line naming the row
-    if res.failures:
-        assert "row 1 (trial s)" in res.failures[0] and "\n" not in res.failures[0]
+    if stereo_supported():
+        pytest.skip("the stereo front end is here")
+    with pytest.raises(InputError, match=r"row 1 \(trial s\): stereo pairs are not supported by this build yet"):
+        run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
+    assert not (tmp_path / "o").exists()
 
 
 def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
