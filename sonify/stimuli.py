@@ -148,6 +148,9 @@ def prepare(trial: Trial, opts: Options) -> Prepared:
     if ref > 0:
         raise ParameterError(f"{where}: level_spl = {trial.level_spl:g} dB SPL needs {ref:+.1f} dBFS with this "
                              f"calibration ({cal.effective:g} dB SPL at 0 dBFS): above full scale")
+    if ref < -80:
+        raise ParameterError(f"{where}: level_spl = {trial.level_spl:g} dB SPL needs {ref:.1f} dBFS with this "
+                             f"calibration ({cal.effective:g} dB SPL at 0 dBFS): below the engine's -80 dBFS floor")
     if ref > base.audio.ceiling_dbfs:
         raise ParameterError(f"{where}: reference level {ref:.1f} dBFS is above the limiter ceiling "
                              f"audio.ceiling_dbfs = {base.audio.ceiling_dbfs:g} dBFS: the nearest voice would be "
