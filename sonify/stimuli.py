@@ -425,8 +425,14 @@ def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
     from sonify.synth import pan_gains
 
     bank = cues.bank
+    head = []
+    if cues.haptic is not None:
+        head.append(f"belt ({cues.haptic.layout}): " + ", ".join(
+            f"motor {m} {100 * d:.0f} %" for m, d in enumerate(cues.haptic.duty)))
+    if cues.events:
+        head.append("events: " + ", ".join(e.name for e in cues.events))
     if not len(bank):
-        return ["no voices" + ("; events: " + ", ".join(e.name for e in cues.events) if cues.events else "")]
+        return head + ["no voices"]
     order = np.argsort(-bank.gain, kind="stable")[:limit]
     gl, gr = pan_gains(prep.resolved.audio, bank.azimuth_deg[order], bank.freq_hz[order])
     lines = []
@@ -439,7 +445,7 @@ def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
                      f"{lv:.1f} dBFS")
     if len(bank) > limit:
         lines.append(f"... and {len(bank) - limit} more voices")
-    return lines
+    return head + lines
 
 
 def _text_band(lines: Sequence[str], width: int):
