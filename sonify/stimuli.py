@@ -36,7 +36,7 @@ import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -345,7 +345,7 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
 def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     """Render, check and write one trial; returns its manifest row. Raises SonifyError (one line)."""
     from sonify.pipeline import make_sidecar
-    from sonify.wav import peak_dbfs, rms_dbfs, write_wav
+    from sonify.wav import rms_dbfs, write_wav
 
     t, r, cal = prep.trial, prep.resolved, opts.calibration
     timeline = timeline_for(prep)

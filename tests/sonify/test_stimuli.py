@@ -11,7 +11,7 @@ from encoders.tonal import TonalParams, level_db, pitch_ladder, row_frequencies
 from sonify.binaural import woodworth_itd_s
 from sonify.errors import InputError, ParameterError, SonifyError
 from sonify.grid import DepthGrid, cell_angles_deg
-from sonify.levels import Calibration, fast_max_dbfs, load_calibration
+from sonify.levels import fast_max_dbfs, load_calibration
 from sonify.stimuli import Options, load_trials, raised_cosine, run_batch
 from sonify.synth import AudioParams, pan_gains
 from sonify.trials import parse_table

@@ -1,5 +1,4 @@
 """Regenerates the battery tables here: PYTHONPATH=. python sonify/data/batteries/make_batteries.py"""
-import math
 from sonify.trials import make_trials, rows_to_csv
 from sonify.grid import cell_angles_deg
 az = [round(float(a), 3) for a in cell_angles_deg(16, 60.0)]
