@@ -24,13 +24,13 @@ files, with any number of ``--jobs``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import hashlib
 import io
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -573,23 +573,33 @@ def done_row(prep: Prepared, opts: Options) -> dict[str, Any] | None:
     return manifest_row(prep, wav, side)
 
 
-def clean_stale_temps(out: Path) -> int:
-    """Remove temporary files (``.NAME.PID.tmp``) left by a killed run whose process is gone."""
+LOCK_NAME = ".sonify-stimuli.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """One batch at a time per output folder (an advisory flock on ``DIR/.sonify-stimuli.lock``,
+    released by the kernel if the process dies): a second run into the same folder is refused."""
+    import fcntl
+
+    f = open(out / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{out}: another sonify stimuli run is writing to this folder") from None
+        yield
+    finally:
+        f.close()
+
+
+def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
+    """Remove the temporary files (``.NAME.XXXX.tmp``, sonify.files.atomic_paths) a killed run left
+    for this batch's outputs. Called with the folder lock held, so no live writer owns them."""
+    prefixes = tuple(f".{s}." for s in stems) + (f".{MANIFEST}.",)
     n = 0
     for p in out.glob(".*.tmp"):
-        parts = p.name.rsplit(".", 2)
-        try:
-            pid = int(parts[-2])
-        except (ValueError, IndexError):
-            continue
-        try:
-            os.kill(pid, 0)
-            alive = pid != os.getpid() and True
-        except ProcessLookupError:
-            alive = False
-        except PermissionError:
-            alive = True
-        if not alive:
+        if p.name.startswith(prefixes):
             p.unlink(missing_ok=True)
             n += 1
     return n
@@ -667,7 +677,6 @@ def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress
               sheet: Path | None = None, title: str = "", stream=None) -> BatchResult:
     """Check every trial first (nothing is written if any row is bad), then render what is missing
     or changed, with ``jobs`` processes; write the manifest (and the sheet) at the end."""
-    global _JOBS, _OPTS
     if not 1 <= jobs <= 64:
         raise ParameterError(f"--jobs {jobs} is not allowed: must be within 1..64")
     if opts.subtype not in SUBTYPES:
@@ -679,7 +688,14 @@ def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    clean_stale_temps(out)
+    with folder_lock(out):
+        return _run_locked(preps, opts, jobs, progress, sheet, title, stream, start)
+
+
+def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> BatchResult:
+    global _JOBS, _OPTS
+    out = opts.out_dir
+    clean_stale_temps(out, [p.stem for p in preps])
     rows: dict[int, dict[str, Any]] = {}
     bar = Progress(progress, len(preps), stream)
     todo = []

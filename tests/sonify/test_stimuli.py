@@ -297,8 +297,9 @@ def test_same_table_gives_byte_identical_files_with_any_number_of_jobs(tmp_path)
     trials, _ = load_trials(None, "visual-system-combined", 6)
     run_batch(trials, Options(out_dir=tmp_path / "a"), progress="none", jobs=1)
     run_batch(trials, Options(out_dir=tmp_path / "b"), progress="none", jobs=2)
-    names = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert names == sorted(p.name for p in (tmp_path / "b").iterdir()) and len(names) == 13
+    names = sorted(p.name for p in (tmp_path / "a").iterdir() if not p.name.startswith("."))
+    assert names == sorted(p.name for p in (tmp_path / "b").iterdir() if not p.name.startswith("."))
+    assert len(names) == 13  # 6 WAVs, 6 sidecars, the manifest
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
 
@@ -463,3 +464,21 @@ def test_bench_stimuli_smoke():
     r = bench_stimuli(limit=4)
     assert r["sonify_stimuli_per_s_1_job"] > 0 and r["sonify_stimuli_per_s_2_jobs"] > 0
     assert r["slab_stimuli_per_s"] is None or r["slab_stimuli_per_s"] > 0
+
+
+def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder(tmp_path):
+    import fcntl
+
+    from sonify.stimuli import LOCK_NAME
+
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".a.wav.k3j2h1.tmp").write_bytes(b"half a wav")
+    (out / ".someone-else.tmp").write_bytes(b"not ours")
+    run_batch(trials, Options(out_dir=out), progress="none")
+    assert not (out / ".a.wav.k3j2h1.tmp").exists() and (out / ".someone-else.tmp").exists()
+    with open(out / LOCK_NAME, "a+") as f:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(InputError, match="another sonify stimuli run is writing to this folder"):
+            run_batch(trials, Options(out_dir=out), progress="none")
