@@ -183,12 +183,12 @@ def target_cell(trial: Trial, resolved) -> tuple[int, int]:
     th, tv = _view_tangents(cam)
     xn = math.tan(math.radians(trial.azimuth_deg))
     yn = -math.tan(math.radians(trial.elevation_deg))
-    if abs(xn) >= th or abs(yn) >= tv:
+    if abs(xn) > th * (1 + 1e-9) or abs(yn) > tv * (1 + 1e-9):  # the edges belong to the outer cells
         raise ParameterError(f"{trial.where()}: azimuth_deg = {trial.azimuth_deg:g}, elevation_deg = "
                              f"{trial.elevation_deg:g} is outside the view of preset {trial.preset} "
                              f"({cam.hfov_deg:g} x {cam.vfov_deg:g} deg)")
-    col = min(g.cols - 1, int(math.floor((xn / th + 1) / 2 * g.cols)))
-    row = min(g.rows - 1, int(math.floor((yn / tv + 1) / 2 * g.rows)))
+    col = min(g.cols - 1, max(0, int(math.floor((xn / th + 1) / 2 * g.cols))))
+    row = min(g.rows - 1, max(0, int(math.floor((yn / tv + 1) / 2 * g.rows))))
     return row, col
 
 

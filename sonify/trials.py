@@ -7,7 +7,10 @@ Columns (header row required; empty cells mean "not given"; column order free):
 - the stimulus, exactly one of:
 
   - an **object** in an empty scene: ``azimuth_deg`` (negative = left), ``elevation_deg``
-    (positive = up), both relative to the preset camera's optical axis, and ``distance_m`` (the
+    (positive = up), both relative to the preset camera's optical axis (default 0; the edges of
+    the view, e.g. +-30 deg for a 60 deg view, count as the outermost cells; an angle on a boundary
+    between cells belongs to the cell right of / below it, so 0 deg with 16 columns is column 8),
+    and ``distance_m`` (the
     depth of its front face along that axis: what a stereo camera measures and the encoder maps to
     loudness); optional ``size_m`` (edge of the square face; by default the object is half the size
     of the cell the angles fall in and sits at its centre, so it sounds as exactly that cell),
@@ -222,9 +225,11 @@ def parse_row(cells: dict[str, str], row: int, name: str, base: Path) -> Trial:
     kind = kinds[0]
     files: dict[str, str] = {}
     if kind == "object":
-        for k in ("azimuth_deg", "elevation_deg", "distance_m"):
-            if k not in num:
-                raise InputError(f"{where}: an object stimulus needs {k} (azimuth_deg, elevation_deg, distance_m)")
+        if "distance_m" not in num:
+            raise InputError(f"{where}: an object stimulus needs distance_m (azimuth_deg and elevation_deg "
+                             "default to 0, the optical axis)")
+        num.setdefault("azimuth_deg", 0.0)
+        num.setdefault("elevation_deg", 0.0)
     elif kind == "pattern":
         pat = given["belt_pattern"]
         if pat not in BELT_PATTERNS:

@@ -114,6 +114,19 @@ def test_trials_make_then_render(tmp_path, run_cli):
         sorted({(d, a) for d in ("0.3", "1.0", "2.0", "3.0") for a in ("-20.0", "0.0", "20.0")})
 
 
+def test_the_issue_example_renders(tmp_path, run_cli):
+    """The trial list of issue 6, rendered as it comes: elevation defaults to the optical axis and
+    +-30 deg, the edges of the 60 deg view, are the outermost columns."""
+    table = tmp_path / "trials.csv"
+    code, out, err = run_cli("trials", "make", "--factor", "distance_m=0.3,1,2,3", "--factor", "azimuth_deg=-30,0,30",
+                             "--reps", "5", "--seed", "7", "--shuffle", "-o", table)
+    assert code == 0, err
+    code, out, err = run_cli("stimuli", table, "-o", tmp_path / "o", "--progress", "none", "--limit", "12")
+    assert code == 0, err
+    cols = {(r["azimuth_deg"], r["cell_col"]) for r in manifest(tmp_path / "o")}
+    assert cols <= {("-30.0", "0"), ("0.0", "8"), ("30.0", "15")} and len(cols) == 3
+
+
 def test_trials_make_bad_factor(tmp_path, run_cli):
     code, _, err = run_cli("trials", "make", "--factor", "colour=red", "-o", tmp_path / "t.csv")
     assert code == 2 and "unknown column 'colour'" in err and not (tmp_path / "t.csv").exists()

@@ -28,6 +28,11 @@ def test_object_rows_parse_with_defaults(tmp_path):
     assert a.row == 1 and b.row == 2
 
 
+def test_object_angles_default_to_the_optical_axis(tmp_path):
+    (t,) = parse_table(table(tmp_path, "trial_id,preset,distance_m\na,visual-system,2\n"))
+    assert (t.kind, t.azimuth_deg, t.elevation_deg) == ("object", 0.0, 0.0)
+
+
 def test_file_stimuli_resolve_relative_to_the_table(tmp_path):
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "s.toml").write_text("[scene]\nname='x'\n")
@@ -49,7 +54,7 @@ def test_stereo_rows_are_accepted(tmp_path):
     (HEAD + "\na,visual-system,1,2,abc\n", "row 1 (trial a): distance_m = 'abc' is not a number"),
     (HEAD + "\na,visual-system,1,2,1\nb,visual-system,1,2,-1\n", "row 2 (trial b): distance_m = '-1' is not allowed"),
     (HEAD + "\na,visual-system,1,2,nan\n", "row 1 (trial a): distance_m = 'nan'"),
-    (HEAD + "\na,visual-system,1,,1\n", "row 1 (trial a): an object stimulus needs elevation_deg"),
+    ("trial_id,preset,azimuth_deg\na,visual-system,1\n", "row 1 (trial a): an object stimulus needs distance_m"),
     (HEAD + "\na,visual-system,1,2,1\na,visual-system,1,2,1\n", "row 2: trial_id 'a' already used in row 1"),
     (HEAD + "\na b,visual-system,1,2,1\n", "trial_id = 'a b' is not allowed"),
     (HEAD + ",level_db,level_spl\na,visual-system,1,2,1,-20,60\n", "level_db or level_spl, not both"),
