@@ -369,7 +369,7 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
                         calibration=None if cal is None else cal.as_json())
     side.update({
-        "trial": {"trial_id": t.trial_id, "row": t.row, "kind": t.kind, "meta": dict(t.meta)},
+        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)},
         "spec_sha256": prep.spec_sha256,
         "reference_dbfs": prep.reference_dbfs,
         "reference_spl": None if cal is None else round(prep.reference_dbfs + cal.effective, 3),

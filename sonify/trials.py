@@ -108,11 +108,14 @@ class Trial:
         return f"{self.table} row {self.row} (trial {self.trial_id})"
 
     def spec(self) -> dict[str, Any]:
-        """What defines the stimulus (no row number, no table path): hashed for resuming."""
+        """What defines the stimulus and its record (not the row number or the table's path):
+        hashed for resuming, so moving a row re-renders nothing and changing a meta column
+        rewrites that trial's sidecar."""
         d = asdict(self)
-        for k in ("row", "table", "meta"):
+        for k in ("row", "table"):
             d.pop(k)
         d["overrides"] = list(self.overrides)
+        d["meta"] = [list(m) for m in self.meta]
         return d
 
 

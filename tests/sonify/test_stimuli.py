@@ -482,3 +482,14 @@ def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(InputError, match="another sonify stimuli run is writing to this folder"):
             run_batch(trials, Options(out_dir=out), progress="none")
+
+
+def test_moving_rows_renders_nothing_and_the_manifest_follows_the_table(tmp_path):
+    a = "a,visual-system,2,0,1\n"
+    b = "b,visual-system,2,0,2\n"
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    opts = Options(out_dir=tmp_path / "o")
+    run_batch(table(tmp_path, head + a + b), opts, progress="none")
+    res = run_batch(table(tmp_path, head + b + a), opts, progress="none")
+    assert res.rendered == 0
+    assert [(r["trial_id"], r["row"]) for r in manifest(tmp_path / "o")] == [("b", "1"), ("a", "2")]
