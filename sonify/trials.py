@@ -346,6 +346,10 @@ def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: i
         raise ParameterError("trials make needs at least one --factor NAME=V1,V2,...")
     if not 1 <= reps <= 10000:
         raise ParameterError(f"--reps {reps} is not allowed: must be within 1..10000")
+    if not 0 <= seed < 2 ** 63:
+        raise ParameterError(f"--seed {seed} is not allowed: must be an integer >= 0")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,40}", prefix):
+        raise ParameterError(f"--prefix {prefix!r} is not allowed: letters, digits, '.', '-', '_' (it starts trial ids)")
     if order not in ("blocked", "shuffled-blocks", "shuffled"):
         raise ParameterError(f"order {order!r} is not allowed: blocked, shuffled-blocks or shuffled")
     names = [n for n, _ in factors]

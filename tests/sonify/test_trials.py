@@ -122,3 +122,9 @@ def test_made_tables_parse(tmp_path):
 def test_bad_factors(text):
     with pytest.raises(ParameterError):
         parse_factor(text)
+
+
+@pytest.mark.parametrize("kw", [{"seed": -1}, {"reps": 0}, {"prefix": "a b"}, {"order": "random"}])
+def test_bad_maker_arguments(kw):
+    with pytest.raises(ParameterError):
+        make_trials([("distance_m", ["1", "2"])], **kw)
