@@ -271,8 +271,10 @@ def test_decision_rules_for_any_region_values(left, centre, right, statistic):
     enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic))
     c = enc.encode(_grid(left, centre, right), enc.new_state())
     dist = {k: (0.0 if np.isnan(v) else v) for k, v in (("left", left), ("centre", centre), ("right", right))}
-    if statistic == "mode":  # the grey levels: 7 m and beyond is grey 0, free
-        dist = {k: np.inf if v >= 7.0 else v for k, v in dist.items()}
+    if statistic == "mode":  # the grey levels: whatever rounds to grey 0 (7 m and a little nearer) is free
+        def grey(v):
+            return (1 / v - 1 / 7.0) / (1 / 1.7 - 1 / 7.0) * 255 if v > 0 else np.inf
+        dist = {k: np.inf if grey(v) < 0.5 else v for k, v in dist.items()}
     names = {e.name for e in c.events}
     duty = c.haptic.duty
     if all(v < 2.6 - 0.02 for v in dist.values()):
