@@ -107,6 +107,9 @@ def run_all(seconds: float = 60.0) -> dict[str, Any]:
     from sonify.bench_belt import bench_belt
 
     results["belt"] = _flatten(bench_belt())
+    from sonify.bench_stimuli import bench_stimuli
+
+    results["stimuli"] = bench_stimuli()
     return results
 
 

@@ -96,7 +96,7 @@ def bench_belt(frames: int = 200, shape: tuple[int, int] = (12, 16), fps: float 
     n = int(round(wav_seconds * fps))
     t0 = time.perf_counter()
     for k in range(n):
-        renderer.feed_cues(ring.encode(grids[k % frames].replace(t=k / fps), state))
+        renderer.feed_cues(ring.encode(grids[k % frames].at_time(k / fps), state))
     sched = renderer.finish(n / fps)
     schedule_s = time.perf_counter() - t0
     wav: dict[str, dict[str, float]] = {}

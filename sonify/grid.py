@@ -139,6 +139,16 @@ class DepthGrid:
         fields.update(changes)
         return DepthGrid(**fields)
 
+    def at_time(self, t: float) -> "DepthGrid":
+        """The same (already checked, read-only) grid at another time: no copy, no re-check."""
+        if not math.isfinite(float(t)):
+            raise ParameterError(f"DepthGrid t must be a finite time in seconds, got {t!r}")
+        g = object.__new__(DepthGrid)
+        for name in ("distance", "confidence", "hfov_deg", "vfov_deg", "max_range_m", "masks"):
+            object.__setattr__(g, name, getattr(self, name))
+        object.__setattr__(g, "t", float(t))
+        return g
+
     def same_as(self, other: "DepthGrid") -> bool:
         """Exact equality of every array and scalar (NaN equal to NaN)."""
         return (self.shape == other.shape

@@ -90,9 +90,16 @@ def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: flo
     duration = scene.duration_s if duration_s is None else duration_s
     g = resolved.grid
 
+    static = all(o.velocity_mps == (0.0, 0.0) for o in scene.objects)
+
     def grids() -> Iterator[DepthGrid]:
+        still = None
         for t in _frame_times(duration, fps):
-            yield scene.grid(g.rows, g.cols, float(t), supersample=g.supersample, min_height_m=g.min_height_m)
+            if still is None or not static:
+                still = scene.grid(g.rows, g.cols, float(t), supersample=g.supersample, min_height_m=g.min_height_m)
+                yield still
+            else:  # nothing moves: the same grid at a new time
+                yield still.at_time(float(t))
 
     return Timeline(grids=grids, t0=0.0, duration_s=duration, identity=identity, scene=scene, fps=fps)
 
@@ -106,7 +113,7 @@ def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Time
 
         def repeat() -> Iterator[DepthGrid]:
             for t in _frame_times(duration, fps):
-                yield one.replace(t=float(t))
+                yield one.at_time(float(t))
 
         return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps)
     times = np.array([g.t for g in grids])

@@ -273,7 +273,7 @@ def timeline_for(prep: Prepared):
             # Nothing moves: every frame's grid is the first one's (the same ray cast), so cast once.
             first = next(iter(timeline.grids()))
             times = [float(x) for x in pipeline._frame_times(t.duration_s, t.fps)]
-            timeline.grids = lambda: (first.replace(t=x) for x in times)
+            timeline.grids = lambda: (first.at_time(x) for x in times)
         return timeline
     try:
         if t.kind == "stereo":
