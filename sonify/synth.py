@@ -127,10 +127,23 @@ def earcon_waveform(event: Event, sr: int) -> np.ndarray:
         return _tone(sr, [(660, 660, 0.1), (440, 440, 0.15)], gap_s=0.03)
     if name == "sensor_resumed":
         return _tone(sr, [(440, 440, 0.1), (660, 660, 0.1)], gap_s=0.03)
+    if name == "heartbeat":  # the quiet preset's sign of life: one short soft tick
+        return 0.5 * _tone(sr, [(1500, 1500, 0.012)])
     if name == "preset":
         count = int(event.data.get("index", 1)) if str(event.data.get("index", "1")).isdigit() else 1
         return _tone(sr, [(880, 880, 0.08)] * max(1, min(count, 16)), gap_s=0.12)
     return _tone(sr, [(600, 600, 0.1)])
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """New Cues made ready for :meth:`AudioEngine.apply`: per distinct pitch (quantised to 1 mHz)
+    its key, complex (left, right) target gain and exponential-table columns; earcon waveforms."""
+
+    keys: list
+    gains: np.ndarray
+    columns: list
+    waves: list
 
 
 class AudioEngine:
@@ -186,7 +199,11 @@ class AudioEngine:
         self._delta = np.zeros((kmax, 2), dtype=np.complex128)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
         self._pg = np.zeros((kmax, 2), dtype=np.complex128)
-        self._sorted: tuple[np.ndarray, np.ndarray] | None = None  # (sorted keys, oscillator index)
+        self._live = np.zeros(kmax, dtype=bool)
+        self._live2 = np.zeros(kmax, dtype=bool)
+        self._nz = np.zeros((kmax, 2), dtype=bool)
+        self._row = np.zeros(kmax, dtype=np.complex128)
+        self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}  # prepare side only
         self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
         self._out_target = 1.0
         self._out_step = 0.0          # change per sample while gliding
@@ -194,15 +211,24 @@ class AudioEngine:
         self._out_env = np.zeros(self.block, dtype=np.float32)
         self._earcons: list[list] = []  # [waveform (m, 2) float32, position]
         self._earcon_cache: dict[tuple, np.ndarray] = {}
+        self._custom_earcons: dict[tuple[str, str], np.ndarray] = {}
         self.limited_blocks = 0
 
     # --- cues -------------------------------------------------------------------------------------
     def set_cues(self, cues: Cues) -> None:
         """New targets for every oscillator (gliding over ``ramp_ms``) and earcons for its events."""
+        self.apply(self.prepare(cues))
+
+    def prepare(self, cues: Cues) -> "Prepared":
+        """Everything about new Cues that allocates: pan gains, pooling voices by pitch, the
+        exponential-table columns of their oscillators (cached per pitch), earcon waveforms.
+
+        Reads only the parameters and this side's caches, never the rendering state, so it may run
+        on another thread than :meth:`apply` and :meth:`render` (live: the pipeline thread). One
+        thread at a time calls ``prepare``."""
         p = self.params
         bank = cues.bank
-        self._drop_silent()
-        self._tgt[: self._k] = 0.0
+        qs, ls, rs = [], [], []
         if len(bank):
             per_partial = p.pan_law == "itd_ild"
             if not per_partial:
@@ -224,91 +250,121 @@ class AudioEngine:
                     if per_partial:
                         l0, r0 = pan_gains(p, az0, f)
                     ok = f < 0.45 * self.sr
-                    if ok.all():
-                        self._accumulate(f, a0 * a, l0, r0)
-                    elif ok.any():
-                        self._accumulate(f[ok], (a0 * a)[ok], l0[ok], r0[ok])
-        self._ramp_left = self._ramp_len
-        for ev in cues.events:
-            self.play_event(ev)
+                    w = a0 * a
+                    qs.append(np.rint(f[ok] * 1000.0).astype(np.int64))
+                    ls.append(np.asarray(w * l0)[ok])
+                    rs.append(np.asarray(w * r0)[ok])
+        if qs:
+            q = np.concatenate(qs)
+            keys, inv = np.unique(q, return_inverse=True)
+            gains = np.zeros((len(keys), 2), dtype=np.complex128)
+            for ch, parts in ((0, ls), (1, rs)):
+                w = np.concatenate(parts).astype(np.complex128)
+                gains[:, ch] = np.bincount(inv, weights=w.real, minlength=len(keys))
+                gains[:, ch] += 1j * np.bincount(inv, weights=w.imag, minlength=len(keys))
+        else:
+            keys, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.complex128)
+        key_list = keys.tolist()
+        columns = [self._columns(k) for k in key_list]
+        waves = [self._earcon_wave(ev) for ev in cues.events]
+        return Prepared(key_list, gains, columns, waves)
 
-    def _accumulate(self, f: np.ndarray, amp: np.ndarray, gl: np.ndarray, gr: np.ndarray) -> None:
-        """Add voices to their oscillators' targets; voices of one frequency (1 mHz) share one."""
-        q = np.rint(f * 1000.0).astype(np.int64)
-        cols = self._lookup(q)
-        if cols is None:  # some pitch is new: give it an oscillator, then look up again
-            for key in np.unique(q).tolist():
-                if key not in self._ids:
-                    self._new_oscillator(key)
-            self._sorted = None
-            cols = self._lookup(q)
-        ok = cols >= 0  # beyond capacity a pitch is dropped rather than stalling the audio
-        if not ok.all():
-            cols, amp, gl, gr = cols[ok], amp[ok], gl[ok], gr[ok]
+    def _columns(self, key: int) -> tuple[np.ndarray, complex]:
+        """(block + 1, 4) float32 [cos, sin, (n+1)·cos, (n+1)·sin] of pitch ``key`` (mHz) and its
+        per-block phase advance; cached, so a pitch costs its trigonometry once."""
+        hit = self._col_cache.get(key)
+        if hit is None:
+            if len(self._col_cache) >= 4 * self.params.max_oscillators:
+                self._col_cache.clear()
+            w = 2 * math.pi * (key / 1000.0) / self.sr
+            cols = np.empty((self.block + 1, 4), dtype=np.float32)
+            cols[:, 0] = np.cos(w * self._n)
+            cols[:, 1] = np.sin(w * self._n)
+            np.multiply(cols[:, 0:2], self._n[:, None] + 1.0, out=cols[:, 2:4], casting="unsafe")
+            hit = (cols, complex(math.cos(w * self.block), math.sin(w * self.block)))
+            self._col_cache[key] = hit
+        return hit
+
+    def apply(self, prepared: "Prepared", ramp_samples: int | None = None) -> None:
+        """Make ``prepared`` the new targets (gliding over ``ramp_ms``, or ``ramp_samples``) and
+        start its earcons. Copies into preallocated arrays only: safe in an audio callback."""
+        self._drop_silent()
         k = self._k
-        for ch, g in ((0, gl), (1, gr)):
-            w = amp * g
-            if np.iscomplexobj(w):
-                self._tgt[:k, ch] += np.bincount(cols, weights=w.real, minlength=k)
-                self._tgt[:k, ch] += 1j * np.bincount(cols, weights=w.imag, minlength=k)
-            else:
-                self._tgt[:k, ch] += np.bincount(cols, weights=w, minlength=k)
+        self._tgt[:k] = 0.0
+        ids = self._ids
+        for i, key in enumerate(prepared.keys):
+            col = ids.get(key)
+            if col is None:
+                col = self._new_oscillator(key, prepared.columns[i])
+                if col < 0:
+                    continue  # beyond capacity a pitch is dropped rather than stalling the audio
+            self._tgt[col] = prepared.gains[i]
+        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
+        for wave in prepared.waves:
+            self._earcons.append([wave, 0])
 
-    def _lookup(self, q: np.ndarray) -> np.ndarray | None:
-        """Oscillator index per quantised frequency (-1 = no room), or None if any is unknown."""
-        if self._sorted is None:
-            order = np.argsort(self._qkey[: self._k], kind="stable")
-            self._sorted = (self._qkey[: self._k][order], order)
-        keys, order = self._sorted
-        if not len(keys):
-            return None if len(q) and self._k < self.params.max_oscillators else np.full(len(q), -1)
-        idx = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
-        found = keys[idx] == q
-        if found.all():
-            return order[idx]
-        if self._k < self.params.max_oscillators:
-            return None
-        return np.where(found, order[idx], -1)
+    def reset(self) -> None:
+        """Silence at once: no oscillators, no earcons, the limiter and output gain at rest
+        (a live engine that was idle starts clean). Allocation-free."""
+        self._cur[: self._k] = 0.0
+        self._tgt[: self._k] = 0.0
+        self._k = 0
+        self._ids.clear()
+        self._ramp_left = 0
+        self._earcons.clear()
+        self._lim_gain = 1.0
+        self._out_gain = self._out_target
+        self._out_step = 0.0
 
-    def _new_oscillator(self, key: int) -> int:
+    def _new_oscillator(self, key: int, columns: tuple[np.ndarray, complex]) -> int:
         if self._k >= self.params.max_oscillators:
             return -1
         col = self._k
         self._k += 1
-        w = 2 * math.pi * (key / 1000.0) / self.sr
-        self._e[:, 2 * col] = np.cos(w * self._n)
-        self._e[:, 2 * col + 1] = np.sin(w * self._n)
-        np.multiply(self._e[:, 2 * col:2 * col + 2], self._n[:, None] + 1.0, out=self._f[:, 2 * col:2 * col + 2],
-                    casting="unsafe")
+        table, advance = columns
+        self._e[:, 2 * col:2 * col + 2] = table[:, 0:2]
+        self._f[:, 2 * col:2 * col + 2] = table[:, 2:4]
         self._freq[col] = key / 1000.0
         self._qkey[col] = key
         self._phase[col] = 1.0
-        self._advance[col] = complex(math.cos(w * self.block), math.sin(w * self.block))
+        self._advance[col] = advance
         self._cur[col] = 0.0
         self._tgt[col] = 0.0
         self._ids[key] = col
         return col
 
     def _drop_silent(self) -> None:
-        """Free oscillators that have faded out, keeping the active ones contiguous."""
+        """Free oscillators that have faded out, keeping the active ones contiguous (the last live
+        one moves into each hole). Scalar loops over preallocated arrays: no allocation."""
         k = self._k
         if not k:
             return
-        silent = ~(self._cur[:k].any(axis=1) | self._tgt[:k].any(axis=1))
-        if not silent.any():
+        live = self._live[:k]
+        np.not_equal(self._cur[:k], 0.0, out=self._nz[:k])
+        np.any(self._nz[:k], axis=1, out=live)
+        np.not_equal(self._tgt[:k], 0.0, out=self._nz[:k])
+        np.logical_or(live, np.any(self._nz[:k], axis=1, out=self._live2[:k]), out=live)
+        if np.count_nonzero(live) == k:
             return
-        new_k = k - int(silent.sum())
-        holes = np.flatnonzero(silent[:new_k])          # silent slots that stay in range
-        movers = np.flatnonzero(~silent[new_k:]) + new_k  # live slots that fall out of range
-        if len(holes):
+        ids = self._ids
+        hole, last = 0, k - 1
+        while True:
+            while last >= 0 and not live[last]:  # dead ones at the end just leave
+                del ids[int(self._qkey[last])]
+                last -= 1
+            while hole < last and live[hole]:
+                hole += 1
+            if hole >= last:
+                break
+            del ids[int(self._qkey[hole])]   # hole is dead, last is live: move last into hole
             for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt):
-                arr[holes] = arr[movers]
-            for h, m in zip(holes.tolist(), movers.tolist()):
-                self._e[:, 2 * h:2 * h + 2] = self._e[:, 2 * m:2 * m + 2]
-                self._f[:, 2 * h:2 * h + 2] = self._f[:, 2 * m:2 * m + 2]
-        self._k = new_k
-        self._ids = {int(q): j for j, q in enumerate(self._qkey[:new_k])}
-        self._sorted = None
+                arr[hole] = arr[last]
+            self._e[:, 2 * hole:2 * hole + 2] = self._e[:, 2 * last:2 * last + 2]
+            self._f[:, 2 * hole:2 * hole + 2] = self._f[:, 2 * last:2 * last + 2]
+            ids[int(self._qkey[hole])] = hole
+            live[hole] = True
+            last -= 1
+        self._k = last + 1
 
     # --- volume and fades ----------------------------------------------------------------------
     def set_output_gain(self, gain: float, ramp_ms: float = 50.0) -> None:
@@ -343,16 +399,33 @@ class AudioEngine:
     # --- events -----------------------------------------------------------------------------------
     def play_event(self, event: Event) -> None:
         """Start the event's earcon at the next rendered sample (positioned by data['azimuth_deg'])."""
+        self._earcons.append([self._earcon_wave(event), 0])
+
+    def set_earcon_waveform(self, name: str, index: object, mono: np.ndarray) -> None:
+        """Sound events ``name`` whose ``data['index']`` is ``index`` as ``mono`` (peak 1, at this
+        engine's sample rate) instead of the built-in earcon: a spoken or recorded preset prompt."""
+        mono = np.asarray(mono, dtype=np.float64).reshape(-1)
+        peak = float(np.max(np.abs(mono))) if mono.size else 0.0
+        if not (mono.size and np.all(np.isfinite(mono)) and peak > 0):
+            raise ParameterError(f"earcon for {name!r} {index!r}: the waveform is empty, silent or not finite")
+        self._custom_earcons[(name, str(index))] = mono / peak
+        self._earcon_cache = {k: v for k, v in self._earcon_cache.items() if k[:2] != (name, str(index))}
+
+    def _earcon_wave(self, event: Event) -> np.ndarray:
+        """The (m, 2) float32 stereo waveform of an event's earcon (cached)."""
         az = event.data.get("azimuth_deg", 0.0)
         az = float(az) if isinstance(az, (int, float)) and math.isfinite(az) else 0.0
         key = (event.name, str(event.data.get("index", "")), round(az, 1))
         wave = self._earcon_cache.get(key)
         if wave is None:
-            mono = earcon_waveform(event, self.sr) * (self._ref * 10.0 ** (self.params.earcon_gain_db / 20.0))
+            mono = self._custom_earcons.get(key[:2])
+            if mono is None:
+                mono = earcon_waveform(event, self.sr)
+            mono = mono * (self._ref * 10.0 ** (self.params.earcon_gain_db / 20.0))
             gl, gr = pan_gains(self.params, np.array([az]), np.array([1000.0]))
             wave = np.stack([mono * abs(gl[0]), mono * abs(gr[0])], axis=1).astype(np.float32)
             self._earcon_cache[key] = wave
-        self._earcons.append([wave, 0])
+        return wave
 
     # --- rendering --------------------------------------------------------------------------------
     def render(self, n: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -413,20 +486,22 @@ class AudioEngine:
         if n == self.block:
             ph *= self._advance[:k]
         else:  # a partial block (offline frame ends): the advance is row n of E
-            row = self._e[n, : 2 * k].astype(np.float64)
-            ph *= row[0::2] + 1j * row[1::2]
+            row = self._row[:k]
+            row.real = self._e[n, 0: 2 * k:2]
+            row.imag = self._e[n, 1: 2 * k:2]
+            ph *= row
         np.divide(ph, np.abs(ph, out=self._absbuf[:k]), out=ph)
 
     def _mix_earcons(self, n: int, out: np.ndarray) -> None:
-        alive = []
+        done = False
         for item in self._earcons:
             wave, pos = item
             m = min(n, len(wave) - pos)
             out[:m] += wave[pos:pos + m]
             item[1] = pos + m
-            if item[1] < len(wave):
-                alive.append(item)
-        self._earcons = alive
+            done = done or item[1] >= len(wave)
+        if done:  # in place: the list object is kept (no allocation in the callback)
+            self._earcons[:] = [item for item in self._earcons if item[1] < len(item[0])]
 
     def _limit(self, n: int, out: np.ndarray) -> None:
         """Linked-stereo peak limiter: instant attack, release at ``limiter_release_db_s``.
