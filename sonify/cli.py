@@ -48,6 +48,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", help="a grid file (.npz) or a scene file (.toml)")
     p.add_argument("-o", "--out", required=True, help="output WAV path; the JSON sidecar goes beside it")
     _add_render_options(p)
+    p.add_argument("--remote-script", default=None, metavar="FILE.mid",
+                   help="switch presets at the times of this MIDI file's messages (as the remote would)")
+    p.add_argument("--remote-map", default=None, metavar="MAP.toml",
+                   help="remote mapping file: presets and messages (default: the built-in map)")
+
+    p = sub.add_parser("live", help="live earphone guidance from a camera or a file source")
+    p.add_argument("--source", default=None, metavar="SRC",
+                   help="camera:N, video:FILE, pairs:DIR, scene:FILE.toml or recording:FILE.npz")
+    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one preset value in every preset (repeatable)")
+    p.add_argument("--midi", default=None, metavar="PORT", help="MIDI remote input port (name or part of it)")
+    p.add_argument("--remote-map", default=None, metavar="MAP.toml",
+                   help="remote mapping file: presets and messages (default: the built-in map)")
+    p.add_argument("--remote-script", default=None, metavar="FILE.mid",
+                   help="play remote messages from a MIDI file at its times (from the start)")
+    p.add_argument("--device", default=None, help="output device (index or part of its name; see --list-devices)")
+    p.add_argument("--block", type=int, default=256, help="audio block size in samples (default 256)")
+    p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
+    p.add_argument("--record", default=None, metavar="OUT.wav", help="also write exactly what was played (+ sidecar)")
+    p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
+    p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
+    p.add_argument("--list-devices", action="store_true", help="list the audio output devices and exit")
+    p.add_argument("--list-midi", action="store_true", help="list the MIDI input ports and exit")
 
     p = sub.add_parser("presets", help="list, show or check presets")
     p.add_argument("action", nargs="?", default="list", choices=("list", "show", "check"))
@@ -101,7 +126,18 @@ def cmd_render(args) -> int:
         _check_out(args.png, ".png", "--png")
     resolved = _resolve(args.preset, args.overrides)
     timeline = open_input(args.input, resolved, fps=args.fps, duration_s=args.duration)
-    result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
+    if args.remote_script or args.remote_map:
+        from sonify.pipeline import render_offline_remote
+        from sonify.remote import MidiScript, RemoteMap
+
+        if not args.remote_script:
+            raise SonifyError("--remote-map needs --remote-script FILE.mid (the presses to render)")
+        script = MidiScript(args.remote_script)
+        rmap = RemoteMap.load(args.remote_map) if args.remote_map else RemoteMap.default()
+        result = render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
+                                       snapshots=4 if args.png else 0, seed=args.seed)
+    else:
+        result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
     _write_outputs(result, resolved, out, args.subtype, args.png, f"{args.input} - preset {resolved.preset.name}")
     _report(result, out, args.png)
     return 0
@@ -214,7 +250,47 @@ def cmd_bench(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": cmd_demo, "render": cmd_render, "presets": cmd_presets, "encoders": cmd_encoders,
+def cmd_live(args) -> int:
+    from sonify.live import LiveOptions, list_devices, run_live
+
+    if args.list_devices:
+        for line in list_devices() or ["no audio output devices"]:
+            print(line)
+        return 0
+    if args.list_midi:
+        from sonify.remote import list_midi_inputs
+
+        for line in list_midi_inputs() or ["no MIDI input ports"]:
+            print(line)
+        return 0
+    if not args.source:
+        raise SonifyError("sonify live needs --source SRC (camera:0, video:FILE, pairs:DIR, scene:FILE, recording:FILE)")
+    device = int(args.device) if args.device is not None and args.device.isdigit() else args.device
+    opts = LiveOptions(source=args.source, preset=args.preset, overrides=args.overrides, midi=args.midi,
+                       remote_map=args.remote_map, remote_script=args.remote_script, device=device,
+                       block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,
+                       fps=args.fps, timeout_s=args.timeout)
+
+    def started(session) -> None:
+        presets = ", ".join(f"{s.number} {s.name}" for s in session.slots)
+        print(f"live: source {args.source}, device {session.device_name}, {session.sr} Hz, block {args.block}; "
+              f"presets {presets}; starting with {session.slots[session.start].number}; Ctrl-C stops", flush=True)
+
+    st = run_live(opts, on_start=started)
+    load, lat = st["callback_load"], st["latency_s"]
+    fmt = lambda v, scale=1.0, unit="": "n/a" if v is None else f"{v * scale:.1f}{unit}"
+    print(f"stopped after {st['wall_s']:.1f} s: {st['frames']['applied']} frames, {st['underruns']} underruns, "
+          f"callback load p99 {fmt(load['p99'], 100, ' %')}, latency p99 {fmt(lat['p99'], 1000, ' ms')}, "
+          f"sensor lost {st['sensor_lost']} times, preset {st['preset']['end']}")
+    if args.record:
+        print(f"wrote {args.record}")
+        print(f"wrote {Path(args.record).with_suffix('.json')} (sidecar)")
+    if args.stats:
+        print(f"wrote {args.stats}")
+    return 0
+
+
+COMMANDS = {"live": cmd_live, "demo": cmd_demo, "render": cmd_render, "presets": cmd_presets, "encoders": cmd_encoders,
             "bench": cmd_bench}
 
 

@@ -168,6 +168,67 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0
     return OfflineResult(rendered=rendered, snapshots=kept, sidecar=sidecar)
 
 
+def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, rmap: Any, *,
+                          overrides: list[str] = (), snapshots: int = 0, seed: int | None = None) -> OfflineResult:
+    """Render the timeline with presets switched by a remote script (a :class:`sonify.remote.MidiScript`)
+    at its times: each message takes effect at the first frame at or after it, with the live
+    session's crossfade, announcement and safety cues (:mod:`sonify.session`), so the WAV is what
+    the walker would have heard with the same presses. ``rmap`` (a RemoteMap) lists the presets."""
+    from sonify.remote import QUIET, ControlState, RemoteControl
+    from sonify.session import Conductor, Mixer, build_slots, session_presets
+
+    names, start = session_presets(resolved.preset.origin, rmap)
+    block = offline_block(resolved.audio.sample_rate, timeline.fps)
+    slots = build_slots(names, list(overrides), block, rmap)
+    slots[start].resolved, slots[start].state = resolved, resolved.new_encoder_state()
+    mixer = Mixer(slots, start)
+    control = RemoteControl(rmap, len(slots))
+    quiet = names.index(QUIET) if QUIET in names else None
+    state = ControlState.for_map(rmap, len(slots), start, quiet)
+    conductor = Conductor(slots, mixer, state, control)
+    sr = mixer.sr
+    total = int(round(timeline.duration_s * sr))
+    audio = np.zeros((total, 2), dtype=np.float32)
+    pos = 0
+    kept: list[tuple[DepthGrid, Cues]] = []
+    wanted = [(i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
+
+    def advance(until: int) -> None:
+        nonlocal pos
+        while pos < until:
+            n = min(block, until - pos)
+            mixer.render(n, audio[pos:pos + n], pos / sr)
+            pos += n
+
+    if timeline.scene is not None:  # a scene is gridded with whichever preset is current
+        def frames() -> Iterator[DepthGrid]:
+            for t in _frame_times(timeline.duration_s, timeline.fps):
+                g = conductor.grid_params()
+                yield timeline.scene.grid(g.rows, g.cols, float(t), supersample=g.supersample,
+                                          min_height_m=g.min_height_m)
+    else:
+        frames = timeline.grids
+    for grid in frames():
+        t = grid.t - timeline.t0
+        first = max(0, int(round(t * sr)))
+        if first >= total:
+            break
+        advance(first)
+        script.feed_until(t, control)
+        conductor.step((t, grid), force=True)
+        slot = slots[state.index]
+        if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9 and slot.resolved is not None:
+            kept.append((grid, slot.resolved.encoder.encode(grid, slot.resolved.new_encoder_state())))
+    advance(total)
+    rendered = Rendered(audio=audio, sample_rate=sr, events=mixer.events(), frames=mixer.frames,
+                        limited_blocks=sum(s.engine.limited_blocks for s in slots))
+    sidecar = make_sidecar(resolved, timeline, rendered, seed=seed)
+    sidecar["remote"] = {"script": str(script.path), "sha256": sha256_file(script.path), "map": rmap.origin,
+                         "presets": [{"index": s.number, "name": s.name} for s in slots],
+                         "messages": dict(control.counts), "switches": conductor.counts["switches"]}
+    return OfflineResult(rendered=rendered, snapshots=kept, sidecar=sidecar)
+
+
 def offline_block(sample_rate: int, fps: float) -> int:
     """One engine block per frame when a frame is a whole number of samples (the fast path:
     no partial blocks), else 4096."""

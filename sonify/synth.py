@@ -266,7 +266,7 @@ class AudioEngine:
             keys, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.complex128)
         key_list = keys.tolist()
         columns = [self._columns(k) for k in key_list]
-        waves = [self._earcon_wave(ev) for ev in cues.events]
+        waves = [self.earcon(ev) for ev in cues.events]
         return Prepared(key_list, gains, columns, waves)
 
     def _columns(self, key: int) -> tuple[np.ndarray, complex]:
@@ -399,7 +399,7 @@ class AudioEngine:
     # --- events -----------------------------------------------------------------------------------
     def play_event(self, event: Event) -> None:
         """Start the event's earcon at the next rendered sample (positioned by data['azimuth_deg'])."""
-        self._earcons.append([self._earcon_wave(event), 0])
+        self._earcons.append([self.earcon(event), 0])
 
     def set_earcon_waveform(self, name: str, index: object, mono: np.ndarray) -> None:
         """Sound events ``name`` whose ``data['index']`` is ``index`` as ``mono`` (peak 1, at this
@@ -411,8 +411,14 @@ class AudioEngine:
         self._custom_earcons[(name, str(index))] = mono / peak
         self._earcon_cache = {k: v for k, v in self._earcon_cache.items() if k[:2] != (name, str(index))}
 
-    def _earcon_wave(self, event: Event) -> np.ndarray:
-        """The (m, 2) float32 stereo waveform of an event's earcon (cached)."""
+    def play_earcon(self, wave: np.ndarray) -> None:
+        """Start a waveform made by :meth:`earcon` at the next rendered sample, leaving the voices
+        alone. Allocation-free: safe in an audio callback."""
+        self._earcons.append([wave, 0])
+
+    def earcon(self, event: Event) -> np.ndarray:
+        """The (m, 2) float32 stereo waveform of an event's earcon (cached; allocates on first use,
+        so call it outside the audio callback)."""
         az = event.data.get("azimuth_deg", 0.0)
         az = float(az) if isinstance(az, (int, float)) and math.isfinite(az) else 0.0
         key = (event.name, str(event.data.get("index", "")), round(az, 1))
