@@ -215,14 +215,16 @@ class RemoteControl:
         try:
             raw = bytes(data)
         except (ValueError, TypeError):
+            self.counts["received"] += 1
             self.counts["ignored"] += 1
             return 0
         parser = mido.Parser()
         parser.feed(raw)
         msgs = list(parser)
         used = sum(len(m.bin()) for m in msgs)
-        if used < len(raw):
-            self.counts["ignored"] += 1  # some bytes formed no message
+        if used < len(raw):  # some bytes formed no message: one malformed item
+            self.counts["received"] += 1
+            self.counts["ignored"] += 1
         for m in msgs:
             self.feed(m)
         return len(msgs)
