@@ -1,0 +1,84 @@
+"""Helpers for the live tests: a static scene, the voices the encoder gives it, band envelopes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+STATIC_SCENE = """
+[scene]
+name = "static test scene"
+duration_s = {duration}
+[camera]
+height_m = 1.2
+pitch_deg = 10.0
+max_range_m = 8.0
+[[object]]
+kind = "box"
+x_m = -1.0
+y_m = 2.0
+width_m = 0.3
+length_m = 0.3
+height_m = 0.8
+[[object]]
+kind = "pole"
+x_m = 1.2
+y_m = 3.0
+radius_m = 0.1
+height_m = 2.5
+"""
+
+
+def write_scene(path, duration=3.0):
+    path.write_text(STATIC_SCENE.format(duration=duration))
+    return path
+
+
+def expected_voices(scene_path, preset="visual-system"):
+    """{freq_hz: (left_gain, right_gain)} of the static scene under ``preset`` (pooled per pitch)."""
+    from sonify.pipeline import resolve
+    from sonify.presets import load_preset
+    from sonify.scene import Scene
+    from sonify.synth import pan_gains
+
+    r = resolve(load_preset(preset))
+    g = r.grid
+    grid = Scene.load(scene_path).grid(g.rows, g.cols, 0.0, supersample=g.supersample)
+    bank = r.encoder.encode(grid, r.new_encoder_state()).bank
+    gl, gr = pan_gains(r.audio, bank.azimuth_deg)
+    out: dict[float, list[float]] = {}
+    for f, a, l, rr in zip(bank.freq_hz, bank.gain, gl, gr):
+        acc = out.setdefault(round(float(f), 3), [0.0, 0.0])
+        acc[0] += a * l
+        acc[1] += a * rr
+    return {f: tuple(v) for f, v in out.items()}
+
+
+def tone_levels_db(x, sr, freqs):
+    """Level (dB) of each frequency in each channel of ``x`` (frames, 2), by a windowed FFT peak."""
+    w = np.hanning(len(x))
+    spec = np.abs(np.fft.rfft(x * w[:, None], axis=0)) / (w.sum() / 2)
+    out = {}
+    for f in freqs:
+        k = int(round(f * len(x) / sr))
+        out[f] = 20 * np.log10(spec[k - 2:k + 3].max(axis=0) + 1e-12)
+    return out
+
+
+def band_envelope(x, sr, f, hop=256, win=2048, window=np.hanning):
+    """Magnitude of frequency ``f`` (mono sum) over time: (times_s, dB). ``np.blackman`` keeps
+    a loud tone a few bins away out (sidelobes under -58 dB)."""
+    mono = x.sum(axis=1) if x.ndim == 2 else x
+    n = (len(mono) - win) // hop
+    t = np.arange(n) * hop / sr + win / 2 / sr
+    w = window(win)
+    k = f * win / sr
+    basis = np.exp(-2j * np.pi * k * np.arange(win) / win) * w
+    frames = np.lib.stride_tricks.sliding_window_view(mono, win)[::hop][:n]
+    mag = np.abs(frames @ basis) / (w.sum() / 2)
+    return t, 20 * np.log10(mag + 1e-12)
+
+
+def onset(t, db, threshold_db, after=0.0):
+    """First time >= ``after`` at which the envelope reaches ``threshold_db``."""
+    idx = np.flatnonzero((db >= threshold_db) & (t >= after))
+    return float(t[idx[0]]) if len(idx) else None
