@@ -424,8 +424,29 @@ class LiveSession:
             self._threads.append(th)
         if self.on_start is not None:
             self.on_start(self)
-        interrupted = False
+        interrupted = self._interrupted = False
         self.mixer._last_frame = time.perf_counter()  # the timeout counts from the start
+        restore = _sigterm_as_interrupt()
+        try:
+            self._play(stream)
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            restore()
+        interrupted = interrupted or self._interrupted
+        self._stop.set()
+        self.source.close() if hasattr(self.source, "close") else None
+        if self._reader is not None:
+            self._reader.stop()
+        for th in self._threads:
+            th.join(timeout=2.0)
+        stats = self.stats(interrupted)
+        self._write(stats)
+        return stats
+
+    def _play(self, stream) -> None:
+        o = self.opts
+        self._interrupted = False
         with stream:
             for th in self._threads:
                 th.start()
@@ -444,7 +465,7 @@ class LiveSession:
                         break
                     time.sleep(0.01)
             except KeyboardInterrupt:
-                interrupted = True
+                self._interrupted = True
             # fade out, then stop: nothing ends on a click
             try:
                 at = self.mixer.pos
@@ -453,16 +474,7 @@ class LiveSession:
                 while self.mixer.pos < at + int(0.08 * self.sr) + o.block and time.perf_counter() < deadline:
                     time.sleep(0.005)
             except KeyboardInterrupt:
-                interrupted = True
-        self._stop.set()
-        self.source.close() if hasattr(self.source, "close") else None
-        if self._reader is not None:
-            self._reader.stop()
-        for th in self._threads:
-            th.join(timeout=2.0)
-        stats = self.stats(interrupted)
-        self._write(stats)
-        return stats
+                self._interrupted = True
 
     def stats(self, interrupted: bool = False) -> dict[str, Any]:
         n = min(self.callbacks, _LOADS)
@@ -510,6 +522,21 @@ class LiveSession:
             write_wav(self.opts.record, audio, self.sr, sidecar=sidecar)
         if self.opts.stats is not None:
             write_json(self.opts.stats, stats)
+
+
+def _sigterm_as_interrupt() -> Callable[[], None]:
+    """While live audio plays, SIGTERM (a service manager stopping us) ends it like Ctrl-C:
+    faded out, files written. Returns the function that restores the old handler."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, old)
 
 
 def run_live(opts: LiveOptions, **kwargs) -> dict[str, Any]:

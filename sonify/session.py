@@ -177,7 +177,7 @@ class Mixer:
         self._last_frame = start_time
         self._next_repeat = 0.0
         self._quiet = slots[start].quiet
-        self._next_tick = start_time
+        self._next_tick = start_time + heartbeat_s
         self._volume = volume
         self._fading = False
         self._ended = False
@@ -231,7 +231,7 @@ class Mixer:
             for s in self.slots:
                 s.engine.set_output_gain(h.volume, VOLUME_RAMP_MS)
         if h.quiet and not self._quiet:
-            self._next_tick = now
+            self._next_tick = now + self.heartbeat_s
         self._quiet = h.quiet
         engine = self.slots[self.cur].engine
         if h.frame:

@@ -179,3 +179,49 @@ def test_list_midi_is_one_line_either_way(run_cli):
     assert code in (0, 2)
     if code == 2:
         assert len(err.strip().splitlines()) == 1 and "MIDI" in err
+
+
+def _tone_wav(path, freq, sr=22050, seconds=0.3):
+    t = np.arange(int(sr * seconds)) / sr
+    sf.write(str(path), 0.5 * np.sin(2 * np.pi * freq * t), sr)
+    return path
+
+
+def test_a_wav_prompt_announces_the_preset(tmp_path, run_cli):
+    scene = write_scene(tmp_path / "scene.toml", duration=2.0)
+    _tone_wav(tmp_path / "quiet.wav", 3000.0)
+    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "quiet"]\nannounce = "wav"\n'
+                                       '[prompts]\nquiet = "quiet.wav"\n')
+    script = tmp_path / "s.mid"
+    write_midi_script(script, [(0.5, mido.Message("program_change", program=1))])
+    code, _, err = run_cli("render", scene, "-o", tmp_path / "o.wav", "--remote-script", script,
+                           "--remote-map", tmp_path / "map.toml")
+    assert code == 0, err
+    x, sr = sf.read(str(tmp_path / "o.wav"), dtype="float64")
+    t3, d3 = band_envelope(x, sr, 3000.0, win=1024, window=np.blackman)
+    t8, d8 = band_envelope(x, sr, 880.0, win=1024, window=np.blackman)
+    t_switch = json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]  # the frame at 8/15 s
+    assert onset(t3, d3, d3.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)  # resampled to 48 kHz
+    assert d8.max() < d3.max() - 30  # no beeps
+
+
+def test_spoken_announcements_use_espeak_ng_when_installed(tmp_path, run_cli, monkeypatch):
+    """A stand-in espeak-ng on PATH (writes a 2500 Hz WAV where the real one writes speech)."""
+    fake = tmp_path / "bin" / "espeak-ng"
+    fake.parent.mkdir()
+    fake.write_text(f"#!{sys.executable}\nimport sys, numpy as np, soundfile as sf\n"
+                    "out = sys.argv[sys.argv.index('-w') + 1]\n"
+                    "t = np.arange(6615) / 22050\nsf.write(out, 0.5 * np.sin(2 * np.pi * 2500 * t), 22050)\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
+    scene = write_scene(tmp_path / "scene.toml", duration=1.5)
+    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "quiet"]\nannounce = "speech"\n')
+    script = tmp_path / "s.mid"
+    write_midi_script(script, [(0.5, mido.Message("program_change", program=1))])
+    code, _, err = run_cli("render", scene, "-o", tmp_path / "o.wav", "--remote-script", script,
+                           "--remote-map", tmp_path / "map.toml")
+    assert code == 0, err
+    x, sr = sf.read(str(tmp_path / "o.wav"), dtype="float64")
+    t5, d5 = band_envelope(x, sr, 2500.0, win=1024, window=np.blackman)
+    t_switch = json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]
+    assert onset(t5, d5, d5.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)

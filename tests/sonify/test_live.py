@@ -201,3 +201,48 @@ def test_the_callback_side_allocates_no_sample_buffers():
     grown = [s for s in snap1.compare_to(snap0, "traceback") if s.size_diff >= big]
     assert not grown, grown[:3]
     assert np.all(np.isfinite(out)) and np.abs(out).max() > 0
+
+
+def test_volume_steps_change_the_level_and_the_ceiling_stays_a_hard_cap():
+    """Offline through the same session code: volume up/down by the map's step; at the top the
+    limiter's ceiling still holds; mute leaves only the heartbeat."""
+    from sonify.remote import ControlState, RemoteControl, RemoteMap
+    from sonify.session import Conductor, Mixer, build_slots
+
+    grid = DepthGrid(np.where(np.arange(240).reshape(15, 16) == 120, 1.0, np.inf).astype(np.float32),
+                     np.ones((15, 16)), 60.0, 45.0)
+    rmap = RemoteMap.from_table({"remote": {"presets": ["visual-system"]}, "cc": {"20": "volume_up", "21": "volume_down"},
+                                 "notes": {"64": "mute"}, "volume": {"min_db": -30, "max_db": 24, "step_db": 6}}, "m")
+    slots = build_slots(["visual-system"], [], 480)
+    mixer = Mixer(slots, 0)
+    rc = RemoteControl(rmap)
+    cond = Conductor(slots, mixer, ControlState.for_map(rmap, 1), rc)
+    out = np.zeros((480, 2), np.float32)
+    t = 0.0
+
+    def play(seconds):
+        nonlocal t
+        chunks = []
+        for _ in range(int(seconds * 100)):
+            cond.step((t, grid.replace(t=t)))
+            mixer.render(480, out, t)
+            chunks.append(out.copy())
+            t += 0.01
+        return np.concatenate(chunks)
+
+    base = play(0.5)[SR // 4:]
+    rc.feed(mido.Message("control_change", control=21, value=127))
+    down = play(0.5)[SR // 4:]
+    assert 20 * np.log10(np.abs(down).max() / np.abs(base).max()) == pytest.approx(-6.0, abs=0.1)
+    for _ in range(10):  # far past the ceiling: +24 dB on a voice at -12 dBFS
+        rc.feed(mido.Message("control_change", control=20, value=127))
+    loud = play(0.5)
+    ceiling = 10 ** (slots[0].engine.params.ceiling_dbfs / 20)
+    assert np.abs(loud).max() <= ceiling * (1 + 1e-6) and np.abs(loud[SR // 4:]).max() > 0.9 * ceiling
+    rc.feed(mido.Message("note_on", note=64, velocity=100))
+    muted = play(4.5)
+    tv, dv = band_envelope(muted, SR, ROW7_HZ)
+    assert dv[tv > 0.3].max() < dv.max() - 40  # the voice is gone ...
+    tt, dt = band_envelope(muted, SR, 1500.0, win=512, hop=128)
+    ticks = np.count_nonzero(np.diff((dt > dt.max() - 10).astype(int)) == 1)
+    assert ticks == 2  # ... and the heartbeat ticks every 2 s (at 2 s and 4 s)
