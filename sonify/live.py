@@ -47,6 +47,7 @@ DEFAULT_BLOCK = 256
 DEFAULT_FPS = 30.0
 _LOADS = 1 << 18
 _RING_S = 4.0
+SWITCH_INTERVAL_S = 0.0005
 
 
 def import_sounddevice():
@@ -427,11 +428,16 @@ class LiveSession:
         interrupted = self._interrupted = False
         self.mixer._last_frame = time.perf_counter()  # the timeout counts from the start
         restore = _sigterm_as_interrupt()
+        # The callback needs the GIL within a fraction of a block: by default a busy thread keeps
+        # it up to 5 ms (a 256-sample block is 5.3 ms at 48 kHz), so hand it over sooner.
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             self._play(stream)
         except KeyboardInterrupt:
             interrupted = True
         finally:
+            sys.setswitchinterval(switch)
             restore()
         interrupted = interrupted or self._interrupted
         self._stop.set()
