@@ -66,7 +66,10 @@ def list_devices() -> list[str]:
     sd = import_sounddevice()
     apis = sd.query_hostapis()
     lines = []
-    default_out = sd.default.device[1] if isinstance(sd.default.device, (list, tuple)) else sd.default.device
+    try:
+        default_out = sd.default.device[1]
+    except (TypeError, IndexError):
+        default_out = sd.default.device
     for d in sd.query_devices():
         if d["max_output_channels"] > 0:
             mark = " (default)" if d["index"] == default_out else ""
@@ -426,7 +429,7 @@ class LiveSession:
         if self.on_start is not None:
             self.on_start(self)
         interrupted = self._interrupted = False
-        self.mixer._last_frame = time.perf_counter()  # the timeout counts from the start
+        self.mixer.restart_clock(time.perf_counter())  # the sensor timeout counts from the start
         restore = _sigterm_as_interrupt()
         # The callback needs the GIL within a fraction of a block: by default a busy thread keeps
         # it up to 5 ms (a 256-sample block is 5.3 ms at 48 kHz), so hand it over sooner.
@@ -491,7 +494,7 @@ class LiveSession:
             "audio_s": round(self.mixer.pos / self.sr, 3),
             "wall_s": round(self._clock(), 3) if self.t_start is not None else 0.0,
             "callbacks": self.callbacks, "underruns": self.underruns,
-            "callback_load": percentiles(self.loads[:n]),
+            "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
             "frames": {"source": self.counts["source_frames"], "applied": self.mixer.frames,
                        "dropped_at_source": self.counts["dropped_at_source"],

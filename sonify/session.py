@@ -200,6 +200,11 @@ class Mixer:
         self.handoff = h
         return old is not None and old.seq > self.consumed
 
+    def restart_clock(self, now: float) -> None:
+        """Count the sensor timeout (and the heartbeat) from ``now``: call just before audio starts."""
+        self._last_frame = now
+        self._next_tick = now + self.heartbeat_s
+
     def fade_out(self) -> None:
         """Fade everything to silence (end of session)."""
         self._fading = True
