@@ -268,6 +268,10 @@ class LiveSession:
         remote = o.midi is not None or o.remote_script is not None or port is not None or o.remote_map is not None
         self.rmap = (RemoteMap.load(o.remote_map) if o.remote_map else RemoteMap.default()) if remote else None
         self.script = MidiScript(o.remote_script) if o.remote_script else None
+        if o.midi is not None and port is None:
+            from sonify.remote import list_midi_inputs
+
+            list_midi_inputs()  # no MIDI backend at all: say so now, before any sound
         self.sd = import_sounddevice()
         names, start = session_presets(o.preset, self.rmap)
         self.slots = build_slots(names, o.overrides, o.block, self.rmap, self.log)
@@ -401,7 +405,6 @@ class LiveSession:
         if self.port is not None:
             self._reader = PortReader(lambda: self.port, self.control, log=self.log).start()
         elif self.opts.midi is not None:
-            list_midi_inputs()  # no backend at all: fail now, in one line
             name = self.opts.midi
             self._reader = PortReader(lambda: open_midi_input(name), self.control, log=self.log,
                                       present=lambda: any(name.lower() in n.lower() for n in list_midi_inputs())).start()

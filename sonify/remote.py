@@ -44,7 +44,9 @@ and the offline renderer drain its actions at frame boundaries into a :class:`Co
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
+import os
 import sys
 import threading
 import time
@@ -373,12 +375,31 @@ class MemoryPort:
         return _Port(name)
 
 
+@contextlib.contextmanager
+def _quiet_c_stderr():
+    """Silence what C libraries write to file descriptor 2 (libasound prints its own line when
+    /dev/snd/seq is missing; our error says it in one line)."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def list_midi_inputs() -> list[str]:
     """Names of the live MIDI input ports (python-rtmidi); DeviceError when there is no backend."""
     import mido
 
     try:
-        return list(mido.get_input_names())
+        with _quiet_c_stderr():
+            return list(mido.get_input_names())
     except ImportError:
         raise DeviceError("MIDI ports need python-rtmidi: pip install python-rtmidi") from None
     except Exception as e:  # rtmidi's own errors: no ALSA sequencer (/dev/snd/seq), no JACK
@@ -394,7 +415,8 @@ def open_midi_input(name: str):
     match = [n for n in names if n == name] or [n for n in names if name.lower() in n.lower()]
     if not match:
         raise DeviceError(f"MIDI port {name!r} not found; available: {', '.join(names) or 'none'}")
-    return mido.open_input(match[0])
+    with _quiet_c_stderr():
+        return mido.open_input(match[0])
 
 
 class PortReader:

@@ -225,3 +225,23 @@ def test_spoken_announcements_use_espeak_ng_when_installed(tmp_path, run_cli, mo
     t5, d5 = band_envelope(x, sr, 2500.0, win=1024, window=np.blackman)
     t_switch = json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]
     assert onset(t5, d5, d5.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)
+
+
+@pytest.mark.live
+def test_a_recording_plays_at_its_timestamps_and_a_gap_is_a_lost_sensor(tmp_path, run_cli, jack_server):
+    from sonify.grid import DepthGrid, save_grids
+
+    d = np.full((15, 16), np.inf, np.float32)
+    d[7, 8] = 1.0
+    times = [k / 30 for k in range(30)] + [2.0 + k / 30 for k in range(15)]  # nothing 1.0 .. 2.0 s
+    save_grids(tmp_path / "walk.npz", [DepthGrid(d, np.ones((15, 16)), 60.0, 45.0, t=10.0 + t) for t in times])
+    code, out, err = run_cli("live", "--source", f"recording:{tmp_path / 'walk.npz'}", "--device", "JACK",
+                             "--record", tmp_path / "r.wav")
+    assert code == 0, err
+    side = json.loads((tmp_path / "r.json").read_text())
+    names = [(e["name"], e["t"]) for e in side["events"]]
+    assert [n for n, _ in names] == ["sensor_lost", "sensor_resumed"]
+    assert names[0][1] == pytest.approx(29 / 30 + 0.5, abs=0.06)
+    assert names[1][1] == pytest.approx(2.0, abs=0.06)
+    assert side["frames"] == 45 and side["input"]["kind"] == "recording"
+    assert 2.5 <= side["duration_s"] <= 3.5  # it ends with the recording
