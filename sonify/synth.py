@@ -20,8 +20,11 @@ limiter. The limiter is a linked-stereo peak limiter with instant attack and a r
 second (computed with a cumulative minimum, vectorised), followed by a hard clip at the ceiling:
 no sample ever exceeds the ceiling.
 
-Steady state renders into preallocated buffers (no per-block array allocation); the only
-allocations happen when Cues arrive (a handful of small arrays) or an earcon starts.
+Steady state renders into preallocated buffers (no per-block array allocation). New Cues go in
+two steps: :meth:`AudioEngine.prepare` does everything that allocates (pan gains, pooling by pitch,
+a new pitch's exponential-table columns, cached, and earcon waveforms) and may run on another
+thread; :meth:`AudioEngine.apply` only copies the result into preallocated arrays, so the live
+audio callback can take it. ``set_cues(c)`` is ``apply(prepare(c))``.
 """
 
 from __future__ import annotations
@@ -199,6 +202,7 @@ class AudioEngine:
         self._delta = np.zeros((kmax, 2), dtype=np.complex128)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
         self._pg = np.zeros((kmax, 2), dtype=np.complex128)
+        self._cols = np.zeros(kmax, dtype=np.intp)
         self._live = np.zeros(kmax, dtype=bool)
         self._live2 = np.zeros(kmax, dtype=bool)
         self._nz = np.zeros((kmax, 2), dtype=bool)
@@ -289,16 +293,24 @@ class AudioEngine:
         """Make ``prepared`` the new targets (gliding over ``ramp_ms``, or ``ramp_samples``) and
         start its earcons. Copies into preallocated arrays only: safe in an audio callback."""
         self._drop_silent()
-        k = self._k
-        self._tgt[:k] = 0.0
-        ids = self._ids
+        self._tgt[: self._k] = 0.0
+        ids, cols, m = self._ids, self._cols, 0
         for i, key in enumerate(prepared.keys):
             col = ids.get(key)
             if col is None:
                 col = self._new_oscillator(key, prepared.columns[i])
-                if col < 0:
-                    continue  # beyond capacity a pitch is dropped rather than stalling the audio
-            self._tgt[col] = prepared.gains[i]
+                if col < 0:  # beyond capacity a pitch is dropped rather than stalling the audio
+                    self._tgt[cols[:m]] = prepared.gains[:m]
+                    for j in range(i + 1, len(prepared.keys)):
+                        col = ids.get(prepared.keys[j])
+                        if col is not None:
+                            self._tgt[col] = prepared.gains[j]
+                    m = 0
+                    break
+            cols[m] = col
+            m += 1
+        if m:
+            self._tgt[cols[:m]] = prepared.gains[:m]
         self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
         for wave in prepared.waves:
             self._earcons.append([wave, 0])
