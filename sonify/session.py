@@ -398,14 +398,17 @@ class Conductor:
                              f"({self.counts['errors']} so far)")
                 return None
         last = self._last
+        has_frame = frame is not None
         if last is not None and last.seq > self.mixer.consumed and last.slot == self.state.index:
-            # the renderer has not taken the previous one: keep its earcons and events
-            if last.prepared is not None and last.prepared.waves:
-                base = prepared or slot.empty
-                prepared = Prepared(base.keys, base.gains, base.columns, last.prepared.waves + base.waves)
+            # the renderer has not taken the previous one: keep what it would have lost
+            if not has_frame:  # a control change: the frame before it still stands
+                prepared, capture_t, has_frame = last.prepared, last.capture_t, last.frame
+            elif last.prepared is not None and last.prepared.waves:  # a newer frame: keep the earcons
+                prepared = Prepared(prepared.keys, prepared.gains, prepared.columns,
+                                    last.prepared.waves + prepared.waves)
             events = tuple(last.events) + tuple(events)
         self.seq += 1
-        h = Handoff(self.seq, self.state.index, prepared, capture_t, frame is not None, self.state.volume_gain,
+        h = Handoff(self.seq, self.state.index, prepared, capture_t, has_frame, self.state.volume_gain,
                     quiet, self.announce, events)
         if self.mixer.submit(h):
             self.counts["replaced"] += 1

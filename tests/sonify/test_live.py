@@ -246,3 +246,37 @@ def test_volume_steps_change_the_level_and_the_ceiling_stays_a_hard_cap():
     tt, dt = band_envelope(muted, SR, 1500.0, win=512, hop=128)
     ticks = np.count_nonzero(np.diff((dt > dt.max() - 10).astype(int)) == 1)
     assert ticks == 2  # ... and the heartbeat ticks every 2 s (at 2 s and 4 s)
+
+
+def test_a_handoff_the_renderer_did_not_take_loses_neither_voices_nor_alerts():
+    """Latest wins, but an unconsumed frame's earcons carry into the next frame, and a control
+    change (volume) on top of an unconsumed frame keeps that frame's voices."""
+    from sonify.cues import Cues, Event
+    from sonify.remote import Action, ControlState, RemoteControl, RemoteMap
+    from sonify.session import Conductor, Mixer, build_slots
+
+    class Enc:  # frame k: one voice, an alert on frame 1 only
+        def encode(self, grid, state):
+            ev = [Event("no_free_path", grid.t)] if grid.t == 1 else []
+            return Cues(grid.t, [], events=ev)
+
+    grid = DepthGrid(np.full((15, 16), np.inf, np.float32), np.ones((15, 16)), 60.0, 45.0)
+    slots = build_slots(["visual-system"], [], 256)
+    rm = RemoteMap.from_table({"remote": {"presets": ["visual-system"]}}, "m")
+    rc = RemoteControl(rm)
+    mixer = Mixer(slots, 0)
+    cond = Conductor(slots, mixer, ControlState.for_map(rm, 1), rc)
+    real, slots[0].resolved.encoder = slots[0].resolved.encoder, Enc()
+    cond.step((0.0, grid.replace(t=1)))   # with an alert; not rendered yet ...
+    cond.step((0.0, grid.replace(t=2)))   # ... replaced by the next frame
+    assert len(mixer.handoff.prepared.waves) == 1 and [e.name for e in mixer.handoff.events] == ["no_free_path"]
+    slots[0].resolved.encoder = real      # the tonal encoder again, for voices
+    one = np.full((15, 16), np.inf, np.float32)
+    one[7, 8] = 1.0
+    mixer.render(256, np.zeros((256, 2), np.float32), 0.0)
+    cond.step((0.0, grid.replace(distance=one, t=3)))
+    voices = mixer.handoff.prepared
+    rc._actions.append(Action("volume_down"))
+    cond.step(None)                        # a control change before the renderer took the frame
+    assert mixer.handoff.prepared is voices and mixer.handoff.frame
+    assert cond.counts["replaced"] == 2
