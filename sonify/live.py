@@ -272,6 +272,9 @@ class LiveSession:
             from sonify.remote import list_midi_inputs
 
             list_midi_inputs()  # no MIDI backend at all: say so now, before any sound
+        # the source first (its errors need no audio device), gridded with the current preset
+        self.source = source if source is not None else open_source(
+            o.source, lambda: self.conductor.grid_params(), o.fps, o.duration_s)
         self.sd = import_sounddevice()
         names, start = session_presets(o.preset, self.rmap)
         self.slots = build_slots(names, o.overrides, o.block, self.rmap, self.log)
@@ -284,8 +287,6 @@ class LiveSession:
         self.t0 = time.perf_counter()
         self.mixer = Mixer(self.slots, start, timeout_s=o.timeout_s, start_time=self.t0)
         self.conductor = Conductor(self.slots, self.mixer, self.state, self.control, self.log)
-        self.source = source if source is not None else open_source(o.source, self.conductor.grid_params, o.fps,
-                                                                     o.duration_s)
         self.port = port
         self.on_start = on_start
         # callback-side state, all preallocated
