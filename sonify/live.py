@@ -246,7 +246,7 @@ class LiveSession:
 
     def __init__(self, opts: LiveOptions, *, source: Any = None, port: Any = None,
                  log: Callable[[str], None] | None = None, on_start: Callable[[Any], None] | None = None) -> None:
-        from sonify.remote import QUIET, ControlState, MidiScript, RemoteControl, RemoteMap
+        from sonify.remote import MidiScript, RemoteMap
 
         self.opts = o = opts
         self.log = log or (lambda line: sys.stderr.write(line + "\n"))
@@ -275,6 +275,16 @@ class LiveSession:
         # the source first (its errors need no audio device), gridded with the current preset
         self.source = source if source is not None else open_source(
             o.source, lambda: self.conductor.grid_params(), o.fps, o.duration_s)
+        try:
+            self._setup(o, port, on_start)
+        except BaseException:
+            if hasattr(self.source, "close"):
+                self.source.close()
+            raise
+
+    def _setup(self, o: LiveOptions, port: Any, on_start: Callable[[Any], None] | None) -> None:
+        from sonify.remote import QUIET, ControlState, RemoteControl
+
         self.sd = import_sounddevice()
         names, start = session_presets(o.preset, self.rmap)
         self.slots = build_slots(names, o.overrides, o.block, self.rmap, self.log)
@@ -292,6 +302,8 @@ class LiveSession:
         # callback-side state, all preallocated
         self.t_start: float | None = None
         self.underruns = 0
+        self.callback_errors = 0
+        self.last_callback_error: Exception | None = None
         self.callbacks = 0
         self.loads = np.zeros(_LOADS)
         self._inv_period = self.sr / o.block
@@ -324,11 +336,16 @@ class LiveSession:
             delay = self._out_delay
         block = self.opts.block
         mixer = self.mixer
-        if frames <= block:
-            mixer.render(frames, outdata, t, delay)
-        else:  # PortAudio gave more than asked for: render it in pieces
-            for a in range(0, frames, block):
-                mixer.render(min(block, frames - a), outdata[a:a + block], t, delay)
+        try:
+            if frames <= block:
+                mixer.render(frames, outdata, t, delay)
+            else:  # PortAudio gave more than asked for: render it in pieces
+                for a in range(0, frames, block):
+                    mixer.render(min(block, frames - a), outdata[a:a + block], t, delay)
+        except Exception as e:  # a bug must not stop the stream: count it, the main thread logs it
+            outdata.fill(0.0)
+            self.callback_errors += 1
+            self.last_callback_error = e
         if self._record:
             ring = self._ring
             size = len(ring)
@@ -468,7 +485,12 @@ class LiveSession:
                     time.sleep(0.002)
                 if self.control is not None:
                     self._start_remote()
+                logged = 0
                 while stream.active:
+                    if self.callback_errors != logged:
+                        logged = self.callback_errors
+                        e = self.last_callback_error
+                        self.log(f"sonify: audio callback error ({type(e).__name__}: {e}); {logged} so far")
                     elapsed = self._clock()
                     if o.duration_s is not None:
                         if elapsed >= o.duration_s:
@@ -497,7 +519,7 @@ class LiveSession:
             "device": getattr(self, "device_name", None), "output_latency_s": round(self._out_delay, 6),
             "audio_s": round(self.mixer.pos / self.sr, 3),
             "wall_s": round(self._clock(), 3) if self.t_start is not None else 0.0,
-            "callbacks": self.callbacks, "underruns": self.underruns,
+            "callbacks": self.callbacks, "underruns": self.underruns, "callback_errors": self.callback_errors,
             "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
             "frames": {"source": self.counts["source_frames"], "applied": self.mixer.frames,
