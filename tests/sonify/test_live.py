@@ -280,3 +280,22 @@ def test_a_handoff_the_renderer_did_not_take_loses_neither_voices_nor_alerts():
     cond.step(None)                        # a control change before the renderer took the frame
     assert mixer.handoff.prepared is voices and mixer.handoff.frame
     assert cond.counts["replaced"] == 2
+
+
+def test_an_exception_in_the_callback_is_counted_and_the_stream_goes_on(tmp_path, jack_server):
+    live = session(tmp_path, duration_s=1.5)
+    render = live.mixer.render
+    calls = {"n": 0}
+
+    def flaky(*args):
+        calls["n"] += 1
+        if 50 <= calls["n"] < 53:
+            raise RuntimeError("injected")
+        return render(*args)
+
+    live.mixer.render = flaky
+    stats = live.run()
+    assert stats["callback_errors"] == 3 and stats["callbacks"] > 200
+    x, sr, side, _ = read(tmp_path)
+    tail = x[int(0.8 * sr):int(1.4 * sr)]
+    assert np.abs(tail).max() > 0.01  # still sounding after the errors
