@@ -217,8 +217,9 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
         script.feed_until(t, control)
         conductor.step((t, grid), force=True)
         slot = slots[state.index]
-        if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9 and slot.resolved is not None:
-            kept.append((grid, slot.resolved.encoder.encode(grid, slot.resolved.new_encoder_state())))
+        if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
+            kept.append((grid, Cues(t, ()) if slot.resolved is None else
+                         slot.resolved.encoder.encode(grid, slot.resolved.new_encoder_state())))
     advance(total)
     rendered = Rendered(audio=audio, sample_rate=sr, events=mixer.events(), frames=mixer.frames,
                         limited_blocks=sum(s.engine.limited_blocks for s in slots))
