@@ -34,7 +34,7 @@ def test_readme_demo_command_works(tmp_path):
 
 def readme_examples():
     """Every `sonify ...` command in README's indented blocks (continuations joined), except
-    placeholders in capitals and the benchmark."""
+    placeholders in capitals, the benchmark and live guidance."""
     lines = (ROOT / "README.md").read_text().splitlines()
     commands, current = [], ""
     for line in lines:
@@ -49,7 +49,8 @@ def readme_examples():
                 current = text.rstrip("\\").strip()
             else:
                 commands.append(text)
-    return [c for c in commands if "GRID.npz" not in c and " bench" not in c]
+    # `sonify live` needs an audio device, a camera or a MIDI port: tests/sonify/test_live.py runs it
+    return [c for c in commands if "GRID.npz" not in c and " bench" not in c and not c.startswith("sonify live")]
 
 
 def test_readme_examples_run(tmp_path):
