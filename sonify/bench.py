@@ -98,7 +98,7 @@ def bench_audio(seconds: float = 60.0) -> dict[str, Any]:
     }
 
 
-def run_all(seconds: float = 60.0) -> dict[str, Any]:
+def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
     results: dict[str, Any] = {"environment": {
         "unset_for_this_run": os.environ.get("SONIFY_BENCH_UNSET", ""),
         "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
@@ -110,6 +110,10 @@ def run_all(seconds: float = 60.0) -> dict[str, Any]:
     from sonify.bench_stimuli import bench_stimuli
 
     results["stimuli"] = bench_stimuli()
+    if live:
+        from sonify.bench_live import bench_live
+
+        results["live"] = _flatten(bench_live(seconds=seconds))
     return results
 
 

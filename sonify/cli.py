@@ -89,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="measure rendering speed against naive baselines in the same run")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--seconds", type=float, default=60.0, help="length of the benchmark timeline (default 60)")
+    p.add_argument("--live", action="store_true",
+                   help="also run live output for --seconds on a paced JACK dummy server and the ALSA null device")
     return parser
 
 
@@ -322,9 +324,10 @@ def cmd_bench(args) -> int:
         env = {k: v for k, v in os.environ.items() if k not in BLAS_SLOWDOWN_VARS}
         env.update(SONIFY_BENCH_CHILD="1", SONIFY_BENCH_UNSET=" and ".join(present), OPENBLAS_NUM_THREADS="1",
                    OMP_NUM_THREADS="1")
-        argv = [sys.executable, "-m", "sonify", "bench", "--seconds", str(args.seconds)] + (["--json"] if args.json else [])
+        argv = [sys.executable, "-m", "sonify", "bench", "--seconds", str(args.seconds)] + (["--json"] if args.json else []) \
+            + (["--live"] if args.live else [])
         return subprocess.call(argv, env=env)
-    results = run_all(seconds=args.seconds)
+    results = run_all(seconds=args.seconds, live=args.live)
     print(json.dumps(results, indent=2) if args.json else format_results(results))
     return 0
 
@@ -459,3 +462,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("sonify: interrupted\n")
         return 130
+    except BrokenPipeError:  # output piped into head & co.: not an error
+        sys.stderr.close()
+        return 0

@@ -41,6 +41,7 @@ from sonify.params import param
 
 #: Samples over which the limiter holds its gain (see AudioEngine._limit).
 LIMIT_CHUNK = 32
+_CHUNKS = tuple(2 ** i for i in range(LIMIT_CHUNK.bit_length()))
 SAMPLE_RATES = (16000, 22050, 32000, 44100, 48000, 96000)
 
 #: Partials of each timbre: (harmonic number, amplitude), normalised to the power of a sine.
@@ -187,11 +188,12 @@ class AudioEngine:
         beta = 10.0 ** (p.limiter_release_db_s / 20.0 / self.sr)  # release factor per sample
         steps = np.arange(self.block + 1, dtype=np.float64)
         self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
-                                for c in (1, LIMIT_CHUNK)}
+                                for c in _CHUNKS}
         self._lim_gain = 1.0  # limiter gain after the last sample
         self._hold = np.zeros(self.block + 2, dtype=np.float32)
         self._gain = np.zeros(self.block, dtype=np.float32)
-        self._chunk_ramp = {c: (np.arange(1, c + 1, dtype=np.float32) / c)[None, :] for c in (1, LIMIT_CHUNK)}
+        self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
+        self._chunk_ramp = {c: (np.arange(1, c + 1, dtype=np.float32) / c)[None, :] for c in _CHUNKS}
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
         self._w = np.zeros((2 * kmax, 4), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
@@ -571,7 +573,8 @@ class AudioEngine:
         """Linked-stereo peak limiter: instant attack, release at ``limiter_release_db_s``.
 
         The gain is held over chunks of ``LIMIT_CHUNK`` samples (0.67 ms at 48 kHz; release steps
-        of 0.02 dB, inaudible): chunk j gets g(j) = min(carry·B^(j+1), min over i <= j of
+        of 0.02 dB, inaudible; 64-sample chunks put measurable sidebands on a limited tone):
+        chunk j gets g(j) = min(carry·B^(j+1), min over i <= j of
         r(i)·B^(j-i)), r(i) the gain that puts chunk i's peak exactly at the ceiling (<= 1) and
         B > 1 the per-chunk release factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector
         operations per block. A final clip makes the ceiling exact."""
@@ -579,7 +582,7 @@ class AudioEngine:
         if self._lim_gain >= 1.0 and float(mag.max()) <= self._ceiling:
             return  # nothing to do: the common case for a single voice
         self.limited_blocks += 1
-        c = LIMIT_CHUNK if n % LIMIT_CHUNK == 0 else 1
+        c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
         nc = n // c
         env = np.max(mag.reshape(nc, 2 * c), axis=1, out=self._env[:nc])
         np.maximum(env, 1e-30, out=env)
@@ -603,8 +606,11 @@ class AudioEngine:
         np.subtract(h[1:], h[:-1], out=env)
         np.multiply(env[:, None], self._chunk_ramp[c], out=g)
         g += h[:-1, None]
-        shaped = out.reshape(nc, c, 2)
-        shaped *= g[:, :, None]
+        g2 = self._gain2[:n]  # the gain for both channels side by side: one contiguous multiply
+        flat = g.reshape(-1)
+        g2[:, 0] = flat
+        g2[:, 1] = flat
+        out *= g2
         np.clip(out, -self._ceiling, self._ceiling, out=out)
 
     @property
