@@ -1,0 +1,251 @@
+"""The stereo front end: StereoFrame → rectify → preprocess → match → metres → ground → DepthGrid.
+
+Built from a preset::
+
+    fe = frontend_from_preset(preset_dict, calibration, where="presets/x.toml")
+    grid = fe.process(frame)            # a sonify.grid.DepthGrid
+    res = fe.last                       # FrontEndResult: images for the PNG (see stereo.visualize)
+
+The preset's ``[frontend]`` table fills :class:`FrontEndParams` (unknown keys rejected); the grid
+size comes from ``[grid]`` (rows, cols) and the mounting prior from ``[camera]`` (height_m,
+pitch_deg).
+
+Cell semantics (the DepthGrid contract): a cell is NaN (unknown) when fewer than
+``confidence_floor`` of its pixels have a valid disparity (texture-less, blind strip, occluded);
++inf (free) when its valid pixels are ground or beyond ``max_range_m`` (fewer than
+``min_obstacle_fraction`` obstacle pixels); otherwise the statistic's depth of its obstacle pixels.
+Hole pixels (well below the ground) count as obstacle pixels and flag ``masks["hole"]``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from sonify.errors import InputError, ParameterError
+from sonify.grid import DepthGrid
+from sonify.params import build, param
+from stereo import grid as gridmod
+from stereo.calibration import Calibration
+from stereo.geometry import MatchGeometry
+from stereo.ground import GroundResult, GroundSettings, GroundTracker
+from stereo.matching import MATCHERS, MatcherSettings, make_matcher, round_up16, texture_mask
+from stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
+from stereo.sources import StereoFrame
+
+DEFAULT_BLOCK = {"sad": 9, "sgbm": 5}
+
+
+@dataclass(frozen=True)
+class FrontEndParams:
+    """The preset's ``[frontend]`` table."""
+
+    matcher: str = param("sgbm", choices=tuple(sorted(MATCHERS)), doc="sad = StereoBM, sgbm = StereoSGBM 3-way")
+    match_width: int = param(320, min=32, max=4096, doc="matching resolution (INTER_AREA resize of the input)")
+    match_height: int = param(240, min=0, max=4096, doc="0 = keep the input's aspect ratio")
+    match_scale: float = param(0.0, min=0.0, max=1.0, doc="> 0: match at this fraction of the input size instead")
+    min_range_m: float = param(0.5, gt=0.05, max=100.0, doc="nearest depth to match (sets the disparity range)")
+    num_disparities: int = param(0, min=0, max=512, doc="0 = from min_range_m; else a multiple of 16")
+    block_size: int = param(0, min=0, max=51, doc="matching window (odd); 0 = the matcher's default (sad 9, sgbm 5)")
+    uniqueness_ratio: int = param(15, min=0, max=100)
+    speckle_window: int = param(50, min=0, max=10000, doc="speckle filter: largest blob removed (px), 0 = off")
+    speckle_range: int = param(2, min=0, max=64, doc="speckle filter: disparity step within a blob (px)")
+    lr_max_diff: int = param(1, min=-1, max=64, doc="left-right consistency tolerance (px), -1 = off")
+    texture_threshold: float = param(3.0, min=0.0, max=255.0,
+                                     doc="RMS horizontal gradient (grey levels) below which a pixel is unknown; 0 = off")
+    texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
+    equalize: bool = param(False, doc="histogram equalisation")
+    bilateral: bool = param(False, doc="bilateral filter")
+    canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
+    statistic: str = param("p90", choices=gridmod.STATISTICS, doc="per-cell statistic of disparity")
+    confidence_floor: float = param(0.25, min=0.0, max=1.0, doc="cells with a smaller valid fraction are unknown")
+    min_obstacle_fraction: float = param(0.05, min=0.0, max=1.0,
+                                         doc="obstacle pixels (of valid) for a cell to be an obstacle")
+    max_range_m: float = param(10.0, gt=0.1, max=200.0, doc="free beyond this depth")
+    ground: bool = param(True, doc="detect the ground plane and remove it as safe")
+    ground_tolerance_m: float = param(0.15, gt=0.0, max=2.0, doc="height above the plane still ground (seed: 15 cm)")
+    ground_noise_px: float = param(0.25, min=0.0, max=5.0, doc="disparity noise floor of the ground test")
+    hole_depth_m: float = param(0.15, gt=0.0, max=5.0, doc="depth below the ground that makes a hole")
+    hole_min_fraction: float = param(0.15, gt=0.0, max=1.0, doc="hole pixels (of valid) that flag a cell")
+    ground_height_tolerance: float = param(0.35, gt=0.0, max=1.0, doc="relative deviation from camera height_m")
+    ground_pitch_tolerance_deg: float = param(15.0, gt=0.0, max=60.0)
+    ground_max_roll_deg: float = param(30.0, min=0.0, max=60.0)
+    ground_iterations: int = param(64, min=0, max=10000)
+    ground_hold_frames: int = param(5, min=0, max=1000, doc="frames a tracked plane is kept when none is found")
+    seed: int = param(0, min=0, max=2**31 - 1)
+
+    def validate(self) -> None:
+        if self.num_disparities % 16:
+            raise ParameterError(f"num_disparities = {self.num_disparities} is not allowed: must be a multiple of 16")
+        for k in ("block_size", "texture_window"):
+            v = getattr(self, k)
+            if v and (v < 3 or v % 2 == 0):
+                raise ParameterError(f"{k} = {v} is not allowed: must be 0 or odd and >= 3")
+
+
+@dataclass
+class FrontEndResult:
+    """One processed frame: the grid and the intermediate images (all at the matching size)."""
+
+    grid: DepthGrid
+    left: np.ndarray                 # rectified grey left view, match size
+    disparity: np.ndarray            # match-size disparity px (NaN invalid)
+    valid: np.ndarray
+    ground: GroundResult
+    obstacle: np.ndarray
+    geometry: MatchGeometry
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def depth(self) -> np.ndarray:
+        return self.geometry.depth(self.disparity)
+
+
+def _camera_value(table: Mapping[str, Any], key: str, default: float, lo: float, hi: float, where: str) -> float:
+    v = table.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):
+        raise ParameterError(f"{where}: {key} = {v!r} is not allowed: must be a number in {lo}..{hi}")
+    return float(v)
+
+
+def frontend_from_preset(preset: Mapping[str, Any], calibration: Calibration, where: str = "preset",
+                         overrides: Mapping[str, Any] | None = None) -> "FrontEnd":
+    """FrontEnd from a whole preset dict: ``[frontend]`` (+ ``overrides``), ``[grid]`` rows/cols,
+    ``[camera]`` height_m/pitch_deg (defaults 12×16, 1.2 m, 10°)."""
+    table = dict(preset.get("frontend", {}) or {})
+    table.update(overrides or {})
+    params = build(FrontEndParams, table, f"{where} [frontend]")
+    g = preset.get("grid", {}) or {}
+    rows, cols = g.get("rows", 12), g.get("cols", 16)
+    for k, v in (("rows", rows), ("cols", cols)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 256:
+            raise ParameterError(f"{where} [grid]: {k} = {v!r} is not allowed: must be an integer in 1..256")
+    cam = preset.get("camera", {}) or {}
+    h = _camera_value(cam, "height_m", 1.2, 0.02, 5.0, f"{where} [camera]")
+    p = _camera_value(cam, "pitch_deg", 10.0, -45.0, 80.0, f"{where} [camera]")
+    return FrontEnd(params, calibration, rows, cols, h, p)
+
+
+class FrontEnd:
+    """Turns stereo frames into DepthGrids; keeps the ground plane between frames."""
+
+    def __init__(self, params: FrontEndParams, calibration: Calibration, rows: int, cols: int,
+                 camera_height_m: float, camera_pitch_deg: float) -> None:
+        params.validate()
+        self.params = params
+        self.calibration = calibration
+        self.rows, self.cols = int(rows), int(cols)
+        self.camera_height_m, self.camera_pitch_deg = float(camera_height_m), float(camera_pitch_deg)
+        W, H = calibration.image_size
+        if params.match_scale > 0:
+            mw, mh = max(32, round(W * params.match_scale)), max(16, round(H * params.match_scale))
+        else:
+            mw = params.match_width
+            mh = params.match_height or max(16, round(H * mw / W))
+        if mw > W or mh > H:
+            mw, mh = min(mw, W), min(mh, H)
+        self.match_size = (int(mw), int(mh))
+        self.geometry = geo = MatchGeometry.from_calibration(calibration, mw, mh)
+        if self.rows > mh or self.cols > mw:
+            raise ParameterError(f"grid {self.rows}x{self.cols} is finer than the {mw}x{mh} matching image")
+        if params.num_disparities:
+            nd = params.num_disparities
+        else:
+            nd = round_up16(geo.disparity_of_depth(params.min_range_m) + 1)
+        if nd >= mw * 0.75:
+            raise ParameterError(f"min_range_m = {params.min_range_m} needs {nd} disparities, too many for a {mw} px "
+                                 "wide matching image; raise min_range_m or match_width")
+        self.num_disparities = nd
+        block = params.block_size or DEFAULT_BLOCK[params.matcher]
+        self.block = block
+        self.texture_window = params.texture_window or (2 * block + 1)
+        self.matcher = make_matcher(params.matcher, MatcherSettings(
+            num_disparities=nd, block_size=block, min_disparity=0, uniqueness_ratio=params.uniqueness_ratio,
+            speckle_window=params.speckle_window, speckle_range=params.speckle_range,
+            lr_max_diff=params.lr_max_diff))
+        self.pre = PreprocessSettings(equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
+        self.ground = GroundTracker(geo, GroundSettings(
+            enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
+            hole_depth_m=params.hole_depth_m, height_tolerance=params.ground_height_tolerance,
+            pitch_tolerance_deg=params.ground_pitch_tolerance_deg, max_roll_deg=params.ground_max_roll_deg,
+            iterations=params.ground_iterations, hold_frames=params.ground_hold_frames, seed=params.seed),
+            camera_height_m, camera_pitch_deg)
+        self.d_far = geo.effective_of_depth(params.max_range_m)
+        self.nbins = nd * gridmod.SUBPIX
+        self.last: FrontEndResult | None = None
+
+    def reset(self) -> None:
+        """Forget the tracked ground plane (a new, unrelated stream of frames)."""
+        self.ground.reset()
+
+    # --- stages --------------------------------------------------------------------------------------
+    def prepare(self, frame: StereoFrame) -> tuple[np.ndarray, np.ndarray]:
+        """Check, rectify, grey and resize: the two images the matcher sees before preprocessing."""
+        frame.check()
+        what = frame.identity or "stereo frame"
+        h, w = frame.left.shape[:2]
+        self.calibration.check_size(w, h, what)
+        gl, gr = to_grey(frame.left, what), to_grey(frame.right, what)
+        gl, gr = self.calibration.rectify(gl, gr)
+        mw, mh = self.match_size
+        return resize(gl, mw, mh), resize(gr, mw, mh)
+
+    def process(self, frame: StereoFrame) -> DepthGrid:
+        return self.process_full(frame).grid
+
+    def process_full(self, frame: StereoFrame) -> FrontEndResult:
+        p = self.params
+        tm: dict[str, float] = {}
+        t0 = time.perf_counter()
+        gl, gr = self.prepare(frame)
+        t1 = time.perf_counter()
+        el, er = enhance(gl, self.pre), enhance(gr, self.pre)
+        ml, mr = edges(el, self.pre), edges(er, self.pre)
+        t2 = time.perf_counter()
+        raw = self.matcher.compute(ml, mr)
+        t3 = time.perf_counter()
+        valid = raw >= 0
+        valid[:, : self.matcher.blind_columns] = False
+        if p.texture_threshold > 0:
+            valid &= texture_mask(el, self.texture_window, p.texture_threshold)
+        d = raw.astype(np.float32) * np.float32(1 / 16)
+        d[~valid] = np.nan
+        D = d + np.float32(self.geometry.doffs)
+        far = valid & (D <= np.float32(self.d_far))
+        t4 = time.perf_counter()
+        g = self.ground.fit(D, valid, self.d_far)
+        t5 = time.perf_counter()
+        obstacle = valid & ~far & ~g.ground
+        grid = self._reduce(raw, valid, obstacle, g.hole & ~far, frame.t)
+        t6 = time.perf_counter()
+        tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
+                  disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
+        self.last = FrontEndResult(grid=grid, left=gl, disparity=d, valid=valid, ground=g, obstacle=obstacle,
+                                   geometry=self.geometry, timings_ms=tm)
+        return self.last
+
+    def _reduce(self, raw: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
+        p = self.params
+        q = np.clip(raw, 0, self.nbins - 1).astype(np.int32)
+        st = gridmod.reduce(q, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)
+        conf = st.confidence
+        d_cell = st.value / gridmod.SUBPIX
+        D_cell = d_cell + self.geometry.doffs
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = np.where(D_cell > 0, self.geometry.fb / D_cell, np.inf)
+        holes = gridmod.cell_any_fraction(hole, self.rows, self.cols)
+        with np.errstate(invalid="ignore"):
+            hole_cell = holes >= np.maximum(p.hole_min_fraction * st.valid, 1)
+            is_obstacle = (st.obstacle >= np.maximum(p.min_obstacle_fraction * st.valid, 1)) | hole_cell
+        dist = np.where(is_obstacle & np.isfinite(z), z, np.inf)
+        dist = np.where(dist > p.max_range_m, np.inf, dist)
+        unknown = conf < p.confidence_floor
+        dist = np.where(unknown, np.nan, dist).astype(np.float32)
+        hole_cell &= ~unknown & np.isfinite(dist)
+        return DepthGrid(distance=dist, confidence=conf, hfov_deg=self.calibration.hfov_deg,
+                         vfov_deg=self.calibration.vfov_deg, t=float(t), max_range_m=p.max_range_m,
+                         masks={"hole": hole_cell})

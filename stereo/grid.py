@@ -1,0 +1,125 @@
+"""Vectorised reduction of a per-pixel disparity image to a rows × cols grid.
+
+Each pixel belongs to one cell (cell edges at round(k·W/cols), round(k·H/rows), so any image size
+works). Disparities are quantised to 1/16 px (the matchers' own resolution) and counted per cell
+with one ``np.bincount``; the statistic comes from the per-cell histogram:
+
+- ``p90``: the 90th-percentile disparity of the cell's obstacle pixels (the nearest 10 %; default);
+- ``mode``: the most frequent whole-pixel disparity (the Varde seed's statistic, kept for fidelity;
+  it picks whichever surface covers more of a mixed cell);
+- ``min``: the nearest pixel (largest disparity) — the least robust to a single outlier.
+
+No per-cell Python loop, no nanpercentile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from sonify.errors import ParameterError
+
+STATISTICS = ("p90", "mode", "min")
+SUBPIX = 16
+
+
+@lru_cache(maxsize=16)
+def cell_index(height: int, width: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """(flat cell index per pixel (H·W,) int32, pixel count per cell (rows·cols,) int64)."""
+    if rows < 1 or cols < 1 or rows > height or cols > width:
+        raise ParameterError(f"grid {rows}x{cols} (rows x cols) does not fit a {width}x{height} image")
+    r = (np.arange(height) * rows // height).astype(np.int32)
+    c = (np.arange(width) * cols // width).astype(np.int32)
+    idx = (r[:, None] * cols + c[None, :]).ravel()
+    idx.setflags(write=False)
+    counts = np.bincount(idx, minlength=rows * cols)
+    counts.setflags(write=False)
+    return idx, counts
+
+
+@dataclass(frozen=True)
+class CellStats:
+    """Per-cell results, all (rows, cols)."""
+
+    value: np.ndarray          # the statistic's disparity (NaN where the cell has no obstacle pixel)
+    valid: np.ndarray          # valid pixel count
+    obstacle: np.ndarray       # obstacle pixel count
+    total: np.ndarray          # pixel count
+
+    @property
+    def confidence(self) -> np.ndarray:
+        return (self.valid / np.maximum(self.total, 1)).astype(np.float32)
+
+
+def quantise(d: np.ndarray, lo: float, nbins: int) -> np.ndarray:
+    """Bin index of disparities d (px) at 1/16 px from ``lo``, clipped to [0, nbins)."""
+    q = np.rint((np.asarray(d, dtype=np.float32) - np.float32(lo)) * SUBPIX)
+    return np.clip(np.nan_to_num(q, nan=0.0), 0, nbins - 1).astype(np.int32)
+
+
+def histogram_quantile(counts: np.ndarray, quantile: float) -> np.ndarray:
+    """Per row of ``counts`` (ncell, nbins): the bin holding the ``quantile`` sample (NaN if empty)."""
+    cum = np.cumsum(counts, axis=1)
+    n = cum[:, -1]
+    target = np.maximum(np.ceil(quantile * n), 1)
+    b = np.argmax(cum >= target[:, None], axis=1).astype(np.float64)
+    b[n == 0] = np.nan
+    return b
+
+
+def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
+           statistic: str = "p90") -> CellStats:
+    """Reduce bin indices ``q`` (H, W) of the ``obstacle`` pixels to one bin per cell.
+
+    ``valid`` (H, W) counts towards confidence; ``obstacle`` must be a subset of ``valid``. The
+    returned ``value`` is in bins (divide by 16 and add the quantisation origin to get pixels).
+    """
+    if statistic not in STATISTICS:
+        raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
+    h, w = q.shape
+    idx, total = cell_index(h, w, rows, cols)
+    ncell = rows * cols
+    ob = obstacle.ravel()
+    vcount = np.bincount(idx[valid.ravel()], minlength=ncell)
+    cell = idx[ob]
+    key = cell.astype(np.int64) * nbins + q.ravel()[ob]
+    counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
+    ocount = counts.sum(axis=1)
+    if statistic == "p90":
+        value = histogram_quantile(counts, 0.9)
+    elif statistic == "min":
+        value = histogram_quantile(counts, 1.0)
+    else:  # mode over whole-pixel bins, reported at the bin's mean sub-pixel position
+        whole = nbins // SUBPIX
+        c16 = counts[:, : whole * SUBPIX].reshape(ncell, whole, SUBPIX)
+        tot = c16.sum(axis=2)
+        best = np.argmax(tot, axis=1)
+        sub = c16[np.arange(ncell), best]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean_sub = (sub * np.arange(SUBPIX)).sum(axis=1) / sub.sum(axis=1)
+        value = best * SUBPIX + mean_sub
+        value[ocount == 0] = np.nan
+    return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
+                     obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
+
+
+def cell_any_fraction(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """Per cell: count of True pixels in ``mask`` (rows, cols) int64."""
+    h, w = mask.shape
+    idx, _ = cell_index(h, w, rows, cols)
+    return np.bincount(idx[mask.ravel()], minlength=rows * cols).reshape(rows, cols)
+
+
+def disparity_grid(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int,
+                   statistic: str = "p90", d_max: float | None = None, d_min: float = 0.0) -> CellStats:
+    """Like :func:`reduce` but on float disparities (px); ``value`` comes back in pixels."""
+    if d_max is None:
+        vals = d[obstacle]
+        d_max = float(vals.max()) if vals.size else d_min + 1.0
+    nbins = int(np.ceil((d_max - d_min) * SUBPIX)) + 2
+    nbins = ((nbins + SUBPIX - 1) // SUBPIX) * SUBPIX
+    stats = reduce(quantise(d, d_min, nbins), obstacle, valid, rows, cols, nbins, statistic)
+    return CellStats(value=stats.value / SUBPIX + d_min, valid=stats.valid, obstacle=stats.obstacle,
+                     total=stats.total)

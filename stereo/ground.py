@@ -1,0 +1,181 @@
+"""Ground plane in (u, v, D) by RANSAC, constrained by the camera's mounting prior, tracked.
+
+In the rectified matching image a flat ground is a plane in (u, v, D) with D = d + doffs the
+effective disparity: D = a·(u − cx) + b·(v − cy) + c, and (a, b, c) give back the camera's height
+above the plane and its pitch and roll (:func:`stereo.geometry.plane_pose`). Camera roll (a body-
+worn camera rolls) only tilts the plane in u, so no roll-free v-disparity assumption is made.
+
+A frontal wall is also a plane in (u, v, D) (∂D/∂v ≈ 0) and an unconstrained RANSAC takes it for the
+ground; small ground patches between obstacles get outvoted. So every hypothesis must agree with
+the mounting prior (height within ±``height_tolerance``·h, pitch within ±``pitch_tolerance_deg``,
+|roll| ≤ ``max_roll_deg``); among the well-supported hypotheses the lowest surface (largest
+height) wins (a table top or a step up is a plane too); the previous frame's plane and the prior
+plane itself are always candidates, and the previous plane is held for ``hold_frames`` frames when
+nothing is found.
+
+A pixel is ground when its 3-D point lies within ``tolerance_m`` (the seed's 15 cm) of the plane:
+a point at depth Z on a ray that meets the plane at depth Z_g is h·(1 − Z/Z_g) = h·(1 − D_g/D)
+above it, so |D − D_g| ≤ (tol/h)·D, widened to ``noise_px`` where the disparity's own noise is
+larger. A pixel where the ground is expected (D_g > 0, within range) but which is more than
+``hole_depth_m`` *below* the plane is a hole (a kerb down, a trench): a negative obstacle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stereo.geometry import MatchGeometry, plane_pose
+
+
+@dataclass(frozen=True)
+class GroundSettings:
+    enabled: bool = True
+    tolerance_m: float = 0.15
+    noise_px: float = 0.25
+    hole_depth_m: float = 0.15
+    height_tolerance: float = 0.35
+    pitch_tolerance_deg: float = 15.0
+    max_roll_deg: float = 30.0
+    iterations: int = 64
+    sample_stride: int = 4
+    min_inlier_fraction: float = 0.03
+    hold_frames: int = 5
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class GroundResult:
+    plane: np.ndarray | None        # (a, b, c) or None when no ground is known
+    ground: np.ndarray              # bool (H, W): pixels on the ground (safe)
+    hole: np.ndarray                # bool (H, W): pixels well below the ground (negative obstacle)
+    height_m: float = float("nan")
+    pitch_deg: float = float("nan")
+    roll_deg: float = float("nan")
+    source: str = "none"            # "fit", "held", "none"
+
+
+class GroundTracker:
+    """Fits the ground in each frame, keeping the last plane between frames."""
+
+    def __init__(self, geo: MatchGeometry, settings: GroundSettings, height_m: float, pitch_deg: float) -> None:
+        self.geo = geo
+        self.s = settings
+        self.height_m = float(height_m)
+        self.pitch_deg = float(pitch_deg)
+        self.prior = geo.ground_plane(height_m, pitch_deg)
+        self.rng = np.random.default_rng(settings.seed)
+        h, w = geo.height, geo.width
+        self.up = (np.arange(w, dtype=np.float32) - np.float32(geo.cx))[None, :]
+        self.vp = (np.arange(h, dtype=np.float32) - np.float32(geo.cy))[:, None]
+        st = max(1, settings.sample_stride)
+        self.stride = st
+        vv, uu = np.mgrid[st // 2:h:st, st // 2:w:st]
+        self.sample_rc = (vv.ravel(), uu.ravel())
+        self.previous: np.ndarray | None = None
+        self.missed = 0
+
+    def reset(self) -> None:
+        self.previous = None
+        self.missed = 0
+        self.rng = np.random.default_rng(self.s.seed)
+
+    # --- hypothesis checks ------------------------------------------------------------------------
+    def plausible(self, planes: np.ndarray) -> np.ndarray:
+        h, pitch, roll = plane_pose(self.geo, planes)
+        s = self.s
+        with np.errstate(invalid="ignore"):
+            return ((np.abs(h - self.height_m) <= s.height_tolerance * self.height_m)
+                    & (np.abs(pitch - self.pitch_deg) <= s.pitch_tolerance_deg)
+                    & (np.abs(roll) <= s.max_roll_deg))
+
+    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """(K, N) inlier flags of N points for K planes."""
+        h, _, _ = plane_pose(self.geo, planes)
+        Dg = planes[:, 0:1] * u[None] + planes[:, 1:2] * v[None] + planes[:, 2:3]
+        tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
+        return (Dg > 0) & (np.abs(D[None] - Dg) <= tol)
+
+    def fit(self, D: np.ndarray, valid: np.ndarray, d_far: float = 0.0) -> GroundResult:
+        """Classify pixels of the effective-disparity image ``D`` (match px; NaN/invalid where not
+        ``valid``); ``d_far`` is the effective disparity of the max range (farther = not a hole)."""
+        H, W = D.shape
+        empty = np.zeros((H, W), dtype=bool)
+        if not self.s.enabled:
+            return GroundResult(None, empty, empty.copy())
+        r, c = self.sample_rc
+        ok = valid[r, c] & (D[r, c] > 0)
+        u = self.up[0, c[ok]].astype(np.float64)
+        v = self.vp[r[ok], 0].astype(np.float64)
+        Ds = D[r, c][ok].astype(np.float64)
+        n = Ds.size
+        plane = None
+        source = "none"
+        min_inliers = max(20, int(self.s.min_inlier_fraction * r.size))
+        if n >= 20:
+            cands = [self.prior[None]]
+            if self.previous is not None:
+                cands.append(self.previous[None])
+            k = self.s.iterations
+            if k > 0:
+                idx = self.rng.integers(0, n, size=(k, 3))
+                A = np.stack([u[idx], v[idx], np.ones((k, 3))], axis=2)
+                det = np.linalg.det(A)
+                good = np.abs(det) > 1e-6
+                if np.any(good):
+                    sol = np.linalg.solve(A[good], Ds[idx][good][..., None])[..., 0]
+                    cands.append(sol)
+            planes = np.concatenate(cands, axis=0)
+            planes = planes[self.plausible(planes)]
+            if planes.shape[0]:
+                inl = self._inliers(planes, u, v, Ds)
+                counts = inl.sum(axis=1)
+                best = counts.max()
+                if best >= min_inliers:
+                    h, _, _ = plane_pose(self.geo, planes)
+                    strong = counts >= 0.7 * best
+                    pick = int(np.argmax(np.where(strong, h, -np.inf)))     # the lowest surface
+                    sel = inl[pick]
+                    refit = self._refine(u[sel], v[sel], Ds[sel])
+                    if refit is not None and self.plausible(refit[None])[0]:
+                        plane = refit
+                    else:
+                        plane = planes[pick]
+                    source = "fit"
+        if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
+            plane = self.previous
+            source = "held"
+            self.missed += 1
+        elif plane is not None:
+            self.missed = 0
+        else:
+            self.previous = None
+        if plane is None:
+            return GroundResult(None, empty, empty.copy())
+        self.previous = plane
+        return self.classify(plane, D, valid, d_far, source)
+
+    @staticmethod
+    def _refine(u: np.ndarray, v: np.ndarray, D: np.ndarray) -> np.ndarray | None:
+        if D.size < 3:
+            return None
+        A = np.stack([u, v, np.ones_like(u)], axis=1)
+        try:
+            sol, *_ = np.linalg.lstsq(A, D, rcond=None)
+        except np.linalg.LinAlgError:
+            return None
+        return sol
+
+    def classify(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray, d_far: float, source: str) -> GroundResult:
+        h, pitch, roll = (float(x) for x in plane_pose(self.geo, plane))
+        a, b, c = (np.float32(x) for x in plane)
+        Dg = a * self.up + b * self.vp + c
+        Dz = np.where(valid, D, np.float32(0))
+        tol = np.maximum(np.float32(self.s.tolerance_m / h) * Dz, np.float32(self.s.noise_px))
+        expected = Dg > np.float32(max(d_far, 0.0))
+        ground = valid & (Dg > 0) & (np.abs(Dz - Dg) <= tol)
+        hole_lim = Dg / np.float32(1.0 + self.s.hole_depth_m / h) - np.float32(self.s.noise_px)
+        hole = valid & expected & (Dz < hole_lim) & (Dz > np.float32(d_far))
+        return GroundResult(plane=np.asarray(plane, dtype=np.float64), ground=ground, hole=hole,
+                            height_m=h, pitch_deg=pitch, roll_deg=roll, source=source)

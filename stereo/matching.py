@@ -1,0 +1,138 @@
+"""Stereo matchers behind one small interface, selected by name.
+
+- ``sad``: cv2.StereoBM (block sum of absolute differences, the seeds' SAD) with its prefilter,
+  texture threshold, uniqueness ratio, speckle filter and left-right check (disp12MaxDiff).
+- ``sgbm``: cv2.StereoSGBM in MODE_SGBM_3WAY with the same speckle filter and left-right check.
+
+OpenCV returns int16 disparities × 16; invalid pixels are (minDisparity − 1)·16. The first
+minDisparity + numDisparities columns of the left image cannot be matched (the blind strip):
+:func:`disparity_from_raw` marks all of those invalid, so their cells end up unknown, not free.
+
+SGBM smears a textured surface's disparity into texture-less neighbours: :func:`texture_mask`
+(local horizontal-gradient energy under a threshold → invalid) keeps those pixels unknown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import cv2
+import numpy as np
+
+from sonify.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class MatcherSettings:
+    """What both matchers share (all in match pixels)."""
+
+    num_disparities: int = 64
+    block_size: int = 11
+    min_disparity: int = 0
+    uniqueness_ratio: int = 10
+    speckle_window: int = 100
+    speckle_range: int = 2
+    lr_max_diff: int = 1            # left-right consistency tolerance (px); -1 disables the check
+    texture_threshold: int = 10     # StereoBM's own texture threshold
+
+    def check(self) -> None:
+        if self.num_disparities < 16 or self.num_disparities % 16:
+            raise ParameterError(f"num_disparities = {self.num_disparities} is not allowed: must be a multiple of 16, >= 16")
+        if self.block_size < 3 or self.block_size % 2 == 0:
+            raise ParameterError(f"block_size = {self.block_size} is not allowed: must be odd and >= 3")
+
+
+class Matcher:
+    """The interface: ``compute(left, right)`` → raw int16×16 disparity (the bare OpenCV call)."""
+
+    name: ClassVar[str] = ""
+
+    def __init__(self, settings: MatcherSettings) -> None:
+        settings.check()
+        self.settings = settings
+        self._cv = self._create()
+
+    def _create(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def compute(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """Raw OpenCV disparity of two 8-bit grey images of equal size (int16, ×16)."""
+        return self._cv.compute(left, right)
+
+    @property
+    def blind_columns(self) -> int:
+        return self.settings.min_disparity + self.settings.num_disparities
+
+    def disparity(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(raw int16, disparity float32 px with NaN where invalid, valid mask)."""
+        raw = self.compute(left, right)
+        d, valid = disparity_from_raw(raw, self.settings.min_disparity, self.settings.num_disparities)
+        return raw, d, valid
+
+
+class SadMatcher(Matcher):
+    name = "sad"
+
+    def _create(self):
+        s = self.settings
+        bm = cv2.StereoBM_create(numDisparities=s.num_disparities, blockSize=s.block_size)
+        bm.setMinDisparity(s.min_disparity)
+        bm.setPreFilterType(cv2.StereoBM_PREFILTER_XSOBEL)
+        bm.setPreFilterCap(31)
+        bm.setTextureThreshold(s.texture_threshold)
+        bm.setUniquenessRatio(s.uniqueness_ratio)
+        bm.setSpeckleWindowSize(s.speckle_window)
+        bm.setSpeckleRange(s.speckle_range * 16 if s.speckle_window > 0 else 0)
+        bm.setDisp12MaxDiff(s.lr_max_diff)
+        return bm
+
+
+class SgbmMatcher(Matcher):
+    name = "sgbm"
+
+    def _create(self):
+        s = self.settings
+        b = s.block_size
+        return cv2.StereoSGBM_create(minDisparity=s.min_disparity, numDisparities=s.num_disparities, blockSize=b,
+                                     P1=8 * b * b, P2=32 * b * b, disp12MaxDiff=s.lr_max_diff, preFilterCap=31,
+                                     uniquenessRatio=s.uniqueness_ratio, speckleWindowSize=s.speckle_window,
+                                     speckleRange=s.speckle_range, mode=cv2.StereoSGBM_MODE_SGBM_3WAY)
+
+
+MATCHERS: dict[str, type[Matcher]] = {"sad": SadMatcher, "sgbm": SgbmMatcher}
+
+
+def make_matcher(name: str, settings: MatcherSettings | None = None) -> Matcher:
+    """The matcher registered under ``name`` (``sad`` or ``sgbm``)."""
+    try:
+        cls = MATCHERS[name]
+    except KeyError:
+        raise ParameterError(f"matcher = {name!r} is not allowed: must be one of {', '.join(sorted(MATCHERS))}") from None
+    return cls(settings or MatcherSettings())
+
+
+def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int) -> tuple[np.ndarray, np.ndarray]:
+    """int16×16 → (float32 disparity px, NaN where invalid; valid mask). The blind strip is invalid."""
+    valid = raw >= min_disparity * 16
+    valid[:, :min_disparity + num_disparities] = False
+    d = raw.astype(np.float32) * np.float32(1 / 16)
+    d[~valid] = np.nan
+    return d, valid
+
+
+def texture_mask(grey: np.ndarray, window: int, threshold: float) -> np.ndarray:
+    """True where the RMS horizontal Sobel response of the slightly blurred image (Gaussian σ = 1 px)
+    over ``window``² pixels reaches ``threshold`` (grey levels): enough texture for a disparity to
+    mean something. The blur keeps white sensor noise (σ ≈ 1–2 grey levels gives ≈ 1–2.5) under a
+    threshold of a few grey levels. threshold <= 0 → all True."""
+    if threshold <= 0:
+        return np.ones(grey.shape, dtype=bool)
+    g = cv2.GaussianBlur(grey.astype(np.float32), (5, 5), 1.0)   # sensor noise barely passes, texture does
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    energy = cv2.boxFilter(gx * gx, cv2.CV_32F, (window, window), normalize=True, borderType=cv2.BORDER_REFLECT)
+    return energy >= np.float32(threshold * threshold)
+
+
+def round_up16(n: float) -> int:
+    return int(max(16, 16 * int(np.ceil(n / 16.0))))

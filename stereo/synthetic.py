@@ -1,0 +1,135 @@
+"""Synthetic stereo renderer: left/right views of a :class:`sonify.scene.Scene` with exact disparity.
+
+Both views are ray-cast with :meth:`Scene.cast` (the right camera at +baseline along the camera's
+X axis, identical intrinsics: an ideal rectified rig, doffs = 0). Surfaces carry a texture anchored
+to the *world* point they show (so the two views agree wherever a point is seen by both):
+a sum of random 3-D sinusoids, each attenuated by the frequency it projects to in the image
+(measured from the per-pixel world footprint), so the texture is band-limited and does not alias
+at a distance or at grazing angles. Each surface label gets its own albedo; the sky is a smooth
+(texture-less) gradient unless ``sky="far"`` gives it a texture anchored to direction (disparity 0).
+Gaussian sensor noise is added independently to each view.
+
+Ground-truth disparity is f·B/Z in input pixels (0 where nothing is hit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sonify.errors import ParameterError
+from sonify.scene import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, Scene
+from stereo.calibration import Calibration, short_calibration
+
+
+@dataclass(frozen=True)
+class StereoRender:
+    left: np.ndarray           # uint8 (H, W) grey
+    right: np.ndarray
+    disparity: np.ndarray      # float32 (H, W) exact left-view disparity in px (0 = infinitely far)
+    depth: np.ndarray          # float32 (H, W) left-view depth Z in m (+inf where nothing is hit)
+    label: np.ndarray          # int16 (H, W) scene labels of the left view
+    calibration: Calibration
+
+
+class _Texture:
+    """Random world-anchored band-limited texture (a fixed set of 3-D sinusoids)."""
+
+    def __init__(self, seed: int, n: int = 24, fmin: float = 0.7, fmax: float = 40.0) -> None:
+        rng = np.random.default_rng(seed)
+        dirs = rng.normal(size=(n, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        freq = np.exp(rng.uniform(math.log(fmin), math.log(fmax), n))   # cycles per metre
+        self.k = dirs * freq[:, None] * 2 * math.pi                      # rad per metre
+        self.phase = rng.uniform(0, 2 * math.pi, n)
+        self.amp = rng.uniform(0.6, 1.0, n) / math.sqrt(n / 2)
+
+    def __call__(self, points: np.ndarray, du: np.ndarray, dv: np.ndarray, cutoff: float = 0.3) -> np.ndarray:
+        """Texture value (≈ −1..1) at world ``points`` (H, W, 3); ``du``/``dv`` are the world
+        footprints of one pixel step (H, W, 3); components projecting above ``cutoff`` cycles/px fade."""
+        out = np.zeros(points.shape[:2], np.float64)
+        for k, ph, a in zip(self.k, self.phase, self.amp):
+            f = np.maximum(np.abs(du @ k), np.abs(dv @ k)) / (2 * math.pi)     # cycles per pixel
+            w = np.clip((cutoff - f) / (0.5 * cutoff), 0.0, 1.0)               # 1 below cutoff/2, 0 above cutoff
+            out += a * w * np.sin(points @ k + ph)
+        return out
+
+
+def _footprint(points: np.ndarray, axis: int) -> np.ndarray:
+    """World step per pixel along ``axis`` (0 rows, 1 cols): the smaller of the forward and backward
+    differences, so a depth edge does not blur the texture of the surface it bounds."""
+    p = points
+    fwd = np.diff(p, axis=axis, append=np.take(p, [-1], axis=axis))
+    bwd = np.diff(p, axis=axis, prepend=np.take(p, [0], axis=axis))
+    nf, nb = np.linalg.norm(fwd, axis=2), np.linalg.norm(bwd, axis=2)
+    out = np.where((nf <= nb)[..., None], fwd, bwd)
+    edge = (nf == 0)[..., None]
+    return np.where(edge, bwd, out)
+
+
+def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, offset_m: float,
+                texture: _Texture, sky: str, albedo_seed: int) -> tuple[np.ndarray, object]:
+    res = scene.cast(width, height, t, intrinsics=intrinsics, offset_m=offset_m)
+    pts = np.where(np.isfinite(res.depth)[..., None], res.points, 0.0)
+    du, dv = _footprint(pts, 1), _footprint(pts, 0)
+    tex = texture(pts, du, dv)
+    label = res.label.astype(np.int64)
+    rng = np.random.default_rng(albedo_seed)
+    n_lab = int(label.max()) + 3
+    base = rng.uniform(70, 170, n_lab)
+    base[LABEL_GROUND + 2] = 120.0
+    base[LABEL_HOLE + 2] = 80.0
+    contrast = rng.uniform(35, 55, n_lab)
+    img = base[label + 2] + contrast[label + 2] * tex
+    sky_px = label == LABEL_SKY
+    if np.any(sky_px):
+        fx, fy, cx, cy = intrinsics
+        yy = (np.arange(height)[:, None] - cy) / fy
+        grad = 200.0 - 25.0 * np.clip(yy, -1, 1) + 0 * np.arange(width)[None, :]
+        if sky == "far":  # texture anchored to direction: a pattern at infinity (disparity 0)
+            rays = scene.rays(width, height, intrinsics)
+            rays = rays / np.linalg.norm(rays, axis=2, keepdims=True) * 50.0
+            step = 50.0 / fx
+            grad = grad + 30.0 * texture(rays, np.full_like(rays, step / math.sqrt(3)),
+                                         np.full_like(rays, step / math.sqrt(3)))
+        img = np.where(sky_px, grad, img)
+    return img, res
+
+
+def render_stereo(scene: Scene, width: int = 640, height: int = 480, t: float = 0.0, *,
+                  baseline_m: float = 0.063, noise_sigma: float = 2.0, seed: int = 0,
+                  sky: str = "blank", texture_seed: int = 1234) -> StereoRender:
+    """Render a stereo pair of ``scene`` at time ``t``; the focal length follows the scene camera's
+    horizontal field of view (square pixels). ``noise_sigma`` is the sensor noise in grey levels."""
+    if width < 16 or height < 16:
+        raise ParameterError(f"render_stereo: image size {width}x{height} is too small (>= 16x16)")
+    if sky not in ("blank", "far"):
+        raise ParameterError(f"sky = {sky!r} is not allowed: must be 'blank' or 'far'")
+    if not baseline_m > 0:
+        raise ParameterError(f"baseline_m = {baseline_m} is not allowed: must be > 0")
+    f = (width / 2.0) / math.tan(math.radians(scene.camera.hfov_deg) / 2)
+    cx, cy = width / 2.0, height / 2.0           # Scene.rays convention: pixel centres at +0.5
+    intr = (f, f, cx, cy)
+    tex = _Texture(texture_seed)
+    left_f, res = render_view(scene, width, height, t, intr, 0.0, tex, sky, texture_seed)
+    right_f, _ = render_view(scene, width, height, t, intr, baseline_m, tex, sky, texture_seed)
+    rng = np.random.default_rng(seed)
+    noise = max(0.0, float(noise_sigma))
+    left = np.clip(left_f + rng.normal(0, noise, left_f.shape) if noise else left_f, 0, 255)
+    right = np.clip(right_f + rng.normal(0, noise, right_f.shape) if noise else right_f, 0, 255)
+    z = res.depth.astype(np.float64)
+    with np.errstate(divide="ignore"):
+        disp = np.where(np.isfinite(z), f * baseline_m / z, 0.0)
+    cal = short_calibration(f, baseline_m, (width, height), cx=cx - 0.5, cy=cy - 0.5, doffs=0.0,
+                            source=f"synthetic {scene.name}")
+    return StereoRender(left=np.rint(left).astype(np.uint8), right=np.rint(right).astype(np.uint8),
+                        disparity=disp.astype(np.float32), depth=res.depth, label=res.label, calibration=cal)
+
+
+def synthetic_calibration(scene: Scene, width: int = 640, height: int = 480, baseline_m: float = 0.063) -> Calibration:
+    """The short-form calibration :func:`render_stereo` renders with."""
+    f = (width / 2.0) / math.tan(math.radians(scene.camera.hfov_deg) / 2)
+    return short_calibration(f, baseline_m, (width, height), cx=width / 2 - 0.5, cy=height / 2 - 0.5,
+                             source=f"synthetic {scene.name}")
