@@ -63,12 +63,12 @@ class FrontEndParams:
     canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
     statistic: str = param("p90", choices=gridmod.STATISTICS, doc="per-cell statistic of disparity")
     confidence_floor: float = param(0.25, min=0.0, max=1.0, doc="cells with a smaller valid fraction are unknown")
-    min_obstacle_fraction: float = param(0.05, min=0.0, max=1.0,
+    min_obstacle_fraction: float = param(0.1, min=0.0, max=1.0,
                                          doc="obstacle pixels (of valid) for a cell to be an obstacle")
     max_range_m: float = param(10.0, gt=0.1, max=200.0, doc="free beyond this depth")
     ground: bool = param(True, doc="detect the ground plane and remove it as safe")
     ground_tolerance_m: float = param(0.15, gt=0.0, max=2.0, doc="height above the plane still ground (seed: 15 cm)")
-    ground_noise_px: float = param(0.25, min=0.0, max=5.0, doc="disparity noise floor of the ground test")
+    ground_noise_px: float = param(0.4, min=0.0, max=5.0, doc="disparity noise floor of the ground test")
     hole_depth_m: float = param(0.15, gt=0.0, max=5.0, doc="depth below the ground that makes a hole")
     hole_min_fraction: float = param(0.15, gt=0.0, max=1.0, doc="hole pixels (of valid) that flag a cell")
     ground_height_tolerance: float = param(0.35, gt=0.0, max=1.0, doc="relative deviation from camera height_m")

@@ -33,7 +33,7 @@ from stereo.geometry import MatchGeometry, plane_pose
 class GroundSettings:
     enabled: bool = True
     tolerance_m: float = 0.15
-    noise_px: float = 0.25
+    noise_px: float = 0.4
     hole_depth_m: float = 0.15
     height_tolerance: float = 0.35
     pitch_tolerance_deg: float = 15.0
@@ -136,12 +136,14 @@ class GroundTracker:
                     h, _, _ = plane_pose(self.geo, planes)
                     strong = counts >= 0.7 * best
                     pick = int(np.argmax(np.where(strong, h, -np.inf)))     # the lowest surface
+                    plane = planes[pick]
                     sel = inl[pick]
-                    refit = self._refine(u[sel], v[sel], Ds[sel])
-                    if refit is not None and self.plausible(refit[None])[0]:
+                    for _ in range(3):       # least-squares refinement on the inliers, re-selected
+                        refit = self._refine(u[sel], v[sel], Ds[sel])
+                        if refit is None or not self.plausible(refit[None])[0]:
+                            break
                         plane = refit
-                    else:
-                        plane = planes[pick]
+                        sel = self._inliers(plane[None], u, v, Ds)[0]
                     source = "fit"
         if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
             plane = self.previous
