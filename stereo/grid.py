@@ -69,6 +69,26 @@ def histogram_quantile(counts: np.ndarray, quantile: float) -> np.ndarray:
     return b
 
 
+def _quantile_coarse_fine(counts: np.ndarray, quantile: float) -> np.ndarray:
+    """histogram_quantile in two steps (whole pixels, then sixteenths): ~3x less work per cell."""
+    ncell, nbins = counts.shape
+    if nbins % SUBPIX:
+        return histogram_quantile(counts, quantile)
+    c3 = counts.reshape(ncell, nbins // SUBPIX, SUBPIX)
+    coarse = c3.sum(axis=2)
+    cum = np.cumsum(coarse, axis=1)
+    n = cum[:, -1]
+    target = np.maximum(np.ceil(quantile * n), 1)
+    cb = np.argmax(cum >= target[:, None], axis=1)
+    rows = np.arange(ncell)
+    before = np.where(cb > 0, cum[rows, cb - 1], 0)
+    fine = np.cumsum(c3[rows, cb], axis=1)
+    fb = np.argmax(fine >= (target - before)[:, None], axis=1)
+    b = (cb * SUBPIX + fb).astype(np.float64)
+    b[n == 0] = np.nan
+    return b
+
+
 def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
            statistic: str = "p90") -> CellStats:
     """Reduce bin indices ``q`` (H, W) of the ``obstacle`` pixels to one bin per cell.
@@ -87,10 +107,8 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
     key = cell.astype(np.int64) * nbins + q.ravel()[ob]
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
     ocount = counts.sum(axis=1)
-    if statistic == "p90":
-        value = histogram_quantile(counts, 0.9)
-    elif statistic == "min":
-        value = histogram_quantile(counts, 1.0)
+    if statistic in ("p90", "min"):
+        value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0)
     else:  # mode over whole-pixel bins, reported at the bin's mean sub-pixel position
         whole = nbins // SUBPIX
         c16 = counts[:, : whole * SUBPIX].reshape(ncell, whole, SUBPIX)

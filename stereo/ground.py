@@ -39,7 +39,8 @@ class GroundSettings:
     pitch_tolerance_deg: float = 15.0
     max_roll_deg: float = 30.0
     iterations: int = 64
-    sample_stride: int = 4
+    sample_stride: int = 6
+    tracked_iterations: int = 16
     min_inlier_fraction: float = 0.03
     hold_frames: int = 5
     seed: int = 0
@@ -117,7 +118,7 @@ class GroundTracker:
             cands = [self.prior[None]]
             if self.previous is not None:
                 cands.append(self.previous[None])
-            k = self.s.iterations
+            k = self.s.tracked_iterations if self.previous is not None and self.missed == 0 else self.s.iterations
             if k > 0:
                 idx = self.rng.integers(0, n, size=(k, 3))
                 A = np.stack([u[idx], v[idx], np.ones((k, 3))], axis=2)
@@ -138,7 +139,7 @@ class GroundTracker:
                     pick = int(np.argmax(np.where(strong, h, -np.inf)))     # the lowest surface
                     plane = planes[pick]
                     sel = inl[pick]
-                    for _ in range(3):       # least-squares refinement on the inliers, re-selected
+                    for _ in range(2):       # least-squares refinement on the inliers, re-selected
                         refit = self._refine(u[sel], v[sel], Ds[sel])
                         if refit is None or not self.plausible(refit[None])[0]:
                             break

@@ -1,0 +1,29 @@
+"""Benchmark (not collected by default): whole front end vs the bare OpenCV matcher, one thread.
+
+    cd /work/wt-stereo && PYTHONPATH=. python tests/bench/bench_frontend.py [--frames N] [--json]
+
+Reports ratios against the baseline measured in the same run; asserts nothing about wall time.
+"""
+
+import argparse
+import json
+
+from stereo.bench import bench_frontend, format_report
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=15)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    rep = bench_frontend(frames=a.frames)
+    print(json.dumps(rep, indent=1) if a.json else format_report(rep))
+
+
+def test_bench_runs():  # collected only when tests/bench is asked for explicitly
+    rep = bench_frontend(frames=2, sizes=((320, 240),))
+    assert all(r["ratio"] > 0 for r in rep["results"])
+
+
+if __name__ == "__main__":
+    main()
