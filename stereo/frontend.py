@@ -33,7 +33,8 @@ from stereo import grid as gridmod
 from stereo.calibration import Calibration
 from stereo.geometry import MatchGeometry
 from stereo.ground import GroundResult, GroundSettings, GroundTracker
-from stereo.matching import MATCHERS, MatcherSettings, make_matcher, round_up16, texture_mask
+from stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, lr_consistent, make_matcher, right_disparity,
+                             round_up16, texture_mask)
 from stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
 from stereo.sources import StereoFrame
 
@@ -55,6 +56,10 @@ class FrontEndParams:
     speckle_window: int = param(50, min=0, max=10000, doc="speckle filter: largest blob removed (px), 0 = off")
     speckle_range: int = param(2, min=0, max=64, doc="speckle filter: disparity step within a blob (px)")
     lr_max_diff: int = param(1, min=-1, max=64, doc="left-right consistency tolerance (px), -1 = off")
+    lr_check: str = param("internal", choices=("internal", "full"),
+                          doc="internal = OpenCV's disp12MaxDiff; full = also match the mirrored pair (2x matching time)")
+    subpixel_iterations: int = param(2, min=0, max=10,
+                                     doc="Gauss-Newton sub-pixel refinement steps (removes SGBM's pixel locking); 0 = off")
     texture_threshold: float = param(3.0, min=0.0, max=255.0,
                                      doc="RMS horizontal gradient (grey levels) below which a pixel is unknown; 0 = off")
     texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
@@ -176,6 +181,7 @@ class FrontEnd:
             camera_height_m, camera_pitch_deg)
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nbins = nd * gridmod.SUBPIX
+        self.refiner = SubpixelRefiner(mw, mh, iterations=params.subpixel_iterations)
         self.last: FrontEndResult | None = None
 
     def reset(self) -> None:
@@ -210,9 +216,15 @@ class FrontEnd:
         t3 = time.perf_counter()
         valid = raw >= 0
         valid[:, : self.matcher.blind_columns] = False
+        valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
             valid &= texture_mask(el, self.texture_window, p.texture_threshold)
         d = raw.astype(np.float32) * np.float32(1 / 16)
+        if p.lr_check == "full" and p.lr_max_diff >= 0:
+            valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
+        if p.subpixel_iterations:
+            d = self.refiner(el, er, d, valid)
+            np.clip(d, 0, self.num_disparities - 1 / 16, out=d)
         d[~valid] = np.nan
         D = d + np.float32(self.geometry.doffs)
         far = valid & (D <= np.float32(self.d_far))
@@ -220,7 +232,7 @@ class FrontEnd:
         g = self.ground.fit(D, valid, self.d_far)
         t5 = time.perf_counter()
         obstacle = valid & ~far & ~g.ground
-        grid = self._reduce(raw, valid, obstacle, g.hole & ~far, frame.t)
+        grid = self._reduce(d, valid, obstacle, g.hole & ~far, frame.t)
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -228,9 +240,9 @@ class FrontEnd:
                                    geometry=self.geometry, timings_ms=tm)
         return self.last
 
-    def _reduce(self, raw: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
+    def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
         p = self.params
-        q = np.clip(raw, 0, self.nbins - 1).astype(np.int32)
+        q = gridmod.quantise(d, 0.0, self.nbins)
         st = gridmod.reduce(q, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX

@@ -91,12 +91,18 @@ class GroundTracker:
                     & (np.abs(pitch - self.pitch_deg) <= s.pitch_tolerance_deg)
                     & (np.abs(roll) <= s.max_roll_deg))
 
-    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray) -> np.ndarray:
-        """(K, N) inlier flags of N points for K planes."""
+    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray,
+                 with_score: bool = False):
+        """(K, N) inlier flags of N points for K planes (and the MSAC score per plane: each inlier
+        counts 1 − (residual/tolerance)², so a plane that only grazes other surfaces scores low)."""
         h, _, _ = plane_pose(self.geo, planes)
         Dg = planes[:, 0:1] * u[None] + planes[:, 1:2] * v[None] + planes[:, 2:3]
         tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
-        return (Dg > 0) & (np.abs(D[None] - Dg) <= tol)
+        r = np.abs(D[None] - Dg) / tol
+        inl = (Dg > 0) & (r <= 1.0)
+        if not with_score:
+            return inl
+        return inl, np.where(inl, 1.0 - r * r, 0.0).sum(axis=1)
 
     def fit(self, D: np.ndarray, valid: np.ndarray, d_far: float = 0.0) -> GroundResult:
         """Classify pixels of the effective-disparity image ``D`` (match px; NaN/invalid where not
@@ -130,21 +136,23 @@ class GroundTracker:
             planes = np.concatenate(cands, axis=0)
             planes = planes[self.plausible(planes)]
             if planes.shape[0]:
-                inl = self._inliers(planes, u, v, Ds)
+                inl, score = self._inliers(planes, u, v, Ds, with_score=True)
+                score = score * self._pose_weight(planes)
                 counts = inl.sum(axis=1)
                 best = counts.max()
                 if best >= min_inliers:
-                    h, _, _ = plane_pose(self.geo, planes)
-                    strong = counts >= 0.7 * best
-                    pick = int(np.argmax(np.where(strong, h, -np.inf)))     # the lowest surface
-                    plane = planes[pick]
+                    pick = self._lowest(planes, score)
+                    plane, best_score = planes[pick], score[pick]
                     sel = inl[pick]
-                    for _ in range(2):       # least-squares refinement on the inliers, re-selected
+                    for _ in range(2):       # least-squares refinement, kept only if it scores better
                         refit = self._refine(u[sel], v[sel], Ds[sel])
                         if refit is None or not self.plausible(refit[None])[0]:
                             break
-                        plane = refit
-                        sel = self._inliers(plane[None], u, v, Ds)[0]
+                        rin, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+                        rscore = rscore * self._pose_weight(refit[None])
+                        if rscore[0] <= best_score:
+                            break
+                        plane, best_score, sel = refit, rscore[0], rin[0]
                     source = "fit"
         if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
             plane = self.previous
@@ -158,6 +166,30 @@ class GroundTracker:
             return GroundResult(None, empty, empty.copy())
         self.previous = plane
         return self.classify(plane, D, valid, d_far, source)
+
+    def _pose_weight(self, planes: np.ndarray) -> np.ndarray:
+        """A soft preference for the expected pose (the previous frame's plane when tracking, else
+        the mounting prior): a small ground patch at the foot of a wall fits many tilted planes
+        within 15 cm, and the one that also grazes the wall's base must not win."""
+        ref = self.previous if self.previous is not None else self.prior
+        h0, p0, r0 = (float(x) for x in plane_pose(self.geo, ref))
+        h, p, r = plane_pose(self.geo, planes)
+        z = ((h - h0) / (0.25 * h0)) ** 2 + ((p - p0) / 6.0) ** 2 + ((r - r0) / 10.0) ** 2
+        return np.exp(-0.5 * np.nan_to_num(z, nan=1e6))
+
+    def _lowest(self, planes: np.ndarray, counts: np.ndarray) -> int:
+        """The best-supported plane, unless a roughly parallel plane (normals within 6°) with at
+        least half its support lies clearly lower (a table top, a raised platform, a step up
+        is a plane too: the ground is the lowest one)."""
+        best = int(np.argmax(counts))
+        h, pitch, roll = plane_pose(self.geo, planes)
+        n = np.stack([np.sin(np.radians(roll)) * np.cos(np.radians(pitch)),
+                      np.cos(np.radians(roll)) * np.cos(np.radians(pitch)), np.sin(np.radians(pitch))], axis=-1)
+        parallel = n @ n[best] >= np.cos(np.radians(6.0))
+        lower = parallel & (counts >= 0.5 * counts[best]) & (h > h[best] + 2 * self.s.tolerance_m)
+        if np.any(lower):
+            return int(np.argmax(np.where(lower, h, -np.inf)))
+        return best
 
     @staticmethod
     def _refine(u: np.ndarray, v: np.ndarray, D: np.ndarray) -> np.ndarray | None:

@@ -31,30 +31,52 @@ class StereoRender:
     disparity: np.ndarray      # float32 (H, W) exact left-view disparity in px (0 = infinitely far)
     depth: np.ndarray          # float32 (H, W) left-view depth Z in m (+inf where nothing is hit)
     label: np.ndarray          # int16 (H, W) scene labels of the left view
+    height_m: np.ndarray       # float32 (H, W) world height of the left view's points (NaN for sky)
     calibration: Calibration
 
 
 class _Texture:
-    """Random world-anchored band-limited texture (a fixed set of 3-D sinusoids)."""
+    """World-anchored, band-limited, non-periodic texture: 3-D value noise (a hashed random lattice,
+    smoothly interpolated) summed over octaves of lattice spacing 0.8 m … 2.5 cm. Each octave fades
+    out where one lattice cell projects to fewer than ~3 pixels (measured from the per-pixel world
+    footprint), so the texture does not alias at a distance or at grazing angles."""
 
-    def __init__(self, seed: int, n: int = 24, fmin: float = 0.7, fmax: float = 40.0) -> None:
+    SPACINGS = (0.8, 0.4, 0.2, 0.1, 0.05, 0.025)
+
+    def __init__(self, seed: int) -> None:
         rng = np.random.default_rng(seed)
-        dirs = rng.normal(size=(n, 3))
-        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-        freq = np.exp(rng.uniform(math.log(fmin), math.log(fmax), n))   # cycles per metre
-        self.k = dirs * freq[:, None] * 2 * math.pi                      # rad per metre
-        self.phase = rng.uniform(0, 2 * math.pi, n)
-        self.amp = rng.uniform(0.6, 1.0, n) / math.sqrt(n / 2)
+        self.table = rng.uniform(-1.0, 1.0, 1 << 16)
+        self.offsets = rng.uniform(0, 1000, (len(self.SPACINGS), 3))
+        self.amp = np.array([0.5, 0.6, 0.7, 0.8, 0.8, 0.8])
+
+    def _noise(self, p: np.ndarray) -> np.ndarray:
+        i = np.floor(p).astype(np.int64)
+        f = p - i
+        w = f * f * (3 - 2 * f)                                  # smoothstep
+        out = 0.0
+        for dx in (0, 1):
+            wx = w[..., 0] if dx else 1 - w[..., 0]
+            for dy in (0, 1):
+                wy = w[..., 1] if dy else 1 - w[..., 1]
+                for dz in (0, 1):
+                    wz = w[..., 2] if dz else 1 - w[..., 2]
+                    h = ((i[..., 0] + dx) * 73856093) ^ ((i[..., 1] + dy) * 19349663) ^ ((i[..., 2] + dz) * 83492791)
+                    out = out + wx * wy * wz * self.table[h & 0xFFFF]
+        return out
 
     def __call__(self, points: np.ndarray, du: np.ndarray, dv: np.ndarray, cutoff: float = 0.3) -> np.ndarray:
         """Texture value (≈ −1..1) at world ``points`` (H, W, 3); ``du``/``dv`` are the world
-        footprints of one pixel step (H, W, 3); components projecting above ``cutoff`` cycles/px fade."""
+        footprints of one pixel step (H, W, 3)."""
+        foot = np.sqrt(np.linalg.norm(du, axis=2) * np.linalg.norm(dv, axis=2))   # geometric mean: keeps
+        # horizontal detail on the foreshortened ground (what stereo matches), some aliasing along v
         out = np.zeros(points.shape[:2], np.float64)
-        for k, ph, a in zip(self.k, self.phase, self.amp):
-            f = np.maximum(np.abs(du @ k), np.abs(dv @ k)) / (2 * math.pi)     # cycles per pixel
-            w = np.clip((cutoff - f) / (0.5 * cutoff), 0.0, 1.0)               # 1 below cutoff/2, 0 above cutoff
-            out += a * w * np.sin(points @ k + ph)
-        return out
+        for s, off, a in zip(self.SPACINGS, self.offsets, self.amp):
+            f = foot / s                                            # lattice cells per pixel
+            w = np.clip((cutoff - f) / (0.5 * cutoff), 0.0, 1.0)
+            if not np.any(w > 0):
+                continue
+            out += a * w * self._noise(points / s + off)
+        return out * 1.6
 
 
 def _footprint(points: np.ndarray, axis: int) -> np.ndarray:
@@ -100,9 +122,10 @@ def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, off
 
 def render_stereo(scene: Scene, width: int = 640, height: int = 480, t: float = 0.0, *,
                   baseline_m: float = 0.063, noise_sigma: float = 2.0, seed: int = 0,
-                  sky: str = "blank", texture_seed: int = 1234) -> StereoRender:
+                  sky: str = "blank", texture_seed: int = 1234, textured: bool = True) -> StereoRender:
     """Render a stereo pair of ``scene`` at time ``t``; the focal length follows the scene camera's
-    horizontal field of view (square pixels). ``noise_sigma`` is the sensor noise in grey levels."""
+    horizontal field of view (square pixels). ``noise_sigma`` is the sensor noise in grey levels;
+    ``textured=False`` renders every surface flat (a blank wall: only noise to match)."""
     if width < 16 or height < 16:
         raise ParameterError(f"render_stereo: image size {width}x{height} is too small (>= 16x16)")
     if sky not in ("blank", "far"):
@@ -113,6 +136,8 @@ def render_stereo(scene: Scene, width: int = 640, height: int = 480, t: float = 
     cx, cy = width / 2.0, height / 2.0           # Scene.rays convention: pixel centres at +0.5
     intr = (f, f, cx, cy)
     tex = _Texture(texture_seed)
+    if not textured:
+        tex.amp = np.zeros_like(tex.amp)
     left_f, res = render_view(scene, width, height, t, intr, 0.0, tex, sky, texture_seed)
     right_f, _ = render_view(scene, width, height, t, intr, baseline_m, tex, sky, texture_seed)
     rng = np.random.default_rng(seed)
@@ -125,7 +150,9 @@ def render_stereo(scene: Scene, width: int = 640, height: int = 480, t: float = 
     cal = short_calibration(f, baseline_m, (width, height), cx=cx - 0.5, cy=cy - 0.5, doffs=0.0,
                             source=f"synthetic {scene.name}")
     return StereoRender(left=np.rint(left).astype(np.uint8), right=np.rint(right).astype(np.uint8),
-                        disparity=disp.astype(np.float32), depth=res.depth, label=res.label, calibration=cal)
+                        disparity=disp.astype(np.float32), depth=res.depth, label=res.label,
+                        height_m=np.where(np.isfinite(res.depth), res.points[..., 2], np.nan).astype(np.float32),
+                        calibration=cal)
 
 
 def synthetic_calibration(scene: Scene, width: int = 640, height: int = 480, baseline_m: float = 0.063) -> Calibration:

@@ -1,0 +1,273 @@
+"""The front end end to end: real data (Middlebury Motorcycle) and synthetic scenes with exact truth."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from sonify.errors import InputError, ParameterError
+from sonify.params import build
+from sonify.scene import LABEL_GROUND
+from stereo import grid as gridmod
+from stereo.calibration import short_calibration
+from stereo.frontend import FrontEnd, FrontEndParams, frontend_from_preset
+from stereo.sources import StereoFrame
+
+from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, SCENES, WALL, motorcycle, rendered
+
+ROWS, COLS = 12, 16
+REPORT: dict = {}
+
+
+def moto_frontend(scale: float, matcher: str = "sgbm") -> FrontEnd:
+    left, _, disp = motorcycle()
+    h, w = disp.shape
+    cal = short_calibration(MOTO_F, MOTO_B, (w, h), doffs=MOTO_DOFFS, source="motorcycle")
+    params = build(FrontEndParams, {"matcher": matcher, "match_scale": scale, "ground": False, "min_range_m": 1.5,
+                                    "max_range_m": 20.0}, "test")
+    return FrontEnd(params, cal, ROWS, COLS, 1.2, 10.0)
+
+
+def moto_truth_grid() -> np.ndarray:
+    """The same statistic on the ground truth: p90 disparity of the valid (finite) GT pixels per cell."""
+    _, _, disp = motorcycle()
+    ok = np.isfinite(disp)
+    st = gridmod.disparity_grid(np.where(ok, disp, 0), ok, ok, ROWS, COLS, "p90", d_max=float(disp[ok].max()))
+    return MOTO_F * MOTO_B / (st.value + MOTO_DOFFS)
+
+
+def moto_p95(scale: float, matcher: str = "sgbm") -> tuple[float, int]:
+    left, right, _ = motorcycle()
+    fe = moto_frontend(scale, matcher)
+    g = fe.process(StereoFrame(left, right, 0.0, "motorcycle"))
+    z, zt = g.distance, moto_truth_grid()
+    both = np.isfinite(z) & np.isfinite(zt)
+    err = np.abs(z[both] - zt[both]) / zt[both]
+    return float(np.percentile(err, 95)), int(both.sum())
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+@pytest.mark.parametrize("scale", [1.0, 0.5, 0.25])
+def test_motorcycle_p95_cell_error(scale, matcher, record_property):
+    p95, cells = moto_p95(scale, matcher)
+    record_property("p95", p95)
+    print(f"motorcycle {matcher} scale {scale}: p95 relative cell error {p95 * 100:.1f}% over {cells} cells")
+    assert cells >= 0.75 * ROWS * COLS          # only the blind strip and a few weak cells are unknown
+    if matcher == "sgbm" and scale == 0.5:
+        assert p95 <= 0.05                      # the requirement: half resolution, the default matcher
+    elif scale >= 0.5:
+        assert p95 <= 0.15                      # reported, not required (see the report for the numbers)
+
+
+def test_motorcycle_blind_strip_unknown():
+    left, right, _ = motorcycle()
+    fe = moto_frontend(0.5)
+    g = fe.process(StereoFrame(left, right, 0.0, "motorcycle"))
+    blind_cols = fe.matcher.blind_columns / fe.match_size[0] * COLS
+    assert np.all(np.isnan(g.distance[:, : int(math.floor(blind_cols)) - 0 or 1]))
+    assert not np.any(np.isposinf(g.distance[:, : int(math.ceil(blind_cols))]))
+
+
+# --- synthetic scenes ---------------------------------------------------------------------------
+
+def synth_frontend(name: str, matcher: str = "sgbm", **over) -> tuple[FrontEnd, object]:
+    r = rendered(name)
+    cam = SCENES.get(name, WALL).camera
+    p = build(FrontEndParams, {"matcher": matcher, "max_range_m": cam.max_range_m, **over}, "test")
+    fe = FrontEnd(p, r.calibration, ROWS, COLS, cam.height_m, cam.pitch_deg)
+    return fe, r
+
+
+def process(name: str, matcher: str = "sgbm", frames: int = 2, **over):
+    fe, r = synth_frontend(name, matcher, **over)
+    res = None
+    for i in range(frames):                      # the second frame runs with the tracked ground
+        res = fe.process_full(StereoFrame(r.left, r.right, i * 0.1, f"{name}#{i}"))
+    res.fe = fe
+    return res, r
+
+
+def outside_blind_strip(fe: FrontEnd) -> np.ndarray:
+    """Cells entirely right of the blind strip (the first numDisparities matching columns)."""
+    first = int(math.ceil(fe.matcher.blind_columns / fe.match_size[0] * COLS))
+    m = np.zeros((ROWS, COLS), bool)
+    m[:, first:] = True
+    return m
+
+
+def label_fraction(label: np.ndarray, which) -> np.ndarray:
+    """Fraction of each cell's pixels (full-resolution labels) that satisfy ``which``."""
+    m = which(label)
+    return gridmod.cell_any_fraction(m, ROWS, COLS) / gridmod.cell_index(*label.shape, ROWS, COLS)[1].reshape(ROWS, COLS)
+
+
+def truth_p90(r, max_range_m: float) -> np.ndarray:
+    """The same statistic on the exact disparity: p90 of the obstacle pixels (objects >= 15 cm above
+    the ground, the seed's ground tolerance, within range) per cell, as depth."""
+    ob = (r.label > 0) & (r.height_m >= 0.15) & (r.depth <= max_range_m)
+    st = gridmod.disparity_grid(np.where(ob, r.disparity, 0), ob, ob, ROWS, COLS, "p90", d_max=float(r.disparity.max()))
+    return r.calibration.depth(st.value)
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+@pytest.mark.parametrize("name", ["near", "mid", "far"])
+def test_box_range_error(name, matcher):
+    res, r = process(name, matcher)
+    z = res.grid.distance
+    zt = truth_p90(r, SCENES[name].camera.max_range_m)
+    zmin = SCENES[name].grid(ROWS, COLS, min_height_m=0.15).distance      # nearest point per cell
+    errs = []
+    for k in range(1, len(SCENES[name].objects) + 1):
+        cover = label_fraction(r.label, lambda lab: lab == k)
+        cells = (cover >= 0.5) & np.isfinite(zt) & outside_blind_strip(res.fe)
+        assert cells.any()
+        zk = z[cells]
+        assert np.all(np.isfinite(zk)), f"box {k} of {name}: unknown/free cells {zk}"
+        err = np.abs(zk - zt[cells]) / zt[cells]
+        errs.append(float(err.max()))
+        assert err.max() <= 0.10, (f"box {k} of {name} at {zt[cells].min():.2f} m: cells {np.argwhere(cells).tolist()} "
+                                   f"got {np.round(zk, 2)} want {np.round(zt[cells], 2)}")
+        assert np.all(zk <= 1.10 * zmin[cells]), "a box reported more than 10 % beyond its nearest point"
+    print(f"{matcher} {name}: max box range errors {np.round(errs, 3)}")
+
+
+def explained_by_neighbour(z: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Cells whose reported distance matches (±30 %) a real obstacle in one of the 8 neighbouring
+    cells: a matcher's boundary fattening (the window spreads a box 1–2 px into the next cell),
+    not ground taken for an obstacle."""
+    out = np.zeros(z.shape, bool)
+    pad = np.pad(truth, 1, constant_values=np.inf)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr or dc:
+                nb = pad[1 + dr: 1 + dr + z.shape[0], 1 + dc: 1 + dc + z.shape[1]]
+                with np.errstate(invalid="ignore"):
+                    out |= np.isfinite(nb) & (np.abs(z - nb) <= 0.3 * nb)
+    return out
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+def test_ground_not_an_obstacle(matcher):
+    bad = spread = total = 0
+    for name in ("near", "mid", "far", "hole", "empty", "rolled"):
+        res, r = process(name, matcher)
+        truth = SCENES[name].grid(ROWS, COLS, min_height_m=0.15).distance
+        ground = (label_fraction(r.label, lambda lab: lab == LABEL_GROUND) >= 0.9) & np.isposinf(truth)
+        ground &= outside_blind_strip(res.fe)
+        z = res.grid.distance
+        reported = ground & np.isfinite(z)
+        fat = reported & explained_by_neighbour(z, truth)
+        total += int(ground.sum())
+        bad += int((reported & ~fat).sum())
+        spread += int(fat.sum())
+    print(f"{matcher}: ground cells reported as obstacles {bad}/{total} "
+          f"(+{spread} next to a real obstacle at its distance: boundary fattening)")
+    assert total > 300
+    assert bad <= 0.01 * total
+    assert spread <= 0.03 * total
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+def test_near_box_never_reported_far(matcher):
+    res, r = process("near", matcher)
+    truth = SCENES["near"].grid(ROWS, COLS)
+    near = np.isfinite(truth.distance) & (truth.distance < 1.7) & (label_fraction(r.label, lambda lab: lab > 0) >= 0.2)
+    z = res.grid.distance[near]
+    assert near.sum() >= 10
+    assert not np.any(z > 3.7), f"near obstacle reported at {z[z > 3.7]}"
+    assert np.isnan(z).mean() <= 0.2
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+def test_hole_flagged(matcher):
+    res, r = process("hole", matcher)
+    truth = SCENES["hole"].grid(ROWS, COLS)
+    got, want = res.grid.mask("hole"), truth.mask("hole")
+    assert got.any() and (got & want).any()
+    near_want = cv2.dilate(want.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    assert not np.any(got & ~near_want), "hole flagged far from the real hole"
+    assert np.all(np.isfinite(res.grid.distance[got]))      # a hole is a hazard, not free
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+def test_frontal_wall_not_taken_for_ground(matcher):
+    res, r = process("wall", matcher)
+    wall = (label_fraction(r.label, lambda lab: lab > 0) >= 0.9) & outside_blind_strip(res.fe)
+    assert wall.sum() > 20
+    assert res.ground.plane is not None, "the ground below the wall was not found"
+    z = res.grid.distance[wall]
+    assert np.isfinite(z).mean() >= 0.9, "the wall vanished (taken for ground?)"
+    assert abs(res.ground.pitch_deg - 10.0) < 3 and abs(res.ground.height_m - 1.2) < 0.15
+
+
+@pytest.mark.parametrize("matcher", ["sgbm", "sad"])
+def test_textureless_wall_is_unknown_not_free(matcher):
+    fe, _ = synth_frontend("wall", matcher)
+    r = rendered("wall", textured=False)
+    g = fe.process(StereoFrame(r.left, r.right, 0.0, "blank wall"))
+    assert not np.any(np.isposinf(g.distance)), "a blank wall must never be reported free"
+    assert np.isnan(g.distance).mean() >= 0.95
+
+
+def test_ground_pose_and_roll_recovered():
+    res, _ = process("rolled")
+    assert res.ground.plane is not None
+    assert abs(res.ground.height_m - 1.2) < 0.08
+    assert abs(res.ground.pitch_deg - 10.0) < 1.5
+    assert abs(res.ground.roll_deg - 8.0) < 1.5
+
+
+# --- construction and bad inputs ----------------------------------------------------------------
+
+def test_from_preset_tables_and_errors():
+    r = rendered("empty")
+    fe = frontend_from_preset({"frontend": {"matcher": "sad", "statistic": "mode"}, "grid": {"rows": 6, "cols": 8},
+                               "camera": {"height_m": 1.0, "pitch_deg": 5.0, "other": 1}}, r.calibration, "p.toml")
+    g = fe.process(StereoFrame(r.left, r.right, 1.5, "x"))
+    assert g.shape == (6, 8) and g.t == 1.5
+    with pytest.raises(ParameterError, match=r"p.toml \[frontend\]: unknown key 'bogus'"):
+        frontend_from_preset({"frontend": {"bogus": 1}}, r.calibration, "p.toml")
+    with pytest.raises(ParameterError, match="matcher = 'wls'"):
+        frontend_from_preset({"frontend": {"matcher": "wls"}}, r.calibration, "p.toml")
+    with pytest.raises(ParameterError, match="rows"):
+        frontend_from_preset({"grid": {"rows": 0}}, r.calibration, "p.toml")
+
+
+@pytest.mark.parametrize("bad", ["size", "calib", "channels"])
+def test_bad_frames_raise_input_error(bad):
+    r = rendered("empty")
+    fe, _ = synth_frontend("empty")
+    if bad == "size":
+        frame = StereoFrame(r.left, r.right[:, :-2], 0.0, "a_left.png + a_right.png")
+        match = "a_left.png.*640x480.*638x480"
+    elif bad == "calib":
+        small = cv2.resize(r.left, (320, 240))
+        frame = StereoFrame(small, small, 0.0, "small pair")
+        match = "small pair: images are 320x240 but synthetic empty is for 640x480"
+    else:
+        frame = StereoFrame(np.zeros((480, 640, 2), np.uint8), np.zeros((480, 640, 2), np.uint8), 0.0, "odd")
+        match = "odd: has 2 channels"
+    with pytest.raises(InputError, match=match):
+        fe.process(frame)
+
+
+@pytest.mark.parametrize("statistic", gridmod.STATISTICS)
+@pytest.mark.parametrize("flags", [{}, {"equalize": True}, {"bilateral": True}, {"canny": True}])
+def test_every_switch_gives_a_valid_grid(statistic, flags):
+    fe, r = synth_frontend("mid", "sad", statistic=statistic, **flags)
+    g = fe.process(StereoFrame(r.left, r.right, 0.0, "mid"))
+    assert g.shape == (ROWS, COLS)
+    assert np.all(np.isnan(g.distance) | (g.distance > 0))
+    assert np.all(np.isnan(g.distance[:, 0]))              # blind strip
+
+
+def test_match_size_independent_of_input():
+    fe, r = synth_frontend("mid", match_width=160, match_height=120)
+    assert fe.match_size == (160, 120)
+    g = fe.process(StereoFrame(r.left, r.right, 0.0, "mid"))
+    assert g.shape == (ROWS, COLS)
+    fe2, _ = synth_frontend("mid", match_scale=0.25)
+    assert fe2.match_size == (160, 120)
