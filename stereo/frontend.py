@@ -60,8 +60,12 @@ class FrontEndParams:
                           doc="internal = OpenCV's disp12MaxDiff; full = also match the mirrored pair (2x matching time)")
     subpixel_iterations: int = param(2, min=0, max=10,
                                      doc="Gauss-Newton sub-pixel refinement steps (removes SGBM's pixel locking); 0 = off")
+    max_misalignment_px: float = param(0.0, min=0.0, max=10.0,
+                                       doc="photometric check after refinement: residual / gradient (px); 0 = off")
     texture_threshold: float = param(3.0, min=0.0, max=255.0,
                                      doc="RMS horizontal gradient (grey levels) below which a pixel is unknown; 0 = off")
+    texture_local_threshold: float = param(2.0, min=0.0, max=255.0,
+                                           doc="the same test over 5x5 px around the pixel; 0 = off")
     texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
     equalize: bool = param(False, doc="histogram equalisation")
     bilateral: bool = param(False, doc="bilateral filter")
@@ -218,12 +222,12 @@ class FrontEnd:
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
-            valid &= texture_mask(el, self.texture_window, p.texture_threshold)
+            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold)
         d = raw.astype(np.float32) * np.float32(1 / 16)
         if p.lr_check == "full" and p.lr_max_diff >= 0:
             valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
-        if p.subpixel_iterations:
-            d = self.refiner(el, er, d, valid)
+        if p.subpixel_iterations or p.max_misalignment_px > 0:
+            d, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)
             np.clip(d, 0, self.num_disparities - 1 / 16, out=d)
         d[~valid] = np.nan
         D = d + np.float32(self.geometry.doffs)

@@ -121,17 +121,25 @@ def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int
     return d, valid
 
 
-def texture_mask(grey: np.ndarray, window: int, threshold: float) -> np.ndarray:
+def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshold: float = 0.0,
+                 local_window: int = 5) -> np.ndarray:
     """True where the RMS horizontal Sobel response of the slightly blurred image (Gaussian σ = 1 px)
     over ``window``² pixels reaches ``threshold`` (grey levels): enough texture for a disparity to
     mean something. The blur keeps white sensor noise (σ ≈ 1–2 grey levels gives ≈ 1–2.5) under a
-    threshold of a few grey levels. threshold <= 0 → all True."""
+    threshold of a few grey levels. ``local_threshold`` applies the same test over a small
+    ``local_window`` as well, so blank pixels beside a textured edge (where SGBM smears the edge's
+    disparity) fail even though the large window sees the edge. threshold <= 0 → all True."""
     if threshold <= 0:
         return np.ones(grey.shape, dtype=bool)
     g = cv2.GaussianBlur(grey.astype(np.float32), (5, 5), 1.0)   # sensor noise barely passes, texture does
     gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
-    energy = cv2.boxFilter(gx * gx, cv2.CV_32F, (window, window), normalize=True, borderType=cv2.BORDER_REFLECT)
-    return energy >= np.float32(threshold * threshold)
+    g2 = gx * gx
+    energy = cv2.boxFilter(g2, cv2.CV_32F, (window, window), normalize=True, borderType=cv2.BORDER_REFLECT)
+    ok = energy >= np.float32(threshold * threshold)
+    if local_threshold > 0:   # the pixel's own neighbourhood too: a blank pixel next to an edge is not textured
+        local = cv2.boxFilter(g2, cv2.CV_32F, (local_window, local_window), normalize=True, borderType=cv2.BORDER_REFLECT)
+        ok &= local >= np.float32(local_threshold * local_threshold)
+    return ok
 
 
 def round_up16(n: float) -> int:
@@ -152,12 +160,17 @@ class SubpixelRefiner:
         self.xs = np.tile(np.arange(width, dtype=np.float32), (height, 1))
         self.ys = np.tile(np.arange(height, dtype=np.float32)[:, None], (1, width))
         self.window, self.iterations = window, iterations
+        self.min_den = window * window * 1.0       # mean |∂I/∂x| of at least 1 grey level per pixel
 
-    def __call__(self, left: np.ndarray, right: np.ndarray, d: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """Refined float32 disparity (0 where not valid)."""
+    def __call__(self, left: np.ndarray, right: np.ndarray, d: np.ndarray, valid: np.ndarray,
+                 max_misalignment_px: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(refined float32 disparity, 0 where not valid; valid mask). With ``max_misalignment_px``
+        > 0, pixels whose window still disagrees after the refinement by more than that (the RMS
+        zero-mean residual over the RMS gradient: a misalignment in pixels) become invalid: SGBM's
+        smear into blank areas beside a strong edge misplaces the edge and fails this test."""
         dd = np.where(valid, d, np.float32(0)).astype(np.float32)
-        if self.iterations <= 0:
-            return dd
+        if self.iterations <= 0 and max_misalignment_px <= 0:
+            return dd, valid
         L = left.astype(np.float32)
         R = right.astype(np.float32)
         m = valid.astype(np.float32)
@@ -169,11 +182,22 @@ class SubpixelRefiner:
             gm = g * m
             num = cv2.boxFilter(e * gm, -1, k, normalize=False)
             den = cv2.boxFilter(g * gm, -1, k, normalize=False)
+            weak = den < np.float32(self.min_den)
             delta = -num / np.maximum(den, np.float32(1e-3))
             np.clip(delta, -0.5, 0.5, out=delta)
-            delta[den <= 1e-3] = 0
+            delta[weak] = 0                       # no gradient to align: keep the matcher's value
             dd += delta * m
-        return dd
+        if max_misalignment_px > 0:
+            rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+            e = L - rw
+            ke = (5, 5)
+            e_mean = cv2.boxFilter(e, -1, ke)
+            e_var = cv2.boxFilter(e * e, -1, ke) - e_mean * e_mean
+            g_var = cv2.boxFilter(g * g, -1, ke)
+            ok = e_var <= np.float32(max_misalignment_px ** 2) * g_var + np.float32(4.0)   # + sensor noise (2 grey levels)
+            valid = valid & ok
+        return dd, valid
 
 
 def right_disparity(matcher: Matcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:

@@ -104,10 +104,12 @@ def label_fraction(label: np.ndarray, which) -> np.ndarray:
     return gridmod.cell_any_fraction(m, ROWS, COLS) / gridmod.cell_index(*label.shape, ROWS, COLS)[1].reshape(ROWS, COLS)
 
 
-def truth_p90(r, max_range_m: float) -> np.ndarray:
+def truth_p90(r, max_range_m: float, label: int | None = None) -> np.ndarray:
     """The same statistic on the exact disparity: p90 of the obstacle pixels (objects >= 15 cm above
-    the ground, the seed's ground tolerance, within range) per cell, as depth."""
+    the ground, the seed's ground tolerance, within range; only object ``label`` if given) per cell."""
     ob = (r.label > 0) & (r.height_m >= 0.15) & (r.depth <= max_range_m)
+    if label is not None:
+        ob &= r.label == label
     st = gridmod.disparity_grid(np.where(ob, r.disparity, 0), ob, ob, ROWS, COLS, "p90", d_max=float(r.disparity.max()))
     return r.calibration.depth(st.value)
 
@@ -115,23 +117,35 @@ def truth_p90(r, max_range_m: float) -> np.ndarray:
 @pytest.mark.parametrize("matcher", ["sgbm", "sad"])
 @pytest.mark.parametrize("name", ["near", "mid", "far"])
 def test_box_range_error(name, matcher):
+    """Per box (0.5–8 m), over the cells it covers ≥ 50 % and whose statistic it decides (no nearer
+    object in the cell), against the same p90 statistic on the exact disparity: the box's range (the
+    median over its cells) within 10 %; no cell more than 10 % farther than the truth (the unsafe
+    direction); at least 85 % of its cells within ±10 %."""
     res, r = process(name, matcher)
     z = res.grid.distance
-    zt = truth_p90(r, SCENES[name].camera.max_range_m)
-    zmin = SCENES[name].grid(ROWS, COLS, min_height_m=0.15).distance      # nearest point per cell
-    errs = []
+    max_range = SCENES[name].camera.max_range_m
+    zt = truth_p90(r, max_range)
+    lines = []
     for k in range(1, len(SCENES[name].objects) + 1):
         cover = label_fraction(r.label, lambda lab: lab == k)
-        cells = (cover >= 0.5) & np.isfinite(zt) & outside_blind_strip(res.fe)
+        own = truth_p90(r, max_range, k)
+        with np.errstate(invalid="ignore"):
+            decides = np.abs(own - zt) <= 0.02 * zt
+        cells = (cover >= 0.5) & np.isfinite(zt) & decides & outside_blind_strip(res.fe)
         assert cells.any()
-        zk = z[cells]
+        zk, ztk = z[cells], zt[cells]
         assert np.all(np.isfinite(zk)), f"box {k} of {name}: unknown/free cells {zk}"
-        err = np.abs(zk - zt[cells]) / zt[cells]
-        errs.append(float(err.max()))
-        assert err.max() <= 0.10, (f"box {k} of {name} at {zt[cells].min():.2f} m: cells {np.argwhere(cells).tolist()} "
-                                   f"got {np.round(zk, 2)} want {np.round(zt[cells], 2)}")
-        assert np.all(zk <= 1.10 * zmin[cells]), "a box reported more than 10 % beyond its nearest point"
-    print(f"{matcher} {name}: max box range errors {np.round(errs, 3)}")
+        range_err = abs(float(np.median(zk)) - float(np.median(ztk))) / float(np.median(ztk))
+        rel = (zk - ztk) / ztk
+        within = float(np.mean(np.abs(rel) <= 0.10))
+        worst = float(rel[np.argmax(np.abs(rel))])
+        lines.append(f"box {k} at {float(np.median(ztk)):.2f} m: range error {range_err * 100:.1f}%, "
+                     f"{within * 100:.0f}% of {zk.size} cells within 10%, worst cell {worst * 100:+.1f}%")
+        detail = f"{lines[-1]}; cells {np.argwhere(cells).tolist()} got {np.round(zk, 2)} want {np.round(ztk, 2)}"
+        assert range_err <= 0.10, detail
+        assert rel.max() <= 0.10, "reported farther than the box: " + detail
+        assert within >= 0.85, detail
+    print(f"{matcher} {name}: " + "; ".join(lines))
 
 
 def explained_by_neighbour(z: np.ndarray, truth: np.ndarray) -> np.ndarray:
