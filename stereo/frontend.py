@@ -39,6 +39,7 @@ from stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_gre
 from stereo.sources import StereoFrame
 
 DEFAULT_BLOCK = {"sad": 9, "sgbm": 5}
+DEFAULT_SUBPIXEL = {"sad": 1, "sgbm": 1}
 
 
 @dataclass(frozen=True)
@@ -58,8 +59,9 @@ class FrontEndParams:
     lr_max_diff: int = param(1, min=-1, max=64, doc="left-right consistency tolerance (px), -1 = off")
     lr_check: str = param("internal", choices=("internal", "full"),
                           doc="internal = OpenCV's disp12MaxDiff; full = also match the mirrored pair (2x matching time)")
-    subpixel_iterations: int = param(2, min=0, max=10,
-                                     doc="Gauss-Newton sub-pixel refinement steps (removes SGBM's pixel locking); 0 = off")
+    subpixel_iterations: int = param(-1, min=-1, max=10,
+                                     doc="Gauss-Newton sub-pixel refinement steps (removes SGBM's pixel locking); "
+                                         "0 = off, -1 = the matcher's default (1 step)")
     max_misalignment_px: float = param(0.0, min=0.0, max=10.0,
                                        doc="photometric check after refinement: residual / gradient (px); 0 = off")
     texture_threshold: float = param(3.0, min=0.0, max=255.0,
@@ -185,7 +187,9 @@ class FrontEnd:
             camera_height_m, camera_pitch_deg)
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nbins = nd * gridmod.SUBPIX
-        self.refiner = SubpixelRefiner(mw, mh, iterations=params.subpixel_iterations)
+        self.subpixel_iterations = (DEFAULT_SUBPIXEL[params.matcher] if params.subpixel_iterations < 0
+                                    else params.subpixel_iterations)
+        self.refiner = SubpixelRefiner(mw, mh, iterations=self.subpixel_iterations)
         self.last: FrontEndResult | None = None
 
     def reset(self) -> None:
@@ -226,7 +230,7 @@ class FrontEnd:
         d = raw.astype(np.float32) * np.float32(1 / 16)
         if p.lr_check == "full" and p.lr_max_diff >= 0:
             valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
-        if p.subpixel_iterations or p.max_misalignment_px > 0:
+        if self.subpixel_iterations or p.max_misalignment_px > 0:
             d, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)
             np.clip(d, 0, self.num_disparities - 1 / 16, out=d)
         d[~valid] = np.nan

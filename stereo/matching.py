@@ -175,18 +175,19 @@ class SubpixelRefiner:
         R = right.astype(np.float32)
         m = valid.astype(np.float32)
         k = (self.window, self.window)
+        mapx = np.empty_like(self.xs)
         for _ in range(self.iterations):
-            rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            np.subtract(self.xs, dd, out=mapx)
+            rw = cv2.remap(R, mapx, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-            e = L - rw
-            gm = g * m
-            num = cv2.boxFilter(e * gm, -1, k, normalize=False)
-            den = cv2.boxFilter(g * gm, -1, k, normalize=False)
-            weak = den < np.float32(self.min_den)
-            delta = -num / np.maximum(den, np.float32(1e-3))
+            gm = cv2.multiply(g, m)
+            num = cv2.boxFilter(cv2.multiply(cv2.subtract(L, rw), gm), -1, k, normalize=False)
+            den = cv2.boxFilter(cv2.multiply(g, gm), -1, k, normalize=False)
+            strong = den >= np.float32(self.min_den)   # enough gradient to align, else keep the matcher's value
+            delta = cv2.divide(num, cv2.max(den, float(self.min_den)), scale=-1.0)
             np.clip(delta, -0.5, 0.5, out=delta)
-            delta[weak] = 0                       # no gradient to align: keep the matcher's value
-            dd += delta * m
+            delta *= strong
+            dd += cv2.multiply(delta, m)
         if max_misalignment_px > 0:
             rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
