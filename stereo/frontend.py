@@ -231,16 +231,18 @@ class FrontEnd:
         if p.lr_check == "full" and p.lr_max_diff >= 0:
             valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
         if self.subpixel_iterations or p.max_misalignment_px > 0:
-            d, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)
-            np.clip(d, 0, self.num_disparities - 1 / 16, out=d)
-        d[~valid] = np.nan
-        D = d + np.float32(self.geometry.doffs)
+            dz, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)   # 0 where invalid
+            np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
+        else:
+            dz = d * valid
+        D = dz + np.float32(self.geometry.doffs)
         far = valid & (D <= np.float32(self.d_far))
         t4 = time.perf_counter()
         g = self.ground.fit(D, valid, self.d_far)
         t5 = time.perf_counter()
         obstacle = valid & ~far & ~g.ground
-        grid = self._reduce(d, valid, obstacle, g.hole & ~far, frame.t)
+        grid = self._reduce(dz, valid, obstacle, g.hole & ~far, frame.t)
+        d = np.where(valid, dz, np.float32(np.nan))
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -250,14 +252,16 @@ class FrontEnd:
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
         p = self.params
-        q = gridmod.quantise(d, 0.0, self.nbins)
+        q = (d * np.float32(gridmod.SUBPIX) + np.float32(0.5)).astype(np.int32)   # d >= 0, 0 where invalid
+        np.minimum(q, self.nbins - 1, out=q)
         st = gridmod.reduce(q, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs
         with np.errstate(invalid="ignore", divide="ignore"):
             z = np.where(D_cell > 0, self.geometry.fb / D_cell, np.inf)
-        holes = gridmod.cell_any_fraction(hole, self.rows, self.cols)
+        holes = (gridmod.cell_any_fraction(hole, self.rows, self.cols) if hole.any()
+                 else np.zeros((self.rows, self.cols), np.int64))
         with np.errstate(invalid="ignore"):
             hole_cell = holes >= np.maximum(p.hole_min_fraction * st.valid, 1)
             is_obstacle = (st.obstacle >= np.maximum(p.min_obstacle_fraction * st.valid, 1)) | hole_cell

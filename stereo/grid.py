@@ -101,11 +101,10 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
     h, w = q.shape
     idx, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
-    ob = obstacle.ravel()
-    vcount = np.bincount(idx[valid.ravel()], minlength=ncell)
-    cell = idx[ob]
-    key = cell.astype(np.int64) * nbins + q.ravel()[ob]
-    counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
+    # masked-out pixels go to one extra "dump" bin (cheaper than gathering the selected pixels)
+    vcount = cell_any_fraction(valid, rows, cols).ravel()
+    key = np.where(obstacle.ravel(), _scaled_index(h, w, rows, cols, nbins) + q.ravel(), ncell * nbins)
+    counts = np.bincount(key, minlength=ncell * nbins + 1)[: ncell * nbins].reshape(ncell, nbins)
     ocount = counts.sum(axis=1)
     if statistic in ("p90", "min"):
         value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0)
@@ -123,11 +122,22 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
                      obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
 
 
+@lru_cache(maxsize=16)
+def _scaled_index(height: int, width: int, rows: int, cols: int, nbins: int) -> np.ndarray:
+    idx, _ = cell_index(height, width, rows, cols)
+    out = idx.astype(np.int64 if rows * cols * nbins >= 2**31 else np.int32) * nbins
+    out.setflags(write=False)
+    return out
+
+
 def cell_any_fraction(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
     """Per cell: count of True pixels in ``mask`` (rows, cols) int64."""
     h, w = mask.shape
+    if h % rows == 0 and w % cols == 0:          # equal cells: a reshape sum is ~3x faster
+        return mask.reshape(rows, h // rows, cols, w // cols).sum(axis=(1, 3), dtype=np.int64)
     idx, _ = cell_index(h, w, rows, cols)
-    return np.bincount(idx[mask.ravel()], minlength=rows * cols).reshape(rows, cols)
+    n = rows * cols
+    return np.bincount(np.where(mask.ravel(), idx, n), minlength=n + 1)[:n].reshape(rows, cols)
 
 
 def disparity_grid(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int,

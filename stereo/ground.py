@@ -205,12 +205,11 @@ class GroundTracker:
     def classify(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray, d_far: float, source: str) -> GroundResult:
         h, pitch, roll = (float(x) for x in plane_pose(self.geo, plane))
         a, b, c = (np.float32(x) for x in plane)
-        Dg = a * self.up + b * self.vp + c
-        Dz = np.where(valid, D, np.float32(0))
-        tol = np.maximum(np.float32(self.s.tolerance_m / h) * Dz, np.float32(self.s.noise_px))
-        expected = Dg > np.float32(max(d_far, 0.0))
-        ground = valid & (Dg > 0) & (np.abs(Dz - Dg) <= tol)
-        hole_lim = Dg / np.float32(1.0 + self.s.hole_depth_m / h) - np.float32(self.s.noise_px)
-        hole = valid & expected & (Dz < hole_lim) & (Dz > np.float32(d_far))
+        Dg = a * self.up + (b * self.vp + c)          # (1, W) + (H, 1): one full-size pass
+        with np.errstate(invalid="ignore"):
+            tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, np.float32(self.s.noise_px))
+            ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
+            hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - np.float32(self.s.noise_px)
+            hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
         return GroundResult(plane=np.asarray(plane, dtype=np.float64), ground=ground, hole=hole,
                             height_m=h, pitch_deg=pitch, roll_deg=roll, source=source)
