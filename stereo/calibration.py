@@ -297,7 +297,7 @@ def find_corners(grey: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | Non
         return None
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
     corners = cv2.cornerSubPix(grey, corners, (5, 5), (-1, -1), crit)
-    return corners.astype(np.float32)
+    return corners.reshape(-1, 1, 2).astype(np.float32)
 
 
 def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str | os.PathLike],
