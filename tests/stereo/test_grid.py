@@ -1,0 +1,83 @@
+"""Grid reduction: the vectorised histogram statistics against a plain per-cell reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from stereo import grid as gridmod
+
+
+def reference(d, ob, valid, rows, cols, statistic):
+    h, w = d.shape
+    r_edges = [(k * h + rows - 1) // rows for k in range(rows + 1)]
+    out = np.full((rows, cols), np.nan)
+    conf = np.zeros((rows, cols))
+    for r in range(rows):
+        for c in range(cols):
+            rs = slice(int(np.ceil(r * h / rows)), int(np.ceil((r + 1) * h / rows)))
+            cs = slice(int(np.ceil(c * w / cols)), int(np.ceil((c + 1) * w / cols)))
+            vals = np.sort(d[rs, cs][ob[rs, cs]])
+            conf[r, c] = valid[rs, cs].mean()
+            if vals.size == 0:
+                continue
+            if statistic == "p90":
+                out[r, c] = vals[int(np.ceil(0.9 * vals.size)) - 1]
+            elif statistic == "min":
+                out[r, c] = vals[-1]
+            else:
+                whole = np.floor(vals + 1e-6)
+                u, n = np.unique(whole, return_counts=True)
+                best = u[np.argmax(n)]
+                out[r, c] = vals[whole == best].mean()
+    return out, conf
+
+
+@pytest.mark.parametrize("statistic", gridmod.STATISTICS)
+@pytest.mark.parametrize("shape, rows, cols", [((240, 320), 12, 16), ((250, 370), 12, 16), ((61, 83), 5, 7)])
+def test_matches_reference(statistic, shape, rows, cols):
+    rng = np.random.default_rng(1)
+    d = np.round(rng.uniform(0, 40, shape) * 16) / 16
+    valid = rng.random(shape) > 0.3
+    ob = valid & (rng.random(shape) > 0.4)
+    got = gridmod.disparity_grid(np.where(valid, d, 0), ob, valid, rows, cols, statistic, d_max=40.0)
+    want, conf = reference(d, ob, valid, rows, cols, statistic)
+    assert np.allclose(got.confidence, conf)
+    assert np.allclose(got.value, want, equal_nan=True, atol=1 / 16 + 1e-6 if statistic == "mode" else 1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 6), st.integers(0, 2**31 - 1), st.floats(0.0, 1.0))
+def test_p90_is_a_quantile_of_each_cell(rows, cols, seed, fill):
+    rng = np.random.default_rng(seed)
+    h, w = rows * 7 + 3, cols * 5 + 2
+    d = np.round(rng.uniform(0, 20, (h, w)) * 16) / 16
+    ob = rng.random((h, w)) < fill
+    s = gridmod.disparity_grid(d, ob, ob, rows, cols, "p90", d_max=20.0)
+    want, _ = reference(d, ob, ob, rows, cols, "p90")
+    assert np.allclose(s.value, want, equal_nan=True)
+
+
+def test_cells_cover_every_pixel_once():
+    idx, counts = gridmod.cell_index(250, 370, 12, 16)
+    assert counts.sum() == 250 * 370 and counts.min() > 0
+    assert idx.min() == 0 and idx.max() == 12 * 16 - 1
+
+
+def test_grid_too_fine_is_refused():
+    from sonify.errors import ParameterError
+    with pytest.raises(ParameterError):
+        gridmod.cell_index(10, 10, 20, 5)
+    with pytest.raises(ParameterError, match="statistic"):
+        gridmod.reduce(np.zeros((4, 4), np.int32), np.ones((4, 4), bool), np.ones((4, 4), bool), 2, 2, 16, "median")
+
+
+@pytest.mark.parametrize("shape", [(240, 320), (250, 370)])
+def test_cell_counts(shape):
+    rng = np.random.default_rng(0)
+    m = rng.random(shape) > 0.5
+    got = gridmod.cell_any_fraction(m, 12, 16)
+    _, conf = reference(np.zeros(shape), m, m, 12, 16, "p90")
+    _, total = gridmod.cell_index(*shape, 12, 16)
+    assert np.allclose(got / total.reshape(12, 16), conf)
