@@ -141,19 +141,12 @@ class GroundTracker:
                 counts = inl.sum(axis=1)
                 best = counts.max()
                 if best >= min_inliers:
-                    pick = self._lowest(planes, score)
-                    plane, best_score = planes[pick], score[pick]
-                    sel = inl[pick]
-                    for _ in range(2):       # least-squares refinement, kept only if it scores better
-                        refit = self._refine(u[sel], v[sel], Ds[sel])
-                        if refit is None or not self.plausible(refit[None])[0]:
+                    order = self._ranked(planes, score)
+                    for pick in order[:3]:
+                        plane = self._confirm(planes[pick], inl[pick], u, v, Ds)
+                        if plane is not None:
+                            source = "fit"
                             break
-                        rin, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
-                        rscore = rscore * self._pose_weight(refit[None])
-                        if rscore[0] <= best_score:
-                            break
-                        plane, best_score, sel = refit, rscore[0], rin[0]
-                    source = "fit"
         if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
             plane = self.previous
             source = "held"
@@ -167,15 +160,45 @@ class GroundTracker:
         self.previous = plane
         return self.classify(plane, D, valid, d_far, source)
 
-    def _pose_weight(self, planes: np.ndarray) -> np.ndarray:
+    def _confirm(self, plane: np.ndarray, sel: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 Ds: np.ndarray) -> np.ndarray | None:
+        """Least-squares refinement on the hypothesis' inliers. The refit must itself be a plausible
+        ground: the inliers a frontal wall lends to a ground-like plane (a band of rows at constant
+        disparity) refit to a vertical plane and are rejected. Further refits are kept while their
+        MSAC score, weighted by the pose change from the hypothesis, improves (a refit must not
+        slide from the ground onto the base of a wall)."""
+        refit = self._refine(u[sel], v[sel], Ds[sel])
+        if refit is None or not self.plausible(refit[None])[0]:
+            return None
+        _, base = self._inliers(plane[None], u, v, Ds, with_score=True)
+        best, best_score = plane, base[0]
+        for _ in range(2):
+            rin, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            if rscore[0] * self._pose_weight(refit[None], ref=plane)[0] <= best_score:
+                break
+            best, best_score = refit, rscore[0]
+            refit = self._refine(u[rin[0]], v[rin[0]], Ds[rin[0]])
+            if refit is None or not self.plausible(refit[None])[0]:
+                break
+        return best
+
+    def _pose_weight(self, planes: np.ndarray, ref: np.ndarray | None = None) -> np.ndarray:
         """A soft preference for the expected pose (the previous frame's plane when tracking, else
         the mounting prior): a small ground patch at the foot of a wall fits many tilted planes
         within 15 cm, and the one that also grazes the wall's base must not win."""
-        ref = self.previous if self.previous is not None else self.prior
+        if ref is None:
+            ref = self.previous if self.previous is not None else self.prior
         h0, p0, r0 = (float(x) for x in plane_pose(self.geo, ref))
         h, p, r = plane_pose(self.geo, planes)
         z = ((h - h0) / (0.25 * h0)) ** 2 + ((p - p0) / 6.0) ** 2 + ((r - r0) / 10.0) ** 2
         return np.exp(-0.5 * np.nan_to_num(z, nan=1e6))
+
+    def _ranked(self, planes: np.ndarray, counts: np.ndarray) -> list[int]:
+        """Candidates best first: by score, except that the lowest of the roughly parallel, well
+        supported planes goes first (see :meth:`_lowest`)."""
+        order = [int(i) for i in np.argsort(-counts)]
+        low = self._lowest(planes, counts)
+        return [low] + [i for i in order if i != low]
 
     def _lowest(self, planes: np.ndarray, counts: np.ndarray) -> int:
         """The best-supported plane, unless a roughly parallel plane (normals within 6°) with at
