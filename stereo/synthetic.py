@@ -111,11 +111,11 @@ def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, off
         yy = (np.arange(height)[:, None] - cy) / fy
         grad = 200.0 - 25.0 * np.clip(yy, -1, 1) + 0 * np.arange(width)[None, :]
         if sky == "far":  # texture anchored to direction: a pattern at infinity (disparity 0)
+            radius = 0.05 * fx                      # pattern on a sphere: 5 cm per pixel, any image size
             rays = scene.rays(width, height, intrinsics)
-            rays = rays / np.linalg.norm(rays, axis=2, keepdims=True) * 50.0
-            step = 50.0 / fx
-            grad = grad + 30.0 * texture(rays, np.full_like(rays, step / math.sqrt(3)),
-                                         np.full_like(rays, step / math.sqrt(3)))
+            rays = rays / np.linalg.norm(rays, axis=2, keepdims=True) * radius
+            step = np.full_like(rays, radius / fx / math.sqrt(3))
+            grad = grad + 30.0 * texture(rays, step, step)
         img = np.where(sky_px, grad, img)
     return img, res
 
