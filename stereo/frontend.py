@@ -80,8 +80,10 @@ class FrontEndParams:
     ground: bool = param(True, doc="detect the ground plane and remove it as safe")
     ground_tolerance_m: float = param(0.15, gt=0.0, max=2.0, doc="height above the plane still ground (seed: 15 cm)")
     ground_noise_px: float = param(0.4, min=0.0, max=5.0, doc="disparity noise floor of the ground test")
+    ground_adaptive_noise: bool = param(False, doc="widen the ground tolerance to 2σ of the measured ground "
+                                               "noise per row (fewer false obstacles far away, low obstacle bases lost)")
     hole_depth_m: float = param(0.15, gt=0.0, max=5.0, doc="depth below the ground that makes a hole")
-    hole_min_fraction: float = param(0.15, gt=0.0, max=1.0, doc="hole pixels (of valid) that flag a cell")
+    hole_min_fraction: float = param(0.08, gt=0.0, max=1.0, doc="hole pixels (of valid) that flag a cell")
     ground_height_tolerance: float = param(0.35, gt=0.0, max=1.0, doc="relative deviation from camera height_m")
     ground_pitch_tolerance_deg: float = param(15.0, gt=0.0, max=60.0)
     ground_max_roll_deg: float = param(30.0, min=0.0, max=60.0)
@@ -183,7 +185,8 @@ class FrontEnd:
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
             hole_depth_m=params.hole_depth_m, height_tolerance=params.ground_height_tolerance,
             pitch_tolerance_deg=params.ground_pitch_tolerance_deg, max_roll_deg=params.ground_max_roll_deg,
-            iterations=params.ground_iterations, hold_frames=params.ground_hold_frames, seed=params.seed),
+            iterations=params.ground_iterations, hold_frames=params.ground_hold_frames, seed=params.seed,
+            adaptive_noise=params.ground_adaptive_noise),
             camera_height_m, camera_pitch_deg)
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nbins = nd * gridmod.SUBPIX

@@ -43,6 +43,7 @@ class GroundSettings:
     tracked_iterations: int = 16
     min_inlier_fraction: float = 0.03
     hold_frames: int = 5
+    adaptive_noise: bool = False
     seed: int = 0
 
 
@@ -158,7 +159,8 @@ class GroundTracker:
         if plane is None:
             return GroundResult(None, empty, empty.copy())
         self.previous = plane
-        return self.classify(plane, D, valid, d_far, source)
+        floor = self._noise_floor(plane, D, valid) if self.s.adaptive_noise else None
+        return self.classify(plane, D, valid, d_far, source, floor)
 
     def _confirm(self, plane: np.ndarray, sel: np.ndarray, u: np.ndarray, v: np.ndarray,
                  Ds: np.ndarray) -> np.ndarray | None:
@@ -225,14 +227,41 @@ class GroundTracker:
             return None
         return sol
 
-    def classify(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray, d_far: float, source: str) -> GroundResult:
+    def _noise_floor(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """Per image row (H, 1): the disparity tolerance the measurement noise itself needs on this
+        ground, 2σ of the residuals of the sampled ground pixels in that row band (σ from the median
+        absolute residual), never below ``noise_px`` and at most 0.75 px. Far away, where 15 cm is
+        less than the matcher's noise, the ground would otherwise turn into a field of obstacles;
+        there an obstacle must stand out of the noise to be seen (it is, as it comes nearer)."""
+        H = D.shape[0]
+        st = self.stride
+        r, c = self.sample_rc
+        ok = valid[r, c]
+        rr, cc = r[ok], c[ok]
+        Dg = plane[0] * self.up[0, cc] + plane[1] * self.vp[rr, 0] + plane[2]
+        res = np.abs(D[rr, cc] - Dg)
+        h = float(plane_pose(self.geo, plane)[0])
+        near = (Dg > 0) & (res <= np.maximum(3 * self.s.tolerance_m / h * Dg, 3 * self.s.noise_px))
+        band = rr[near] // (2 * st)                       # bands of two sampled rows
+        nb = H // (2 * st) + 1
+        cnt = np.bincount(band, minlength=nb)
+        order = np.lexsort((res[near], band))             # residuals sorted within each band
+        start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        med = res[near][order][np.minimum(start + cnt // 2, max(order.size - 1, 0))] if order.size else np.zeros(nb)
+        sigma = np.where(cnt >= 8, 1.4826 * med, 0.0)     # robust: boxes standing on the ground do not count
+        floor = np.clip(2.0 * sigma, self.s.noise_px, max(0.75, self.s.noise_px))
+        return floor[np.arange(H) // (2 * st)].astype(np.float32)[:, None]
+
+    def classify(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray, d_far: float, source: str,
+                 floor: np.ndarray | float | None = None) -> GroundResult:
         h, pitch, roll = (float(x) for x in plane_pose(self.geo, plane))
         a, b, c = (np.float32(x) for x in plane)
         Dg = a * self.up + (b * self.vp + c)          # (1, W) + (H, 1): one full-size pass
         with np.errstate(invalid="ignore"):
-            tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, np.float32(self.s.noise_px))
+            fl = np.float32(self.s.noise_px) if floor is None else floor
+            tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, fl)
             ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
-            hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - np.float32(self.s.noise_px)
+            hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
             hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
         return GroundResult(plane=np.asarray(plane, dtype=np.float64), ground=ground, hole=hole,
                             height_m=h, pitch_deg=pitch, roll_deg=roll, source=source)

@@ -174,6 +174,8 @@ def test_ground_not_an_obstacle(matcher):
         z = res.grid.distance
         reported = ground & np.isfinite(z)
         fat = reported & explained_by_neighbour(z, truth)
+        if name != "hole":
+            assert not res.grid.mask("hole").any(), f"{name}: a hole flagged where there is none"
         total += int(ground.sum())
         bad += int((reported & ~fat).sum())
         spread += int(fat.sum())

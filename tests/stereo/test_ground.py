@@ -116,3 +116,14 @@ def test_obstacle_is_not_ground():
 def test_disabled():
     g = tracker(enabled=False).fit(plane_image(), np.ones((H, W), bool))
     assert g.plane is None and not g.ground.any()
+
+
+def test_adaptive_noise_floor_keeps_noisy_far_ground():
+    D = plane_image()
+    valid = D > 0.3
+    noisy_far = noisy(D, sigma=0.35, seed=4)
+    plain = tracker().fit(noisy_far, valid)
+    adaptive = tracker(adaptive_noise=True).fit(noisy_far, valid)
+    far = valid & (D < 4.0)
+    assert adaptive.ground[far].mean() > plain.ground[far].mean() + 0.05
+    assert adaptive.ground[far].mean() > 0.9
