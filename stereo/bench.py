@@ -37,7 +37,8 @@ def _scene():
 
 def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 240), (640, 480)),
                    matchers: Sequence[str] = ("sad", "sgbm"), input_size: tuple[int, int] = (640, 480),
-                   seed: int = 0) -> dict[str, Any]:
+                   seed: int = 0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run the benchmark; ``overrides`` are extra ``[frontend]`` keys (e.g. {"subpixel_iterations": 0})."""
     from sonify.params import build
     from stereo.frontend import FrontEnd, FrontEndParams
     from stereo.sources import SyntheticSource
@@ -54,7 +55,7 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
         for name in matchers:
             for mw, mh in sizes:
                 fe = FrontEnd(build(FrontEndParams, {"matcher": name, "match_width": mw, "match_height": mh,
-                                                      "max_range_m": 8.0}, "bench"),
+                                                      "max_range_m": 8.0, **(overrides or {})}, "bench"),
                               src.calibration, 12, 16, scene.camera.height_m, scene.camera.pitch_deg)
                 grey = [(resize(to_grey(f.left), mw, mh), resize(to_grey(f.right), mw, mh)) for f in data]
                 fe.process(data[0])
@@ -80,6 +81,7 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
     finally:
         cv2.setNumThreads(old_threads)
     return {"benchmark": "stereo front end vs bare OpenCV matcher", "threads": 1, "input_size": list(input_size),
+            "overrides": dict(overrides or {}),
             "cv2": cv2.__version__, "numpy": np.__version__, "machine": platform.machine(),
             "python": platform.python_version(), "results": results}
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 
@@ -213,6 +213,11 @@ class FrontEnd:
 
     def process(self, frame: StereoFrame) -> DepthGrid:
         return self.process_full(frame).grid
+
+    def run(self, source) -> "Iterator[DepthGrid]":
+        """The grids of every frame of a source (see stereo.sources), in order."""
+        for frame in source:
+            yield self.process(frame)
 
     def process_full(self, frame: StereoFrame) -> FrontEndResult:
         p = self.params

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
@@ -130,14 +131,21 @@ def _scaled_index(height: int, width: int, rows: int, cols: int, nbins: int) -> 
     return out
 
 
+@lru_cache(maxsize=16)
+def _edges(height: int, width: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """First pixel row/column of each cell and one past the last (the cells of :func:`cell_index`)."""
+    r = -(-np.arange(rows + 1) * height // rows)          # ceil(k·H/rows)
+    c = -(-np.arange(cols + 1) * width // cols)
+    return r, c
+
+
 def cell_any_fraction(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
-    """Per cell: count of True pixels in ``mask`` (rows, cols) int64."""
+    """Per cell: count of True pixels in ``mask`` (rows, cols) int64, from one integral image."""
     h, w = mask.shape
-    if h % rows == 0 and w % cols == 0:          # equal cells: a reshape sum is ~3x faster
-        return mask.reshape(rows, h // rows, cols, w // cols).sum(axis=(1, 3), dtype=np.int64)
-    idx, _ = cell_index(h, w, rows, cols)
-    n = rows * cols
-    return np.bincount(np.where(mask.ravel(), idx, n), minlength=n + 1)[:n].reshape(rows, cols)
+    r, c = _edges(h, w, rows, cols)
+    ii = cv2.integral(mask.view(np.uint8) if mask.dtype == np.bool_ else mask.astype(np.uint8))
+    sub = ii[r][:, c].astype(np.int64)
+    return sub[1:, 1:] - sub[:-1, 1:] - sub[1:, :-1] + sub[:-1, :-1]
 
 
 def disparity_grid(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int,

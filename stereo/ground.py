@@ -77,6 +77,7 @@ class GroundTracker:
         self.sample_rc = (vv.ravel(), uu.ravel())
         self.previous: np.ndarray | None = None
         self.missed = 0
+        self._ref_pose = None
 
     def reset(self) -> None:
         self.previous = None
@@ -84,8 +85,8 @@ class GroundTracker:
         self.rng = np.random.default_rng(self.s.seed)
 
     # --- hypothesis checks ------------------------------------------------------------------------
-    def plausible(self, planes: np.ndarray) -> np.ndarray:
-        h, pitch, roll = plane_pose(self.geo, planes)
+    def plausible(self, planes: np.ndarray, pose=None) -> np.ndarray:
+        h, pitch, roll = plane_pose(self.geo, planes) if pose is None else pose
         s = self.s
         with np.errstate(invalid="ignore"):
             return ((np.abs(h - self.height_m) <= s.height_tolerance * self.height_m)
@@ -93,10 +94,11 @@ class GroundTracker:
                     & (np.abs(roll) <= s.max_roll_deg))
 
     def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray,
-                 with_score: bool = False):
+                 with_score: bool = False, h: np.ndarray | None = None):
         """(K, N) inlier flags of N points for K planes (and the MSAC score per plane: each inlier
         counts 1 − (residual/tolerance)², so a plane that only grazes other surfaces scores low)."""
-        h, _, _ = plane_pose(self.geo, planes)
+        if h is None:
+            h = plane_pose(self.geo, planes)[0]
         Dg = planes[:, 0:1] * u[None] + planes[:, 1:2] * v[None] + planes[:, 2:3]
         tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
         r = np.abs(D[None] - Dg) / tol
@@ -135,14 +137,17 @@ class GroundTracker:
                     sol = np.linalg.solve(A[good], Ds[idx][good][..., None])[..., 0]
                     cands.append(sol)
             planes = np.concatenate(cands, axis=0)
-            planes = planes[self.plausible(planes)]
+            pose = plane_pose(self.geo, planes)
+            keep = self.plausible(planes, pose)
+            planes = planes[keep]
+            pose = tuple(x[keep] for x in pose)
             if planes.shape[0]:
-                inl, score = self._inliers(planes, u, v, Ds, with_score=True)
-                score = score * self._pose_weight(planes)
+                inl, score = self._inliers(planes, u, v, Ds, with_score=True, h=pose[0])
+                score = score * self._pose_weight(planes, pose=pose)
                 counts = inl.sum(axis=1)
                 best = counts.max()
                 if best >= min_inliers:
-                    order = self._ranked(planes, score)
+                    order = self._ranked(planes, score, pose)
                     for pick in order[:3]:
                         plane = self._confirm(planes[pick], inl[pick], u, v, Ds)
                         if plane is not None:
@@ -184,30 +189,34 @@ class GroundTracker:
                 break
         return best
 
-    def _pose_weight(self, planes: np.ndarray, ref: np.ndarray | None = None) -> np.ndarray:
+    def _pose_weight(self, planes: np.ndarray, ref: np.ndarray | None = None, pose=None) -> np.ndarray:
         """A soft preference for the expected pose (the previous frame's plane when tracking, else
         the mounting prior): a small ground patch at the foot of a wall fits many tilted planes
         within 15 cm, and the one that also grazes the wall's base must not win."""
         if ref is None:
             ref = self.previous if self.previous is not None else self.prior
-        h0, p0, r0 = (float(x) for x in plane_pose(self.geo, ref))
-        h, p, r = plane_pose(self.geo, planes)
+            if self._ref_pose is None or self._ref_pose[0] is not ref:
+                self._ref_pose = (ref, tuple(float(x) for x in plane_pose(self.geo, ref)))
+            h0, p0, r0 = self._ref_pose[1]
+        else:
+            h0, p0, r0 = (float(x) for x in plane_pose(self.geo, ref))
+        h, p, r = plane_pose(self.geo, planes) if pose is None else pose
         z = ((h - h0) / (0.25 * h0)) ** 2 + ((p - p0) / 6.0) ** 2 + ((r - r0) / 10.0) ** 2
         return np.exp(-0.5 * np.nan_to_num(z, nan=1e6))
 
-    def _ranked(self, planes: np.ndarray, counts: np.ndarray) -> list[int]:
+    def _ranked(self, planes: np.ndarray, counts: np.ndarray, pose=None) -> list[int]:
         """Candidates best first: by score, except that the lowest of the roughly parallel, well
         supported planes goes first (see :meth:`_lowest`)."""
         order = [int(i) for i in np.argsort(-counts)]
-        low = self._lowest(planes, counts)
+        low = self._lowest(planes, counts, pose)
         return [low] + [i for i in order if i != low]
 
-    def _lowest(self, planes: np.ndarray, counts: np.ndarray) -> int:
+    def _lowest(self, planes: np.ndarray, counts: np.ndarray, pose=None) -> int:
         """The best-supported plane, unless a roughly parallel plane (normals within 6°) with at
         least half its support lies clearly lower (a table top, a raised platform, a step up
         is a plane too: the ground is the lowest one)."""
         best = int(np.argmax(counts))
-        h, pitch, roll = plane_pose(self.geo, planes)
+        h, pitch, roll = plane_pose(self.geo, planes) if pose is None else pose
         n = np.stack([np.sin(np.radians(roll)) * np.cos(np.radians(pitch)),
                       np.cos(np.radians(roll)) * np.cos(np.radians(pitch)), np.sin(np.radians(pitch))], axis=-1)
         parallel = n @ n[best] >= np.cos(np.radians(6.0))

@@ -15,8 +15,14 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=15)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a [frontend] override")
     a = ap.parse_args()
-    rep = bench_frontend(frames=a.frames)
+    over = {}
+    for kv in a.set:
+        k, v = kv.split("=", 1)
+        over[k] = int(v) if v.lstrip("-").isdigit() else (float(v) if v.replace(".", "", 1).isdigit() else
+                                                           {"true": True, "false": False}.get(v, v))
+    rep = bench_frontend(frames=a.frames, overrides=over)
     print(json.dumps(rep, indent=1) if a.json else format_report(rep))
 
 
