@@ -37,8 +37,10 @@ def _scene():
 
 def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 240), (640, 480)),
                    matchers: Sequence[str] = ("sad", "sgbm"), input_size: tuple[int, int] = (640, 480),
-                   seed: int = 0, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Run the benchmark; ``overrides`` are extra ``[frontend]`` keys (e.g. {"subpixel_iterations": 0})."""
+                   seed: int = 0, overrides: dict[str, Any] | None = None, rectify: bool = True) -> dict[str, Any]:
+    """Run the benchmark; ``overrides`` are extra ``[frontend]`` keys (e.g. {"subpixel_iterations": 0}).
+    With ``rectify`` the front end gets the full-form calibration of the same ideal rig, so the
+    per-frame cost includes the two cv2.remap calls a real calibrated camera needs."""
     from sonify.params import build
     from stereo.frontend import FrontEnd, FrontEndParams
     from stereo.sources import SyntheticSource
@@ -48,6 +50,8 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
     src = SyntheticSource(scene, fps=10.0, duration_s=frames / 10.0, width=input_size[0], height=input_size[1],
                           seed=seed)
     data = list(src)
+    from stereo.calibration import ideal_full_calibration
+    calibration = ideal_full_calibration(src.calibration) if rectify else src.calibration
     old_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     results = []
@@ -56,7 +60,7 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
             for mw, mh in sizes:
                 fe = FrontEnd(build(FrontEndParams, {"matcher": name, "match_width": mw, "match_height": mh,
                                                       "max_range_m": 8.0, **(overrides or {})}, "bench"),
-                              src.calibration, 12, 16, scene.camera.height_m, scene.camera.pitch_deg)
+                              calibration, 12, 16, scene.camera.height_m, scene.camera.pitch_deg)
                 grey = [(resize(to_grey(f.left), mw, mh), resize(to_grey(f.right), mw, mh)) for f in data]
                 fe.process(data[0])
                 fe.matcher.compute(*grey[0])
@@ -81,7 +85,7 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
     finally:
         cv2.setNumThreads(old_threads)
     return {"benchmark": "stereo front end vs bare OpenCV matcher", "threads": 1, "input_size": list(input_size),
-            "overrides": dict(overrides or {}),
+            "overrides": dict(overrides or {}), "rectify": rectify,
             "cv2": cv2.__version__, "numpy": np.__version__, "machine": platform.machine(),
             "python": platform.python_version(), "results": results}
 

@@ -173,6 +173,20 @@ def short_calibration(focal_px: float, baseline_m: float, image_size: Sequence[i
                        doffs=float(doffs), source=source)
 
 
+def ideal_full_calibration(cal: Calibration) -> Calibration:
+    """The full-form calibration of the ideal rig a short-form one describes (identical cameras, no
+    distortion, parallel axes), through cv2.stereoRectify: the same geometry via the remap path."""
+    K = np.array([[cal.focal_px, 0, cal.cx], [0, cal.focal_px, cal.cy], [0, 0, 1.0]])
+    d0 = np.zeros((1, 5))
+    t = np.array([[-cal.baseline_m], [0.0], [0.0]])
+    r1, r2, p1, p2, q, _, _ = cv2.stereoRectify(K, d0, K, d0, cal.image_size, np.eye(3), t,
+                                                flags=cv2.CALIB_ZERO_DISPARITY, alpha=-1)
+    data = {"K1": K, "D1": d0, "K2": K, "D2": d0, "R": np.eye(3), "T": t, "image_size": list(cal.image_size),
+            "rms_px": 0.0, "R1": r1, "R2": r2, "P1": p1, "P2": p2, "Q": q}
+    return from_dict({k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in data.items()},
+                     where=(cal.source or "calibration") + " (ideal full form)")
+
+
 def _matrix(data: dict, key: str, shape: tuple[int, ...] | None, where: str) -> np.ndarray:
     try:
         a = np.asarray(data[key], dtype=np.float64)

@@ -287,3 +287,22 @@ def test_match_size_independent_of_input():
     assert g.shape == (ROWS, COLS)
     fe2, _ = synth_frontend("mid", match_scale=0.25)
     assert fe2.match_size == (160, 120)
+
+
+def test_full_form_calibration_rectifies_like_the_short_form():
+    """A full calibration of the same ideal rig (identity rotation, no distortion) goes through
+    cv2.stereoRectify and the remap path and gives the grid the short form gives."""
+    from stereo.calibration import ideal_full_calibration
+    r = rendered("mid")
+    short = r.calibration
+    full = ideal_full_calibration(short)
+    assert not full.rectified and full.baseline_m == pytest.approx(short.baseline_m)
+    cam = SCENES["mid"].camera
+    p = build(FrontEndParams, {"max_range_m": cam.max_range_m}, "t")
+    a = FrontEnd(p, short, ROWS, COLS, cam.height_m, cam.pitch_deg).process(StereoFrame(r.left, r.right, 0, "s"))
+    b = FrontEnd(p, full, ROWS, COLS, cam.height_m, cam.pitch_deg).process(StereoFrame(r.left, r.right, 0, "f"))
+    both = np.isfinite(a.distance) & np.isfinite(b.distance)
+    assert both.sum() >= 30
+    assert np.median(np.abs(a.distance[both] - b.distance[both]) / a.distance[both]) < 0.03
+    assert np.array_equal(np.isposinf(a.distance), np.isposinf(b.distance)) or \
+        np.mean(np.isposinf(a.distance) != np.isposinf(b.distance)) < 0.05
