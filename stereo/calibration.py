@@ -116,6 +116,38 @@ class Calibration:
             self._maps.extend([m1[0], m1[1], m2[0], m2[1]])
         return tuple(self._maps)  # type: ignore[return-value]
 
+    def maps_for(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Rectification maps for the raw images *already resized* to width×height (INTER_AREA):
+        resize first, then rectify at the small size, which costs (small/input)² of a full remap.
+        The output is the rectified image at width×height (pixel centres as in cv2.resize)."""
+        if self.full is None:
+            raise ParameterError("an already-rectified (short form) calibration has no rectification maps")
+        key = (int(width), int(height))
+        if key == self.image_size:
+            return self.maps()
+        cache = self._maps_by_size if hasattr(self, "_maps_by_size") else None
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_maps_by_size", cache)
+        if key not in cache:
+            w, h = self.image_size
+            sx, sy = width / w, height / h
+            S = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1.0]])
+            f = self.full
+            m = []
+            for K, D, R, P in ((f["K1"], f["D1"], f["R1"], f["P1"]), (f["K2"], f["D2"], f["R2"], f["P2"])):
+                a, b = cv2.initUndistortRectifyMap(S @ K, D, R, S @ P, key, cv2.CV_16SC2)
+                m.extend([a, b])
+            cache[key] = tuple(m)
+        return cache[key]
+
+    def rectify_small(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rectify images that were resized from the input size (see :meth:`maps_for`)."""
+        if self.full is None:
+            return left, right
+        l1, l2, r1, r2 = self.maps_for(left.shape[1], left.shape[0])
+        return (cv2.remap(left, l1, l2, cv2.INTER_LINEAR), cv2.remap(right, r1, r2, cv2.INTER_LINEAR))
+
     def rectify(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rectified (left, right); the short form returns the images unchanged."""
         if self.full is None:

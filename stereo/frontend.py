@@ -207,9 +207,9 @@ class FrontEnd:
         h, w = frame.left.shape[:2]
         self.calibration.check_size(w, h, what)
         gl, gr = to_grey(frame.left, what), to_grey(frame.right, what)
-        gl, gr = self.calibration.rectify(gl, gr)
         mw, mh = self.match_size
-        return resize(gl, mw, mh), resize(gr, mw, mh)
+        # resize first (INTER_AREA), then rectify at the matching size: 1/4 of a full-size remap
+        return self.calibration.rectify_small(resize(gl, mw, mh), resize(gr, mw, mh))
 
     def process(self, frame: StereoFrame) -> DepthGrid:
         return self.process_full(frame).grid
