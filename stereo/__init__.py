@@ -1,9 +1,18 @@
 """sonify's stereo-depth front end: calibrated stereo pairs → metres → coarse DepthGrid.
 
-Public API (what ``sonify.pipeline`` / ``sonify.cli`` call)::
+What ``sonify.pipeline`` / ``sonify.cli`` call::
 
-    from stereo import (FrontEnd, FrontEndParams, frontend_from_preset, load_calibration, calibrate,
-                        open_source, open_pair, save_png, StereoFrame)
+    from stereo import frontend_from_preset, load_calibration, open_source, open_pair, calibrate, save_png
+
+    cal = load_calibration("calib.json")                  # or source.calibration (scenes, recordings)
+    fe = frontend_from_preset(preset_dict, cal, where="presets/x.toml")   # [frontend] [grid] [camera]
+    for frame in open_source("pairs:DIR", fps=10.0):      # or open_pair(left, right)
+        grid = fe.process(frame)                          # sonify.grid.DepthGrid (masks["hole"])
+        save_png(fe.last, "grid.png")                     # left | depth | ground | grid + legend
+
+    cal = calibrate(left_paths, right_paths, pattern=(9, 6), square_mm=25.0); cal.save("calib.json")
+
+    from stereo.bench import bench_frontend               # `sonify bench`: a dict (json-able)
 
 Imports only the leaves sonify.grid, sonify.scene, sonify.params, sonify.errors (+ numpy, scipy, cv2).
 """

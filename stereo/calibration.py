@@ -94,6 +94,18 @@ class Calibration:
         with np.errstate(divide="ignore"):
             return self.focal_px * self.baseline_m / z - self.doffs
 
+    def summary(self) -> str:
+        """One line for the CLI: focal length, baseline, and for a calibration its errors."""
+        w, h = self.image_size
+        text = (f"{w}x{h}, focal {self.focal_px:.1f} px, baseline {self.baseline_m * 1000:.1f} mm, "
+                f"principal point ({self.cx:.1f}, {self.cy:.1f}), doffs {self.doffs:.2f} px")
+        if self.full is not None:
+            text += f", stereo reprojection error {self.rms_px:.3f} px"
+            if "views_used" in self.full:
+                text += (f" (left {self.full['rms_left_px']:.3f}, right {self.full['rms_right_px']:.3f} px; "
+                         f"{self.full['views_used']} views)")
+        return text
+
     def name(self) -> str:
         return self.source or "calibration"
 

@@ -94,6 +94,7 @@ def test_round_trip_recovers_focal_and_baseline(calibrated):
     assert abs(cal.baseline_m - np.linalg.norm(T_LR)) / np.linalg.norm(T_LR) <= 0.02
     assert cal.rms_px < 0.5
     assert cal.image_size == (W, H) and not cal.rectified
+    assert "reprojection error" in cal.summary() and "views" in cal.summary()
 
 
 def test_rectification_aligns_rows(calibrated, views):
