@@ -106,12 +106,17 @@ class FrontEndResult:
 
     grid: DepthGrid
     left: np.ndarray                 # rectified grey left view, match size
-    disparity: np.ndarray            # match-size disparity px (NaN invalid)
+    disparity_or_zero: np.ndarray    # match-size disparity px, 0 where not valid
     valid: np.ndarray
     ground: GroundResult
     obstacle: np.ndarray
     geometry: MatchGeometry
     timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def disparity(self) -> np.ndarray:
+        """Match-size disparity in px, NaN where not valid."""
+        return np.where(self.valid, self.disparity_or_zero, np.float32(np.nan))
 
     @property
     def depth(self) -> np.ndarray:
@@ -250,11 +255,10 @@ class FrontEnd:
         t5 = time.perf_counter()
         obstacle = valid & ~far & ~g.ground
         grid = self._reduce(dz, valid, obstacle, g.hole & ~far, frame.t)
-        d = np.where(valid, dz, np.float32(np.nan))
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
-        self.last = FrontEndResult(grid=grid, left=gl, disparity=d, valid=valid, ground=g, obstacle=obstacle,
+        self.last = FrontEndResult(grid=grid, left=gl, disparity_or_zero=dz, valid=valid, ground=g, obstacle=obstacle,
                                    geometry=self.geometry, timings_ms=tm)
         return self.last
 

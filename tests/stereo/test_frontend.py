@@ -271,7 +271,9 @@ def test_bad_frames_raise_input_error(bad):
 
 
 @pytest.mark.parametrize("statistic", gridmod.STATISTICS)
-@pytest.mark.parametrize("flags", [{}, {"equalize": True}, {"bilateral": True}, {"canny": True}])
+@pytest.mark.parametrize("flags", [{}, {"equalize": True}, {"bilateral": True}, {"canny": True}, {"lr_check": "full"},
+                                   {"max_misalignment_px": 1.0}, {"subpixel_iterations": 0}, {"ground_adaptive_noise": True},
+                                   {"texture_threshold": 0.0}, {"ground": False}])
 def test_every_switch_gives_a_valid_grid(statistic, flags):
     fe, r = synth_frontend("mid", "sad", statistic=statistic, **flags)
     g = fe.process(StereoFrame(r.left, r.right, 0.0, "mid"))
