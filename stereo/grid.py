@@ -2,7 +2,8 @@
 
 Each pixel belongs to one cell (cell edges at round(k·W/cols), round(k·H/rows), so any image size
 works). Disparities are quantised to 1/16 px (the matchers' own resolution) and counted per cell
-with one ``np.bincount``; the statistic comes from the per-cell histogram:
+with ``np.bincount`` over the obstacle pixels only (whole pixels, then sixteenths); the statistic
+comes from the per-cell histogram:
 
 - ``p90``: the 90th-percentile disparity of the cell's obstacle pixels (the nearest 10 %; default);
 - ``mode``: the most frequent whole-pixel disparity (the Varde seed's statistic, kept for fidelity;
@@ -70,13 +71,15 @@ def histogram_quantile(counts: np.ndarray, quantile: float) -> np.ndarray:
     return b
 
 
-def _quantile_coarse_fine(counts: np.ndarray, quantile: float) -> np.ndarray:
-    """histogram_quantile in two steps (whole pixels, then sixteenths): ~3x less work per cell."""
+def _quantile_coarse_fine(counts: np.ndarray, quantile: float, coarse: np.ndarray | None = None) -> np.ndarray:
+    """histogram_quantile in two steps (whole pixels, then sixteenths): ~3x less work per cell.
+    ``coarse`` (ncell, nbins/16) may be given when already counted."""
     ncell, nbins = counts.shape
     if nbins % SUBPIX:
         return histogram_quantile(counts, quantile)
     c3 = counts.reshape(ncell, nbins // SUBPIX, SUBPIX)
-    coarse = c3.sum(axis=2)
+    if coarse is None:
+        coarse = c3.sum(axis=2)
     cum = np.cumsum(coarse, axis=1)
     n = cum[:, -1]
     target = np.maximum(np.ceil(quantile * n), 1)
@@ -102,14 +105,19 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
     h, w = q.shape
     idx, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
-    # masked-out pixels go to one extra "dump" bin (cheaper than gathering the selected pixels)
     vcount = cell_any_fraction(valid, rows, cols).ravel()
-    key = np.where(obstacle.ravel(), _scaled_index(h, w, rows, cols, nbins) + q.ravel(), ncell * nbins)
-    counts = np.bincount(key, minlength=ncell * nbins + 1)[: ncell * nbins].reshape(ncell, nbins)
-    ocount = counts.sum(axis=1)
-    if statistic in ("p90", "min"):
-        value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0)
+    sel = np.flatnonzero(obstacle)                  # only the obstacle pixels (typically a minority)
+    key = _scaled_index(h, w, rows, cols, nbins)[sel] + q.ravel()[sel]
+    counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
+    if statistic in ("p90", "min") and nbins % SUBPIX == 0:
+        coarse = np.bincount(key >> 4, minlength=ncell * nbins // SUBPIX).reshape(ncell, nbins // SUBPIX)
+        ocount = coarse.sum(axis=1)
+        value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0, coarse)
+    elif statistic in ("p90", "min"):
+        ocount = counts.sum(axis=1)
+        value = histogram_quantile(counts, 0.9 if statistic == "p90" else 1.0)
     else:  # mode over whole-pixel bins, reported at the bin's mean sub-pixel position
+        ocount = counts.sum(axis=1)
         whole = nbins // SUBPIX
         c16 = counts[:, : whole * SUBPIX].reshape(ncell, whole, SUBPIX)
         tot = c16.sum(axis=2)
