@@ -89,6 +89,7 @@ class FrontEndParams:
     ground_max_roll_deg: float = param(30.0, min=0.0, max=60.0)
     ground_iterations: int = param(64, min=0, max=10000)
     ground_hold_frames: int = param(5, min=0, max=1000, doc="frames a tracked plane is kept when none is found")
+    ground_search_every: int = param(5, min=1, max=1000, doc="full RANSAC search every N frames; tracked in between")
     seed: int = param(0, min=0, max=2**31 - 1)
 
     def validate(self) -> None:
@@ -191,7 +192,7 @@ class FrontEnd:
             hole_depth_m=params.hole_depth_m, height_tolerance=params.ground_height_tolerance,
             pitch_tolerance_deg=params.ground_pitch_tolerance_deg, max_roll_deg=params.ground_max_roll_deg,
             iterations=params.ground_iterations, hold_frames=params.ground_hold_frames, seed=params.seed,
-            adaptive_noise=params.ground_adaptive_noise),
+            adaptive_noise=params.ground_adaptive_noise, search_every=params.ground_search_every),
             camera_height_m, camera_pitch_deg)
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nbins = nd * gridmod.SUBPIX

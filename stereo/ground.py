@@ -11,7 +11,9 @@ the mounting prior (height within ±``height_tolerance``·h, pitch within ±``pi
 |roll| ≤ ``max_roll_deg``); among the well-supported hypotheses the lowest surface (largest
 height) wins (a table top or a step up is a plane too); the previous frame's plane and the prior
 plane itself are always candidates, and the previous plane is held for ``hold_frames`` frames when
-nothing is found.
+nothing is found. Between full searches (every ``search_every`` frames, or sooner when the tracked
+plane explains less than 80 % of what it did at the last search) the previous plane is only
+refined on its inliers: that is what "tracked between frames" costs, ≈ 0.2 ms instead of ≈ 0.8.
 
 A pixel is ground when its 3-D point lies within ``tolerance_m`` (the seed's 15 cm) of the plane:
 a point at depth Z on a ray that meets the plane at depth Z_g is h·(1 − Z/Z_g) = h·(1 − D_g/D)
@@ -43,6 +45,7 @@ class GroundSettings:
     tracked_iterations: int = 16
     min_inlier_fraction: float = 0.03
     hold_frames: int = 5
+    search_every: int = 5
     adaptive_noise: bool = False
     seed: int = 0
 
@@ -55,7 +58,7 @@ class GroundResult:
     height_m: float = float("nan")
     pitch_deg: float = float("nan")
     roll_deg: float = float("nan")
-    source: str = "none"            # "fit", "held", "none"
+    source: str = "none"            # "fit" (full search), "tracked", "held", "none"
 
 
 class GroundTracker:
@@ -78,10 +81,14 @@ class GroundTracker:
         self.previous: np.ndarray | None = None
         self.missed = 0
         self._ref_pose = None
+        self.since_search = 0
+        self.search_score = 0.0
 
     def reset(self) -> None:
         self.previous = None
         self.missed = 0
+        self.since_search = 0
+        self.search_score = 0.0
         self.rng = np.random.default_rng(self.s.seed)
 
     # --- hypothesis checks ------------------------------------------------------------------------
@@ -123,7 +130,13 @@ class GroundTracker:
         plane = None
         source = "none"
         min_inliers = max(20, int(self.s.min_inlier_fraction * r.size))
-        if n >= 20:
+        if n >= 20 and self.previous is not None and self.missed == 0 and self.since_search < self.s.search_every:
+            plane = self._track(u, v, Ds, min_inliers)
+            if plane is not None:
+                source = "tracked"
+                self.since_search += 1
+        if plane is None and n >= 20:
+            self.since_search = 0
             cands = [self.prior[None]]
             if self.previous is not None:
                 cands.append(self.previous[None])
@@ -152,6 +165,7 @@ class GroundTracker:
                         plane = self._confirm(planes[pick], inl[pick], u, v, Ds)
                         if plane is not None:
                             source = "fit"
+                            self.search_score = float(self._inliers(plane[None], u, v, Ds, with_score=True)[1][0])
                             break
         if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
             plane = self.previous
@@ -166,6 +180,20 @@ class GroundTracker:
         self.previous = plane
         floor = self._noise_floor(plane, D, valid) if self.s.adaptive_noise else None
         return self.classify(plane, D, valid, d_far, source, floor)
+
+    def _track(self, u: np.ndarray, v: np.ndarray, Ds: np.ndarray, min_inliers: int) -> np.ndarray | None:
+        """The cheap path between full searches: the previous plane, refined once on its inliers,
+        kept while it explains nearly as much as at the last full search (else: search again)."""
+        prev = self.previous
+        inl, score = self._inliers(prev[None], u, v, Ds, with_score=True)
+        if inl[0].sum() < min_inliers or score[0] < 0.8 * self.search_score:
+            return None
+        refit = self._refine(u[inl[0]], v[inl[0]], Ds[inl[0]])
+        if refit is not None and self.plausible(refit[None])[0]:
+            _, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            if rscore[0] * self._pose_weight(refit[None], ref=prev)[0] > score[0]:
+                return refit
+        return prev
 
     def _confirm(self, plane: np.ndarray, sel: np.ndarray, u: np.ndarray, v: np.ndarray,
                  Ds: np.ndarray) -> np.ndarray | None:

@@ -127,3 +127,15 @@ def test_adaptive_noise_floor_keeps_noisy_far_ground():
     far = valid & (D < 4.0)
     assert adaptive.ground[far].mean() > plain.ground[far].mean() + 0.05
     assert adaptive.ground[far].mean() > 0.9
+
+
+def test_tracking_between_full_searches():
+    t = tracker(search_every=3)
+    D = noisy(plane_image(1.2, 10.0))
+    valid = D > 0.3
+    sources = [t.fit(noisy(D, seed=i), valid).source for i in range(6)]
+    assert sources == ["fit", "tracked", "tracked", "tracked", "fit", "tracked"]
+    # the ground changes (the wearer bends forward): the tracked plane no longer explains it -> search
+    moved = noisy(plane_image(1.0, 22.0))
+    g = t.fit(moved, moved > 0.3)
+    assert g.source == "fit" and g.pitch_deg == pytest.approx(22.0, abs=1.0)
