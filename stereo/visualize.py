@@ -27,8 +27,8 @@ def _hatch(img: np.ndarray, mask: np.ndarray, colour=(90, 90, 90), step: int = 6
 
 
 def _title(panel: np.ndarray, text: str) -> np.ndarray:
-    bar = np.full((22, panel.shape[1], 3), 255, np.uint8)
-    cv2.putText(bar, text, (4, 16), FONT, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    bar = np.full((26, panel.shape[1], 3), 255, np.uint8)
+    cv2.putText(bar, text, (4, 18), FONT, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     return np.vstack([bar, panel])
 
 
@@ -37,7 +37,7 @@ def render_panels(res: FrontEndResult, scale: int = 0) -> np.ndarray:
     g = res.grid
     h, w = res.left.shape
     if scale <= 0:
-        scale = max(1, round(320 / w)) if w < 320 else 1
+        scale = max(1, round(640 / w)) if w < 480 else 1     # cells big enough for their numbers
     geo = res.geometry
     left = cv2.cvtColor(res.left, cv2.COLOR_GRAY2BGR)
 
@@ -67,6 +67,7 @@ def render_panels(res: FrontEndResult, scale: int = 0) -> np.ndarray:
         for c in range(cols):
             x0, y0, x1, y1 = int(c * cw), int(r * ch), int((c + 1) * cw), int((r + 1) * ch)
             d = float(g.distance[r, c])
+            ink = (0, 0, 0)
             if math.isnan(d):
                 cell = grid_img[y0:y1, x0:x1]
                 cell[:] = 200
@@ -81,11 +82,12 @@ def render_panels(res: FrontEndResult, scale: int = 0) -> np.ndarray:
                 colour = cv2.applyColorMap(np.array([[int(t * 255)]], np.uint8), cv2.COLORMAP_JET)[0, 0].tolist()
                 cv2.rectangle(grid_img, (x0, y0), (x1, y1), colour, -1)
                 txt = f"{d:.1f}"
+                ink = (255, 255, 255) if (0.114 * colour[0] + 0.587 * colour[1] + 0.299 * colour[2]) < 110 else (0, 0, 0)
             if g.mask("hole")[r, c]:
                 cv2.rectangle(grid_img, (x0 + 1, y0 + 1), (x1 - 2, y1 - 2), (255, 0, 255), 2)
                 txt = "H" + txt
-            fs = 0.3 * scale if cw < 30 * scale else 0.35 * scale
-            cv2.putText(grid_img, txt, (x0 + 2, y0 + int(ch / 2) + 4), FONT, fs, (0, 0, 0), 1, cv2.LINE_AA)
+            fs = min(0.5, 0.018 * cw)
+            cv2.putText(grid_img, txt, (x0 + 3, y0 + int(ch / 2) + 5), FONT, fs, ink, 1, cv2.LINE_AA)
             cv2.rectangle(grid_img, (x0, y0), (x1, y1), (0, 0, 0), 1)
 
     def up(img):

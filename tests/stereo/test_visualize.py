@@ -27,5 +27,5 @@ def test_png_panels(tmp_path):
     assert back is not None and back.shape == img.shape
     assert not list(tmp_path.glob("*.tmp"))
     # not colour alone: the grid panel carries text, so it is not uniform in any cell row
-    grid_panel = img[22:22 + h, -w:]
+    grid_panel = img[26:26 + h, -w:]
     assert (grid_panel.std(axis=(0, 1)) > 10).all()
