@@ -19,14 +19,13 @@ Hole pixels (well below the ground) count as obstacle pixels and flag ``masks["h
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-from sonify.errors import InputError, ParameterError
+from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import build, param
 from stereo import grid as gridmod

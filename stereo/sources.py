@@ -363,6 +363,15 @@ class RecordingWriter:
         self._last_t = frame.t
         self.count += 1
 
+    def tee(self, source) -> Iterator[StereoFrame]:
+        """Pass the frames of ``source`` through, recording each one (``sonify live`` recording)."""
+        try:
+            for frame in source:
+                self.write(frame)
+                yield frame
+        finally:
+            self.close()
+
     def close(self) -> None:
         if self._ts.closed:
             return

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-import numpy as np
 import pytest
 
 from sonify.scene import Camera, Hole, Scene, SceneObject

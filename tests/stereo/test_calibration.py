@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import math
 
 import cv2
 import numpy as np
 import pytest
 
 from sonify.errors import InputError, ParameterError
-from stereo.calibration import (Calibration, board_points, calibrate, from_dict, load_calibration,
+from stereo.calibration import (board_points, calibrate, load_calibration,
                                 short_calibration)
 
 F, W, H = 600.0, 640, 480

@@ -11,7 +11,6 @@ from stereo import grid as gridmod
 
 def reference(d, ob, valid, rows, cols, statistic):
     h, w = d.shape
-    r_edges = [(k * h + rows - 1) // rows for k in range(rows + 1)]
     out = np.full((rows, cols), np.nan)
     conf = np.zeros((rows, cols))
     for r in range(rows):

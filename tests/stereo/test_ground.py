@@ -4,7 +4,6 @@ roll is handled, the plane is tracked and held, holes are flagged."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from sonify.errors import DeviceError, InputError, ParameterError
-from sonify.scene import Scene
 from stereo.calibration import short_calibration
 from stereo.sources import (CameraSource, DirectorySource, RecordingWriter, StereoFrame, SyntheticSource,
                             VideoSource, open_pair, open_recording, open_source, read_image)
@@ -162,6 +161,8 @@ def test_recording_write_and_replay(tmp_path):
     assert open_source(str(d)).calibration is not None
     with pytest.raises(InputError, match="not empty"):
         RecordingWriter(d)
+    seen = list(RecordingWriter(tmp_path / "rec3").tee(iter(frames)))
+    assert len(seen) == 3 and len(list(open_recording(tmp_path / "rec3"))) == 3
     w2 = RecordingWriter(tmp_path / "rec2")
     w2.write(frames[1])
     with pytest.raises(ParameterError, match="must increase"):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import cv2
-import numpy as np
 
 from sonify.params import build
 from stereo.frontend import FrontEnd, FrontEndParams
