@@ -10,6 +10,13 @@ minDisparity + numDisparities columns of the left image cannot be matched (the b
 
 SGBM smears a textured surface's disparity into texture-less neighbours: :func:`texture_mask`
 (local horizontal-gradient energy under a threshold → invalid) keeps those pixels unknown.
+
+Left-right consistency: both matchers get OpenCV's disp12MaxDiff. Measured here (cv2 5.1, SGBM
+MODE_SGBM_3WAY): disp12MaxDiff −1, 0 and 1 leave the same valid pixels (73.08 % on a synthetic
+pair), i.e. the built-in check does next to nothing for SGBM; :func:`right_disparity` +
+:func:`lr_consistent` are the real check (one more match of the mirrored pair, ``lr_check =
+"full"`` in the front end). Neither removes *symmetric* boundary fattening (a window straddling
+a depth edge gives the foreground disparity in both views).
 """
 
 from __future__ import annotations
