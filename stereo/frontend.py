@@ -12,8 +12,10 @@ pitch_deg).
 
 Cell semantics (the DepthGrid contract): a cell is NaN (unknown) when fewer than
 ``confidence_floor`` of its pixels have a valid disparity (texture-less, blind strip, occluded);
-+inf (free) when its valid pixels are ground or beyond ``max_range_m`` (fewer than
-``min_obstacle_fraction`` obstacle pixels); otherwise the statistic's depth of its obstacle pixels.
+otherwise the statistic's depth of its obstacle pixels when at least ``min_obstacle_fraction`` of
+its valid pixels are obstacle pixels; otherwise +inf (free: its valid pixels are ground or beyond
+``max_range_m``) — but only when at least ``free_confidence`` of the cell was measured, else NaN:
+half a cell unmeasured (a blank wall beside textured ground) is not free.
 Hole pixels (well below the ground) count as obstacle pixels and flag ``masks["hole"]``.
 """
 
@@ -73,6 +75,9 @@ class FrontEndParams:
     canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
     statistic: str = param("p90", choices=gridmod.STATISTICS, doc="per-cell statistic of disparity")
     confidence_floor: float = param(0.25, min=0.0, max=1.0, doc="cells with a smaller valid fraction are unknown")
+    free_confidence: float = param(0.5, min=0.0, max=1.0,
+                                   doc="valid fraction a cell needs to be reported free (an obstacle needs only "
+                                       "confidence_floor): half a cell unmeasured is not free")
     min_obstacle_fraction: float = param(0.1, min=0.0, max=1.0,
                                          doc="obstacle pixels (of valid) for a cell to be an obstacle")
     max_range_m: float = param(10.0, gt=0.1, max=200.0, doc="free beyond this depth")
@@ -279,7 +284,7 @@ class FrontEnd:
             is_obstacle = (st.obstacle >= np.maximum(p.min_obstacle_fraction * st.valid, 1)) | hole_cell
         dist = np.where(is_obstacle & np.isfinite(z), z, np.inf)
         dist = np.where(dist > p.max_range_m, np.inf, dist)
-        unknown = conf < p.confidence_floor
+        unknown = (conf < p.confidence_floor) | (np.isposinf(dist) & (conf < max(p.free_confidence, p.confidence_floor)))
         dist = np.where(unknown, np.nan, dist).astype(np.float32)
         hole_cell &= ~unknown & np.isfinite(dist)
         return DepthGrid(distance=dist, confidence=conf, hfov_deg=self.calibration.hfov_deg,

@@ -165,7 +165,7 @@ def explained_by_neighbour(z: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("matcher", ["sgbm", "sad"])
 def test_ground_not_an_obstacle(matcher):
-    bad = spread = total = 0
+    bad = spread = total = free = 0
     for name in ("near", "mid", "far", "hole", "empty", "rolled"):
         res, r = process(name, matcher)
         truth = SCENES[name].grid(ROWS, COLS, min_height_m=0.15).distance
@@ -179,8 +179,10 @@ def test_ground_not_an_obstacle(matcher):
         total += int(ground.sum())
         bad += int((reported & ~fat).sum())
         spread += int(fat.sum())
+        free += int((ground & np.isposinf(z)).sum())
     print(f"{matcher}: ground cells reported as obstacles {bad}/{total} "
-          f"(+{spread} next to a real obstacle at its distance: boundary fattening)")
+          f"(+{spread} next to a real obstacle at its distance: boundary fattening); "
+          f"{free}/{total} free, the rest unknown")
     assert total > 300
     assert bad <= 0.01 * total
     assert spread <= 0.03 * total
@@ -308,3 +310,23 @@ def test_full_form_calibration_rectifies_like_the_short_form():
     assert np.median(np.abs(a.distance[both] - b.distance[both]) / a.distance[both]) < 0.03
     assert np.array_equal(np.isposinf(a.distance), np.isposinf(b.distance)) or \
         np.mean(np.isposinf(a.distance) != np.isposinf(b.distance)) < 0.05
+
+
+def test_half_measured_cell_is_not_free():
+    """Valid ground in half of a cell, nothing measurable in the other half (a blank wall): unknown."""
+    fe, r = synth_frontend("empty")
+    h, w = fe.match_size[1], fe.match_size[0]
+    d = np.zeros((h, w), np.float32)
+    valid = np.zeros((h, w), bool)
+    ch, cw = h // ROWS, w // COLS
+    valid[:, :] = True
+    valid[: 2 * ch, 8 * cw: 8 * cw + (6 * cw) // 10] = False    # cells (0..1, 8): 60 % unmeasured
+    d[:] = 1.0
+    none = np.zeros((h, w), bool)
+    g = fe._reduce(d, valid, none, none, 0.0)
+    assert np.isnan(g.distance[0, 8]) and np.isnan(g.distance[1, 8])
+    assert np.isposinf(g.distance[0, 9])
+    ob = none.copy()
+    ob[: 2 * ch, 8 * cw + (6 * cw) // 10: 9 * cw] = True         # ... but an obstacle seen there is reported
+    g2 = fe._reduce(d, valid, ob, none, 0.0)
+    assert np.isfinite(g2.distance[0, 8])
