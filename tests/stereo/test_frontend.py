@@ -328,5 +328,5 @@ def test_half_measured_cell_is_not_free():
     assert np.isposinf(g.distance[0, 9])
     ob = none.copy()
     ob[: 2 * ch, 8 * cw + (6 * cw) // 10: 9 * cw] = True         # ... but an obstacle seen there is reported
-    g2 = fe._reduce(d, valid, ob, none, 0.0)
+    g2 = fe._reduce(np.where(ob, np.float32(20.0), d), valid, ob, none, 0.0)   # 20 px: about 0.9 m
     assert np.isfinite(g2.distance[0, 8])
