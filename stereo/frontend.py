@@ -136,9 +136,11 @@ def _camera_value(table: Mapping[str, Any], key: str, default: float, lo: float,
 
 
 def frontend_from_preset(preset: Mapping[str, Any], calibration: Calibration, where: str = "preset",
-                         overrides: Mapping[str, Any] | None = None) -> "FrontEnd":
+                         overrides: Mapping[str, Any] | None = None,
+                         mounting: tuple[float, float] | None = None) -> "FrontEnd":
     """FrontEnd from a whole preset dict: ``[frontend]`` (+ ``overrides``), ``[grid]`` rows/cols,
-    ``[camera]`` height_m/pitch_deg (defaults 12×16, 1.2 m, 10°)."""
+    ``[camera]`` height_m/pitch_deg (defaults 12×16, 1.2 m, 10°). ``mounting`` = (height_m,
+    pitch_deg) replaces the preset's camera, e.g. a synthetic source's own (``source.mounting``)."""
     table = dict(preset.get("frontend", {}) or {})
     table.update(overrides or {})
     params = build(FrontEndParams, table, f"{where} [frontend]")
@@ -150,6 +152,8 @@ def frontend_from_preset(preset: Mapping[str, Any], calibration: Calibration, wh
     cam = preset.get("camera", {}) or {}
     h = _camera_value(cam, "height_m", 1.2, 0.02, 5.0, f"{where} [camera]")
     p = _camera_value(cam, "pitch_deg", 10.0, -45.0, 80.0, f"{where} [camera]")
+    if mounting is not None:
+        h, p = float(mounting[0]), float(mounting[1])
     return FrontEnd(params, calibration, rows, cols, h, p)
 
 

@@ -92,6 +92,7 @@ class Source:
 
     name: str = ""
     calibration: Calibration | None = None
+    mounting: tuple[float, float] | None = None     # (height_m, pitch_deg) when the source knows it
 
     def __iter__(self) -> Iterator[StereoFrame]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -427,6 +428,7 @@ class SyntheticSource(Source):
         self.baseline_m, self.noise_sigma, self.seed, self.sky = baseline_m, noise_sigma, seed, sky
         self.name = f"scene:{scene.name}"
         self.calibration = synthetic_calibration(scene, width, height, baseline_m)
+        self.mounting = (scene.camera.height_m, scene.camera.pitch_deg)
 
     def __len__(self) -> int:
         return max(1, int(math.floor(self.duration_s * self.fps + 1e-9)))

@@ -246,6 +246,9 @@ def test_from_preset_tables_and_errors():
                                "camera": {"height_m": 1.0, "pitch_deg": 5.0, "other": 1}}, r.calibration, "p.toml")
     g = fe.process(StereoFrame(r.left, r.right, 1.5, "x"))
     assert g.shape == (6, 8) and g.t == 1.5
+    fe2 = frontend_from_preset({"camera": {"height_m": 1.0}}, r.calibration, "p.toml", mounting=(0.1, 5.0),
+                               overrides={"matcher": "sad"})
+    assert (fe2.camera_height_m, fe2.camera_pitch_deg, fe2.params.matcher) == (0.1, 5.0, "sad")
     with pytest.raises(ParameterError, match=r"p.toml \[frontend\]: unknown key 'bogus'"):
         frontend_from_preset({"frontend": {"bogus": 1}}, r.calibration, "p.toml")
     with pytest.raises(ParameterError, match="matcher = 'wls'"):

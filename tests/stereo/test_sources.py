@@ -224,6 +224,7 @@ def test_synthetic_source_has_truth_and_calibration():
     f = frames[0]
     assert f.left.shape == (120, 160) and set(f.truth) == {"disparity", "depth", "label"}
     assert src.calibration.image_size == (160, 120)
+    assert src.mounting == (SCENES["mid"].camera.height_m, SCENES["mid"].camera.pitch_deg)
 
 
 @pytest.mark.parametrize("spec, kind", [("pairs:{d}", DirectorySource), ("{d}", DirectorySource),
