@@ -1,0 +1,304 @@
+"""Ground plane in (u, v, D) by RANSAC, constrained by the camera's mounting prior, tracked.
+
+In the rectified matching image a flat ground is a plane in (u, v, D) with D = d + doffs the
+effective disparity: D = a·(u − cx) + b·(v − cy) + c, and (a, b, c) give back the camera's height
+above the plane and its pitch and roll (:func:`stereo.geometry.plane_pose`). Camera roll (a body-
+worn camera rolls) only tilts the plane in u, so no roll-free v-disparity assumption is made.
+
+A frontal wall is also a plane in (u, v, D) (∂D/∂v ≈ 0) and an unconstrained RANSAC takes it for the
+ground; small ground patches between obstacles get outvoted. So every hypothesis must agree with
+the mounting prior (height within ±``height_tolerance``·h, pitch within ±``pitch_tolerance_deg``,
+|roll| ≤ ``max_roll_deg``); among the well-supported hypotheses the lowest surface (largest
+height) wins (a table top or a step up is a plane too); the previous frame's plane and the prior
+plane itself are always candidates, and the previous plane is held for ``hold_frames`` frames when
+nothing is found. Between full searches (every ``search_every`` frames, or sooner when the tracked
+plane explains less than 80 % of what it did at the last search) the previous plane is only
+refined on its inliers: that is what "tracked between frames" costs, ≈ 0.2 ms instead of ≈ 0.8.
+
+A pixel is ground when its 3-D point lies within ``tolerance_m`` (the seed's 15 cm) of the plane:
+a point at depth Z on a ray that meets the plane at depth Z_g is h·(1 − Z/Z_g) = h·(1 − D_g/D)
+above it, so |D − D_g| ≤ (tol/h)·D, widened to ``noise_px`` where the disparity's own noise is
+larger. A pixel where the ground is expected (D_g > 0, within range) but which is more than
+``hole_depth_m`` *below* the plane is a hole (a kerb down, a trench): a negative obstacle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stereo.geometry import MatchGeometry, plane_pose
+
+
+@dataclass(frozen=True)
+class GroundSettings:
+    enabled: bool = True
+    tolerance_m: float = 0.15
+    noise_px: float = 0.4
+    hole_depth_m: float = 0.15
+    height_tolerance: float = 0.35
+    pitch_tolerance_deg: float = 15.0
+    max_roll_deg: float = 30.0
+    iterations: int = 64
+    sample_stride: int = 6
+    tracked_iterations: int = 16
+    min_inlier_fraction: float = 0.03
+    hold_frames: int = 5
+    search_every: int = 5
+    adaptive_noise: bool = False
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class GroundResult:
+    plane: np.ndarray | None        # (a, b, c) or None when no ground is known
+    ground: np.ndarray              # bool (H, W): pixels on the ground (safe)
+    hole: np.ndarray                # bool (H, W): pixels well below the ground (negative obstacle)
+    height_m: float = float("nan")
+    pitch_deg: float = float("nan")
+    roll_deg: float = float("nan")
+    source: str = "none"            # "fit" (full search), "tracked", "held", "none"
+
+
+class GroundTracker:
+    """Fits the ground in each frame, keeping the last plane between frames."""
+
+    def __init__(self, geo: MatchGeometry, settings: GroundSettings, height_m: float, pitch_deg: float) -> None:
+        self.geo = geo
+        self.s = settings
+        self.height_m = float(height_m)
+        self.pitch_deg = float(pitch_deg)
+        self.prior = geo.ground_plane(height_m, pitch_deg)
+        self.rng = np.random.default_rng(settings.seed)
+        h, w = geo.height, geo.width
+        self.up = (np.arange(w, dtype=np.float32) - np.float32(geo.cx))[None, :]
+        self.vp = (np.arange(h, dtype=np.float32) - np.float32(geo.cy))[:, None]
+        st = max(1, settings.sample_stride)
+        self.stride = st
+        vv, uu = np.mgrid[st // 2:h:st, st // 2:w:st]
+        self.sample_rc = (vv.ravel(), uu.ravel())
+        self.previous: np.ndarray | None = None
+        self.missed = 0
+        self._ref_pose = None
+        self.since_search = 0
+        self.search_score = 0.0
+
+    def reset(self) -> None:
+        self.previous = None
+        self.missed = 0
+        self.since_search = 0
+        self.search_score = 0.0
+        self.rng = np.random.default_rng(self.s.seed)
+
+    # --- hypothesis checks ------------------------------------------------------------------------
+    def plausible(self, planes: np.ndarray, pose=None) -> np.ndarray:
+        h, pitch, roll = plane_pose(self.geo, planes) if pose is None else pose
+        s = self.s
+        with np.errstate(invalid="ignore"):
+            return ((np.abs(h - self.height_m) <= s.height_tolerance * self.height_m)
+                    & (np.abs(pitch - self.pitch_deg) <= s.pitch_tolerance_deg)
+                    & (np.abs(roll) <= s.max_roll_deg))
+
+    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray,
+                 with_score: bool = False, h: np.ndarray | None = None):
+        """(K, N) inlier flags of N points for K planes (and the MSAC score per plane: each inlier
+        counts 1 − (residual/tolerance)², so a plane that only grazes other surfaces scores low)."""
+        if h is None:
+            h = plane_pose(self.geo, planes)[0]
+        Dg = planes[:, 0:1] * u[None] + planes[:, 1:2] * v[None] + planes[:, 2:3]
+        tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
+        r = np.abs(D[None] - Dg) / tol
+        inl = (Dg > 0) & (r <= 1.0)
+        if not with_score:
+            return inl
+        return inl, np.where(inl, 1.0 - r * r, 0.0).sum(axis=1)
+
+    def fit(self, D: np.ndarray, valid: np.ndarray, d_far: float = 0.0) -> GroundResult:
+        """Classify pixels of the effective-disparity image ``D`` (match px; NaN/invalid where not
+        ``valid``); ``d_far`` is the effective disparity of the max range (farther = not a hole)."""
+        H, W = D.shape
+        empty = np.zeros((H, W), dtype=bool)
+        if not self.s.enabled:
+            return GroundResult(None, empty, empty.copy())
+        r, c = self.sample_rc
+        ok = valid[r, c] & (D[r, c] > 0)
+        u = self.up[0, c[ok]].astype(np.float64)
+        v = self.vp[r[ok], 0].astype(np.float64)
+        Ds = D[r, c][ok].astype(np.float64)
+        n = Ds.size
+        plane = None
+        source = "none"
+        min_inliers = max(20, int(self.s.min_inlier_fraction * r.size))
+        if n >= 20 and self.previous is not None and self.missed == 0 and self.since_search < self.s.search_every:
+            plane = self._track(u, v, Ds, min_inliers)
+            if plane is not None:
+                source = "tracked"
+                self.since_search += 1
+        if plane is None and n >= 20:
+            self.since_search = 0
+            cands = [self.prior[None]]
+            if self.previous is not None:
+                cands.append(self.previous[None])
+            k = self.s.tracked_iterations if self.previous is not None and self.missed == 0 else self.s.iterations
+            if k > 0:
+                idx = self.rng.integers(0, n, size=(k, 3))
+                A = np.stack([u[idx], v[idx], np.ones((k, 3))], axis=2)
+                det = np.linalg.det(A)
+                good = np.abs(det) > 1e-6
+                if np.any(good):
+                    sol = np.linalg.solve(A[good], Ds[idx][good][..., None])[..., 0]
+                    cands.append(sol)
+            planes = np.concatenate(cands, axis=0)
+            pose = plane_pose(self.geo, planes)
+            keep = self.plausible(planes, pose)
+            planes = planes[keep]
+            pose = tuple(x[keep] for x in pose)
+            if planes.shape[0]:
+                inl, score = self._inliers(planes, u, v, Ds, with_score=True, h=pose[0])
+                score = score * self._pose_weight(planes, pose=pose)
+                counts = inl.sum(axis=1)
+                best = counts.max()
+                if best >= min_inliers:
+                    order = self._ranked(planes, score, pose)
+                    for pick in order[:3]:
+                        plane = self._confirm(planes[pick], inl[pick], u, v, Ds)
+                        if plane is not None:
+                            source = "fit"
+                            self.search_score = float(self._inliers(plane[None], u, v, Ds, with_score=True)[1][0])
+                            break
+        if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
+            plane = self.previous
+            source = "held"
+            self.missed += 1
+        elif plane is not None:
+            self.missed = 0
+        else:
+            self.previous = None
+        if plane is None:
+            return GroundResult(None, empty, empty.copy())
+        self.previous = plane
+        floor = self._noise_floor(plane, D, valid) if self.s.adaptive_noise else None
+        return self.classify(plane, D, valid, d_far, source, floor)
+
+    def _track(self, u: np.ndarray, v: np.ndarray, Ds: np.ndarray, min_inliers: int) -> np.ndarray | None:
+        """The cheap path between full searches: the previous plane, refined once on its inliers,
+        kept while it explains nearly as much as at the last full search (else: search again)."""
+        prev = self.previous
+        inl, score = self._inliers(prev[None], u, v, Ds, with_score=True)
+        if inl[0].sum() < min_inliers or score[0] < 0.8 * self.search_score:
+            return None
+        refit = self._refine(u[inl[0]], v[inl[0]], Ds[inl[0]])
+        if refit is not None and self.plausible(refit[None])[0]:
+            _, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            if rscore[0] * self._pose_weight(refit[None], ref=prev)[0] > score[0]:
+                return refit
+        return prev
+
+    def _confirm(self, plane: np.ndarray, sel: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 Ds: np.ndarray) -> np.ndarray | None:
+        """Least-squares refinement on the hypothesis' inliers. The refit must itself be a plausible
+        ground: the inliers a frontal wall lends to a ground-like plane (a band of rows at constant
+        disparity) refit to a vertical plane and are rejected. Further refits are kept while their
+        MSAC score, weighted by the pose change from the hypothesis, improves (a refit must not
+        slide from the ground onto the base of a wall)."""
+        refit = self._refine(u[sel], v[sel], Ds[sel])
+        if refit is None or not self.plausible(refit[None])[0]:
+            return None
+        _, base = self._inliers(plane[None], u, v, Ds, with_score=True)
+        best, best_score = plane, base[0]
+        for _ in range(2):
+            rin, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            if rscore[0] * self._pose_weight(refit[None], ref=plane)[0] <= best_score:
+                break
+            best, best_score = refit, rscore[0]
+            refit = self._refine(u[rin[0]], v[rin[0]], Ds[rin[0]])
+            if refit is None or not self.plausible(refit[None])[0]:
+                break
+        return best
+
+    def _pose_weight(self, planes: np.ndarray, ref: np.ndarray | None = None, pose=None) -> np.ndarray:
+        """A soft preference for the expected pose (the previous frame's plane when tracking, else
+        the mounting prior): a small ground patch at the foot of a wall fits many tilted planes
+        within 15 cm, and the one that also grazes the wall's base must not win."""
+        if ref is None:
+            ref = self.previous if self.previous is not None else self.prior
+            if self._ref_pose is None or self._ref_pose[0] is not ref:
+                self._ref_pose = (ref, tuple(float(x) for x in plane_pose(self.geo, ref)))
+            h0, p0, r0 = self._ref_pose[1]
+        else:
+            h0, p0, r0 = (float(x) for x in plane_pose(self.geo, ref))
+        h, p, r = plane_pose(self.geo, planes) if pose is None else pose
+        z = ((h - h0) / (0.25 * h0)) ** 2 + ((p - p0) / 6.0) ** 2 + ((r - r0) / 10.0) ** 2
+        return np.exp(-0.5 * np.nan_to_num(z, nan=1e6))
+
+    def _ranked(self, planes: np.ndarray, counts: np.ndarray, pose=None) -> list[int]:
+        """Candidates best first: by score, except that the lowest of the roughly parallel, well
+        supported planes goes first (see :meth:`_lowest`)."""
+        order = [int(i) for i in np.argsort(-counts)]
+        low = self._lowest(planes, counts, pose)
+        return [low] + [i for i in order if i != low]
+
+    def _lowest(self, planes: np.ndarray, counts: np.ndarray, pose=None) -> int:
+        """The best-supported plane, unless a roughly parallel plane (normals within 6°) with at
+        least half its support lies clearly lower (a table top, a raised platform, a step up
+        is a plane too: the ground is the lowest one)."""
+        best = int(np.argmax(counts))
+        h, pitch, roll = plane_pose(self.geo, planes) if pose is None else pose
+        n = np.stack([np.sin(np.radians(roll)) * np.cos(np.radians(pitch)),
+                      np.cos(np.radians(roll)) * np.cos(np.radians(pitch)), np.sin(np.radians(pitch))], axis=-1)
+        parallel = n @ n[best] >= np.cos(np.radians(6.0))
+        lower = parallel & (counts >= 0.5 * counts[best]) & (h > h[best] + 2 * self.s.tolerance_m)
+        if np.any(lower):
+            return int(np.argmax(np.where(lower, h, -np.inf)))
+        return best
+
+    @staticmethod
+    def _refine(u: np.ndarray, v: np.ndarray, D: np.ndarray) -> np.ndarray | None:
+        if D.size < 3:
+            return None
+        A = np.stack([u, v, np.ones_like(u)], axis=1)
+        try:
+            sol, *_ = np.linalg.lstsq(A, D, rcond=None)
+        except np.linalg.LinAlgError:
+            return None
+        return sol
+
+    def _noise_floor(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """Per image row (H, 1): the disparity tolerance the measurement noise itself needs on this
+        ground, 2σ of the residuals of the sampled ground pixels in that row band (σ from the median
+        absolute residual), never below ``noise_px`` and at most 0.75 px. Far away, where 15 cm is
+        less than the matcher's noise, the ground would otherwise turn into a field of obstacles;
+        there an obstacle must stand out of the noise to be seen (it is, as it comes nearer)."""
+        H = D.shape[0]
+        st = self.stride
+        r, c = self.sample_rc
+        ok = valid[r, c]
+        rr, cc = r[ok], c[ok]
+        Dg = plane[0] * self.up[0, cc] + plane[1] * self.vp[rr, 0] + plane[2]
+        res = np.abs(D[rr, cc] - Dg)
+        h = float(plane_pose(self.geo, plane)[0])
+        near = (Dg > 0) & (res <= np.maximum(3 * self.s.tolerance_m / h * Dg, 3 * self.s.noise_px))
+        band = rr[near] // (2 * st)                       # bands of two sampled rows
+        nb = H // (2 * st) + 1
+        cnt = np.bincount(band, minlength=nb)
+        order = np.lexsort((res[near], band))             # residuals sorted within each band
+        start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        med = res[near][order][np.minimum(start + cnt // 2, max(order.size - 1, 0))] if order.size else np.zeros(nb)
+        sigma = np.where(cnt >= 8, 1.4826 * med, 0.0)     # robust: boxes standing on the ground do not count
+        floor = np.clip(2.0 * sigma, self.s.noise_px, max(0.75, self.s.noise_px))
+        return floor[np.arange(H) // (2 * st)].astype(np.float32)[:, None]
+
+    def classify(self, plane: np.ndarray, D: np.ndarray, valid: np.ndarray, d_far: float, source: str,
+                 floor: np.ndarray | float | None = None) -> GroundResult:
+        h, pitch, roll = (float(x) for x in plane_pose(self.geo, plane))
+        a, b, c = (np.float32(x) for x in plane)
+        Dg = a * self.up + (b * self.vp + c)          # (1, W) + (H, 1): one full-size pass
+        with np.errstate(invalid="ignore"):
+            fl = np.float32(self.s.noise_px) if floor is None else floor
+            tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, fl)
+            ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
+            hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
+            hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
+        return GroundResult(plane=np.asarray(plane, dtype=np.float64), ground=ground, hole=hole,
+                            height_m=h, pitch_deg=pitch, roll_deg=roll, source=source)
