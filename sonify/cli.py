@@ -24,6 +24,25 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USER_ERROR)
 
 
+def _add_stereo_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--left", default=None, metavar="IMAGE", help="left image of one stereo pair (with --right)")
+    p.add_argument("--right", default=None, metavar="IMAGE", help="right image of one stereo pair (with --left)")
+    p.add_argument("--calib", default=None, metavar="CALIB.json", help="stereo calibration for stereo inputs")
+
+
+def _input_args(args) -> tuple[str, dict]:
+    """(INPUT, keyword arguments for open_input) from INPUT or --left/--right, and --calib."""
+    if (args.left is None) != (args.right is None):
+        raise SonifyError("--left and --right go together (one stereo pair)")
+    if args.left is not None:
+        if args.input:
+            raise SonifyError(f"give either INPUT ({args.input}) or --left/--right, not both")
+        return args.left, {"right": args.right, "calib": args.calib}
+    if not args.input:
+        raise SonifyError("an INPUT (grid .npz, scene .toml, pairs directory, video) or --left/--right is needed")
+    return args.input, {"calib": args.calib}
+
+
 def _add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="visual-system", help="shipped preset name or a preset .toml file")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -48,14 +67,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", default=".", help="output folder (created if missing; default .)")
     p.add_argument("--preset", default="visual-system", help="preset name or file (default visual-system)")
 
-    p = sub.add_parser("render", help="render an input (grid .npz or scene .toml) to a WAV file")
-    p.add_argument("input", help="a grid file (.npz) or a scene file (.toml)")
+    p = sub.add_parser("render", help="render an input (grids, a scene, stereo pairs or video) to a WAV file")
+    p.add_argument("input", nargs="?", help="a grid file (.npz), a scene (.toml), a directory of stereo pairs, "
+                                            "a recording, a side-by-side video; or use --left/--right")
     p.add_argument("-o", "--out", required=True, help="output WAV path; the JSON sidecar goes beside it")
+    _add_stereo_options(p)
     _add_render_options(p)
     p.add_argument("--remote-script", default=None, metavar="FILE.mid",
                    help="switch presets at the times of this MIDI file's messages (as the remote would)")
     p.add_argument("--remote-map", default=None, metavar="MAP.toml",
                    help="remote mapping file: presets and messages (default: the built-in map)")
+
+    p = sub.add_parser("grid", help="front end only: write the DepthGrid(s) of an input as .npz")
+    p.add_argument("input", nargs="?", help="as for render")
+    p.add_argument("-o", "--out", required=True, help="output grid file (.npz); a sequence when there are frames")
+    p.add_argument("--png", default=None, help="also draw the input, disparity, ground and grid to this PNG")
+    p.add_argument("--preset", default="visual-system", help="preset whose [grid], [camera], [frontend] apply")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene inputs and pair directories")
+    p.add_argument("--duration", type=float, default=None, help="seconds of input to process")
+    _add_stereo_options(p)
+
+    p = sub.add_parser("calibrate", help="stereo calibration from chessboard views -> CALIB.json")
+    p.add_argument("--left", nargs="+", required=True, metavar="IMAGE", help="left views, in order")
+    p.add_argument("--right", nargs="+", required=True, metavar="IMAGE", help="right views, same order")
+    p.add_argument("--pattern", default="9x6", help="inner corners per row x per column (default 9x6)")
+    p.add_argument("--square-mm", type=float, default=25.0, help="chessboard square size in mm (default 25)")
+    p.add_argument("-o", "--out", required=True, help="output calibration JSON")
 
     p = sub.add_parser("live", help="live earphone guidance from a camera or a file source")
     p.add_argument("--source", default=None, metavar="SRC",
@@ -68,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="remote mapping file: presets and messages (default: the built-in map)")
     p.add_argument("--remote-script", default=None, metavar="FILE.mid",
                    help="play remote messages from a MIDI file at its times (from the start)")
+    p.add_argument("--calib", default=None, metavar="CALIB.json", help="stereo calibration for camera/video/pairs sources")
     p.add_argument("--device", default=None, help="output device (index or part of its name; see --list-devices)")
     p.add_argument("--block", type=int, default=256, help="audio block size in samples (default 256)")
     p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
@@ -189,7 +228,8 @@ def cmd_render(args) -> int:
         if Path(args.belt_wav).resolve() == out.resolve():
             raise SonifyError(f"{args.belt_wav}: --belt-wav must differ from the audio output")
     resolved = _resolve(args.preset, args.overrides)
-    timeline = open_input(args.input, resolved, fps=args.fps, duration_s=args.duration)
+    spec, kw = _input_args(args)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
     if args.remote_script or args.remote_map:
         from sonify.pipeline import render_offline_remote
         from sonify.remote import MidiScript, RemoteMap
@@ -205,7 +245,7 @@ def cmd_render(args) -> int:
                                        snapshots=4 if args.png else 0, seed=args.seed)
     else:
         result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
-    _write_outputs(result, resolved, out, args.subtype, args.png, f"{args.input} - preset {resolved.preset.name}",
+    _write_outputs(result, resolved, out, args.subtype, args.png, f"{spec} - preset {resolved.preset.name}",
                    args.belt, args.belt_wav)
     _report(result, out, args.png)
     if args.belt:
@@ -270,6 +310,55 @@ def cmd_demo(args) -> int:
     _report(result, wav, str(png))
     print(f"wrote {belt_csv} and {belt_wav} (belt preset {belt_preset.preset.name}, "
           f"{result.schedule.motors} motors, {len(result.schedule)} changes)")
+    return 0
+
+
+def cmd_grid(args) -> int:
+    from sonify.cues import Cues
+    from sonify.grid import save_grids
+    from sonify.pipeline import open_input
+    from sonify.picture import draw_snapshots, write_png
+
+    out = _check_out(args.out, ".npz", "the output grid file")
+    if args.png:
+        _check_out(args.png, ".png", "--png")
+    resolved = _resolve(args.preset, args.overrides)
+    spec, kw = _input_args(args)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    grids = timeline.frames if timeline.frames is not None else list(timeline.grids())
+    save_grids(out, grids)
+    g = grids[-1]
+    print(f"wrote {out} ({len(grids)} grid{'s' if len(grids) != 1 else ''} of {g.rows}x{g.cols}, "
+          f"fov {g.hfov_deg:.1f}x{g.vfov_deg:.1f} deg; last: {int(g.obstacle.sum())} obstacle, "
+          f"{int(g.free.sum())} free, {int(g.unknown.sum())} unknown, {int(g.mask('hole').sum())} hole cells)")
+    if args.png:
+        if timeline.frontend is not None and timeline.frontend.last is not None:
+            import stereo
+
+            stereo.save_png(timeline.frontend.last, args.png)
+        else:
+            write_png(args.png, draw_snapshots([(g, Cues(g.t))], title=f"{spec}: grid at t = {g.t:.2f} s"))
+        print(f"wrote {args.png}")
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    import re
+
+    import stereo
+
+    m = re.fullmatch(r"(\d+)x(\d+)", args.pattern.strip())
+    if not m:
+        raise SonifyError(f"--pattern {args.pattern!r} is not allowed: must be COLSxROWS of inner corners, e.g. 9x6")
+    if len(args.left) != len(args.right):
+        raise SonifyError(f"--left has {len(args.left)} images but --right has {len(args.right)}: they pair in order")
+    out = _check_out(args.out, ".json", "the calibration file")
+    if not args.square_mm > 0:
+        raise SonifyError(f"--square-mm {args.square_mm} is not allowed: must be > 0")
+    cal = stereo.calibrate(args.left, args.right, pattern=(int(m.group(1)), int(m.group(2))),
+                           square_mm=args.square_mm)
+    cal.save(out)
+    print(f"wrote {out}: {cal.summary()}")
     return 0
 
 
@@ -423,7 +512,7 @@ def cmd_live(args) -> int:
     opts = LiveOptions(source=args.source, preset=args.preset, overrides=args.overrides, midi=args.midi,
                        remote_map=args.remote_map, remote_script=args.remote_script, device=device,
                        block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,
-                       fps=args.fps, timeout_s=args.timeout)
+                       fps=args.fps, timeout_s=args.timeout, calib=args.calib)
 
     def started(session) -> None:
         presets = ", ".join(f"{s.number} {s.name}" for s in session.slots)
@@ -444,7 +533,7 @@ def cmd_live(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": cmd_demo, "render": cmd_render, "live": cmd_live, "presets": cmd_presets, "encoders": cmd_encoders,
+COMMANDS = {"demo": cmd_demo, "render": cmd_render, "grid": cmd_grid, "calibrate": cmd_calibrate, "live": cmd_live, "presets": cmd_presets, "encoders": cmd_encoders,
             "bench": cmd_bench, "stimuli": cmd_stimuli, "trials": cmd_trials}
 
 

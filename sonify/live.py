@@ -20,9 +20,9 @@ Threads and what each may do:
 
 Sources: ``scene:FILE`` (a scene gridded at the source's own times, paced by the wall clock, with
 the current preset's [grid]), ``recording:FILE`` (a grid ``.npz``: a sequence plays at its own
-timestamps, a single grid repeats at ``--fps``), and ``camera:``/``video:``/``pairs:`` from the
-stereo front end (``stereo.sources.open_live(kind, target, grid_params=..., fps=...)`` returning
-such an iterator with a ``close()``), which fail with one line when it is not there.
+timestamps, a single grid repeats at ``--fps``), and the stereo sources ``camera:N``/``camera:L,R``,
+``video:FILE`` (side by side), ``pairs:DIR`` and ``recording:DIR`` (saved stereo frames), which run
+the starting preset's stereo front end (:class:`sonify.pipeline.StereoLiveSource`, ``--calib``).
 """
 
 from __future__ import annotations
@@ -203,20 +203,18 @@ def parse_source(spec: str) -> tuple[str, str]:
 
 
 def open_source(spec: str, grid_params: Callable[[], Any], fps: float = DEFAULT_FPS,
-                duration_s: float | None = None):
-    """The frame source named by a ``--source`` spec (see the module docstring)."""
+                duration_s: float | None = None, *, preset: str = "visual-system", overrides: Any = (),
+                calib: str | None = None):
+    """The frame source named by a ``--source`` spec (see the module docstring). Stereo sources
+    (``camera:``, ``video:``, ``pairs:``, ``recording:DIR``) run the front end of ``preset``."""
     kind, target = parse_source(spec)
     if kind == "scene":
         return SceneSource(target, grid_params, fps, duration_s)
-    if kind == "recording":
+    if kind == "recording" and not Path(target).is_dir():
         return RecordingSource(target, fps, duration_s)
-    try:
-        from stereo import sources  # the stereo front end (issue 3), wired in by the lead
-        opener = sources.open_live
-    except (ImportError, AttributeError):
-        raise DeviceError(f"--source {spec}: {kind} sources need the stereo front end (stereo.sources.open_live), "
-                          "which this build does not have; use scene:FILE or recording:FILE") from None
-    return opener(kind, target, grid_params=grid_params, fps=fps)
+    from sonify.pipeline import StereoLiveSource
+
+    return StereoLiveSource(spec, preset, list(overrides), calib, fps, duration_s)
 
 
 # --- the live session ----------------------------------------------------------------------------------
@@ -234,6 +232,7 @@ class LiveOptions:
     duration_s: float | None = None
     record: str | None = None
     stats: str | None = None
+    calib: str | None = None
     fps: float = DEFAULT_FPS
     timeout_s: float = DEFAULT_TIMEOUT_S
     latency: Any = "low"
@@ -274,7 +273,8 @@ class LiveSession:
             list_midi_inputs()  # no MIDI backend at all: say so now, before any sound
         # the source first (its errors need no audio device), gridded with the current preset
         self.source = source if source is not None else open_source(
-            o.source, lambda: self.conductor.grid_params(), o.fps, o.duration_s)
+            o.source, lambda: self.conductor.grid_params(), o.fps, o.duration_s, preset=o.preset,
+            overrides=o.overrides, calib=o.calib)
         try:
             self._setup(o, port, on_start)
         except BaseException:

@@ -62,8 +62,9 @@ def resolve(preset: Preset) -> Resolved:
     camera = build(Camera, preset.section("camera"), f"{where} [camera]")
     audio = build(AudioParams, preset.section("audio"), f"{where} [audio]")
     belt = build(BeltParams, preset.section("belt"), f"{where} [belt]")
-    if preset.section("frontend"):
-        raise ParameterError(f"{where} [frontend]: this build of sonify has no stereo front end yet")
+    from stereo import FrontEndParams  # checked now, so `presets check` catches a bad [frontend]
+
+    build(FrontEndParams, preset.section("frontend"), f"{where} [frontend]")
     return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt)
 
 
@@ -79,6 +80,8 @@ class Timeline:
     identity: dict[str, Any] = field(default_factory=dict)
     scene: Scene | None = None
     fps: float = DEFAULT_FPS
+    frontend: Any = None  # the stereo front end that made the grids, if any (for pictures)
+    frames: list[DepthGrid] | None = None  # the input's own grids, before a single one is held
 
 
 def _frame_times(duration_s: float, fps: float) -> np.ndarray:
@@ -107,6 +110,12 @@ def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: flo
 def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Timeline:
     grids = load_grids(path)
     identity = {"kind": "grid", "path": str(path), "sha256": sha256_file(path), "frames": len(grids)}
+    return grids_timeline(grids, identity, fps, duration_s)
+
+
+def grids_timeline(grids: list[DepthGrid], identity: dict[str, Any], fps: float,
+                   duration_s: float | None) -> Timeline:
+    """One grid: held and re-timed at ``fps`` (default 2 s). A sequence: at its own times."""
     if len(grids) == 1:
         one = grids[0]
         duration = DEFAULT_GRID_DURATION_S if duration_s is None else duration_s
@@ -115,33 +124,160 @@ def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Time
             for t in _frame_times(duration, fps):
                 yield one.at_time(float(t))
 
-        return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps)
+        return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps, frames=grids)
     times = np.array([g.t for g in grids])
     step = float(np.median(np.diff(times)))
     duration = float(times[-1] - times[0] + step) if duration_s is None else duration_s
     return Timeline(grids=lambda: iter(grids), t0=float(times[0]), duration_s=duration, identity=identity,
-                    fps=1.0 / step)
+                    fps=1.0 / step, frames=grids)
 
 
-def open_input(spec: str, resolved: Resolved, fps: float = DEFAULT_FPS,
-               duration_s: float | None = None) -> Timeline:
-    """An INPUT of ``sonify render``: a grid file (.npz) or a scene file (.toml)."""
+# --- stereo inputs ----------------------------------------------------------------------------------
+
+STEREO_VIDEO = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm")
+
+
+def stereo_frontend(resolved: Resolved, calibration: Any, mounting: tuple[float, float] | None = None):
+    """The preset's stereo front end ([frontend], [grid] rows/cols, [camera] mounting prior)."""
+    import stereo
+
+    tables = {"frontend": resolved.preset.section("frontend"), "grid": to_table(resolved.grid),
+              "camera": to_table(resolved.camera)}
+    return stereo.frontend_from_preset(tables, calibration, where=resolved.preset.origin, mounting=mounting)
+
+
+def _calibration_for(source: Any, calib: str | None, spec: str):
+    import stereo
+
+    if calib is not None:
+        return stereo.load_calibration(calib)
+    if getattr(source, "calibration", None) is not None:
+        return source.calibration
+    raise InputError(f"{spec}: a stereo input needs --calib CALIB.json (focal length and baseline)")
+
+
+def _files_sha256(paths: list[Path]) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(sha256_file(p).encode())
+    return h.hexdigest()
+
+
+def open_stereo(spec: str, resolved: Resolved, fps: float, *, right: str | None = None,
+                calib: str | None = None):
+    """(source, front end, identity) for a stereo INPUT: a pair (``right`` given), a directory of
+    pairs, a recording directory, a side-by-side video, or a ``camera:``/``video:``/``pairs:``/
+    ``recording:`` spec."""
+    import stereo
+
+    source = stereo.open_source(spec, fps=fps, right=right)
+    try:
+        cal = _calibration_for(source, calib, spec)
+        fe = stereo_frontend(resolved, cal, mounting=getattr(source, "mounting", None))
+    except BaseException:
+        source.close()
+        raise
+    path = Path(spec.partition(":")[2] if ":" in spec and not Path(spec).exists() else spec)
+    files = [path] + ([Path(right)] if right else [])
+    if path.is_dir():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+    identity = {"kind": "stereo", "source": source.name or spec, "path": str(path),
+                "sha256": _files_sha256(files) if all(f.is_file() for f in files) else None,
+                "calibration": calib}
+    return source, fe, identity
+
+
+class StereoLiveSource:
+    """A live stereo source for ``sonify live``: (capture time on ``time.perf_counter``, DepthGrid)
+    pairs. Cameras run as fast as frames arrive; files (video, pairs, recordings) are paced at
+    their own timestamps. The front end is the starting preset's ([frontend], [grid], [camera])."""
+
+    def __init__(self, spec: str, preset: str, overrides: list[str], calib: str | None, fps: float,
+                 duration_s: float | None = None) -> None:
+        import threading
+
+        from sonify.presets import load_preset
+
+        resolved = resolve(load_preset(preset).with_overrides(overrides))
+        self.source, self.frontend, self.identity = open_stereo(spec, resolved, fps, calib=calib)
+        self.live = spec.startswith("camera:")
+        if self.live:
+            self.source.open()  # a missing camera is reported before the audio starts
+        self.duration_s = duration_s
+        self._stop = threading.Event()
+
+    def close(self) -> None:
+        self._stop.set()
+        self.source.close()
+
+    def __iter__(self) -> Iterator[tuple[float, DepthGrid]]:
+        import time
+
+        start = time.perf_counter()
+        first = None
+        for frame in self.source:
+            if self._stop.is_set():
+                return
+            first = frame.t if first is None else first
+            due = frame.t - first
+            if self.duration_s is not None and due >= self.duration_s:
+                return
+            if self.live:
+                captured = time.perf_counter()
+            else:  # a file: wait for the frame's time, as a camera would deliver it
+                captured = start + due
+                wait = captured - time.perf_counter()
+                if wait > 0 and self._stop.wait(wait):
+                    return
+            yield captured, self.frontend.process(frame)
+
+
+def stereo_timeline(spec: str, resolved: Resolved, fps: float, duration_s: float | None, *,
+                    right: str | None = None, calib: str | None = None) -> Timeline:
+    """Run the front end over every frame of a stereo input; the grids then play at their times."""
+    source, fe, identity = open_stereo(spec, resolved, fps, right=right, calib=calib)
+    grids: list[DepthGrid] = []
+    with source:
+        for frame in source:
+            if duration_s is not None and grids and frame.t - grids[0].t >= duration_s:
+                break
+            grids.append(fe.process(frame))
+    if not grids:
+        raise InputError(f"{spec}: the stereo input has no frames")
+    identity["frames"] = len(grids)
+    timeline = grids_timeline(grids, identity, fps, duration_s)
+    timeline.frontend = fe
+    return timeline
+
+
+def open_input(spec: str, resolved: Resolved, fps: float = DEFAULT_FPS, duration_s: float | None = None,
+               *, right: str | None = None, calib: str | None = None) -> Timeline:
+    """An INPUT of ``sonify render``/``grid``: a grid file (.npz), a scene file (.toml), or a stereo
+    input (a left image with ``right``, a directory of pairs or a recording, a side-by-side
+    video, or a prefixed ``pairs:``/``video:``/``recording:`` spec) with ``calib``."""
     if not (math.isfinite(fps) and 0 < fps <= 1000):
         raise ParameterError(f"--fps {fps} is not allowed: must be > 0 and <= 1000")
     if duration_s is not None and not (math.isfinite(duration_s) and 0 < duration_s <= 24 * 3600):
         raise ParameterError(f"--duration {duration_s} is not allowed: must be > 0 s and <= 24 h")
     path = Path(spec)
+    kind = spec.partition(":")[0]
+    if right is not None or (not path.exists() and kind in ("pairs", "video", "recording", "camera")):
+        return stereo_timeline(spec, resolved, fps, duration_s, right=right, calib=calib)
     if not path.exists():
         raise InputError(f"{spec}: no such input file")
     suffix = path.suffix.lower()
+    if path.is_dir() or suffix in STEREO_VIDEO:
+        return stereo_timeline(spec, resolved, fps, duration_s, calib=calib)
     if suffix == ".npz":
         return grid_file_timeline(path, fps, duration_s)
     if suffix == ".toml":
         scene = Scene.load(path)
         identity = {"kind": "scene", "path": str(path), "sha256": sha256_file(path)}
         return scene_timeline(scene, resolved, fps, duration_s, identity)
-    raise InputError(f"{spec}: unknown input kind {suffix or '(no extension)'}; "
-                     "allowed: a grid file (.npz) or a scene file (.toml)")
+    raise InputError(f"{spec}: unknown input kind {suffix or '(no extension)'}; allowed: a grid file (.npz), "
+                     "a scene file (.toml), a directory of stereo pairs, a side-by-side video, or --left/--right")
 
 
 # --- running ----------------------------------------------------------------------------------------
@@ -184,7 +320,7 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0
 
     rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
     schedule = belt.finish(end_t=timeline.duration_s)
-    sidecar = make_sidecar(resolved, timeline, rendered, seed=seed)
+    sidecar = make_sidecar(resolved, timeline, rendered, seed=seed, calibration=timeline_calibration(timeline))
     return OfflineResult(rendered=rendered, schedule=schedule, snapshots=kept, sidecar=sidecar)
 
 
@@ -250,6 +386,12 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
     # A scripted render's belt is not rendered yet: the schedule is empty (the CLI refuses --belt).
     return OfflineResult(rendered=rendered, schedule=BeltRenderer(resolved.belt).finish(), snapshots=kept,
                          sidecar=sidecar)
+
+
+def timeline_calibration(timeline: Timeline) -> dict[str, Any] | None:
+    """The stereo calibration behind a timeline's grids, for the sidecar (None for grids/scenes)."""
+    fe = timeline.frontend
+    return None if fe is None else fe.calibration.to_dict()
 
 
 def offline_block(sample_rate: int, fps: float) -> int:

@@ -274,7 +274,10 @@ class CameraSource(Source):
         self.max_frames = max_frames
         self.caps: list = []
 
-    def _open(self) -> None:
+    def open(self) -> None:
+        """Open the devices now (a DeviceError before anything else starts); idempotent."""
+        if self.caps:
+            return
         for dev in self.devices:
             cap = cv2.VideoCapture(dev)
             if not cap.isOpened():
@@ -301,7 +304,7 @@ class CameraSource(Source):
         return frames
 
     def __iter__(self) -> Iterator[StereoFrame]:
-        self._open()
+        self.open()
         t0 = time.monotonic()
         i = 0
         try:

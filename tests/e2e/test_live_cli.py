@@ -161,17 +161,47 @@ def test_live_user_errors_are_one_line(run_cli, args, message):
     assert code == 2 and len(err.strip().splitlines()) == 1 and message in err, err
 
 
-@pytest.mark.parametrize("kind", ["camera:0", "video:walk.mp4", "pairs:frames"])
-def test_stereo_sources_fail_in_one_line_without_the_front_end(run_cli, kind):
-    try:
-        from stereo.sources import open_live  # noqa: F401
-        pytest.skip("the stereo front end is installed: these sources are wired")
-    except ImportError:
-        pass
-    code, _, err = run_cli("live", "--source", kind, "--duration", "1")
-    if "install libportaudio2" in err:
-        pytest.skip("no PortAudio library")
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "stereo front end" in err
+@pytest.mark.parametrize("source, message", [
+    ("camera:7", "camera"), ("video:walk.mp4", "walk.mp4"), ("pairs:no-such-dir", "no-such-dir")])
+def test_stereo_sources_that_cannot_open_fail_in_one_line(run_cli, source, message):
+    code, _, err = run_cli("live", "--source", source, "--duration", "1",
+                           "--calib", "samples/stereo/street_calib.json")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and message in err and "Traceback" not in err, err
+
+
+def test_pairs_source_without_calibration_is_refused(run_cli, tmp_path):
+    frames = stereo_pairs(tmp_path / "frames", 2)
+    code, _, err = run_cli("live", "--source", f"pairs:{frames}", "--duration", "1")
+    assert code == 2 and "--calib" in err
+
+
+def stereo_pairs(folder, n):
+    """n copies of the shipped synthetic street pair as a directory of pairs (stems 000, 001, ...)."""
+    import shutil
+
+    folder.mkdir()
+    for i in range(n):
+        for side in ("left", "right"):
+            shutil.copy(f"samples/stereo/street_{side}.png", folder / f"{i:03d}_{side}.png")
+    return folder
+
+
+def test_live_stereo_pairs_run_the_front_end_and_sound_like_the_offline_render(tmp_path, run_cli, jack_server):
+    frames = stereo_pairs(tmp_path / "frames", 6)
+    code, _, err = run_cli("live", "--source", f"pairs:{frames}", "--calib", "samples/stereo/street_calib.json",
+                           "--device", "JACK", "--fps", "4", "--record", tmp_path / "live.wav")
+    assert code == 0, err
+    assert run_cli("render", frames, "--calib", "samples/stereo/street_calib.json", "--fps", "4",
+                   "-o", tmp_path / "off.wav")[0] == 0
+    a, sr = sf.read(str(tmp_path / "live.wav"), dtype="float64")
+    b, _ = sf.read(str(tmp_path / "off.wav"), dtype="float64")
+    seg_a, seg_b = a[int(0.3 * sr):int(1.2 * sr)], b[int(0.3 * sr):int(1.2 * sr)]
+    spec_a = np.abs(np.fft.rfft(seg_a.sum(axis=1)))
+    spec_b = np.abs(np.fft.rfft(seg_b.sum(axis=1)))
+    strongest = np.argsort(spec_b)[-5:]  # the offline render's five strongest bins sound live too
+    assert np.all(spec_a[strongest] > 0.5 * spec_b[strongest])
+    side = json.loads((tmp_path / "live.json").read_text())
+    assert side["input"]["kind"] == "stereo"
 
 
 def test_list_midi_is_one_line_either_way(run_cli):
