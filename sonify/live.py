@@ -37,7 +37,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
-from sonify.errors import DeviceError, InputError, ParameterError, SonifyError
+from sonify.errors import DeviceError, InputError, ParameterError
 from sonify.grid import DepthGrid, load_grids
 from sonify.session import DEFAULT_TIMEOUT_S, Conductor, Mixer, build_slots, percentiles, session_presets
 

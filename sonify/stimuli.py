@@ -117,22 +117,9 @@ def _resolve(trial: Trial, extra: Sequence[str]):
     return _RESOLVED_CACHE[key]
 
 
-def stereo_supported() -> bool:
-    """Whether sonify.pipeline.open_input takes a stereo pair: ``open_input(left, resolved, fps=,
-    duration_s=, right=, calib=)`` (the contract the stereo front end is asked to implement)."""
-    import inspect
-
-    from sonify import pipeline
-
-    return "right" in inspect.signature(pipeline.open_input).parameters
-
-
 def prepare(trial: Trial, opts: Options) -> Prepared:
     """Resolve the preset, fix the level, check the stimulus fits the view and the ceiling."""
     where = trial.where()
-    if trial.kind == "stereo" and not stereo_supported():
-        raise InputError(f"{where}: stereo pairs are not supported by this build yet (the stereo front end, "
-                         "issue 3, will route left/right/calib through sonify.pipeline.open_input)")
     base = _resolve(trial, [])
     cal = opts.calibration
     if trial.level_spl is not None:

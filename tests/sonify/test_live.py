@@ -66,7 +66,7 @@ def test_scripted_program_change_switches_on_time_with_its_earcon(tmp_path, jack
     write_midi_script(script, [(t_switch, mido.Message("program_change", program=1))])
     rmap = tmp_path / "map.toml"
     rmap.write_text('[remote]\npresets = ["visual-system", "quiet"]\n')
-    st = session(tmp_path, duration_s=3.0, remote_script=str(script), remote_map=str(rmap)).run()
+    session(tmp_path, duration_s=3.0, remote_script=str(script), remote_map=str(rmap)).run()
     x, sr, side, stats = read(tmp_path)
     assert stats["preset"] == {"start": "visual-system", "end": "quiet", "switches": 1}
     frame = 1 / 30

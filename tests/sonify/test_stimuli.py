@@ -329,19 +329,6 @@ def test_moving_object_approaches_and_gets_louder(tmp_path):
     assert rms_db(x[quarter:2 * quarter]) < rms_db(x[2 * quarter:3 * quarter]) < rms_db(x[3 * quarter:-2000])
 
 
-def test_stereo_rows_fail_clearly_until_the_front_end_exists(tmp_path):
-    for n in ("l.png", "r.png"):
-        (tmp_path / n).write_bytes(b"x")
-    from sonify.stimuli import stereo_supported
-
-    trials = table(tmp_path, "trial_id,preset,left,right\ns,visual-system,l.png,r.png\n")
-    if stereo_supported():
-        pytest.skip("the stereo front end is here")
-    with pytest.raises(InputError, match=r"row 1 \(trial s\): stereo pairs are not supported by this build yet"):
-        run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
-    assert not (tmp_path / "o").exists()
-
-
 def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
     """Varde belt (seed table 3 and 4): the free side's motors at the duty of the obstacle's
     distance band, none for a free centre, all at 100 % plus the no-free-path alert when blocked."""
