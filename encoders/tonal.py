@@ -10,7 +10,9 @@ nearer), falling linearly in dB to ``level_far_db`` at ``max_distance_m``; silen
 amplitude is then weighted by the cell's confidence. Unknown cells are silent but counted: when
 the unknown fraction reaches ``no_depth_fraction`` a ``no_depth`` event is raised (on entering
 that condition and every ``no_depth_repeat_s`` while it lasts), so an all-unknown view is never
-silence alone.
+silence alone. Cells the front end flags as a hole (``masks["hole"]``: ground expected but far
+deeper) sound like obstacles at the hole's distance and also raise a ``hole`` event (a falling
+earcon, placed at the hole's azimuth).
 """
 
 from __future__ import annotations
@@ -55,6 +57,8 @@ class TonalParams:
     timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"))
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction that raises a no_depth event")
     no_depth_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the no_depth event while it lasts")
+    hole_alert: bool = param(True, doc="a 'hole' event when the grid flags a negative obstacle (kerb down, pit)")
+    hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while it lasts")
 
     def validate(self) -> None:
         if self.octave_high < self.octave_low:
@@ -150,6 +154,18 @@ class TonalEncoder(Encoder):
         else:
             state.pop("no_depth_t", None)
         state["unknown_cells"] = int(np.count_nonzero(grid.unknown))
+        hole = grid.mask("hole")
+        if p.hole_alert and hole.any():
+            last = state.get("hole_t")
+            if last is None or grid.t - last >= p.hole_repeat_s - 1e-9:
+                r, c = np.nonzero(hole)
+                near = float(np.nanmin(grid.distance[hole])) if np.isfinite(grid.distance[hole]).any() else None
+                az = float(np.mean(grid.azimuths_deg()[c]))
+                events.append(Event("hole", grid.t, {"cells": int(hole.sum()), "distance_m": near,
+                                                     "azimuth_deg": round(az, 1)}))
+                state["hole_t"] = grid.t
+        else:
+            state.pop("hole_t", None)
         return Cues(grid.t, VoiceArrays.from_layout(layout, on, amp[on]), None, events)
 
 

@@ -238,7 +238,7 @@ class AudioEngine:
         if len(bank) and bank.layout is not None and p.pan_law != "itd_ild":
             keys, gains = self._pool_layout(bank)
             columns = [self._columns(k) for k in keys]
-            return Prepared(keys, gains, columns, [self._earcon_wave(ev) for ev in cues.events])
+            return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events])
         qs, ls, rs = [], [], []
         if len(bank):
             per_partial = p.pan_law == "itd_ild"

@@ -100,3 +100,19 @@ def test_bad_parameters_are_one_clear_line(table, message):
     with pytest.raises(ParameterError, match=message) as e:
         build(TonalParams, table, "x.toml [encoder]")
     assert str(e.value).startswith("x.toml [encoder]") and "\n" not in str(e.value)
+
+
+def test_a_flagged_hole_raises_a_hole_event_at_its_side():
+    enc = TonalEncoder()
+    state = enc.new_state()
+    d = np.full((15, 16), np.inf, np.float32)
+    d[13, 12:14] = 2.5
+    hole = np.zeros((15, 16), bool)
+    hole[13, 12:14] = True
+    names = []
+    for t in (0.0, 0.5, 2.0):
+        cues = enc.encode(DepthGrid(d, np.ones((15, 16)), 60, 45, t=t, masks={"hole": hole}), state)
+        names += [(e.name, e.t, e.data["azimuth_deg"] > 0) for e in cues.events]
+        assert len(cues.voices) == 2  # the hole also sounds, as an obstacle at its distance
+    assert names == [("hole", 0.0, True), ("hole", 2.0, True)]
+    assert not enc.encode(grid_with({}), state).events

@@ -176,3 +176,21 @@ def test_itd_ild_law_delays_the_far_ear():
     lag = lags[np.argmax(np.r_[cc[:window], cc[-window:]])] / up / SR
     assert lag == pytest.approx(woodworth_itd_s(40.0), abs=20e-6)
     assert rms_db(right) > rms_db(left)
+
+
+def test_layout_voices_and_an_event_in_one_frame():
+    from sonify.cues import VoiceArrays, VoiceLayout
+
+    layout = VoiceLayout([("cell", 0, c) for c in range(4)], [1500.0] * 4, [-30.0, -10.0, 10.0, 30.0])
+    e = AudioEngine(AudioParams(), block=1024)
+    e.set_cues(Cues(0, VoiceArrays.from_layout(layout, [0, 3], [1.0, 0.5]), events=[Event("hole", 0.0)]))
+    x = np.concatenate([e.render(1024).copy() for _ in range(24)])[:, 0]
+    assert e.active_oscillators == 1  # four cells, one pitch
+    assert dominant_freq(x[12000:], SR) == pytest.approx(1500.0, rel=0.01)
+
+    def band_db(seg, lo, hi):
+        spec = np.abs(np.fft.rfft(seg * np.hanning(len(seg))))
+        f = np.fft.rfftfreq(len(seg), 1 / SR)
+        return 20 * np.log10(spec[(f > lo) & (f < hi)].max() + 1e-12)
+    # the hole earcon (a fall from 440 to 220 Hz over 0.2 s) sounds at the start, not later
+    assert band_db(x[:9600], 200, 460) > band_db(x[12000:21600], 200, 460) + 30
