@@ -110,6 +110,9 @@ def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
     from sonify.bench_stimuli import bench_stimuli
 
     results["stimuli"] = bench_stimuli()
+    from stereo.bench import bench_frontend
+
+    results["frontend"] = _flatten(bench_frontend(frames=10))
     if live:
         from sonify.bench_live import bench_live
 

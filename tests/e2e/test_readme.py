@@ -49,8 +49,10 @@ def readme_examples():
                 current = text.rstrip("\\").strip()
             else:
                 commands.append(text)
-    # `sonify live` needs an audio device, a camera or a MIDI port: tests/sonify/test_live.py runs it
-    return [c for c in commands if "GRID.npz" not in c and " bench" not in c and not c.startswith("sonify live")]
+    # `sonify live` needs an audio device, a camera or a MIDI port (tests/sonify/test_live.py runs it);
+    # `sonify calibrate` needs chessboard photos (tests/e2e/test_stereo_cli.py renders some)
+    skip = ("sonify live", "sonify calibrate")
+    return [c for c in commands if "GRID.npz" not in c and " bench" not in c and not c.startswith(skip)]
 
 
 def test_readme_examples_run(tmp_path):
