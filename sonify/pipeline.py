@@ -300,13 +300,12 @@ class OfflineResult:
     sidecar: dict[str, Any]
 
 
-def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,
-                   seed: int | None = None) -> OfflineResult:
-    """Render the timeline to audio; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures."""
-    engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
+def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int = 0
+                ) -> tuple[Rendered, BeltSchedule, list[tuple[DepthGrid, Cues]]]:
+    """The timeline's cues through ``engine`` (as it stands: fresh, or pre-rolled by a caller) and
+    the belt renderer: (audio, belt schedule, ``snapshots`` evenly spaced (grid, cues) pairs)."""
     kept: list[tuple[DepthGrid, Cues]] = []
     wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
-
     belt = BeltRenderer(resolved.belt)
     end = timeline.t0 + timeline.duration_s
 
@@ -319,7 +318,14 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0
             yield c
 
     rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
-    schedule = belt.finish(end_t=timeline.duration_s)
+    return rendered, belt.finish(end_t=timeline.duration_s), kept
+
+
+def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,
+                   seed: int | None = None) -> OfflineResult:
+    """Render the timeline to audio; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures."""
+    engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
+    rendered, schedule, kept = render_with(engine, timeline, resolved, snapshots)
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed, calibration=timeline_calibration(timeline))
     return OfflineResult(rendered=rendered, schedule=schedule, snapshots=kept, sidecar=sidecar)
 

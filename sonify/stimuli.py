@@ -293,9 +293,7 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
     """Pre-rolled engine, the cue stream, the offline renderer and the belt renderer (as in
     sonify.pipeline.render_offline). Returns (rendered, belt schedule, kept snapshots)."""
     from sonify.cues import Cues
-    from sonify.haptics import BeltRenderer
-    from sonify.offline import render_timeline
-    from sonify.pipeline import encode, offline_block
+    from sonify.pipeline import offline_block, render_with
     from sonify.synth import AudioEngine
 
     r = prep.resolved
@@ -312,21 +310,7 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
             engine.render(n, out=scratch[:n])
             left -= n
     engine.limited_blocks = 0
-    wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
-    kept = []
-    belt = BeltRenderer(r.belt)
-    end = timeline.t0 + timeline.duration_s
-
-    def cues() -> Iterator:
-        for grid, c in encode(timeline, r):
-            if len(kept) < len(wanted) and grid.t >= wanted[len(kept)] - 1e-9:
-                kept.append((grid, c))
-            if c.t < end:
-                belt.feed(c.t - timeline.t0, c.haptic)  # belt times, like audio, start at 0
-            yield c
-
-    rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
-    return rendered, belt.finish(end_t=timeline.duration_s), kept
+    return render_with(engine, timeline, r, snapshots)
 
 
 def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
