@@ -14,8 +14,9 @@ Threads and what each may do:
   latest handoff, copy it into the engine, render, watch the sensor timeout; then tee the block
   into a preallocated ring for ``--record`` and note the callback's load. No allocation of sample
   buffers, no lock, no logging, no I/O.
-- **recorder** (``sonify-record``): drains the ring into memory; the WAV and its sidecar are
-  written (atomically, :func:`sonify.wav.write_wav`) when the session ends.
+- **recorder** (``sonify-record``): drains the ring to disk as it fills (a
+  :class:`sonify.wav.WavStream` under a temporary name: an hour-long walk keeps nothing in
+  memory); the WAV and its sidecar are published together when the session ends.
 - **remote** (``sonify-midi``/``sonify-midi-script``): feeds MIDI messages to the RemoteControl.
 
 Sources: ``scene:FILE`` (a scene gridded at the source's own times, paced by the wall clock, with
@@ -311,7 +312,7 @@ class LiveSession:
         self._ring_w = 0
         self._ring_r = 0
         self._record = o.record is not None
-        self._chunks: list[np.ndarray] = []
+        self._writer = None  # a WavStream while recording: blocks go to disk as they come
         self.record_overflow = 0
         self._out_delay = 0.0
         # the other threads
@@ -402,12 +403,12 @@ class LiveSession:
             r = self._ring_r
             if w - r > size:
                 self.record_overflow += w - r - size
-                self._chunks.append(np.zeros((w - r - size, 2), np.float32))
+                self._writer.write(np.zeros((w - r - size, 2), np.float32))
                 r = w - size
             while r < w:
                 i = r % size
                 m = min(w - r, size - i)
-                self._chunks.append(self._ring[i:i + m].copy())
+                self._writer.write(self._ring[i:i + m])
                 r += m
             self._ring_r = r
             if stopping:
@@ -443,6 +444,18 @@ class LiveSession:
         self._out_delay = float(stream.latency)
         info = sd.query_devices(stream.device)
         self.device_name = f"{info['name']} [{sd.query_hostapis(info['hostapi'])['name']}]"
+        if self._record:
+            from sonify.wav import WavStream
+
+            self._writer = WavStream(self.opts.record, self.sr)
+        try:
+            return self._run(stream)
+        except BaseException:
+            if self._writer is not None:  # no half-written recording is left behind
+                self._writer.abort()
+            raise
+
+    def _run(self, stream) -> dict[str, Any]:
         for target, name in ((self._source_loop, "sonify-source"), (self._pipeline_loop, "sonify-pipeline")) + (
                 ((self._record_loop, "sonify-record"),) if self._record else ()):
             th = threading.Thread(target=target, name=name, daemon=True)
@@ -540,23 +553,28 @@ class LiveSession:
         from sonify.files import write_json
         from sonify.offline import Rendered
         from sonify.pipeline import Timeline, make_sidecar
-        from sonify.wav import write_wav
-
         if self._record:
-            audio = np.concatenate(self._chunks) if self._chunks else np.zeros((0, 2), np.float32)
+            writer = self._writer
+            audio = np.zeros((0, 2), np.float32)  # the samples are on disk already
             resolved = next(s.resolved for s in self.slots[self.start:] + self.slots if s.resolved is not None) \
                 if any(s.resolved is not None for s in self.slots) else None
             rendered = Rendered(audio=audio, sample_rate=self.sr, events=self.mixer.events(),
                                 frames=self.mixer.frames, limited_blocks=sum(s.engine.limited_blocks for s in self.slots))
-            timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=len(audio) / self.sr,
+            timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=writer.frames / self.sr,
                                 identity=getattr(self.source, "identity", {"kind": "given"}))
             sidecar = make_sidecar(resolved, timeline, rendered, seed=None) if resolved is not None else {}
             sidecar["live"] = {"source": self.opts.source, "presets": [{"index": s.number, "name": s.name} for s in self.slots],
                                "remote_map": self.rmap.origin if self.rmap is not None else None,
                                "remote_script": self.opts.remote_script, "midi": self.opts.midi, "stats": stats}
-            write_wav(self.opts.record, audio, self.sr, sidecar=sidecar)
+            if sidecar:
+                sidecar.update(channels=2, peak_dbfs=_db_or_none(writer.peak_dbfs()), rms_dbfs=_db_or_none(writer.rms_dbfs()))
+            writer.finish(sidecar)
         if self.opts.stats is not None:
             write_json(self.opts.stats, stats)
+
+
+def _db_or_none(x: float) -> float | None:
+    return round(x, 3) if math.isfinite(x) else None
 
 
 def _sigterm_as_interrupt() -> Callable[[], None]:

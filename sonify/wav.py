@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -56,6 +57,70 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
         if sidecar is not None:
             temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
                                 encoding="utf-8")
+
+
+class WavStream:
+    """A WAV written block by block (a long live recording keeps nothing in memory) under a
+    temporary name; :meth:`finish` publishes it and its sidecar, :meth:`abort` removes it.
+    Peak and RMS are tracked as blocks arrive, for the sidecar."""
+
+    def __init__(self, path: str | os.PathLike, sample_rate: int, channels: int = 2, subtype: str = "FLOAT") -> None:
+        import tempfile
+
+        from sonify.errors import InputError
+
+        if subtype not in SUBTYPES:
+            raise ParameterError(f"WAV subtype {subtype!r} is not allowed: must be one of {', '.join(SUBTYPES)}")
+        self.path = Path(path)
+        if not self.path.parent.is_dir():
+            raise InputError(f"{self.path}: output folder {self.path.parent} does not exist")
+        fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(name)
+        self.sample_rate, self.channels = int(sample_rate), int(channels)
+        self._f = sf.SoundFile(name, "w", self.sample_rate, self.channels, subtype=subtype,
+                               format="WAVEX" if channels > 2 else "WAV")
+        _no_peak_chunk(self._f)
+        self.frames = 0
+        self._peak = 0.0
+        self._sumsq = 0.0
+
+    def write(self, block: np.ndarray) -> None:
+        block = np.asarray(block, dtype=np.float32).reshape(-1, self.channels)
+        if len(block):
+            self._f.write(block)
+            self.frames += len(block)
+            self._peak = max(self._peak, float(np.max(np.abs(block))))
+            self._sumsq += float(np.sum(np.square(block, dtype=np.float64)))
+
+    def peak_dbfs(self) -> float:
+        return 20 * np.log10(self._peak) if self._peak > 0 else float("-inf")
+
+    def rms_dbfs(self) -> float:
+        n = self.frames * self.channels
+        return 10 * np.log10(self._sumsq / n) if n and self._sumsq > 0 else float("-inf")
+
+    def finish(self, sidecar: dict[str, Any] | None = None) -> None:
+        """Close, then rename the WAV (and write its sidecar) into place."""
+        from sonify.files import _umask
+
+        self._f.close()
+        os.chmod(self._tmp, 0o666 & ~_umask())
+        try:
+            if sidecar is None:
+                os.replace(self._tmp, self.path)
+                return
+            with atomic_paths(sidecar_path(self.path)) as (jtmp,):
+                jtmp.write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
+                                encoding="utf-8")
+                os.replace(self._tmp, self.path)  # the sidecar follows as the block closes
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+    def abort(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+        self._tmp.unlink(missing_ok=True)
 
 
 #: libsndfile's SFC_SET_ADD_PEAK_CHUNK (sndfile.h); python-soundfile does not name it.
