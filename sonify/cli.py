@@ -236,9 +236,6 @@ def cmd_render(args) -> int:
 
         if not args.remote_script:
             raise SonifyError("--remote-map needs --remote-script FILE.mid (the presses to render)")
-        if args.belt or args.belt_wav:
-            raise SonifyError("--belt/--belt-wav cannot be combined with --remote-script yet (the scripted "
-                              "render switches audio presets only)")
         script = MidiScript(args.remote_script)
         rmap = RemoteMap.load(args.remote_map) if args.remote_map else RemoteMap.default()
         result = render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,

@@ -370,6 +370,7 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
                                           min_height_m=g.min_height_m)
     else:
         frames = timeline.grids
+    belt = BeltRenderer(resolved.belt)
     for grid in frames():
         t = grid.t - timeline.t0
         first = max(0, int(round(t * sr)))
@@ -378,6 +379,7 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
         advance(first)
         script.feed_until(t, control)
         conductor.step((t, grid), force=True)
+        belt.feed(t, conductor.haptic)  # the belt follows the preset of the moment, like the audio
         slot = slots[state.index]
         if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
             kept.append((grid, Cues(t, ()) if slot.resolved is None else
@@ -389,8 +391,7 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
     sidecar["remote"] = {"script": str(script.path), "sha256": sha256_file(script.path), "map": rmap.origin,
                          "presets": [{"index": s.number, "name": s.name} for s in slots],
                          "messages": dict(control.counts), "switches": conductor.counts["switches"]}
-    # A scripted render's belt is not rendered yet: the schedule is empty (the CLI refuses --belt).
-    return OfflineResult(rendered=rendered, schedule=BeltRenderer(resolved.belt).finish(), snapshots=kept,
+    return OfflineResult(rendered=rendered, schedule=belt.finish(end_t=timeline.duration_s), snapshots=kept,
                          sidecar=sidecar)
 
 

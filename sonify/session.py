@@ -340,6 +340,7 @@ class Conductor:
         self.counts = {"frames": 0, "replaced": 0, "errors": 0, "switches": 0}
         self._last: Handoff | None = None
         self._last_error_log = -math.inf
+        self.haptic = None  # the HapticFrame of the last frame encoded (None: no belt, or belt off)
 
     def grid_params(self):
         """The [grid] of the current preset (the quiet preset: the first real one's)."""
@@ -380,12 +381,14 @@ class Conductor:
         if frame is not None:
             capture_t, grid = frame
             self.counts["frames"] += 1
+            self.haptic = None  # the belt's frame: off while quiet, muted or failing
             try:
                 if slot.quiet:
                     prepared = slot.empty
                 else:
                     cues = slot.resolved.encoder.encode(grid, slot.state)
                     events = cues.events
+                    self.haptic = None if self.state.muted else cues.haptic
                     if self.state.muted:  # voices off; alerts still sound
                         cues = Cues(cues.t, (), None, cues.events)
                     prepared = slot.engine.prepare(cues)

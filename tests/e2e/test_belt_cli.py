@@ -63,3 +63,21 @@ def test_demo_writes_belt_files(tmp_path, run_cli):
     sched = BeltSchedule.read_csv(tmp_path / "demo.belt.csv")
     wav, _ = sf.read(str(tmp_path / "demo.belt.wav"))
     assert sched.motors == 4 and wav.shape[1] == 4
+
+
+def test_a_scripted_switch_to_a_belt_preset_starts_the_belt_at_the_scripted_time(tmp_path, run_cli):
+    import mido
+
+    from sonify.remote import write_midi_script
+
+    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "varde-belt"]\n')
+    write_midi_script(tmp_path / "s.mid", [(0.5, mido.Message("program_change", program=1))])
+    code, _, err = run_cli("render", "samples/scenes/belt/all-blocked.toml", "-o", tmp_path / "a.wav",
+                           "--remote-script", tmp_path / "s.mid", "--remote-map", tmp_path / "map.toml",
+                           "--belt", tmp_path / "b.csv")
+    assert code == 0, err
+    sched = BeltSchedule.read_csv(tmp_path / "b.csv")
+    assert list(sched.duty_at(0.3)) == [0, 0, 0, 0]  # the tonal preset drives no motors
+    assert list(sched.duty_at(0.8)) == [1, 1, 1, 1]  # all blocked under the belt preset
+    first_on = min(t for t, m, d in sched.rows() if d > 0)
+    assert 0.5 <= first_on <= 0.5 + 2 / 15
