@@ -141,8 +141,13 @@ def stereo_frontend(resolved: Resolved, calibration: Any, mounting: tuple[float,
     """The preset's stereo front end ([frontend], [grid] rows/cols, [camera] mounting prior)."""
     import stereo
 
-    tables = {"frontend": resolved.preset.section("frontend"), "grid": to_table(resolved.grid),
-              "camera": to_table(resolved.camera)}
+    frontend = resolved.preset.section("frontend")
+    # [grid] min_height_m (LeChal's 15 cm) means the same for stereo as for scenes: anything lower
+    # above the ground plane is ground.
+    tolerance = frontend.get("ground_tolerance_m", stereo.FrontEndParams().ground_tolerance_m)
+    if isinstance(tolerance, (int, float)) and resolved.grid.min_height_m > tolerance:
+        frontend["ground_tolerance_m"] = resolved.grid.min_height_m
+    tables = {"frontend": frontend, "grid": to_table(resolved.grid), "camera": to_table(resolved.camera)}
     return stereo.frontend_from_preset(tables, calibration, where=resolved.preset.origin, mounting=mounting)
 
 

@@ -105,3 +105,15 @@ def test_a_stereo_trial_renders(tmp_path, run_cli):
     assert code == 0, err
     x, _ = sf.read(str(tmp_path / "out" / "s1.wav"))
     assert np.abs(x).max() > 0.01
+
+
+def test_grid_min_height_raises_the_stereo_ground_tolerance():
+    from sonify.pipeline import resolve, stereo_frontend
+    from sonify.presets import load_preset
+    from stereo import load_calibration
+
+    cal = load_calibration(f"{S}/street_calib.json")
+    low = stereo_frontend(resolve(load_preset("visual-system")), cal)
+    high = stereo_frontend(resolve(load_preset("visual-system").with_overrides(["grid.min_height_m=0.4"])), cal)
+    assert low.params.ground_tolerance_m == pytest.approx(0.15)
+    assert high.params.ground_tolerance_m == pytest.approx(0.4)
