@@ -42,6 +42,9 @@ from sonify.params import param
 #: Samples over which the limiter holds its gain (see AudioEngine._limit).
 LIMIT_CHUNK = 32
 _CHUNKS = tuple(2 ** i for i in range(LIMIT_CHUNK.bit_length()))
+#: The clip ufunc itself: np.clip's Python wrapper costs more than the clip of a block.
+_clip = getattr(getattr(np, "_core", None), "umath", None)
+_clip = getattr(_clip, "clip", np.clip)
 SAMPLE_RATES = (16000, 22050, 32000, 44100, 48000, 96000)
 
 #: Partials of each timbre: (harmonic number, amplitude), normalised to the power of a sine.
@@ -191,15 +194,18 @@ class AudioEngine:
                                 for c in _CHUNKS}
         self._lim_gain = 1.0  # limiter gain after the last sample
         self._hold = np.zeros(self.block + 2, dtype=np.float32)
-        self._gain = np.zeros(self.block, dtype=np.float32)
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
-        self._chunk_ramp = {c: (np.arange(1, c + 1, dtype=np.float32) / c)[None, :] for c in _CHUNKS}
+        self._chunk_ramp = {c: np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2).reshape(1, c, 2)
+                            for c in _CHUNKS}
+        self._lim_tmp = np.zeros(self.block, dtype=np.float32)
+        self._lim_step = np.zeros(self.block, dtype=np.float32)
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
         self._w = np.zeros((2 * kmax, 4), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
         self._out = np.zeros((self.block, 2), dtype=np.float32)
         self._env = np.zeros(self.block, dtype=np.float32)
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
+        self._mag_flat = self._mag.reshape(-1)
         self._absbuf = np.zeros(kmax)
         self._delta = np.zeros((kmax, 2), dtype=np.complex128)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
@@ -578,16 +584,27 @@ class AudioEngine:
         r(i)·B^(j-i)), r(i) the gain that puts chunk i's peak exactly at the ceiling (<= 1) and
         B > 1 the per-chunk release factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector
         operations per block. A final clip makes the ceiling exact."""
+        ceiling = self._ceiling
         mag = np.abs(out, out=self._mag[:n])
-        if self._lim_gain >= 1.0 and float(mag.max()) <= self._ceiling:
+        if self._lim_gain >= 1.0 and float(mag.max()) <= ceiling:
             return  # nothing to do: the common case for a single voice
         self.limited_blocks += 1
         c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
         nc = n // c
-        env = np.max(mag.reshape(nc, 2 * c), axis=1, out=self._env[:nc])
-        np.maximum(env, 1e-30, out=env)
-        np.divide(self._ceiling, env, out=env)
-        np.minimum(env, 1.0, out=env)
+        # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
+        # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
+        # Exact, and several times faster than a reduction over rows of 2c samples.
+        mx = np.maximum
+        src, dst = self._mag_flat, self._lim_tmp
+        size = 2 * n
+        while size > nc:
+            half = size >> 1
+            mx(src[0:size:2], src[1:size:2], out=dst[:half])
+            src, dst = dst, src
+            size = half
+        env = src[:nc]
+        mx(env, ceiling, out=env)  # r = min(ceiling / peak, 1) in two operations
+        np.divide(ceiling, env, out=env)
         up, down = self._release_tables[c]
         env *= down[:nc]
         env[0] = min(env[0], self._lim_gain * up[1])
@@ -602,16 +619,14 @@ class AudioEngine:
         np.minimum(env[:-1], env[1:], out=h[1:nc])
         h[nc] = env[-1]
         self._lim_gain = float(env[-1])
-        g = self._gain[: nc * c].reshape(nc, c)
-        np.subtract(h[1:], h[:-1], out=env)
-        np.multiply(env[:, None], self._chunk_ramp[c], out=g)
-        g += h[:-1, None]
-        g2 = self._gain2[:n]  # the gain for both channels side by side: one contiguous multiply
-        flat = g.reshape(-1)
-        g2[:, 0] = flat
-        g2[:, 1] = flat
-        out *= g2
-        np.clip(out, -self._ceiling, self._ceiling, out=out)
+        d = self._lim_step[:nc]
+        np.subtract(h[1:], h[:-1], out=d)
+        # The gain for both channels side by side, (chunk, sample, channel): one contiguous multiply.
+        g = self._gain2[:n].reshape(nc, c, 2)
+        np.multiply(d[:, None, None], self._chunk_ramp[c], out=g)
+        g += h[:-1, None, None]
+        out *= self._gain2[:n]
+        _clip(out, -ceiling, ceiling, out=out)
 
     @property
     def active_oscillators(self) -> int:
