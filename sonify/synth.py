@@ -180,8 +180,12 @@ class AudioEngine:
         self._advance = np.ones(kmax, dtype=np.complex128)  # exp(iω·block) per oscillator
         # Per-channel gains at the start of the next block and their targets. Complex: a binaural
         # delay is a per-frequency phase (sonify.binaural); the other pan laws keep them real.
-        self._cur = np.zeros((kmax, 2), dtype=np.complex128)
-        self._tgt = np.zeros((kmax, 2), dtype=np.complex128)
+        # They live side by side with the ramp's slope in one (kmax, 6) array, [cur | slope | tgt],
+        # so one multiply by the phasors gives every weight a block needs (see _synth).
+        self._gst = np.zeros((kmax, 6), dtype=np.complex128)
+        self._cur = self._gst[:, 0:2]
+        self._delta = self._gst[:, 2:4]
+        self._tgt = self._gst[:, 4:6]
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
         self._k = 0
         self._ramp_left = 0
@@ -200,16 +204,15 @@ class AudioEngine:
         self._lim_tmp = np.zeros(self.block, dtype=np.float32)
         self._lim_step = np.zeros(self.block, dtype=np.float32)
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
-        self._w = np.zeros((2 * kmax, 4), dtype=np.float32)
+        self._w = np.zeros((2 * kmax, 6), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
         self._out = np.zeros((self.block, 2), dtype=np.float32)
         self._env = np.zeros(self.block, dtype=np.float32)
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
         self._mag_flat = self._mag.reshape(-1)
         self._absbuf = np.zeros(kmax)
-        self._delta = np.zeros((kmax, 2), dtype=np.complex128)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
-        self._pg = np.zeros((kmax, 2), dtype=np.complex128)
+        self._pg = np.zeros((kmax, 6), dtype=np.complex128)
         self._cols = np.zeros(kmax, dtype=np.intp)
         self._live = np.zeros(kmax, dtype=bool)
         self._live2 = np.zeros(kmax, dtype=bool)
@@ -520,11 +523,12 @@ class AudioEngine:
         self._limit(n, out)
         return out
 
-    def _weights(self, k: int, gains: np.ndarray, col: int) -> None:
-        """Rows 2j, 2j+1 of W[:, col:col+2] = Im, Re of phasor_j · gain_j (per channel), so that
-        E[:, :2k] @ W = Σ_j Im(gain_j · phasor_j · exp(iω_j n)) = Σ_j |gain_j|·sin(ω_j n + φ_j + arg gain_j)."""
-        pg = np.multiply(self._phase[:k, None], gains, out=self._pg[:k])
-        w = self._w[: 2 * k, col:col + 2]
+    def _weights(self, k: int) -> None:
+        """Rows 2j, 2j+1 of W = Im, Re of phasor_j · [cur | slope | tgt]_j (per channel), so that
+        E[:, :2k] @ W[:, 0:2] = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) = Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j),
+        and likewise columns 2:4 (the ramp's slope, against F) and 4:6 (the target)."""
+        pg = np.multiply(self._phase[:k, None], self._gst[:k], out=self._pg[:k])
+        w = self._w[: 2 * k]
         np.copyto(w[0::2], pg.imag, casting="unsafe")
         np.copyto(w[1::2], pg.real, casting="unsafe")
 
@@ -532,35 +536,35 @@ class AudioEngine:
         w = self._w[: 2 * k]
         cur = self._cur[:k]
         r = self._ramp_left
+        e = self._e
         if r > 0:  # gains glide from cur by `slope` per sample: g(i) = cur + slope·(i + 1), i < r
             m = min(n, r)
-            slope = np.subtract(self._tgt[:k], cur, out=self._delta[:k])
+            tgt = self._tgt[:k]
+            slope = np.subtract(tgt, cur, out=self._delta[:k])
             slope *= 1.0 / r
-            self._weights(k, cur, 0)
-            self._weights(k, slope, 2)
-            np.matmul(self._e[:m, : 2 * k], w[:, :2], out=out[:m])
+            self._weights(k)
+            np.matmul(e[:m, : 2 * k], w[:, 0:2], out=out[:m])
             y = self._y[:m, :2]
-            np.matmul(self._f[:m, : 2 * k], w[:, 2:], out=y)
+            np.matmul(self._f[:m, : 2 * k], w[:, 2:4], out=y)
             out[:m] += y
             if m == r:
-                cur[:] = self._tgt[:k]
+                cur[:] = tgt
                 self._ramp_left = 0
                 if m < n:  # the rest of the block holds the target
-                    self._weights(k, cur, 0)
-                    np.matmul(self._e[m:n, : 2 * k], w[:, :2], out=out[m:n])
+                    np.matmul(e[m:n, : 2 * k], w[:, 4:6], out=out[m:n])
             else:
                 cur += np.multiply(slope, n, out=self._step[:k])
                 self._ramp_left = r - n
         else:
-            self._weights(k, cur, 0)
-            np.matmul(self._e[:n, : 2 * k], w[:, :2], out=out)
+            self._weights(k)
+            np.matmul(e[:n, : 2 * k], w[:, 0:2], out=out)
         ph = self._phase[:k]
         if n == self.block:
             ph *= self._advance[:k]
         else:  # a partial block (offline frame ends): the advance is row n of E
             row = self._row[:k]
-            row.real = self._e[n, 0: 2 * k:2]
-            row.imag = self._e[n, 1: 2 * k:2]
+            row.real = e[n, 0: 2 * k:2]
+            row.imag = e[n, 1: 2 * k:2]
             ph *= row
         np.divide(ph, np.abs(ph, out=self._absbuf[:k]), out=ph)
 
