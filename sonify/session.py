@@ -405,7 +405,7 @@ class Conductor:
                 prepared, capture_t, has_frame = last.prepared, last.capture_t, last.frame
             elif last.prepared is not None and last.prepared.waves:  # a newer frame: keep the earcons
                 prepared = Prepared(prepared.keys, prepared.gains, prepared.columns,
-                                    last.prepared.waves + prepared.waves)
+                                    last.prepared.waves + prepared.waves, prepared.all_sound)
             events = tuple(last.events) + tuple(events)
         self.seq += 1
         h = Handoff(self.seq, self.state.index, prepared, capture_t, has_frame, self.state.volume_gain,

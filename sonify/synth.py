@@ -145,12 +145,15 @@ def earcon_waveform(event: Event, sr: int) -> np.ndarray:
 @dataclass(frozen=True)
 class Prepared:
     """New Cues made ready for :meth:`AudioEngine.apply`: per distinct pitch (quantised to 1 mHz)
-    its key, complex (left, right) target gain and exponential-table columns; earcon waveforms."""
+    its key, complex (left, right) target gain and exponential-table columns; earcon waveforms.
+    ``all_sound``: every pitch has a non-zero gain (then, once applied, no oscillator is silent and
+    the next :meth:`AudioEngine.apply` need not look for ones to free)."""
 
     keys: list
     gains: np.ndarray
     columns: list
     waves: list
+    all_sound: bool = False
 
 
 class AudioEngine:
@@ -187,6 +190,10 @@ class AudioEngine:
         self._delta = self._gst[:, 2:4]
         self._tgt = self._gst[:, 4:6]
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
+        self._ids_version = 0            # bumped whenever _ids changes
+        # apply's memo: the keys it last mapped to oscillators cols[:m], under _ids_version
+        self._applied = (None, -1, 0)
+        self._all_live = False           # every oscillator got a non-zero target at the last apply
         self._k = 0
         self._ramp_left = 0
         self._ramp_len = max(1, int(round(p.ramp_ms * 1e-3 * self.sr)))
@@ -247,7 +254,7 @@ class AudioEngine:
         if len(bank) and bank.layout is not None and p.pan_law != "itd_ild":
             keys, gains = self._pool_layout(bank)
             columns = [self._columns(k) for k in keys]
-            return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events])
+            return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events], all_sound=True)
         qs, ls, rs = [], [], []
         if len(bank):
             per_partial = p.pan_law == "itd_ild"
@@ -287,7 +294,7 @@ class AudioEngine:
         key_list = keys.tolist()
         columns = [self._columns(k) for k in key_list]
         waves = [self.earcon(ev) for ev in cues.events]
-        return Prepared(key_list, gains, columns, waves)
+        return Prepared(key_list, gains, columns, waves, all_sound=bool(np.all(np.any(gains != 0, axis=1))))
 
     def _pool_layout(self, bank) -> tuple[list, np.ndarray]:
         """Voices drawn from a fixed layout (one per cell): the pan gains and every cell's partial
@@ -349,28 +356,42 @@ class AudioEngine:
     def apply(self, prepared: "Prepared", ramp_samples: int | None = None) -> None:
         """Make ``prepared`` the new targets (gliding over ``ramp_ms``, or ``ramp_samples``) and
         start its earcons. Copies into preallocated arrays only: safe in an audio callback."""
-        self._drop_silent()
-        self._tgt[: self._k] = 0.0
+        if not self._all_live:
+            self._drop_silent()
+        tgt = self._tgt
+        tgt[: self._k] = 0.0
+        keys = prepared.keys
+        last_keys, version, m = self._applied
+        if version != self._ids_version or keys != last_keys:  # else cols[:m] still maps keys
+            m = self._map_keys(prepared)
+        if m:
+            tgt[self._cols[:m]] = prepared.gains[:m]
+        self._all_live = prepared.all_sound and m == self._k
+        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
+        for wave in prepared.waves:
+            self._earcons.append([wave, 0])
+
+    def _map_keys(self, prepared: "Prepared") -> int:
+        """The oscillators of ``prepared``'s pitches in cols[:m] (new ones started); returns m.
+        Beyond capacity a pitch is dropped rather than stalling the audio: the known pitches get
+        their targets here and 0 is returned (and nothing is memoised)."""
         ids, cols, m = self._ids, self._cols, 0
         for i, key in enumerate(prepared.keys):
             col = ids.get(key)
             if col is None:
                 col = self._new_oscillator(key, prepared.columns[i])
-                if col < 0:  # beyond capacity a pitch is dropped rather than stalling the audio
+                if col < 0:
                     self._tgt[cols[:m]] = prepared.gains[:m]
                     for j in range(i + 1, len(prepared.keys)):
                         col = ids.get(prepared.keys[j])
                         if col is not None:
                             self._tgt[col] = prepared.gains[j]
-                    m = 0
-                    break
+                    self._applied = (None, -1, 0)
+                    return 0
             cols[m] = col
             m += 1
-        if m:
-            self._tgt[cols[:m]] = prepared.gains[:m]
-        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
-        for wave in prepared.waves:
-            self._earcons.append([wave, 0])
+        self._applied = (prepared.keys, self._ids_version, m)
+        return m
 
     def reset(self) -> None:
         """Silence at once: no oscillators, no earcons, the limiter and output gain at rest
@@ -379,6 +400,8 @@ class AudioEngine:
         self._tgt[: self._k] = 0.0
         self._k = 0
         self._ids.clear()
+        self._ids_version += 1
+        self._all_live = False
         self._ramp_left = 0
         self._earcons.clear()
         self._lim_gain = 1.0
@@ -400,6 +423,7 @@ class AudioEngine:
         self._cur[col] = 0.0
         self._tgt[col] = 0.0
         self._ids[key] = col
+        self._ids_version += 1
         return col
 
     def _drop_silent(self) -> None:
@@ -416,6 +440,7 @@ class AudioEngine:
         if np.count_nonzero(live) == k:
             return
         ids = self._ids
+        self._ids_version += 1
         hole, last = 0, k - 1
         while True:
             while last >= 0 and not live[last]:  # dead ones at the end just leave
