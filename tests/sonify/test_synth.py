@@ -194,3 +194,40 @@ def test_layout_voices_and_an_event_in_one_frame():
         return 20 * np.log10(spec[(f > lo) & (f < hi)].max() + 1e-12)
     # the hole earcon (a fall from 440 to 220 Hz over 0.2 s) sounds at the start, not later
     assert band_db(x[:9600], 200, 460) > band_db(x[12000:21600], 200, 460) + 30
+
+
+class _NoShortcuts(AudioEngine):
+    """The engine with apply's memo and silent-oscillator shortcut defeated: the reference path."""
+
+    def apply(self, prepared, ramp_samples=None):
+        self._applied = (None, -1, 0)
+        self._all_live = False
+        super().apply(prepared, ramp_samples)
+
+
+def test_apply_shortcuts_render_the_same_samples():
+    # Repeated key sets (the memo), a pitch leaving and coming back (drop and re-add), zero gains
+    # (a pitch that stays silent), a reset and a capacity overflow: bit for bit the reference path.
+    def frame(i, freqs, gains=None):
+        gains = gains or [0.5] * len(freqs)
+        return Cues(i, [Voice(j, f, g, -40 + 10 * j) for j, (f, g) in enumerate(zip(freqs, gains))])
+
+    a, b, c = [220.0, 330.0, 440.0], [220.0, 440.0], [220.0, 330.0, 440.0, 550.0]
+    frames = [frame(0, a), frame(1, a), frame(2, b), frame(3, b), frame(4, a), frame(5, a, [0.5, 0.0, 0.3]),
+              frame(6, a, [0.5, 0.0, 0.3]), frame(7, c), frame(8, c), "reset", frame(9, c), frame(10, c),
+              frame(11, [100.0 + 7 * j for j in range(20)]), frame(12, [100.0 + 7 * j for j in range(20)]),
+              frame(13, a), frame(14, a)]
+    outs = []
+    for cls in (AudioEngine, _NoShortcuts):
+        e = cls(AudioParams(max_oscillators=16), block=500)
+        chunks = []
+        for f in frames:
+            if f == "reset":
+                e.reset()
+                continue
+            e.set_cues(f)
+            for _ in range(3):
+                chunks.append(e.render(500).copy())
+        outs.append(np.concatenate(chunks))
+    assert np.abs(outs[0]).max() > 0.01
+    assert np.array_equal(outs[0], outs[1])
