@@ -303,23 +303,28 @@ class AudioEngine:
         entry = self._layouts.get(id(bank.layout))
         if entry is None or entry[0] is not bank.layout:
             entry = self._layout_entry(bank.layout)
-        _, keys, gl, gr, partials = entry
+        _, keys, glr, partials = entry
         idx = bank.index
-        amp = bank.gain * self._ref
-        left, right = amp * gl[idx], amp * gr[idx]
+        # (left, right) weight of every sounding cell; the pitch of partial p of cell i, channel c,
+        # is bin 2·key + c, so one bincount pools both channels (each bin sums in cell order, as
+        # two per-channel bincounts would).
+        w = glr[idx]
+        w *= (bank.gain * self._ref)[:, None]
         n = len(keys)
-        pooled = np.zeros((n, 2), dtype=np.complex128)
-        for cell_key, ok, a in partials:
-            sel = cell_key[idx]
+        pooled = None
+        for cell_bin, ok, a in partials:
+            sel = cell_bin[idx]
+            wa = w if a == 1.0 else w * a
             if ok is not None:
                 keep = ok[idx]
-                sel, wl, wr = sel[keep], (left * a)[keep], (right * a)[keep]
-            else:
-                wl, wr = left * a, right * a
-            pooled[:, 0] += np.bincount(sel, weights=wl, minlength=n)
-            pooled[:, 1] += np.bincount(sel, weights=wr, minlength=n)
+                sel, wa = sel[keep], wa[keep]
+            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n)
+            pooled = pooled_p if pooled is None else pooled + pooled_p
+        pooled = pooled.reshape(n, 2)
         on = np.flatnonzero(pooled.any(axis=1))
-        return keys[on].tolist(), pooled[on]
+        if len(on) == n:
+            return keys.tolist(), pooled.astype(np.complex128)
+        return keys[on].tolist(), pooled[on].astype(np.complex128)
 
     def _layout_entry(self, layout) -> tuple:
         if len(self._layouts) >= 8:
@@ -332,8 +337,9 @@ class AudioEngine:
             per_partial.append((np.rint(f * 1000.0).astype(np.int64), None if ok.all() else ok, a))
         keys, inv = np.unique(np.concatenate([q for q, _, _ in per_partial]), return_inverse=True)
         n_cells = len(layout.freq_hz)
-        partials = [(inv[i * n_cells:(i + 1) * n_cells], ok, a) for i, (_, ok, a) in enumerate(per_partial)]
-        entry = (layout, keys, gl, gr, partials)
+        bins = 2 * inv.reshape(len(per_partial), n_cells, 1) + np.arange(2)  # (partial, cell, channel)
+        partials = [(bins[i], ok, a) for i, (_, ok, a) in enumerate(per_partial)]
+        entry = (layout, keys, np.stack([gl, gr], axis=1), partials)
         self._layouts[id(layout)] = entry
         return entry
 

@@ -231,3 +231,23 @@ def test_apply_shortcuts_render_the_same_samples():
         outs.append(np.concatenate(chunks))
     assert np.abs(outs[0]).max() > 0.01
     assert np.array_equal(outs[0], outs[1])
+
+
+@pytest.mark.parametrize("timbre", TIMBRES)
+def test_layout_pooling_matches_the_general_path(timbre):
+    # A layout's cached pooling (one bincount for both channels) gives the pitches and gains of
+    # the general path; partials above 0.45·sr are dropped in both (the 9 kHz cells' upper ones).
+    from sonify.cues import VoiceArrays, VoiceLayout
+
+    rng = np.random.default_rng(3)
+    freqs = np.repeat([110.0, 220.0, 330.0, 9000.0, 2000.0], 6)
+    az = np.tile(np.linspace(-60, 60, 6), 5)
+    layout = VoiceLayout(list(range(len(freqs))), freqs, az, timbre=timbre)
+    e = AudioEngine(AudioParams(), block=512)
+    for _ in range(3):
+        index = np.sort(rng.choice(len(freqs), size=17, replace=False))
+        gain = rng.uniform(0.05, 1.0, size=len(index))
+        fast = e.prepare(Cues(0, VoiceArrays.from_layout(layout, index, gain)))
+        plain = e.prepare(Cues(0, VoiceArrays(list(index), freqs[index], gain, az[index], timbre=timbre)))
+        assert fast.keys == plain.keys and fast.all_sound
+        np.testing.assert_allclose(fast.gains, plain.gains, rtol=1e-12, atol=1e-15)
