@@ -308,22 +308,23 @@ class AudioEngine:
         # (left, right) weight of every sounding cell; the pitch of partial p of cell i, channel c,
         # is bin 2·key + c, so one bincount pools both channels (each bin sums in cell order, as
         # two per-channel bincounts would).
-        w = glr[idx]
+        w = glr.take(idx, axis=0)  # take: several times faster than fancy indexing here
         w *= (bank.gain * self._ref)[:, None]
         n = len(keys)
         pooled = None
         for cell_bin, ok, a in partials:
-            sel = cell_bin[idx]
+            sel = cell_bin.take(idx, axis=0)
             wa = w if a == 1.0 else w * a
             if ok is not None:
-                keep = ok[idx]
+                keep = ok.take(idx)
                 sel, wa = sel[keep], wa[keep]
             pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n)
             pooled = pooled_p if pooled is None else pooled + pooled_p
         pooled = pooled.reshape(n, 2)
-        on = np.flatnonzero(pooled.any(axis=1))
-        if len(on) == n:
+        both = pooled.view(np.complex128).reshape(n)  # left + i·right: non-zero iff either is
+        if np.count_nonzero(both) == n:
             return keys.tolist(), pooled.astype(np.complex128)
+        on = np.flatnonzero(both)
         return keys[on].tolist(), pooled[on].astype(np.complex128)
 
     def _layout_entry(self, layout) -> tuple:
