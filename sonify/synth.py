@@ -204,12 +204,12 @@ class AudioEngine:
         self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
                                 for c in _CHUNKS}
         self._lim_gain = 1.0  # limiter gain after the last sample
-        self._hold = np.zeros(self.block + 2, dtype=np.float32)
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
-        self._chunk_ramp = {c: np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2).reshape(1, c, 2)
-                            for c in _CHUNKS}
+        # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see _limit
+        self._chunk_ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
+                                         np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
         self._lim_tmp = np.zeros(self.block, dtype=np.float32)
-        self._lim_step = np.zeros(self.block, dtype=np.float32)
+        self._lim_steps = np.zeros((self.block + 1, 2), dtype=np.float32)
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
         self._w = np.zeros((2 * kmax, 6), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
@@ -650,18 +650,19 @@ class AudioEngine:
         # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
         # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
         # gain never steps; only a drop at the very first chunk of a block can reach the clip.
-        h = self._hold[: nc + 1]
+        # Row j of `steps` is [h(j) - h(j-1), h(j-1)] (h(-1) = the carried gain), so the gains of
+        # the block, for both channels side by side, are one small product steps @ [ramp; 1]:
+        # gain(j, i) = (h(j) - h(j-1))·(i + 1)/c + h(j-1), i < c (far cheaper than broadcasting).
+        steps = self._lim_steps[: nc + 1]
+        h = steps[:, 1]
         h[0] = self._lim_gain
         np.minimum(env[:-1], env[1:], out=h[1:nc])
         h[nc] = env[-1]
         self._lim_gain = float(env[-1])
-        d = self._lim_step[:nc]
-        np.subtract(h[1:], h[:-1], out=d)
-        # The gain for both channels side by side, (chunk, sample, channel): one contiguous multiply.
-        g = self._gain2[:n].reshape(nc, c, 2)
-        np.multiply(d[:, None, None], self._chunk_ramp[c], out=g)
-        g += h[:-1, None, None]
-        out *= self._gain2[:n]
+        np.subtract(h[1:], h[:-1], out=steps[:nc, 0])
+        g = self._gain2[:n]
+        np.matmul(steps[:nc], self._chunk_ramp[c], out=g.reshape(nc, 2 * c))
+        out *= g
         _clip(out, -ceiling, ceiling, out=out)
 
     @property
