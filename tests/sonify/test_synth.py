@@ -251,3 +251,43 @@ def test_layout_pooling_matches_the_general_path(timbre):
         plain = e.prepare(Cues(0, VoiceArrays(list(index), freqs[index], gain, az[index], timbre=timbre)))
         assert fast.keys == plain.keys and fast.all_sound
         np.testing.assert_allclose(fast.gains, plain.gains, rtol=1e-12, atol=1e-15)
+
+
+def _reference_limit(engine, gain, x):
+    """The limiter written plainly (per-chunk peaks by reduction, broadcast gain ramps): what
+    AudioEngine._limit computes with fewer, cheaper operations. Returns (y, carried gain)."""
+    from sonify.synth import LIMIT_CHUNK
+    import math
+
+    n = len(x)
+    c = math.gcd(n, LIMIT_CHUNK)
+    nc = n // c
+    ceiling = np.float32(engine._ceiling)
+    beta = 10.0 ** (engine.params.limiter_release_db_s / 20.0 / engine.sr)
+    steps = np.arange(nc + 1, dtype=np.float64)
+    up, down = (beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32)
+    if gain >= 1.0 and np.abs(x).max() <= engine._ceiling:
+        return x.copy(), gain
+    env = np.abs(x).reshape(nc, 2 * c).max(axis=1)
+    env = np.minimum(ceiling / np.maximum(env, np.float32(1e-30)), np.float32(1.0)) * down[:nc]
+    env[0] = min(env[0], gain * up[1])
+    env = np.minimum(np.minimum.accumulate(env) * up[:nc], np.float32(1.0))
+    h = np.concatenate([[np.float32(gain)], np.minimum(env[:-1], env[1:]), env[-1:]]).astype(np.float32)
+    ramp = np.arange(1, c + 1, dtype=np.float32) / np.float32(c)
+    g = (h[:-1, None] + (h[1:] - h[:-1])[:, None] * ramp[None, :]).reshape(-1)
+    return np.clip(x * g[:, None], -ceiling, ceiling), float(env[-1])
+
+
+@pytest.mark.parametrize("n", [3200, 256, 96, 1000, 37])
+def test_limiter_matches_its_plain_definition(n):
+    rng = np.random.default_rng(n)
+    e = AudioEngine(AudioParams(), block=4096)
+    gain = 1.0
+    for level in (0.3, 2.0, 1.0, 0.6, 0.45, 3.0, 0.2, 0.2):
+        x = (rng.standard_normal((n, 2)) * level / 3).astype(np.float32)
+        ref, gain = _reference_limit(e, gain, x)
+        y = x.copy()
+        e._limit(n, y)
+        np.testing.assert_allclose(y, ref, rtol=0, atol=2e-7)
+        assert e._lim_gain == pytest.approx(gain, rel=1e-6)
+        gain = e._lim_gain
