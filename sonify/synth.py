@@ -225,6 +225,7 @@ class AudioEngine:
         self._live2 = np.zeros(kmax, dtype=bool)
         self._nz = np.zeros((kmax, 2), dtype=bool)
         self._row = np.zeros(kmax, dtype=np.complex128)
+        self._view_cache: tuple = (None,)  # see _views
         self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}  # prepare side only
         self._layouts: dict[int, tuple] = {}  # prepare side only: per-layout pan and pitch tables
         self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
@@ -555,50 +556,64 @@ class AudioEngine:
         self._limit(n, out)
         return out
 
-    def _weights(self, k: int) -> None:
-        """Rows 2j, 2j+1 of W = Im, Re of phasor_j · [cur | slope | tgt]_j (per channel), so that
-        E[:, :2k] @ W[:, 0:2] = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) = Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j),
-        and likewise columns 2:4 (the ramp's slope, against F) and 4:6 (the target)."""
-        pg = np.multiply(self._phase[:k, None], self._gst[:k], out=self._pg[:k])
+    def _views(self, k: int, n: int, m: int) -> tuple:
+        """The slices of the state arrays a block of ``n`` samples with ``k`` oscillators and a
+        ramp over its first ``m`` samples works on; kept while (k, n, m) stay the same, so the
+        steady state does not rebuild two dozen views per block."""
+        v = self._view_cache
+        if v[0] == (k, n, m):
+            return v
+        pg = self._pg[:k]
         w = self._w[: 2 * k]
-        np.copyto(w[0::2], pg.imag, casting="unsafe")
-        np.copyto(w[1::2], pg.real, casting="unsafe")
+        e, f = self._e, self._f
+        v = ((k, n, m), self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
+             self._cur[:k], self._tgt[:k], self._delta[:k], self._step[:k],
+             e[:m, : 2 * k], self._f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
+             w[:, 0:2], w[:, 2:4], w[:, 4:6], self._phase[:k], self._advance[:k], self._absbuf[:k])
+        self._view_cache = v
+        return v
 
     def _synth(self, n: int, k: int, out: np.ndarray) -> None:
-        w = self._w[: 2 * k]
-        cur = self._cur[:k]
+        """Rows 2j, 2j+1 of the weights W = Im, Re of phasor_j · [cur | slope | tgt]_j (per
+        channel), so that E[:, :2k] @ W[:, 0:2] = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) =
+        Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j), and likewise columns 2:4 (the ramp's slope,
+        against F) and 4:6 (the target)."""
         r = self._ramp_left
-        e = self._e
+        m = min(n, r) if r > 0 else 0
+        (_, phase_col, gst, pg, w_im, pg_im, w_re, pg_re, cur, tgt, slope, step,
+         e_ramp, f_ramp, e_hold, e_all, y, w_cur, w_slope, w_tgt, ph, advance, absbuf) = self._views(k, n, m)
+        matmul, copyto = np.matmul, np.copyto
         if r > 0:  # gains glide from cur by `slope` per sample: g(i) = cur + slope·(i + 1), i < r
-            m = min(n, r)
-            tgt = self._tgt[:k]
-            slope = np.subtract(tgt, cur, out=self._delta[:k])
+            np.subtract(tgt, cur, out=slope)
             slope *= 1.0 / r
-            self._weights(k)
-            np.matmul(e[:m, : 2 * k], w[:, 0:2], out=out[:m])
-            y = self._y[:m, :2]
-            np.matmul(self._f[:m, : 2 * k], w[:, 2:4], out=y)
-            out[:m] += y
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+            ramp_out = out[:m]
+            matmul(e_ramp, w_cur, out=ramp_out)
+            matmul(f_ramp, w_slope, out=y)
+            ramp_out += y
             if m == r:
                 cur[:] = tgt
                 self._ramp_left = 0
                 if m < n:  # the rest of the block holds the target
-                    np.matmul(e[m:n, : 2 * k], w[:, 4:6], out=out[m:n])
+                    matmul(e_hold, w_tgt, out=out[m:n])
             else:
-                cur += np.multiply(slope, n, out=self._step[:k])
+                cur += np.multiply(slope, n, out=step)
                 self._ramp_left = r - n
         else:
-            self._weights(k)
-            np.matmul(e[:n, : 2 * k], w[:, 0:2], out=out)
-        ph = self._phase[:k]
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+            matmul(e_all, w_cur, out=out)
         if n == self.block:
-            ph *= self._advance[:k]
+            ph *= advance
         else:  # a partial block (offline frame ends): the advance is row n of E
             row = self._row[:k]
-            row.real = e[n, 0: 2 * k:2]
-            row.imag = e[n, 1: 2 * k:2]
+            row.real = self._e[n, 0: 2 * k:2]
+            row.imag = self._e[n, 1: 2 * k:2]
             ph *= row
-        np.divide(ph, np.abs(ph, out=self._absbuf[:k]), out=ph)
+        np.divide(ph, np.abs(ph, out=absbuf), out=ph)
 
     def _mix_earcons(self, n: int, out: np.ndarray) -> None:
         done = False
