@@ -227,6 +227,7 @@ class AudioEngine:
         self._row = np.zeros(kmax, dtype=np.complex128)
         self._view_cache: tuple = (None,)  # see _views
         self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}  # prepare side only
+        self._last_columns: tuple[list | None, list] = (None, [])     # prepare side only
         self._layouts: dict[int, tuple] = {}  # prepare side only: per-layout pan and pitch tables
         self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
         self._out_target = 1.0
@@ -254,7 +255,7 @@ class AudioEngine:
         bank = cues.bank
         if len(bank) and bank.layout is not None and p.pan_law != "itd_ild":
             keys, gains = self._pool_layout(bank)
-            columns = [self._columns(k) for k in keys]
+            keys, columns = self._columns_of(keys)
             return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events], all_sound=True)
         qs, ls, rs = [], [], []
         if len(bank):
@@ -292,8 +293,7 @@ class AudioEngine:
                 gains[:, ch] += 1j * np.bincount(inv, weights=w.imag, minlength=len(keys))
         else:
             keys, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.complex128)
-        key_list = keys.tolist()
-        columns = [self._columns(k) for k in key_list]
+        key_list, columns = self._columns_of(keys.tolist())
         waves = [self.earcon(ev) for ev in cues.events]
         return Prepared(key_list, gains, columns, waves, all_sound=bool(np.all(np.any(gains != 0, axis=1))))
 
@@ -344,6 +344,16 @@ class AudioEngine:
         entry = (layout, keys, np.stack([gl, gr], axis=1), partials)
         self._layouts[id(layout)] = entry
         return entry
+
+    def _columns_of(self, keys: list) -> tuple[list, list]:
+        """(keys, their columns). Frames mostly repeat the last frame's pitches: then the last
+        lists are handed out again (neither is ever modified), which also lets apply's memo match."""
+        last_keys, last_columns = self._last_columns
+        if keys == last_keys:
+            return last_keys, last_columns
+        columns = [self._columns(k) for k in keys]
+        self._last_columns = (keys, columns)
+        return keys, columns
 
     def _columns(self, key: int) -> tuple[np.ndarray, complex]:
         """(block + 1, 4) float32 [cos, sin, (n+1)·cos, (n+1)·sin] of pitch ``key`` (mHz) and its
