@@ -210,6 +210,7 @@ class AudioEngine:
                                          np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
         self._lim_tmp = np.zeros(self.block, dtype=np.float32)
         self._lim_steps = np.zeros((self.block + 1, 2), dtype=np.float32)
+        self._lim_cache: dict[int, tuple] = {}  # block size -> the limiter's views (_limit_views)
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
         self._w = np.zeros((2 * kmax, 6), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
@@ -225,7 +226,7 @@ class AudioEngine:
         self._live2 = np.zeros(kmax, dtype=bool)
         self._nz = np.zeros((kmax, 2), dtype=bool)
         self._row = np.zeros(kmax, dtype=np.complex128)
-        self._view_cache: tuple = (None,)  # see _views
+        self._view_cache: dict[tuple, tuple] = {}  # (k, n, m) -> the block's views (_views)
         self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}  # prepare side only
         self._last_columns: tuple[list | None, list] = (None, [])     # prepare side only
         self._layouts: dict[int, tuple] = {}  # prepare side only: per-layout pan and pitch tables
@@ -570,17 +571,19 @@ class AudioEngine:
         """The slices of the state arrays a block of ``n`` samples with ``k`` oscillators and a
         ramp over its first ``m`` samples works on; kept while (k, n, m) stay the same, so the
         steady state does not rebuild two dozen views per block."""
-        v = self._view_cache
-        if v[0] == (k, n, m):
+        v = self._view_cache.get((k, n, m))
+        if v is not None:
             return v
         pg = self._pg[:k]
         w = self._w[: 2 * k]
         e, f = self._e, self._f
-        v = ((k, n, m), self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
+        v = (None, self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
              self._cur[:k], self._tgt[:k], self._delta[:k], self._step[:k],
              e[:m, : 2 * k], self._f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
              w[:, 0:2], w[:, 2:4], w[:, 4:6], self._phase[:k], self._advance[:k], self._absbuf[:k])
-        self._view_cache = v
+        if len(self._view_cache) >= 16:
+            self._view_cache.clear()
+        self._view_cache[(k, n, m)] = v
         return v
 
     def _synth(self, n: int, k: int, out: np.ndarray) -> None:
@@ -646,31 +649,29 @@ class AudioEngine:
         B > 1 the per-chunk release factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector
         operations per block. A final clip makes the ceiling exact."""
         ceiling = self._ceiling
-        mag = np.abs(out, out=self._mag[:n])
+        v = self._lim_cache.get(n)
+        if v is None:
+            v = self._limit_views(n)
+        (_, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g, g_chunks) = v
+        np.abs(out, out=mag)
         if self._lim_gain >= 1.0 and float(mag.max()) <= ceiling:
             return  # nothing to do: the common case for a single voice
         self.limited_blocks += 1
-        c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
-        nc = n // c
         # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
         # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
         # Exact, and several times faster than a reduction over rows of 2c samples.
         mx = np.maximum
-        src, dst = self._mag_flat, self._lim_tmp
-        size = 2 * n
-        while size > nc:
-            half = size >> 1
-            mx(src[0:size:2], src[1:size:2], out=dst[:half])
-            src, dst = dst, src
-            size = half
-        env = src[:nc]
+        for even, odd, into in halving:
+            mx(even, odd, out=into)
         mx(env, ceiling, out=env)  # r = min(ceiling / peak, 1) in two operations
         np.divide(ceiling, env, out=env)
-        up, down = self._release_tables[c]
-        env *= down[:nc]
-        env[0] = min(env[0], self._lim_gain * up[1])
+        env *= down
+        gain = self._lim_gain
+        carry = gain * up1  # up1 is the table's own scalar: the same arithmetic as min(env[0], gain·up[1])
+        if env[0] > carry:
+            env[0] = carry
         np.minimum.accumulate(env, out=env)
-        env *= up[:nc]
+        env *= up
         np.minimum(env, 1.0, out=env)
         # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
         # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
@@ -678,17 +679,37 @@ class AudioEngine:
         # Row j of `steps` is [h(j) - h(j-1), h(j-1)] (h(-1) = the carried gain), so the gains of
         # the block, for both channels side by side, are one small product steps @ [ramp; 1]:
         # gain(j, i) = (h(j) - h(j-1))·(i + 1)/c + h(j-1), i < c (far cheaper than broadcasting).
-        steps = self._lim_steps[: nc + 1]
-        h = steps[:, 1]
-        h[0] = self._lim_gain
-        np.minimum(env[:-1], env[1:], out=h[1:nc])
-        h[nc] = env[-1]
-        self._lim_gain = float(env[-1])
-        np.subtract(h[1:], h[:-1], out=steps[:nc, 0])
-        g = self._gain2[:n]
-        np.matmul(steps[:nc], self._chunk_ramp[c], out=g.reshape(nc, 2 * c))
+        h[0] = gain
+        np.minimum(env_a, env_b, out=h_inner)
+        last = env[-1]
+        h[-1] = last
+        self._lim_gain = float(last)
+        np.subtract(h[1:], h[:-1], out=d)
+        np.matmul(steps, ramp, out=g_chunks)
         out *= g
         _clip(out, -ceiling, ceiling, out=out)
+
+    def _limit_views(self, n: int) -> tuple:
+        """The limiter's slices for blocks of ``n`` samples (kept while n stays the same)."""
+        c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
+        nc = n // c
+        halving, bufs, size = [], (self._mag_flat, self._lim_tmp), 2 * n
+        while size > nc:
+            src, dst = bufs[len(halving) % 2], bufs[(len(halving) + 1) % 2]
+            half = size >> 1
+            halving.append((src[0:size:2], src[1:size:2], dst[:half]))
+            size = half
+        env = bufs[len(halving) % 2][:nc]
+        up, down = self._release_tables[c]
+        steps = self._lim_steps[: nc + 1]
+        h = steps[:, 1]
+        v = (n, self._mag[:n], tuple(halving), env, down[:nc], up[:nc], up[1], env[:-1], env[1:],
+             steps[:nc], h, h[1:nc], steps[:nc, 0], self._chunk_ramp[c], self._gain2[:n],
+             self._gain2[:n].reshape(nc, 2 * c))
+        if len(self._lim_cache) >= 8:
+            self._lim_cache.clear()
+        self._lim_cache[n] = v
+        return v
 
     @property
     def active_oscillators(self) -> int:

@@ -291,3 +291,28 @@ def test_limiter_matches_its_plain_definition(n):
         np.testing.assert_allclose(y, ref, rtol=0, atol=2e-7)
         assert e._lim_gain == pytest.approx(gain, rel=1e-6)
         gain = e._lim_gain
+
+
+def test_cached_block_views_render_what_fresh_views_render():
+    # Blocks of many sizes (more than the view caches keep), pitches coming and going, a loud
+    # stretch for the limiter: the same samples as an engine that rebuilds every view per block.
+    class Fresh(AudioEngine):
+        def render(self, n, out=None):
+            self._view_cache.clear()
+            self._lim_cache.clear()
+            return super().render(n, out)
+
+    rng = np.random.default_rng(7)
+    sizes = [int(s) for s in rng.integers(1, 700, size=60)] + [700] * 5
+    outs = []
+    for cls in (AudioEngine, Fresh):
+        e = cls(AudioParams(), block=700)
+        chunks = []
+        for i, n in enumerate(sizes):
+            if i % 4 == 0:
+                count = 3 + (i // 4) % 5 * 6
+                e.set_cues(Cues(i, [Voice(j, 150.0 + 37 * j, 1.0, -30 + 4 * j) for j in range(count)]))
+            chunks.append(e.render(n).copy())
+        assert e.limited_blocks > 0
+        outs.append(np.concatenate(chunks))
+    assert np.array_equal(outs[0], outs[1])
