@@ -192,7 +192,7 @@ class AudioEngine:
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
         self._ids_version = 0            # bumped whenever _ids changes
         # apply's memo: the keys it last mapped to oscillators cols[:m], under _ids_version
-        self._applied = (None, -1, 0)
+        self._applied = (None, -1, 0, False)
         self._all_live = False           # every oscillator got a non-zero target at the last apply
         self._k = 0
         self._ramp_left = 0
@@ -378,13 +378,20 @@ class AudioEngine:
         if not self._all_live:
             self._drop_silent()
         tgt = self._tgt
-        tgt[: self._k] = 0.0
         keys = prepared.keys
-        last_keys, version, m = self._applied
-        if version != self._ids_version or keys != last_keys:  # else cols[:m] still maps keys
-            m = self._map_keys(prepared)
-        if m:
-            tgt[self._cols[:m]] = prepared.gains[:m]
+        last_keys, version, m, in_order = self._applied
+        if version == self._ids_version and keys == last_keys and m == self._k:
+            # the memo holds (cols[:m] still maps keys) and every oscillator gets a new target
+            if in_order:  # oscillator i plays keys[i]
+                tgt[:m] = prepared.gains
+            else:
+                tgt[self._cols[:m]] = prepared.gains
+        else:
+            tgt[: self._k] = 0.0
+            if version != self._ids_version or keys != last_keys:
+                m = self._map_keys(prepared)
+            if m:
+                tgt[self._cols[:m]] = prepared.gains[:m]
         self._all_live = prepared.all_sound and m == self._k
         self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
         for wave in prepared.waves:
@@ -394,7 +401,7 @@ class AudioEngine:
         """The oscillators of ``prepared``'s pitches in cols[:m] (new ones started); returns m.
         Beyond capacity a pitch is dropped rather than stalling the audio: the known pitches get
         their targets here and 0 is returned (and nothing is memoised)."""
-        ids, cols, m = self._ids, self._cols, 0
+        ids, cols, m, in_order = self._ids, self._cols, 0, True
         for i, key in enumerate(prepared.keys):
             col = ids.get(key)
             if col is None:
@@ -405,11 +412,12 @@ class AudioEngine:
                         col = ids.get(prepared.keys[j])
                         if col is not None:
                             self._tgt[col] = prepared.gains[j]
-                    self._applied = (None, -1, 0)
+                    self._applied = (None, -1, 0, False)
                     return 0
             cols[m] = col
+            in_order = in_order and col == m
             m += 1
-        self._applied = (prepared.keys, self._ids_version, m)
+        self._applied = (prepared.keys, self._ids_version, m, in_order)
         return m
 
     def reset(self) -> None:

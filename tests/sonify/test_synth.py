@@ -200,7 +200,7 @@ class _NoShortcuts(AudioEngine):
     """The engine with apply's memo and silent-oscillator shortcut defeated: the reference path."""
 
     def apply(self, prepared, ramp_samples=None):
-        self._applied = (None, -1, 0)
+        self._applied = (None, -1, 0, False)
         self._all_live = False
         super().apply(prepared, ramp_samples)
 
