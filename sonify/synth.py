@@ -326,8 +326,8 @@ class AudioEngine:
         both = pooled.view(np.complex128).reshape(n)  # left + i·right: non-zero iff either is
         if np.count_nonzero(both) == n:
             return keys.tolist(), pooled.astype(np.complex128)
-        on = np.flatnonzero(both)
-        return keys[on].tolist(), pooled[on].astype(np.complex128)
+        on = both.nonzero()[0]  # (flatnonzero and fancy indexing cost several times more here)
+        return keys.take(on).tolist(), pooled.take(on, axis=0).astype(np.complex128)
 
     def _layout_entry(self, layout) -> tuple:
         if len(self._layouts) >= 8:
