@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -142,8 +143,7 @@ def earcon_waveform(event: Event, sr: int) -> np.ndarray:
     return _tone(sr, [(600, 600, 0.1)])
 
 
-@dataclass(frozen=True)
-class Prepared:
+class Prepared(NamedTuple):  # immutable like a frozen dataclass, and built in a fraction of its time
     """New Cues made ready for :meth:`AudioEngine.apply`: per distinct pitch (quantised to 1 mHz)
     its key, complex (left, right) target gain and exponential-table columns; earcon waveforms.
     ``all_sound``: every pitch has a non-zero gain (then, once applied, no oscillator is silent and
