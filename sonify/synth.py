@@ -25,6 +25,13 @@ two steps: :meth:`AudioEngine.prepare` does everything that allocates (pan gains
 a new pitch's exponential-table columns, cached, and earcon waveforms) and may run on another
 thread; :meth:`AudioEngine.apply` only copies the result into preallocated arrays, so the live
 audio callback can take it. ``set_cues(c)`` is ``apply(prepare(c))``.
+
+At a few dozen microseconds a block, Python and NumPy call overhead costs more than the arithmetic,
+so the hot paths count calls: ``apply`` remembers which oscillators the last keys mapped to and
+skips looking for silent oscillators when none can be; the synth keeps its array views per
+(oscillators, block, ramp) and gets every weight of a block from one multiply; the limiter finds
+chunk peaks by pairwise halving and builds the gain ramps as one small matrix product. Each of
+these gives the same samples, bit for bit, as the plain computation (tests/sonify/test_synth.py).
 """
 
 from __future__ import annotations
