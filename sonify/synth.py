@@ -594,7 +594,7 @@ class AudioEngine:
         e, f = self._e, self._f
         v = (None, self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
              self._cur[:k], self._tgt[:k], self._delta[:k], self._step[:k],
-             e[:m, : 2 * k], self._f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
+             e[:m, : 2 * k], f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
              w[:, 0:2], w[:, 2:4], w[:, 4:6], self._phase[:k], self._advance[:k], self._absbuf[:k])
         if len(self._view_cache) >= 16:
             self._view_cache.clear()
