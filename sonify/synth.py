@@ -25,12 +25,20 @@ two steps: :meth:`AudioEngine.prepare` does everything that allocates (pan gains
 a new pitch's exponential-table columns, cached, and earcon waveforms) and may run on another
 thread; :meth:`AudioEngine.apply` only copies the result into preallocated arrays, so the live
 audio callback can take it. ``set_cues(c)`` is ``apply(prepare(c))``.
+
+At a few dozen microseconds a block, Python and NumPy call overhead costs more than the arithmetic,
+so the hot paths count calls: ``apply`` remembers which oscillators the last keys mapped to and
+skips looking for silent oscillators when none can be; the synth keeps its array views per
+(oscillators, block, ramp) and gets every weight of a block from one multiply; the limiter finds
+chunk peaks by pairwise halving and builds the gain ramps as one small matrix product. Each of
+these gives the same samples, bit for bit, as the plain computation (tests/sonify/test_synth.py).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,6 +50,9 @@ from sonify.params import param
 #: Samples over which the limiter holds its gain (see AudioEngine._limit).
 LIMIT_CHUNK = 32
 _CHUNKS = tuple(2 ** i for i in range(LIMIT_CHUNK.bit_length()))
+#: The clip ufunc itself: np.clip's Python wrapper costs more than the clip of a block.
+_clip = getattr(getattr(np, "_core", None), "umath", None)
+_clip = getattr(_clip, "clip", np.clip)
 SAMPLE_RATES = (16000, 22050, 32000, 44100, 48000, 96000)
 
 #: Partials of each timbre: (harmonic number, amplitude), normalised to the power of a sine.
@@ -139,15 +150,17 @@ def earcon_waveform(event: Event, sr: int) -> np.ndarray:
     return _tone(sr, [(600, 600, 0.1)])
 
 
-@dataclass(frozen=True)
-class Prepared:
+class Prepared(NamedTuple):  # immutable like a frozen dataclass, and built in a fraction of its time
     """New Cues made ready for :meth:`AudioEngine.apply`: per distinct pitch (quantised to 1 mHz)
-    its key, complex (left, right) target gain and exponential-table columns; earcon waveforms."""
+    its key, complex (left, right) target gain and exponential-table columns; earcon waveforms.
+    ``all_sound``: every pitch has a non-zero gain (then, once applied, no oscillator is silent and
+    the next :meth:`AudioEngine.apply` need not look for ones to free)."""
 
     keys: list
     gains: np.ndarray
     columns: list
     waves: list
+    all_sound: bool = False
 
 
 class AudioEngine:
@@ -177,9 +190,17 @@ class AudioEngine:
         self._advance = np.ones(kmax, dtype=np.complex128)  # exp(iω·block) per oscillator
         # Per-channel gains at the start of the next block and their targets. Complex: a binaural
         # delay is a per-frequency phase (sonify.binaural); the other pan laws keep them real.
-        self._cur = np.zeros((kmax, 2), dtype=np.complex128)
-        self._tgt = np.zeros((kmax, 2), dtype=np.complex128)
+        # They live side by side with the ramp's slope in one (kmax, 6) array, [cur | slope | tgt],
+        # so one multiply by the phasors gives every weight a block needs (see _synth).
+        self._gst = np.zeros((kmax, 6), dtype=np.complex128)
+        self._cur = self._gst[:, 0:2]
+        self._delta = self._gst[:, 2:4]
+        self._tgt = self._gst[:, 4:6]
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
+        self._ids_version = 0            # bumped whenever _ids changes
+        # apply's memo: the keys it last mapped to oscillators cols[:m], under _ids_version
+        self._applied = (None, -1, 0, False)
+        self._all_live = False           # every oscillator got a non-zero target at the last apply
         self._k = 0
         self._ramp_left = 0
         self._ramp_len = max(1, int(round(p.ramp_ms * 1e-3 * self.sr)))
@@ -190,26 +211,31 @@ class AudioEngine:
         self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
                                 for c in _CHUNKS}
         self._lim_gain = 1.0  # limiter gain after the last sample
-        self._hold = np.zeros(self.block + 2, dtype=np.float32)
-        self._gain = np.zeros(self.block, dtype=np.float32)
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
-        self._chunk_ramp = {c: (np.arange(1, c + 1, dtype=np.float32) / c)[None, :] for c in _CHUNKS}
+        # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see _limit
+        self._chunk_ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
+                                         np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
+        self._lim_tmp = np.zeros(self.block, dtype=np.float32)
+        self._lim_steps = np.zeros((self.block + 1, 2), dtype=np.float32)
+        self._lim_cache: dict[int, tuple] = {}  # block size -> the limiter's views (_limit_views)
         # Preallocated work buffers: the steady state allocates no sample-sized arrays.
-        self._w = np.zeros((2 * kmax, 4), dtype=np.float32)
+        self._w = np.zeros((2 * kmax, 6), dtype=np.float32)
         self._y = np.zeros((self.block, 2), dtype=np.float32)
         self._out = np.zeros((self.block, 2), dtype=np.float32)
         self._env = np.zeros(self.block, dtype=np.float32)
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
+        self._mag_flat = self._mag.reshape(-1)
         self._absbuf = np.zeros(kmax)
-        self._delta = np.zeros((kmax, 2), dtype=np.complex128)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
-        self._pg = np.zeros((kmax, 2), dtype=np.complex128)
+        self._pg = np.zeros((kmax, 6), dtype=np.complex128)
         self._cols = np.zeros(kmax, dtype=np.intp)
         self._live = np.zeros(kmax, dtype=bool)
         self._live2 = np.zeros(kmax, dtype=bool)
         self._nz = np.zeros((kmax, 2), dtype=bool)
         self._row = np.zeros(kmax, dtype=np.complex128)
+        self._view_cache: dict[tuple, tuple] = {}  # (k, n, m) -> the block's views (_views)
         self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}  # prepare side only
+        self._last_columns: tuple[list | None, list] = (None, [])     # prepare side only
         self._layouts: dict[int, tuple] = {}  # prepare side only: per-layout pan and pitch tables
         self._out_gain = 1.0          # output (volume/fade) gain now, and where it is going
         self._out_target = 1.0
@@ -237,8 +263,8 @@ class AudioEngine:
         bank = cues.bank
         if len(bank) and bank.layout is not None and p.pan_law != "itd_ild":
             keys, gains = self._pool_layout(bank)
-            columns = [self._columns(k) for k in keys]
-            return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events])
+            keys, columns = self._columns_of(keys)
+            return Prepared(keys, gains, columns, [self.earcon(ev) for ev in cues.events], all_sound=True)
         qs, ls, rs = [], [], []
         if len(bank):
             per_partial = p.pan_law == "itd_ild"
@@ -275,10 +301,9 @@ class AudioEngine:
                 gains[:, ch] += 1j * np.bincount(inv, weights=w.imag, minlength=len(keys))
         else:
             keys, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.complex128)
-        key_list = keys.tolist()
-        columns = [self._columns(k) for k in key_list]
+        key_list, columns = self._columns_of(keys.tolist())
         waves = [self.earcon(ev) for ev in cues.events]
-        return Prepared(key_list, gains, columns, waves)
+        return Prepared(key_list, gains, columns, waves, all_sound=bool(np.all(np.any(gains != 0, axis=1))))
 
     def _pool_layout(self, bank) -> tuple[list, np.ndarray]:
         """Voices drawn from a fixed layout (one per cell): the pan gains and every cell's partial
@@ -287,23 +312,29 @@ class AudioEngine:
         entry = self._layouts.get(id(bank.layout))
         if entry is None or entry[0] is not bank.layout:
             entry = self._layout_entry(bank.layout)
-        _, keys, gl, gr, partials = entry
+        _, keys, glr, partials = entry
         idx = bank.index
-        amp = bank.gain * self._ref
-        left, right = amp * gl[idx], amp * gr[idx]
+        # (left, right) weight of every sounding cell; the pitch of partial p of cell i, channel c,
+        # is bin 2·key + c, so one bincount pools both channels (each bin sums in cell order, as
+        # two per-channel bincounts would).
+        w = glr.take(idx, axis=0)  # take: several times faster than fancy indexing here
+        w *= (bank.gain * self._ref)[:, None]
         n = len(keys)
-        pooled = np.zeros((n, 2), dtype=np.complex128)
-        for cell_key, ok, a in partials:
-            sel = cell_key[idx]
+        pooled = None
+        for cell_bin, ok, a in partials:
+            sel = cell_bin.take(idx, axis=0)
+            wa = w if a == 1.0 else w * a
             if ok is not None:
-                keep = ok[idx]
-                sel, wl, wr = sel[keep], (left * a)[keep], (right * a)[keep]
-            else:
-                wl, wr = left * a, right * a
-            pooled[:, 0] += np.bincount(sel, weights=wl, minlength=n)
-            pooled[:, 1] += np.bincount(sel, weights=wr, minlength=n)
-        on = np.flatnonzero(pooled.any(axis=1))
-        return keys[on].tolist(), pooled[on]
+                keep = ok.take(idx)
+                sel, wa = sel[keep], wa[keep]
+            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n)
+            pooled = pooled_p if pooled is None else pooled + pooled_p
+        pooled = pooled.reshape(n, 2)
+        both = pooled.view(np.complex128).reshape(n)  # left + i·right: non-zero iff either is
+        if np.count_nonzero(both) == n:
+            return keys.tolist(), pooled.astype(np.complex128)
+        on = both.nonzero()[0]  # (flatnonzero and fancy indexing cost several times more here)
+        return keys.take(on).tolist(), pooled.take(on, axis=0).astype(np.complex128)
 
     def _layout_entry(self, layout) -> tuple:
         if len(self._layouts) >= 8:
@@ -316,10 +347,21 @@ class AudioEngine:
             per_partial.append((np.rint(f * 1000.0).astype(np.int64), None if ok.all() else ok, a))
         keys, inv = np.unique(np.concatenate([q for q, _, _ in per_partial]), return_inverse=True)
         n_cells = len(layout.freq_hz)
-        partials = [(inv[i * n_cells:(i + 1) * n_cells], ok, a) for i, (_, ok, a) in enumerate(per_partial)]
-        entry = (layout, keys, gl, gr, partials)
+        bins = 2 * inv.reshape(len(per_partial), n_cells, 1) + np.arange(2)  # (partial, cell, channel)
+        partials = [(bins[i], ok, a) for i, (_, ok, a) in enumerate(per_partial)]
+        entry = (layout, keys, np.stack([gl, gr], axis=1), partials)
         self._layouts[id(layout)] = entry
         return entry
+
+    def _columns_of(self, keys: list) -> tuple[list, list]:
+        """(keys, their columns). Frames mostly repeat the last frame's pitches: then the last
+        lists are handed out again (neither is ever modified), which also lets apply's memo match."""
+        last_keys, last_columns = self._last_columns
+        if keys == last_keys:
+            return last_keys, last_columns
+        columns = [self._columns(k) for k in keys]
+        self._last_columns = (keys, columns)
+        return keys, columns
 
     def _columns(self, key: int) -> tuple[np.ndarray, complex]:
         """(block + 1, 4) float32 [cos, sin, (n+1)·cos, (n+1)·sin] of pitch ``key`` (mHz) and its
@@ -340,28 +382,50 @@ class AudioEngine:
     def apply(self, prepared: "Prepared", ramp_samples: int | None = None) -> None:
         """Make ``prepared`` the new targets (gliding over ``ramp_ms``, or ``ramp_samples``) and
         start its earcons. Copies into preallocated arrays only: safe in an audio callback."""
-        self._drop_silent()
-        self._tgt[: self._k] = 0.0
-        ids, cols, m = self._ids, self._cols, 0
+        if not self._all_live:
+            self._drop_silent()
+        tgt = self._tgt
+        keys = prepared.keys
+        last_keys, version, m, in_order = self._applied
+        if version == self._ids_version and keys == last_keys and m == self._k:
+            # the memo holds (cols[:m] still maps keys) and every oscillator gets a new target
+            if in_order:  # oscillator i plays keys[i]
+                tgt[:m] = prepared.gains
+            else:
+                tgt[self._cols[:m]] = prepared.gains
+        else:
+            tgt[: self._k] = 0.0
+            if version != self._ids_version or keys != last_keys:
+                m = self._map_keys(prepared)
+            if m:
+                tgt[self._cols[:m]] = prepared.gains[:m]
+        self._all_live = prepared.all_sound and m == self._k
+        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
+        for wave in prepared.waves:
+            self._earcons.append([wave, 0])
+
+    def _map_keys(self, prepared: "Prepared") -> int:
+        """The oscillators of ``prepared``'s pitches in cols[:m] (new ones started); returns m.
+        Beyond capacity a pitch is dropped rather than stalling the audio: the known pitches get
+        their targets here and 0 is returned (and nothing is memoised)."""
+        ids, cols, m, in_order = self._ids, self._cols, 0, True
         for i, key in enumerate(prepared.keys):
             col = ids.get(key)
             if col is None:
                 col = self._new_oscillator(key, prepared.columns[i])
-                if col < 0:  # beyond capacity a pitch is dropped rather than stalling the audio
+                if col < 0:
                     self._tgt[cols[:m]] = prepared.gains[:m]
                     for j in range(i + 1, len(prepared.keys)):
                         col = ids.get(prepared.keys[j])
                         if col is not None:
                             self._tgt[col] = prepared.gains[j]
-                    m = 0
-                    break
+                    self._applied = (None, -1, 0, False)
+                    return 0
             cols[m] = col
+            in_order = in_order and col == m
             m += 1
-        if m:
-            self._tgt[cols[:m]] = prepared.gains[:m]
-        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
-        for wave in prepared.waves:
-            self._earcons.append([wave, 0])
+        self._applied = (prepared.keys, self._ids_version, m, in_order)
+        return m
 
     def reset(self) -> None:
         """Silence at once: no oscillators, no earcons, the limiter and output gain at rest
@@ -370,6 +434,8 @@ class AudioEngine:
         self._tgt[: self._k] = 0.0
         self._k = 0
         self._ids.clear()
+        self._ids_version += 1
+        self._all_live = False
         self._ramp_left = 0
         self._earcons.clear()
         self._lim_gain = 1.0
@@ -391,6 +457,7 @@ class AudioEngine:
         self._cur[col] = 0.0
         self._tgt[col] = 0.0
         self._ids[key] = col
+        self._ids_version += 1
         return col
 
     def _drop_silent(self) -> None:
@@ -407,6 +474,7 @@ class AudioEngine:
         if np.count_nonzero(live) == k:
             return
         ids = self._ids
+        self._ids_version += 1
         hole, last = 0, k - 1
         while True:
             while last >= 0 and not live[last]:  # dead ones at the end just leave
@@ -514,49 +582,66 @@ class AudioEngine:
         self._limit(n, out)
         return out
 
-    def _weights(self, k: int, gains: np.ndarray, col: int) -> None:
-        """Rows 2j, 2j+1 of W[:, col:col+2] = Im, Re of phasor_j · gain_j (per channel), so that
-        E[:, :2k] @ W = Σ_j Im(gain_j · phasor_j · exp(iω_j n)) = Σ_j |gain_j|·sin(ω_j n + φ_j + arg gain_j)."""
-        pg = np.multiply(self._phase[:k, None], gains, out=self._pg[:k])
-        w = self._w[: 2 * k, col:col + 2]
-        np.copyto(w[0::2], pg.imag, casting="unsafe")
-        np.copyto(w[1::2], pg.real, casting="unsafe")
+    def _views(self, k: int, n: int, m: int) -> tuple:
+        """The slices of the state arrays a block of ``n`` samples with ``k`` oscillators and a
+        ramp over its first ``m`` samples works on; kept while (k, n, m) stay the same, so the
+        steady state does not rebuild two dozen views per block."""
+        v = self._view_cache.get((k, n, m))
+        if v is not None:
+            return v
+        pg = self._pg[:k]
+        w = self._w[: 2 * k]
+        e, f = self._e, self._f
+        v = (None, self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
+             self._cur[:k], self._tgt[:k], self._delta[:k], self._step[:k],
+             e[:m, : 2 * k], f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
+             w[:, 0:2], w[:, 2:4], w[:, 4:6], self._phase[:k], self._advance[:k], self._absbuf[:k])
+        if len(self._view_cache) >= 16:
+            self._view_cache.clear()
+        self._view_cache[(k, n, m)] = v
+        return v
 
     def _synth(self, n: int, k: int, out: np.ndarray) -> None:
-        w = self._w[: 2 * k]
-        cur = self._cur[:k]
+        """Rows 2j, 2j+1 of the weights W = Im, Re of phasor_j · [cur | slope | tgt]_j (per
+        channel), so that E[:, :2k] @ W[:, 0:2] = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) =
+        Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j), and likewise columns 2:4 (the ramp's slope,
+        against F) and 4:6 (the target)."""
         r = self._ramp_left
+        m = min(n, r) if r > 0 else 0
+        (_, phase_col, gst, pg, w_im, pg_im, w_re, pg_re, cur, tgt, slope, step,
+         e_ramp, f_ramp, e_hold, e_all, y, w_cur, w_slope, w_tgt, ph, advance, absbuf) = self._views(k, n, m)
+        matmul, copyto = np.matmul, np.copyto
         if r > 0:  # gains glide from cur by `slope` per sample: g(i) = cur + slope·(i + 1), i < r
-            m = min(n, r)
-            slope = np.subtract(self._tgt[:k], cur, out=self._delta[:k])
+            np.subtract(tgt, cur, out=slope)
             slope *= 1.0 / r
-            self._weights(k, cur, 0)
-            self._weights(k, slope, 2)
-            np.matmul(self._e[:m, : 2 * k], w[:, :2], out=out[:m])
-            y = self._y[:m, :2]
-            np.matmul(self._f[:m, : 2 * k], w[:, 2:], out=y)
-            out[:m] += y
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+            ramp_out = out[:m]
+            matmul(e_ramp, w_cur, out=ramp_out)
+            matmul(f_ramp, w_slope, out=y)
+            ramp_out += y
             if m == r:
-                cur[:] = self._tgt[:k]
+                cur[:] = tgt
                 self._ramp_left = 0
                 if m < n:  # the rest of the block holds the target
-                    self._weights(k, cur, 0)
-                    np.matmul(self._e[m:n, : 2 * k], w[:, :2], out=out[m:n])
+                    matmul(e_hold, w_tgt, out=out[m:n])
             else:
-                cur += np.multiply(slope, n, out=self._step[:k])
+                cur += np.multiply(slope, n, out=step)
                 self._ramp_left = r - n
         else:
-            self._weights(k, cur, 0)
-            np.matmul(self._e[:n, : 2 * k], w[:, :2], out=out)
-        ph = self._phase[:k]
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+            matmul(e_all, w_cur, out=out)
         if n == self.block:
-            ph *= self._advance[:k]
+            ph *= advance
         else:  # a partial block (offline frame ends): the advance is row n of E
             row = self._row[:k]
             row.real = self._e[n, 0: 2 * k:2]
             row.imag = self._e[n, 1: 2 * k:2]
             ph *= row
-        np.divide(ph, np.abs(ph, out=self._absbuf[:k]), out=ph)
+        np.divide(ph, np.abs(ph, out=absbuf), out=ph)
 
     def _mix_earcons(self, n: int, out: np.ndarray) -> None:
         done = False
@@ -578,40 +663,68 @@ class AudioEngine:
         r(i)·B^(j-i)), r(i) the gain that puts chunk i's peak exactly at the ceiling (<= 1) and
         B > 1 the per-chunk release factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector
         operations per block. A final clip makes the ceiling exact."""
-        mag = np.abs(out, out=self._mag[:n])
-        if self._lim_gain >= 1.0 and float(mag.max()) <= self._ceiling:
+        ceiling = self._ceiling
+        v = self._lim_cache.get(n)
+        if v is None:
+            v = self._limit_views(n)
+        (_, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g, g_chunks) = v
+        np.abs(out, out=mag)
+        if self._lim_gain >= 1.0 and float(mag.max()) <= ceiling:
             return  # nothing to do: the common case for a single voice
         self.limited_blocks += 1
-        c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
-        nc = n // c
-        env = np.max(mag.reshape(nc, 2 * c), axis=1, out=self._env[:nc])
-        np.maximum(env, 1e-30, out=env)
-        np.divide(self._ceiling, env, out=env)
-        np.minimum(env, 1.0, out=env)
-        up, down = self._release_tables[c]
-        env *= down[:nc]
-        env[0] = min(env[0], self._lim_gain * up[1])
+        # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
+        # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
+        # Exact, and several times faster than a reduction over rows of 2c samples.
+        mx = np.maximum
+        for even, odd, into in halving:
+            mx(even, odd, out=into)
+        mx(env, ceiling, out=env)  # r = min(ceiling / peak, 1) in two operations
+        np.divide(ceiling, env, out=env)
+        env *= down
+        gain = self._lim_gain
+        carry = gain * up1  # up1 is the table's own scalar: the same arithmetic as min(env[0], gain·up[1])
+        if env[0] > carry:
+            env[0] = carry
         np.minimum.accumulate(env, out=env)
-        env *= up[:nc]
+        env *= up
         np.minimum(env, 1.0, out=env)
         # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
         # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
         # gain never steps; only a drop at the very first chunk of a block can reach the clip.
-        h = self._hold[: nc + 1]
-        h[0] = self._lim_gain
-        np.minimum(env[:-1], env[1:], out=h[1:nc])
-        h[nc] = env[-1]
-        self._lim_gain = float(env[-1])
-        g = self._gain[: nc * c].reshape(nc, c)
-        np.subtract(h[1:], h[:-1], out=env)
-        np.multiply(env[:, None], self._chunk_ramp[c], out=g)
-        g += h[:-1, None]
-        g2 = self._gain2[:n]  # the gain for both channels side by side: one contiguous multiply
-        flat = g.reshape(-1)
-        g2[:, 0] = flat
-        g2[:, 1] = flat
-        out *= g2
-        np.clip(out, -self._ceiling, self._ceiling, out=out)
+        # Row j of `steps` is [h(j) - h(j-1), h(j-1)] (h(-1) = the carried gain), so the gains of
+        # the block, for both channels side by side, are one small product steps @ [ramp; 1]:
+        # gain(j, i) = (h(j) - h(j-1))·(i + 1)/c + h(j-1), i < c (far cheaper than broadcasting).
+        h[0] = gain
+        np.minimum(env_a, env_b, out=h_inner)
+        last = env[-1]
+        h[-1] = last
+        self._lim_gain = float(last)
+        np.subtract(h[1:], h[:-1], out=d)
+        np.matmul(steps, ramp, out=g_chunks)
+        out *= g
+        _clip(out, -ceiling, ceiling, out=out)
+
+    def _limit_views(self, n: int) -> tuple:
+        """The limiter's slices for blocks of ``n`` samples (kept while n stays the same)."""
+        c = math.gcd(n, LIMIT_CHUNK)  # the largest power-of-two chunk that tiles this block
+        nc = n // c
+        halving, bufs, size = [], (self._mag_flat, self._lim_tmp), 2 * n
+        while size > nc:
+            src, dst = bufs[len(halving) % 2], bufs[(len(halving) + 1) % 2]
+            half = size >> 1
+            halving.append((src[0:size:2], src[1:size:2], dst[:half]))
+            size = half
+        env = bufs[len(halving) % 2][:nc]
+        up, down = self._release_tables[c]
+        steps = self._lim_steps[: nc + 1]
+        h = steps[:, 1]
+        v = (n, self._mag[:n], tuple(halving), env, down[:nc], up[:nc], up[1], env[:-1], env[1:],
+             steps[:nc], h, h[1:nc], steps[:nc, 0], self._chunk_ramp[c], self._gain2[:n],
+             self._gain2[:n].reshape(nc, 2 * c))
+        if len(self._lim_cache) >= 8:
+            self._lim_cache.clear()
+        self._lim_cache[n] = v
+        return v
 
     @property
     def active_oscillators(self) -> int:

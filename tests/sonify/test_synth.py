@@ -194,3 +194,125 @@ def test_layout_voices_and_an_event_in_one_frame():
         return 20 * np.log10(spec[(f > lo) & (f < hi)].max() + 1e-12)
     # the hole earcon (a fall from 440 to 220 Hz over 0.2 s) sounds at the start, not later
     assert band_db(x[:9600], 200, 460) > band_db(x[12000:21600], 200, 460) + 30
+
+
+class _NoShortcuts(AudioEngine):
+    """The engine with apply's memo and silent-oscillator shortcut defeated: the reference path."""
+
+    def apply(self, prepared, ramp_samples=None):
+        self._applied = (None, -1, 0, False)
+        self._all_live = False
+        super().apply(prepared, ramp_samples)
+
+
+def test_apply_shortcuts_render_the_same_samples():
+    # Repeated key sets (the memo), a pitch leaving and coming back (drop and re-add), zero gains
+    # (a pitch that stays silent), a reset and a capacity overflow: bit for bit the reference path.
+    def frame(i, freqs, gains=None):
+        gains = gains or [0.5] * len(freqs)
+        return Cues(i, [Voice(j, f, g, -40 + 10 * j) for j, (f, g) in enumerate(zip(freqs, gains))])
+
+    a, b, c = [220.0, 330.0, 440.0], [220.0, 440.0], [220.0, 330.0, 440.0, 550.0]
+    frames = [frame(0, a), frame(1, a), frame(2, b), frame(3, b), frame(4, a), frame(5, a, [0.5, 0.0, 0.3]),
+              frame(6, a, [0.5, 0.0, 0.3]), frame(7, c), frame(8, c), "reset", frame(9, c), frame(10, c),
+              frame(11, [100.0 + 7 * j for j in range(20)]), frame(12, [100.0 + 7 * j for j in range(20)]),
+              frame(13, a), frame(14, a)]
+    outs = []
+    for cls in (AudioEngine, _NoShortcuts):
+        e = cls(AudioParams(max_oscillators=16), block=500)
+        chunks = []
+        for f in frames:
+            if f == "reset":
+                e.reset()
+                continue
+            e.set_cues(f)
+            for _ in range(3):
+                chunks.append(e.render(500).copy())
+        outs.append(np.concatenate(chunks))
+    assert np.abs(outs[0]).max() > 0.01
+    assert np.array_equal(outs[0], outs[1])
+
+
+@pytest.mark.parametrize("timbre", TIMBRES)
+def test_layout_pooling_matches_the_general_path(timbre):
+    # A layout's cached pooling (one bincount for both channels) gives the pitches and gains of
+    # the general path; partials above 0.45·sr are dropped in both (the 9 kHz cells' upper ones).
+    from sonify.cues import VoiceArrays, VoiceLayout
+
+    rng = np.random.default_rng(3)
+    freqs = np.repeat([110.0, 220.0, 330.0, 9000.0, 2000.0], 6)
+    az = np.tile(np.linspace(-60, 60, 6), 5)
+    layout = VoiceLayout(list(range(len(freqs))), freqs, az, timbre=timbre)
+    e = AudioEngine(AudioParams(), block=512)
+    for _ in range(3):
+        index = np.sort(rng.choice(len(freqs), size=17, replace=False))
+        gain = rng.uniform(0.05, 1.0, size=len(index))
+        fast = e.prepare(Cues(0, VoiceArrays.from_layout(layout, index, gain)))
+        plain = e.prepare(Cues(0, VoiceArrays(list(index), freqs[index], gain, az[index], timbre=timbre)))
+        assert fast.keys == plain.keys and fast.all_sound
+        np.testing.assert_allclose(fast.gains, plain.gains, rtol=1e-12, atol=1e-15)
+
+
+def _reference_limit(engine, gain, x):
+    """The limiter written plainly (per-chunk peaks by reduction, broadcast gain ramps): what
+    AudioEngine._limit computes with fewer, cheaper operations. Returns (y, carried gain)."""
+    from sonify.synth import LIMIT_CHUNK
+    import math
+
+    n = len(x)
+    c = math.gcd(n, LIMIT_CHUNK)
+    nc = n // c
+    ceiling = np.float32(engine._ceiling)
+    beta = 10.0 ** (engine.params.limiter_release_db_s / 20.0 / engine.sr)
+    steps = np.arange(nc + 1, dtype=np.float64)
+    up, down = (beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32)
+    if gain >= 1.0 and np.abs(x).max() <= engine._ceiling:
+        return x.copy(), gain
+    env = np.abs(x).reshape(nc, 2 * c).max(axis=1)
+    env = np.minimum(ceiling / np.maximum(env, np.float32(1e-30)), np.float32(1.0)) * down[:nc]
+    env[0] = min(env[0], gain * up[1])
+    env = np.minimum(np.minimum.accumulate(env) * up[:nc], np.float32(1.0))
+    h = np.concatenate([[np.float32(gain)], np.minimum(env[:-1], env[1:]), env[-1:]]).astype(np.float32)
+    ramp = np.arange(1, c + 1, dtype=np.float32) / np.float32(c)
+    g = (h[:-1, None] + (h[1:] - h[:-1])[:, None] * ramp[None, :]).reshape(-1)
+    return np.clip(x * g[:, None], -ceiling, ceiling), float(env[-1])
+
+
+@pytest.mark.parametrize("n", [3200, 256, 96, 1000, 37])
+def test_limiter_matches_its_plain_definition(n):
+    rng = np.random.default_rng(n)
+    e = AudioEngine(AudioParams(), block=4096)
+    gain = 1.0
+    for level in (0.3, 2.0, 1.0, 0.6, 0.45, 3.0, 0.2, 0.2):
+        x = (rng.standard_normal((n, 2)) * level / 3).astype(np.float32)
+        ref, gain = _reference_limit(e, gain, x)
+        y = x.copy()
+        e._limit(n, y)
+        np.testing.assert_allclose(y, ref, rtol=0, atol=2e-7)
+        assert e._lim_gain == pytest.approx(gain, rel=1e-6)
+        gain = e._lim_gain
+
+
+def test_cached_block_views_render_what_fresh_views_render():
+    # Blocks of many sizes (more than the view caches keep), pitches coming and going, a loud
+    # stretch for the limiter: the same samples as an engine that rebuilds every view per block.
+    class Fresh(AudioEngine):
+        def render(self, n, out=None):
+            self._view_cache.clear()
+            self._lim_cache.clear()
+            return super().render(n, out)
+
+    rng = np.random.default_rng(7)
+    sizes = [int(s) for s in rng.integers(1, 700, size=60)] + [700] * 5
+    outs = []
+    for cls in (AudioEngine, Fresh):
+        e = cls(AudioParams(), block=700)
+        chunks = []
+        for i, n in enumerate(sizes):
+            if i % 4 == 0:
+                count = 3 + (i // 4) % 5 * 6
+                e.set_cues(Cues(i, [Voice(j, 150.0 + 37 * j, 1.0, -30 + 4 * j) for j in range(count)]))
+            chunks.append(e.render(n).copy())
+        assert e.limited_blocks > 0
+        outs.append(np.concatenate(chunks))
+    assert np.array_equal(outs[0], outs[1])
