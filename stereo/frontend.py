@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
+import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
@@ -249,14 +250,14 @@ class FrontEnd:
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
             valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold)
-        d = raw.astype(np.float32) * np.float32(1 / 16)
+        # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
+        dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
         if p.lr_check == "full" and p.lr_max_diff >= 0:
-            valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
+            valid = lr_consistent(dz, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
+            dz *= valid
         if self.subpixel_iterations or p.max_misalignment_px > 0:
-            dz, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)   # 0 where invalid
+            dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True)   # 0 where invalid
             np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
-        else:
-            dz = d * valid
         D = dz + np.float32(self.geometry.doffs)
         far = valid & (D <= np.float32(self.d_far))
         t4 = time.perf_counter()

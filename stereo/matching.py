@@ -138,15 +138,25 @@ def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshol
     disparity) fail even though the large window sees the edge. threshold <= 0 → all True."""
     if threshold <= 0:
         return np.ones(grey.shape, dtype=bool)
-    g = cv2.GaussianBlur(grey.astype(np.float32), (5, 5), 1.0)   # sensor noise barely passes, texture does
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
-    g2 = gx * gx
-    energy = cv2.boxFilter(g2, cv2.CV_32F, (window, window), normalize=True, borderType=cv2.BORDER_REFLECT)
-    ok = energy >= np.float32(threshold * threshold)
+    # the blur and the Sobel in one separable 7-tap pass straight from uint8 (the same filter away
+    # from the 3-px border), then the box means of gx² without forming gx² (sqrBoxFilter)
+    gx = cv2.sepFilter2D(grey, cv2.CV_32F, _BLUR_SOBEL_X, _BLUR_SOBEL_Y)
+    g2 = cv2.multiply(gx, gx, dst=gx)
+    # box means as separable filters (≈ 40 % faster than cv2.boxFilter on float32 here); the
+    # threshold is folded into the kernel's normalisation
+    kw = np.ones(window, np.float32)
+    energy = cv2.sepFilter2D(g2, cv2.CV_32F, kw, kw, borderType=cv2.BORDER_REFLECT)
+    ok = energy >= np.float32(threshold * threshold * window * window)
     if local_threshold > 0:   # the pixel's own neighbourhood too: a blank pixel next to an edge is not textured
-        local = cv2.boxFilter(g2, cv2.CV_32F, (local_window, local_window), normalize=True, borderType=cv2.BORDER_REFLECT)
-        ok &= local >= np.float32(local_threshold * local_threshold)
+        kl = np.ones(local_window, np.float32)
+        local = cv2.sepFilter2D(g2, cv2.CV_32F, kl, kl, borderType=cv2.BORDER_REFLECT)
+        ok &= local >= np.float32(local_threshold * local_threshold * local_window * local_window)
     return ok
+
+
+_GAUSS5 = cv2.getGaussianKernel(5, 1.0, cv2.CV_64F).ravel()       # GaussianBlur((5, 5), 1.0)
+_BLUR_SOBEL_X = np.convolve(_GAUSS5, [-1.0, 0.0, 1.0]).astype(np.float32)   # ∘ Sobel dx, ksize 3
+_BLUR_SOBEL_Y = np.convolve(_GAUSS5, [1.0, 2.0, 1.0]).astype(np.float32)
 
 
 def round_up16(n: float) -> int:
@@ -170,31 +180,33 @@ class SubpixelRefiner:
         self.min_den = window * window * 1.0       # mean |∂I/∂x| of at least 1 grey level per pixel
 
     def __call__(self, left: np.ndarray, right: np.ndarray, d: np.ndarray, valid: np.ndarray,
-                 max_misalignment_px: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 max_misalignment_px: float = 0.0, zeroed: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(refined float32 disparity, 0 where not valid; valid mask). With ``max_misalignment_px``
         > 0, pixels whose window still disagrees after the refinement by more than that (the RMS
         zero-mean residual over the RMS gradient: a misalignment in pixels) become invalid: SGBM's
-        smear into blank areas beside a strong edge misplaces the edge and fails this test."""
-        dd = np.where(valid, d, np.float32(0)).astype(np.float32)
+        smear into blank areas beside a strong edge misplaces the edge and fails this test.
+        ``zeroed``: ``d`` is already float32 and 0 where not valid; it is then refined in place."""
+        dd = d if zeroed else np.where(valid, d, np.float32(0)).astype(np.float32, copy=False)
         if self.iterations <= 0 and max_misalignment_px <= 0:
             return dd, valid
-        L = left.astype(np.float32)
+        L = left.astype(np.float32) if max_misalignment_px > 0 else left
         R = right.astype(np.float32)
-        m = valid.astype(np.float32)
-        k = (self.window, self.window)
+        vm = valid.view(np.uint8) if valid.dtype == np.bool_ else valid.astype(np.uint8)
         mapx = np.empty_like(self.xs)
+        box = np.ones(self.window, np.float32)       # un-normalised box sums as a separable filter (faster)
         for _ in range(self.iterations):
             np.subtract(self.xs, dd, out=mapx)
             rw = cv2.remap(R, mapx, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-            gm = cv2.multiply(g, m)
-            num = cv2.boxFilter(cv2.multiply(cv2.subtract(L, rw), gm), -1, k, normalize=False)
-            den = cv2.boxFilter(cv2.multiply(g, gm), -1, k, normalize=False)
-            strong = den >= np.float32(self.min_den)   # enough gradient to align, else keep the matcher's value
-            delta = cv2.divide(num, cv2.max(den, float(self.min_den)), scale=-1.0)
+            gm = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+            cv2.multiply(gm, vm, dst=gm, dtype=cv2.CV_32F)                 # gradient on valid pixels only
+            e = cv2.subtract(L, rw, dtype=cv2.CV_32F)
+            num = cv2.sepFilter2D(cv2.multiply(e, gm, dst=e), cv2.CV_32F, box, box)
+            den = cv2.sepFilter2D(cv2.multiply(gm, gm, dst=gm), cv2.CV_32F, box, box)   # Σ m·g² (m is 0/1)
+            # enough gradient to align (den >= min_den), else keep the matcher's value
+            upd = cv2.bitwise_and(cv2.compare(den, float(self.min_den), cv2.CMP_GE), vm)
+            delta = cv2.divide(num, cv2.max(den, float(self.min_den), dst=den), dst=num, scale=-1.0)
             np.clip(delta, -0.5, 0.5, out=delta)
-            delta *= strong
-            dd += cv2.multiply(delta, m)
+            cv2.add(dd, delta, dst=dd, mask=upd)
         if max_misalignment_px > 0:
             rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
