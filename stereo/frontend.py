@@ -274,9 +274,7 @@ class FrontEnd:
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
         p = self.params
-        q = (d * np.float32(gridmod.SUBPIX) + np.float32(0.5)).astype(np.int32)   # d >= 0, 0 where invalid
-        np.minimum(q, self.nbins - 1, out=q)
-        st = gridmod.reduce(q, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)
+        st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)   # d >= 0
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs
