@@ -259,12 +259,13 @@ class FrontEnd:
             dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True)   # 0 where invalid
             np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
         D = dz + np.float32(self.geometry.doffs)
-        far = valid & (D <= np.float32(self.d_far))
         t4 = time.perf_counter()
         g = self.ground.fit(D, valid, self.d_far)
         t5 = time.perf_counter()
-        obstacle = valid & ~far & ~g.ground
-        grid = self._reduce(dz, valid, obstacle, g.hole & ~far, frame.t)
+        # obstacle = valid & ~far & ~ground with far = D <= d_far; as uint8 0/1 masks: (valid & ~far) > ground
+        near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
+        obstacle = np.greater(near, g.ground.view(np.uint8))
+        grid = self._reduce(dz, valid, obstacle, g.hole, frame.t)   # a hole pixel is never far (ground.classify)
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)

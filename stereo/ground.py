@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from stereo.geometry import MatchGeometry, plane_pose
@@ -293,12 +294,45 @@ class GroundTracker:
                  floor: np.ndarray | float | None = None) -> GroundResult:
         h, pitch, roll = (float(x) for x in plane_pose(self.geo, plane))
         a, b, c = (np.float32(x) for x in plane)
-        Dg = a * self.up + (b * self.vp + c)          # (1, W) + (H, 1): one full-size pass
-        with np.errstate(invalid="ignore"):
-            fl = np.float32(self.s.noise_px) if floor is None else floor
-            tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, fl)
-            ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
-            hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
-            hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
+        if floor is not None and np.ndim(floor) > 0:
+            Dg = a * self.up + (b * self.vp + c)          # (1, W) + (H, 1): one full-size pass
+            with np.errstate(invalid="ignore"):
+                fl = floor
+                tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, fl)
+                ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
+                hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
+                hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
+        else:
+            ground, hole = self._classify_rows(a, b, c, h, D, valid, d_far,
+                                               np.float32(self.s.noise_px if floor is None else floor))
         return GroundResult(plane=np.asarray(plane, dtype=np.float64), ground=ground, hole=hole,
                             height_m=h, pitch_deg=pitch, roll_deg=roll, source=source)
+
+    def _classify_rows(self, a, b, c, h: float, D: np.ndarray, valid: np.ndarray, d_far: float,
+                       fl: np.float32) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`classify` with a scalar noise floor, in cv2 passes over only the rows where the
+        plane is in front of the camera (Dg > 0 somewhere in the row; above the horizon nothing is
+        ground and nothing is a hole). The same float32 arithmetic as the numpy form."""
+        H, W = D.shape
+        ground = np.zeros((H, W), dtype=bool)
+        hole = np.zeros((H, W), dtype=bool)
+        row_off = b * self.vp[:, 0] + c
+        rows = np.flatnonzero(row_off + max(a * self.up[0, 0], a * self.up[0, -1]) > 0)
+        if rows.size == 0:
+            return ground, hole
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
+        Ds = np.ascontiguousarray(D[r0:r1], dtype=np.float32)
+        vm = valid[r0:r1].view(np.uint8) if valid.dtype == np.bool_ else valid[r0:r1].astype(np.uint8)
+        Dg = a * self.up + row_off[r0:r1, None]
+        tol = np.maximum(np.float32(self.s.tolerance_m / h) * Ds, fl)
+        g = cv2.compare(cv2.absdiff(Ds, Dg), tol, cv2.CMP_LE)            # NaN compares false, as in numpy
+        cv2.bitwise_and(g, cv2.compare(Dg, 0.0, cv2.CMP_GT), dst=g)
+        cv2.bitwise_and(g, vm, dst=g)                                     # 0/1: a valid bool array
+        ground[r0:r1] = g.view(np.bool_)
+        hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
+        o = cv2.compare(Ds, hole_lim, cv2.CMP_LT)
+        cv2.bitwise_and(o, cv2.compare(Dg, float(np.float32(max(d_far, 0.0))), cv2.CMP_GT), dst=o)
+        cv2.bitwise_and(o, cv2.compare(Ds, float(np.float32(d_far)), cv2.CMP_GT), dst=o)
+        cv2.bitwise_and(o, vm, dst=o)
+        hole[r0:r1] = o.view(np.bool_)
+        return ground, hole
