@@ -249,14 +249,16 @@ class FrontEnd:
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
-            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold)
+            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold,
+                                  skip_columns=self.matcher.blind_columns)
         # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
         dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
         if p.lr_check == "full" and p.lr_max_diff >= 0:
             valid = lr_consistent(dz, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
             dz *= valid
         if self.subpixel_iterations or p.max_misalignment_px > 0:
-            dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True)   # 0 where invalid
+            dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True,
+                                     skip_columns=self.matcher.blind_columns)   # 0 where invalid
             np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
         D = dz + np.float32(self.geometry.doffs)
         t4 = time.perf_counter()

@@ -129,15 +129,25 @@ def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int
 
 
 def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshold: float = 0.0,
-                 local_window: int = 5) -> np.ndarray:
+                 local_window: int = 5, skip_columns: int = 0) -> np.ndarray:
     """True where the RMS horizontal Sobel response of the slightly blurred image (Gaussian σ = 1 px)
     over ``window``² pixels reaches ``threshold`` (grey levels): enough texture for a disparity to
     mean something. The blur keeps white sensor noise (σ ≈ 1–2 grey levels gives ≈ 1–2.5) under a
     threshold of a few grey levels. ``local_threshold`` applies the same test over a small
     ``local_window`` as well, so blank pixels beside a textured edge (where SGBM smears the edge's
-    disparity) fail even though the large window sees the edge. threshold <= 0 → all True."""
+    disparity) fail even though the large window sees the edge. threshold <= 0 → all True.
+    ``skip_columns``: the first columns come back False and only the rest is filtered (with enough
+    margin that the rest is exactly as without it): the matcher's blind strip is never valid."""
     if threshold <= 0:
         return np.ones(grey.shape, dtype=bool)
+    if skip_columns > 0:
+        x0 = max(0, skip_columns - (max(window, local_window if local_threshold > 0 else 0) // 2 + 4))
+        out = np.zeros(grey.shape, dtype=bool)
+        if x0 >= grey.shape[1] - 1:
+            return out
+        sub = texture_mask(np.ascontiguousarray(grey[:, x0:]), window, threshold, local_threshold, local_window)
+        out[:, skip_columns:] = sub[:, skip_columns - x0:]
+        return out
     # the blur and the Sobel in one separable 7-tap pass straight from uint8 (the same filter away
     # from the 3-px border), then the box means of gx² without forming gx² (sqrBoxFilter)
     gx = cv2.sepFilter2D(grey, cv2.CV_32F, _BLUR_SOBEL_X, _BLUR_SOBEL_Y)
@@ -178,25 +188,43 @@ class SubpixelRefiner:
         self.ys = np.tile(np.arange(height, dtype=np.float32)[:, None], (1, width))
         self.window, self.iterations = window, iterations
         self.min_den = window * window * 1.0       # mean |∂I/∂x| of at least 1 grey level per pixel
+        self._cropped: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _maps(self, x0: int) -> tuple[np.ndarray, np.ndarray]:
+        """The pixel coordinate maps of columns x0.. (contiguous, cached)."""
+        if x0 == 0:
+            return self.xs, self.ys
+        if x0 not in self._cropped:
+            self._cropped[x0] = (np.ascontiguousarray(self.xs[:, x0:]), np.ascontiguousarray(self.ys[:, x0:]))
+        return self._cropped[x0]
 
     def __call__(self, left: np.ndarray, right: np.ndarray, d: np.ndarray, valid: np.ndarray,
-                 max_misalignment_px: float = 0.0, zeroed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                 max_misalignment_px: float = 0.0, zeroed: bool = False,
+                 skip_columns: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """(refined float32 disparity, 0 where not valid; valid mask). With ``max_misalignment_px``
         > 0, pixels whose window still disagrees after the refinement by more than that (the RMS
         zero-mean residual over the RMS gradient: a misalignment in pixels) become invalid: SGBM's
         smear into blank areas beside a strong edge misplaces the edge and fails this test.
-        ``zeroed``: ``d`` is already float32 and 0 where not valid; it is then refined in place."""
+        ``zeroed``: ``d`` is already float32 and 0 where not valid; it is then refined in place.
+        ``skip_columns``: the first columns are known not valid (the blind strip) and are not
+        processed (a margin keeps the result exactly as without it)."""
         dd = d if zeroed else np.where(valid, d, np.float32(0)).astype(np.float32, copy=False)
         if self.iterations <= 0 and max_misalignment_px <= 0:
             return dd, valid
-        L = left.astype(np.float32) if max_misalignment_px > 0 else left
+        x0 = max(0, skip_columns - 8) if max_misalignment_px <= 0 else 0   # > Sobel + box radius
+        if x0 >= dd.shape[1] - 1:
+            return dd, valid
+        L = left.astype(np.float32) if max_misalignment_px > 0 else np.ascontiguousarray(left[:, x0:])
         R = right.astype(np.float32)
-        vm = valid.view(np.uint8) if valid.dtype == np.bool_ else valid.astype(np.uint8)
-        mapx = np.empty_like(self.xs)
+        vm = np.ascontiguousarray(valid[:, x0:]).view(np.uint8) if valid.dtype == np.bool_ \
+            else valid[:, x0:].astype(np.uint8)
+        xs, ys = self._maps(x0)
+        ddc = dd[:, x0:] if x0 == 0 else np.ascontiguousarray(dd[:, x0:])
+        mapx = np.empty_like(xs)
         box = np.ones(self.window, np.float32)       # un-normalised box sums as a separable filter (faster)
         for _ in range(self.iterations):
-            np.subtract(self.xs, dd, out=mapx)
-            rw = cv2.remap(R, mapx, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            np.subtract(xs, ddc, out=mapx)
+            rw = cv2.remap(R, mapx, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             gm = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
             cv2.multiply(gm, vm, dst=gm, dtype=cv2.CV_32F)                 # gradient on valid pixels only
             e = cv2.subtract(L, rw, dtype=cv2.CV_32F)
@@ -206,7 +234,9 @@ class SubpixelRefiner:
             upd = cv2.bitwise_and(cv2.compare(den, float(self.min_den), cv2.CMP_GE), vm)
             delta = cv2.divide(num, cv2.max(den, float(self.min_den), dst=den), dst=num, scale=-1.0)
             np.clip(delta, -0.5, 0.5, out=delta)
-            cv2.add(dd, delta, dst=dd, mask=upd)
+            cv2.add(ddc, delta, dst=ddc, mask=upd)
+        if x0:
+            dd[:, x0:] = ddc
         if max_misalignment_px > 0:
             rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
