@@ -117,6 +117,12 @@ def plane_pose(g: MatchGeometry, abc: np.ndarray) -> tuple[float, float, float]:
     ceiling) give NaN height.
     """
     abc = np.asarray(abc, dtype=np.float64)
+    if abc.size == 3 and abc.shape[-1] == 3:   # one plane (the common case): scalar math, no array overhead
+        one = _plane_pose1(g, *abc.ravel().tolist())
+        if one is not None:
+            if abc.ndim == 1:
+                return tuple(np.float64(x) for x in one)   # type: ignore[return-value]
+            return tuple(np.full(abc.shape[:-1], x) for x in one)   # type: ignore[return-value]
     nx = abc[..., 0]
     ny = abc[..., 1] * g.fy / g.fx
     nz = abc[..., 2] / g.fx
@@ -128,3 +134,16 @@ def plane_pose(g: MatchGeometry, abc: np.ndarray) -> tuple[float, float, float]:
         roll = np.degrees(np.arctan2(nx, ny))
     h = np.where(ny > 0, h, np.nan)
     return h, pitch, roll
+
+
+def _plane_pose1(g: MatchGeometry, a: float, b: float, c: float) -> tuple[float, float, float] | None:
+    """:func:`plane_pose` of one finite plane in scalar math (None: degenerate, use the array form)."""
+    nx, ny, nz = a, b * g.fy / g.fx, c / g.fx
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not (math.isfinite(norm) and norm > 0):
+        return None
+    h = g.baseline_m / norm
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    pitch = math.degrees(math.asin(min(1.0, max(-1.0, nz))))
+    roll = math.degrees(math.atan2(nx, ny))
+    return (h if ny > 0 else math.nan), pitch, roll

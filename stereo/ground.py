@@ -79,6 +79,8 @@ class GroundTracker:
         self.stride = st
         vv, uu = np.mgrid[st // 2:h:st, st // 2:w:st]
         self.sample_rc = (vv.ravel(), uu.ravel())
+        self._u_samples = self.up[0, self.sample_rc[1]].astype(np.float64)
+        self._v_samples = self.vp[self.sample_rc[0], 0].astype(np.float64)
         self.previous: np.ndarray | None = None
         self.missed = 0
         self._ref_pose = None
@@ -123,10 +125,12 @@ class GroundTracker:
         if not self.s.enabled:
             return GroundResult(None, empty, empty.copy())
         r, c = self.sample_rc
-        ok = valid[r, c] & (D[r, c] > 0)
-        u = self.up[0, c[ok]].astype(np.float64)
-        v = self.vp[r[ok], 0].astype(np.float64)
-        Ds = D[r, c][ok].astype(np.float64)
+        s0, st = self.stride // 2, self.stride      # the sample grid as strided views (= D[r, c])
+        Dsub = D[s0::st, s0::st].ravel()
+        ok = valid[s0::st, s0::st].ravel() & (Dsub > 0)
+        u = self._u_samples[ok]
+        v = self._v_samples[ok]
+        Ds = Dsub[ok].astype(np.float64)
         n = Ds.size
         plane = None
         source = "none"
