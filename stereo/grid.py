@@ -125,30 +125,13 @@ def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: in
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
     vcount = cell_any_fraction(valid, rows, cols).ravel()
-    if statistic in ("p90", "min") and nbins % SUBPIX == 0:
-        # two levels without the (cells × nbins) histogram: whole pixels per cell, then the
-        # sixteenths of only the pixels in each cell's chosen whole-pixel bin
-        nc = nbins // SUBPIX
-        cell = _cell_of(h, w, rows, cols)[sel]
-        ckey = cell * nc + (qsel >> 4)
-        coarse = np.bincount(ckey, minlength=ncell * nc).reshape(ncell, nc)
-        cum = np.cumsum(coarse, axis=1)
-        ocount = cum[:, -1]
-        target = np.maximum(np.ceil((0.9 if statistic == "p90" else 1.0) * ocount), 1)
-        cb = np.argmax(cum >= target[:, None], axis=1)
-        rowsi = np.arange(ncell)
-        before = np.where(cb > 0, cum[rowsi, cb - 1], 0)
-        pick = ckey == (rowsi * nc + cb)[cell]
-        fine = np.cumsum(np.bincount(cell[pick] * SUBPIX + (qsel[pick] & (SUBPIX - 1)),
-                                     minlength=ncell * SUBPIX).reshape(ncell, SUBPIX), axis=1)
-        fb = np.argmax(fine >= (target - before)[:, None], axis=1)
-        value = (cb * SUBPIX + fb).astype(np.float64)
-        value[ocount == 0] = np.nan
-        return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
-                         obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
     key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
-    if statistic in ("p90", "min"):
+    if statistic in ("p90", "min") and nbins % SUBPIX == 0:
+        coarse = np.bincount(key >> 4, minlength=ncell * nbins // SUBPIX).reshape(ncell, nbins // SUBPIX)
+        ocount = coarse.sum(axis=1)
+        value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0, coarse)
+    elif statistic in ("p90", "min"):
         ocount = counts.sum(axis=1)
         value = histogram_quantile(counts, 0.9 if statistic == "p90" else 1.0)
     else:  # mode over whole-pixel bins, reported at the bin's mean sub-pixel position
@@ -164,14 +147,6 @@ def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: in
         value[ocount == 0] = np.nan
     return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
                      obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
-
-
-@lru_cache(maxsize=16)
-def _cell_of(height: int, width: int, rows: int, cols: int) -> np.ndarray:
-    idx, _ = cell_index(height, width, rows, cols)
-    out = idx.astype(np.intp)
-    out.setflags(write=False)
-    return out
 
 
 @lru_cache(maxsize=16)
