@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping
 
+import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
@@ -248,22 +249,25 @@ class FrontEnd:
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
-            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold)
-        d = raw.astype(np.float32) * np.float32(1 / 16)
+            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold,
+                                  skip_columns=self.matcher.blind_columns)
+        # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
+        dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
         if p.lr_check == "full" and p.lr_max_diff >= 0:
-            valid = lr_consistent(d, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
+            valid = lr_consistent(dz, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
+            dz *= valid
         if self.subpixel_iterations or p.max_misalignment_px > 0:
-            dz, valid = self.refiner(el, er, d, valid, p.max_misalignment_px)   # 0 where invalid
+            dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True,
+                                     skip_columns=self.matcher.blind_columns)   # 0 where invalid
             np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
-        else:
-            dz = d * valid
         D = dz + np.float32(self.geometry.doffs)
-        far = valid & (D <= np.float32(self.d_far))
         t4 = time.perf_counter()
         g = self.ground.fit(D, valid, self.d_far)
         t5 = time.perf_counter()
-        obstacle = valid & ~far & ~g.ground
-        grid = self._reduce(dz, valid, obstacle, g.hole & ~far, frame.t)
+        # obstacle = valid & ~far & ~ground with far = D <= d_far; as uint8 0/1 masks: (valid & ~far) > ground
+        near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
+        obstacle = np.greater(near, g.ground.view(np.uint8))
+        grid = self._reduce(dz, valid, obstacle, g.hole, frame.t)   # a hole pixel is never far (ground.classify)
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -273,9 +277,7 @@ class FrontEnd:
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
         p = self.params
-        q = (d * np.float32(gridmod.SUBPIX) + np.float32(0.5)).astype(np.int32)   # d >= 0, 0 where invalid
-        np.minimum(q, self.nbins - 1, out=q)
-        st = gridmod.reduce(q, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)
+        st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)   # d >= 0
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs

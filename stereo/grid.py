@@ -103,11 +103,29 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
     if statistic not in STATISTICS:
         raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
     h, w = q.shape
-    idx, total = cell_index(h, w, rows, cols)
+    sel = np.flatnonzero(obstacle)                  # only the obstacle pixels (typically a minority)
+    return _reduce_selected(q.ravel()[sel], sel, valid, h, w, rows, cols, nbins, statistic)
+
+
+def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
+                     statistic: str = "p90") -> CellStats:
+    """:func:`reduce` of disparities ``d`` (px, >= 0) quantised to round(16·d) (clipped to the
+    last bin) — quantised only at the obstacle pixels."""
+    if statistic not in STATISTICS:
+        raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
+    h, w = d.shape
+    sel = np.flatnonzero(obstacle)
+    q = (d.ravel()[sel] * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
+    np.minimum(q, nbins - 1, out=q)
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic)
+
+
+def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: int, w: int, rows: int, cols: int,
+                     nbins: int, statistic: str) -> CellStats:
+    _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
     vcount = cell_any_fraction(valid, rows, cols).ravel()
-    sel = np.flatnonzero(obstacle)                  # only the obstacle pixels (typically a minority)
-    key = _scaled_index(h, w, rows, cols, nbins)[sel] + q.ravel()[sel]
+    key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
     if statistic in ("p90", "min") and nbins % SUBPIX == 0:
         coarse = np.bincount(key >> 4, minlength=ncell * nbins // SUBPIX).reshape(ncell, nbins // SUBPIX)
