@@ -112,7 +112,7 @@ def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
     results["stimuli"] = bench_stimuli()
     from stereo.bench import bench_frontend
 
-    results["frontend"] = _flatten(bench_frontend(frames=10))
+    results["frontend"] = bench_frontend(frames=10)
     if live:
         from sonify.bench_live import bench_live
 
@@ -139,6 +139,12 @@ def format_results(results: dict[str, Any]) -> str:
         lines.append(f"note: {env['unset_for_this_run']} unset for this benchmark run (they slow numpy's BLAS here)")
     for section, values in results.items():
         if section == "environment":
+            continue
+        if section == "frontend":  # a table reads better than flattened keys
+            from stereo.bench import format_report
+
+            lines.append("[frontend]")
+            lines.extend("  " + line for line in format_report(values).splitlines())
             continue
         lines.append(f"[{section}]")
         for k, v in values.items():
