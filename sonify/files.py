@@ -29,7 +29,7 @@ def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
             os.close(fd)
             temps.append(Path(name))
         yield temps
-        mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give them the usual permissions
+        mode = new_file_mode()  # mkstemp makes 0600 files; give them the usual permissions
         for tmp, final in zip(temps, finals):
             os.chmod(tmp, mode)
             os.replace(tmp, final)
@@ -39,10 +39,11 @@ def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
                 tmp.unlink()
 
 
-def _umask() -> int:
+def new_file_mode() -> int:
+    """The permissions an ordinary new file gets under the current umask (0o666 & ~umask)."""
     old = os.umask(0o022)
     os.umask(old)
-    return old
+    return 0o666 & ~old
 
 
 def write_json(path: str | os.PathLike, data: Any) -> None:

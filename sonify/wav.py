@@ -102,10 +102,10 @@ class WavStream:
 
     def finish(self, sidecar: dict[str, Any] | None = None) -> None:
         """Close, then rename the WAV (and write its sidecar) into place."""
-        from sonify.files import _umask
+        from sonify.files import new_file_mode
 
         self._f.close()
-        os.chmod(self._tmp, 0o666 & ~_umask())
+        os.chmod(self._tmp, new_file_mode())
         try:
             if sidecar is None:
                 os.replace(self._tmp, self.path)

@@ -217,21 +217,28 @@ def _tone_wav(path, freq, sr=22050, seconds=0.3):
     return path
 
 
-def test_a_wav_prompt_announces_the_preset(tmp_path, run_cli):
-    scene = write_scene(tmp_path / "scene.toml", duration=2.0)
-    _tone_wav(tmp_path / "quiet.wav", 3000.0)
-    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "quiet"]\nannounce = "wav"\n'
-                                       '[prompts]\nquiet = "quiet.wav"\n')
+def render_switch_to_quiet(tmp_path, run_cli, duration, map_extra=""):
+    """Render a scene with a scripted Program Change to the quiet preset at 0.5 s; returns the
+    audio, its rate and the time the switch took effect (the frame at or after 0.5 s)."""
+    scene = write_scene(tmp_path / "scene.toml", duration=duration)
+    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "quiet"]\n' + map_extra)
     script = tmp_path / "s.mid"
     write_midi_script(script, [(0.5, mido.Message("program_change", program=1))])
     code, _, err = run_cli("render", scene, "-o", tmp_path / "o.wav", "--remote-script", script,
                            "--remote-map", tmp_path / "map.toml")
     assert code == 0, err
     x, sr = sf.read(str(tmp_path / "o.wav"), dtype="float64")
+    return x, sr, json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]
+
+
+def test_a_wav_prompt_announces_the_preset(tmp_path, run_cli):
+    _tone_wav(tmp_path / "quiet.wav", 3000.0)
+    x, sr, t_switch = render_switch_to_quiet(tmp_path, run_cli, 2.0,
+                                             'announce = "wav"\n[prompts]\nquiet = "quiet.wav"\n')
     t3, d3 = band_envelope(x, sr, 3000.0, win=1024, window=np.blackman)
     t8, d8 = band_envelope(x, sr, 880.0, win=1024, window=np.blackman)
-    t_switch = json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]  # the frame at 8/15 s
-    assert onset(t3, d3, d3.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)  # resampled to 48 kHz
+    # the switch is the frame at 8/15 s; the prompt is resampled to 48 kHz
+    assert onset(t3, d3, d3.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)
     assert d8.max() < d3.max() - 30  # no beeps
 
 
@@ -244,16 +251,8 @@ def test_spoken_announcements_use_espeak_ng_when_installed(tmp_path, run_cli, mo
                     "t = np.arange(6615) / 22050\nsf.write(out, 0.5 * np.sin(2 * np.pi * 2500 * t), 22050)\n")
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
-    scene = write_scene(tmp_path / "scene.toml", duration=1.5)
-    (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "quiet"]\nannounce = "speech"\n')
-    script = tmp_path / "s.mid"
-    write_midi_script(script, [(0.5, mido.Message("program_change", program=1))])
-    code, _, err = run_cli("render", scene, "-o", tmp_path / "o.wav", "--remote-script", script,
-                           "--remote-map", tmp_path / "map.toml")
-    assert code == 0, err
-    x, sr = sf.read(str(tmp_path / "o.wav"), dtype="float64")
+    x, sr, t_switch = render_switch_to_quiet(tmp_path, run_cli, 1.5, 'announce = "speech"\n')
     t5, d5 = band_envelope(x, sr, 2500.0, win=1024, window=np.blackman)
-    t_switch = json.loads((tmp_path / "o.json").read_text())["events"][0]["t"]
     assert onset(t5, d5, d5.max() - 6, after=0.3) == pytest.approx(t_switch + 0.05, abs=0.03)
 
 
