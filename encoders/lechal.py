@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders._haptic import Alert, check_table, relax, table_duty
-from encoders.base import Encoder
+from sonify.encoders._haptic import Alert, check_table, relax, table_duty
+from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from encoders.base import Encoder
+from sonify.encoders.base import Encoder
 from sonify.errors import ParameterError
 
 GROUP = "sonify.encoders"

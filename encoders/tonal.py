@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders.base import Encoder
+from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid

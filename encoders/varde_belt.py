@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encoders._haptic import (Alert, check_region, check_table, region_slices, regions_overlap, relax,
+from sonify.encoders._haptic import (Alert, check_region, check_table, region_slices, regions_overlap, relax,
                               table_duty)
-from encoders.base import Encoder
+from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid

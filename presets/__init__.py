@@ -1,5 +1,5 @@
 """The presets shipped with sonify, as TOML package data. This module only lists and locates them;
-:mod:`sonify.presets` reads and checks them."""
+:mod:`sonify.preset` reads and checks them."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """``python -m sonify`` runs the command line."""
 
-from sonify.cli import main
+from sonify.cli.main import main
 
 raise SystemExit(main())

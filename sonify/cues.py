@@ -4,7 +4,7 @@ Encoders never synthesise samples; renderers never look at depth. Units:
 
 - :class:`Voice`: a continuous sound. ``freq_hz`` in Hz; ``gain`` a linear amplitude factor
   relative to the engine's reference level (1.0 = the level of a 0 dB voice, see
-  :mod:`sonify.synth`); ``azimuth_deg`` negative = left; ``elevation_deg`` positive = up;
+  :mod:`sonify.audio.engine`); ``azimuth_deg`` negative = left; ``elevation_deg`` positive = up;
   ``timbre`` a name the audio engine knows. The same ``key`` in the next frame is the same sound:
   the renderer keeps its phase and smooths its gain.
 - :class:`HapticFrame`: one duty value per motor, 0..1, and optionally a pulse rate per motor

@@ -1,6 +1,6 @@
 """The pipeline: source -> DepthGrid -> encoder -> Cues -> renderer, wired from a preset.
 
-Only this module and :mod:`sonify.cli` import the plug-in packages (``stereo``, ``encoders``);
+Only this module and :mod:`sonify.cli.main` import the plug-in packages (``stereo``, ``encoders``);
 everything else depends on the contracts alone.
 """
 
@@ -14,18 +14,18 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 import sonify
-from encoders import registry
-from encoders.base import Encoder
+from sonify.encoders import registry
+from sonify.encoders.base import Encoder
 from sonify.cues import Cues
 from sonify.errors import InputError, ParameterError
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid, load_grids
-from sonify.haptics import BeltParams, BeltRenderer, BeltSchedule
-from sonify.offline import Rendered, render_timeline
+from sonify.haptics.belt import BeltParams, BeltRenderer, BeltSchedule
+from sonify.render.offline import Rendered, render_timeline
 from sonify.params import build, to_table
-from sonify.presets import GridParams, Preset
+from sonify.preset import GridParams, Preset
 from sonify.scene import Camera, Scene
-from sonify.synth import AudioEngine, AudioParams
+from sonify.audio.engine import AudioEngine, AudioParams
 
 DEFAULT_FPS = 15.0
 DEFAULT_GRID_DURATION_S = 2.0
@@ -62,7 +62,7 @@ def resolve(preset: Preset) -> Resolved:
     camera = build(Camera, preset.section("camera"), f"{where} [camera]")
     audio = build(AudioParams, preset.section("audio"), f"{where} [audio]")
     belt = build(BeltParams, preset.section("belt"), f"{where} [belt]")
-    from stereo import FrontEndParams  # checked now, so `presets check` catches a bad [frontend]
+    from sonify.stereo import FrontEndParams  # checked now, so `presets check` catches a bad [frontend]
 
     build(FrontEndParams, preset.section("frontend"), f"{where} [frontend]")
     return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt)
@@ -139,7 +139,7 @@ STEREO_VIDEO = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm")
 
 def stereo_frontend(resolved: Resolved, calibration: Any, mounting: tuple[float, float] | None = None):
     """The preset's stereo front end ([frontend], [grid] rows/cols, [camera] mounting prior)."""
-    import stereo
+    from sonify import stereo
 
     frontend = resolved.preset.section("frontend")
     # [grid] min_height_m (LeChal's 15 cm) means the same for stereo as for scenes: anything lower
@@ -152,7 +152,7 @@ def stereo_frontend(resolved: Resolved, calibration: Any, mounting: tuple[float,
 
 
 def _calibration_for(source: Any, calib: str | None, spec: str):
-    import stereo
+    from sonify import stereo
 
     if calib is not None:
         return stereo.load_calibration(calib)
@@ -175,7 +175,7 @@ def open_stereo(spec: str, resolved: Resolved, fps: float, *, right: str | None 
     """(source, front end, identity) for a stereo INPUT: a pair (``right`` given), a directory of
     pairs, a recording directory, a side-by-side video, or a ``camera:``/``video:``/``pairs:``/
     ``recording:`` spec."""
-    import stereo
+    from sonify import stereo
 
     source = stereo.open_source(spec, fps=fps, right=right)
     try:
@@ -203,7 +203,7 @@ class StereoLiveSource:
                  duration_s: float | None = None) -> None:
         import threading
 
-        from sonify.presets import load_preset
+        from sonify.preset import load_preset
 
         resolved = resolve(load_preset(preset).with_overrides(overrides))
         self.source, self.frontend, self.identity = open_stereo(spec, resolved, fps, calib=calib)
@@ -337,12 +337,12 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0
 
 def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, rmap: Any, *,
                           overrides: list[str] = (), snapshots: int = 0, seed: int | None = None) -> OfflineResult:
-    """Render the timeline with presets switched by a remote script (a :class:`sonify.remote.MidiScript`)
+    """Render the timeline with presets switched by a remote script (a :class:`sonify.remote.control.MidiScript`)
     at its times: each message takes effect at the first frame at or after it, with the live
-    session's crossfade, announcement and safety cues (:mod:`sonify.session`), so the WAV is what
+    session's crossfade, announcement and safety cues (:mod:`sonify.session.conductor`), so the WAV is what
     the walker would have heard with the same presses. ``rmap`` (a RemoteMap) lists the presets."""
-    from sonify.remote import QUIET, ControlState, RemoteControl
-    from sonify.session import Conductor, Mixer, build_slots, session_presets
+    from sonify.remote.control import QUIET, ControlState, RemoteControl
+    from sonify.session.conductor import Conductor, Mixer, build_slots, session_presets
 
     names, start = session_presets(resolved.preset.origin, rmap)
     block = offline_block(resolved.audio.sample_rate, timeline.fps)
@@ -421,7 +421,7 @@ def _finite_or_none(x: float) -> float | None:
 
 def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: Rendered, *, seed: int | None,
                  subtype: str = "FLOAT", calibration: Any = None) -> dict[str, Any]:
-    from sonify.wav import peak_dbfs, rms_dbfs
+    from sonify.audio.wav import peak_dbfs, rms_dbfs
 
     return {
         "software": {"name": "sonify", "version": sonify.__version__},

@@ -1,8 +1,8 @@
 """sonify's stereo-depth front end: calibrated stereo pairs → metres → coarse DepthGrid.
 
-What ``sonify.pipeline`` / ``sonify.cli`` call::
+What ``sonify.pipeline`` / ``sonify.cli.main`` call::
 
-    from stereo import frontend_from_preset, load_calibration, open_source, open_pair, calibrate, save_png
+    from sonify.stereo import frontend_from_preset, load_calibration, open_source, open_pair, calibrate, save_png
 
     cal = load_calibration("calib.json")                  # or source.calibration (scenes, recordings)
     fe = frontend_from_preset(preset_dict, cal, where="presets/x.toml")   # [frontend] [grid] [camera]
@@ -12,16 +12,16 @@ What ``sonify.pipeline`` / ``sonify.cli`` call::
 
     cal = calibrate(left_paths, right_paths, pattern=(9, 6), square_mm=25.0); cal.save("calib.json")
 
-    from stereo.bench import bench_frontend               # `sonify bench`: a dict (json-able)
+    from sonify.stereo.bench import bench_frontend               # `sonify bench`: a dict (json-able)
 
 Imports only the leaves sonify.grid, sonify.scene, sonify.params, sonify.errors (+ numpy, scipy, cv2).
 """
 
-from stereo.calibration import Calibration, calibrate, load_calibration, short_calibration
-from stereo.frontend import FrontEnd, FrontEndParams, FrontEndResult, frontend_from_preset
-from stereo.sources import (CameraSource, DirectorySource, PairSource, RecordingWriter, StereoFrame,
+from sonify.stereo.calibration import Calibration, calibrate, load_calibration, short_calibration
+from sonify.stereo.frontend import FrontEnd, FrontEndParams, FrontEndResult, frontend_from_preset
+from sonify.stereo.sources import (CameraSource, DirectorySource, PairSource, RecordingWriter, StereoFrame,
                             SyntheticSource, VideoSource, open_pair, open_recording, open_source)
-from stereo.visualize import render_panels, save_png
+from sonify.stereo.visualize import render_panels, save_png
 
 __all__ = ["Calibration", "calibrate", "load_calibration", "short_calibration", "FrontEnd", "FrontEndParams",
            "FrontEndResult", "frontend_from_preset", "CameraSource", "DirectorySource", "PairSource",

@@ -42,15 +42,15 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
     With ``rectify`` the front end gets the full-form calibration of the same ideal rig, so the
     per-frame cost includes the two cv2.remap calls a real calibrated camera needs."""
     from sonify.params import build
-    from stereo.frontend import FrontEnd, FrontEndParams
-    from stereo.sources import SyntheticSource
-    from stereo.preprocess import resize, to_grey
+    from sonify.stereo.frontend import FrontEnd, FrontEndParams
+    from sonify.stereo.sources import SyntheticSource
+    from sonify.stereo.preprocess import resize, to_grey
 
     scene = _scene()
     src = SyntheticSource(scene, fps=10.0, duration_s=frames / 10.0, width=input_size[0], height=input_size[1],
                           seed=seed)
     data = list(src)
-    from stereo.calibration import ideal_full_calibration
+    from sonify.stereo.calibration import ideal_full_calibration
     calibration = ideal_full_calibration(src.calibration) if rectify else src.calibration
     old_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)

@@ -31,14 +31,14 @@ import numpy as np
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import build, param
-from stereo import grid as gridmod
-from stereo.calibration import Calibration
-from stereo.geometry import MatchGeometry
-from stereo.ground import GroundResult, GroundSettings, GroundTracker
-from stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, lr_consistent, make_matcher, right_disparity,
+from sonify.stereo import grid as gridmod
+from sonify.stereo.calibration import Calibration
+from sonify.stereo.geometry import MatchGeometry
+from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker
+from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, lr_consistent, make_matcher, right_disparity,
                              round_up16, texture_mask)
-from stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
-from stereo.sources import StereoFrame
+from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
+from sonify.stereo.sources import StereoFrame
 
 DEFAULT_BLOCK = {"sad": 9, "sgbm": 5}
 DEFAULT_SUBPIXEL = {"sad": 1, "sgbm": 1}

@@ -22,7 +22,7 @@ import numpy as np
 
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from stereo.grid import cell_index, histogram_quantile
+from sonify.stereo.grid import cell_index, histogram_quantile
 
 RULES = ("prefer", "nearest")
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stereo.calibration import Calibration
+from sonify.stereo.calibration import Calibration
 
 
 @dataclass(frozen=True)

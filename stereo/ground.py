@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from stereo.geometry import MatchGeometry, plane_pose
+from sonify.stereo.geometry import MatchGeometry, plane_pose
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import numpy as np
 
 from sonify.errors import DeviceError, InputError, ParameterError
 from sonify.scene import Scene
-from stereo.calibration import Calibration, from_dict
+from sonify.stereo.calibration import Calibration, from_dict
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 VIDEO_EXTS = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm", ".mpg", ".mpeg")
@@ -422,7 +422,7 @@ class SyntheticSource(Source):
     def __init__(self, scene: Scene, fps: float = 10.0, duration_s: float | None = None, *, width: int = 640,
                  height: int = 480, baseline_m: float = 0.063, noise_sigma: float = 2.0, seed: int = 0,
                  sky: str = "blank") -> None:
-        from stereo.synthetic import synthetic_calibration
+        from sonify.stereo.synthetic import synthetic_calibration
         if not (fps > 0 and math.isfinite(fps)):
             raise ParameterError(f"fps = {fps} is not allowed: must be > 0")
         self.scene, self.fps = scene, float(fps)
@@ -437,7 +437,7 @@ class SyntheticSource(Source):
         return max(1, int(math.floor(self.duration_s * self.fps + 1e-9)))
 
     def frame(self, i: int) -> StereoFrame:
-        from stereo.synthetic import render_stereo
+        from sonify.stereo.synthetic import render_stereo
         t = i / self.fps
         r = render_stereo(self.scene, self.size[0], self.size[1], t, baseline_m=self.baseline_m,
                           noise_sigma=self.noise_sigma, seed=self.seed + i, sky=self.sky)

@@ -21,7 +21,7 @@ import numpy as np
 
 from sonify.errors import ParameterError
 from sonify.scene import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, Scene
-from stereo.calibration import Calibration, short_calibration
+from sonify.stereo.calibration import Calibration, short_calibration
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from stereo.frontend import FrontEndResult
+from sonify.stereo.frontend import FrontEndResult
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 

@@ -8,7 +8,7 @@ import pytest
 @pytest.fixture
 def run_cli(capsys):
     """Run ``sonify`` in-process: returns (exit status, stdout, stderr)."""
-    from sonify.cli import main
+    from sonify.cli.main import main
 
     def run(*args: str):
         code = main([str(a) for a in args])

@@ -36,9 +36,9 @@ def write_scene(path, duration=3.0):
 def expected_voices(scene_path, preset="visual-system"):
     """{freq_hz: (left_gain, right_gain)} of the static scene under ``preset`` (pooled per pitch)."""
     from sonify.pipeline import resolve
-    from sonify.presets import load_preset
+    from sonify.preset import load_preset
     from sonify.scene import Scene
-    from sonify.synth import pan_gains
+    from sonify.audio.engine import pan_gains
 
     r = resolve(load_preset(preset))
     g = r.grid

@@ -8,7 +8,7 @@ Reports ratios against the baseline measured in the same run; asserts nothing ab
 import argparse
 import json
 
-from stereo.bench import bench_frontend, format_report
+from sonify.stereo.bench import bench_frontend, format_report
 
 
 def main() -> None:

@@ -5,10 +5,10 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from encoders.tonal import TonalEncoder, TonalParams
+from sonify.encoders.tonal import TonalEncoder, TonalParams
 from sonify.grid import DepthGrid
-from sonify.offline import render_timeline
-from sonify.synth import AudioEngine, AudioParams
+from sonify.render.offline import render_timeline
+from sonify.audio.engine import AudioEngine, AudioParams
 
 cell = st.one_of(st.floats(0.0625, 20.0, width=32), st.just(np.inf), st.just(np.nan))
 shapes = st.tuples(st.integers(1, 20), st.integers(1, 20))

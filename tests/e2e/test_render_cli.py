@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from encoders.tonal import TonalParams, row_frequencies
+from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.grid import DepthGrid, save_grids
-from sonify.synth import AudioParams, pan_gains
+from sonify.audio.engine import AudioParams, pan_gains
 
 from measure import dominant_freq, rms_db
 

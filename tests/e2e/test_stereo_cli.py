@@ -109,8 +109,8 @@ def test_a_stereo_trial_renders(tmp_path, run_cli):
 
 def test_grid_min_height_raises_the_stereo_ground_tolerance():
     from sonify.pipeline import resolve, stereo_frontend
-    from sonify.presets import load_preset
-    from stereo import load_calibration
+    from sonify.preset import load_preset
+    from sonify.stereo import load_calibration
 
     cal = load_calibration(f"{S}/street_calib.json")
     low = stereo_frontend(resolve(load_preset("visual-system")), cal)

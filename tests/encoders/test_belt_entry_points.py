@@ -7,7 +7,7 @@ from importlib.metadata import EntryPoint
 
 import pytest
 
-from encoders.base import Encoder
+from sonify.encoders.base import Encoder
 
 LINES = {
     "varde-belt": "encoders.varde_belt:VardeBeltEncoder",

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from encoders.lechal import LeChalEncoder, LeChalParams
+from sonify.encoders.lechal import LeChalEncoder, LeChalParams
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics import BeltParams, BeltRenderer
+from sonify.haptics.belt import BeltParams, BeltRenderer
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

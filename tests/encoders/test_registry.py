@@ -1,7 +1,7 @@
 import pytest
 
-from encoders.base import Encoder
-from encoders.registry import available, get
+from sonify.encoders.base import Encoder
+from sonify.encoders.registry import available, get
 from sonify.errors import ParameterError
 
 

@@ -15,10 +15,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from encoders.ring_belt import RingBeltEncoder, RingBeltParams, sector_of_azimuth
+from sonify.encoders.ring_belt import RingBeltEncoder, RingBeltParams, sector_of_azimuth
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics import BeltParams, BeltRenderer
+from sonify.haptics.belt import BeltParams, BeltRenderer
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from encoders.tonal import SEED_FREQUENCIES_HZ, TonalEncoder, TonalParams, level_db, pitch_ladder, row_frequencies
+from sonify.encoders.tonal import SEED_FREQUENCIES_HZ, TonalEncoder, TonalParams, level_db, pitch_ladder, row_frequencies
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import build

@@ -16,11 +16,11 @@ import soundfile as sf
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from encoders.varde_belt import VardeBeltEncoder, VardeBeltParams
+from sonify.encoders.varde_belt import VardeBeltEncoder, VardeBeltParams
 from sonify.cues import HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics import BeltParams, BeltRenderer, BeltSchedule
+from sonify.haptics.belt import BeltParams, BeltRenderer, BeltSchedule
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

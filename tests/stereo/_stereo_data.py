@@ -45,7 +45,7 @@ SCENES = {
 
 @lru_cache(maxsize=16)
 def rendered(name: str, width: int = 640, height: int = 480, seed: int = 0, textured: bool = True):
-    from stereo.synthetic import render_stereo
+    from sonify.stereo.synthetic import render_stereo
     return render_stereo(SCENES[name] if name in SCENES else WALL, width, height, seed=seed, textured=textured)
 
 

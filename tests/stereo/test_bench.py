@@ -1,6 +1,6 @@
 """The benchmark function the CLI calls (`sonify bench`): structure only, never a wall time."""
 
-from stereo.bench import bench_frontend, format_report
+from sonify.stereo.bench import bench_frontend, format_report
 
 
 def test_bench_report_structure():

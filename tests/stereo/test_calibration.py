@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sonify.errors import InputError, ParameterError
-from stereo.calibration import (board_points, calibrate, load_calibration,
+from sonify.stereo.calibration import (board_points, calibrate, load_calibration,
                                 short_calibration)
 
 F, W, H = 600.0, 640, 480
@@ -99,7 +99,7 @@ def test_round_trip_recovers_focal_and_baseline(calibrated):
 def test_rectification_aligns_rows(calibrated, views):
     """After rectification, the same chessboard corner sits on the same row in both views."""
     cal = calibrated
-    from stereo.calibration import find_corners
+    from sonify.stereo.calibration import find_corners
     checked = 0
     for lp, rp in zip(*views):
         rl, rr = cal.rectify(cv2.imread(str(lp), cv2.IMREAD_GRAYSCALE), cv2.imread(str(rp), cv2.IMREAD_GRAYSCALE))

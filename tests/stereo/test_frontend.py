@@ -11,10 +11,10 @@ import pytest
 from sonify.errors import InputError, ParameterError
 from sonify.params import build
 from sonify.scene import LABEL_GROUND
-from stereo import grid as gridmod
-from stereo.calibration import short_calibration
-from stereo.frontend import FrontEnd, FrontEndParams, frontend_from_preset
-from stereo.sources import StereoFrame
+from sonify.stereo import grid as gridmod
+from sonify.stereo.calibration import short_calibration
+from sonify.stereo.frontend import FrontEnd, FrontEndParams, frontend_from_preset
+from sonify.stereo.sources import StereoFrame
 
 from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, SCENES, WALL, motorcycle, rendered
 
@@ -299,7 +299,7 @@ def test_match_size_independent_of_input():
 def test_full_form_calibration_rectifies_like_the_short_form():
     """A full calibration of the same ideal rig (identity rotation, no distortion) goes through
     cv2.stereoRectify and the remap path and gives the grid the short form gives."""
-    from stereo.calibration import ideal_full_calibration
+    from sonify.stereo.calibration import ideal_full_calibration
     r = rendered("mid")
     short = r.calibration
     full = ideal_full_calibration(short)

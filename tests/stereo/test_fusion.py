@@ -9,7 +9,7 @@ import pytest
 
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from stereo.fusion import beam_cells, fuse, fuse_depth_image, fuse_range, grid_from_depth_image
+from sonify.stereo.fusion import beam_cells, fuse, fuse_depth_image, fuse_range, grid_from_depth_image
 
 NAN, INF = math.nan, math.inf
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from stereo.calibration import short_calibration
-from stereo.geometry import MatchGeometry, down_vector, plane_pose
+from sonify.stereo.calibration import short_calibration
+from sonify.stereo.geometry import MatchGeometry, down_vector, plane_pose
 
 
 @pytest.mark.parametrize("scale", [1.0, 0.5, 0.25])

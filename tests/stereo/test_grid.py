@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from stereo import grid as gridmod
+from sonify.stereo import grid as gridmod
 
 
 def reference(d, ob, valid, rows, cols, statistic):

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stereo.calibration import short_calibration
-from stereo.geometry import MatchGeometry
-from stereo.ground import GroundSettings, GroundTracker
+from sonify.stereo.calibration import short_calibration
+from sonify.stereo.geometry import MatchGeometry
+from sonify.stereo.ground import GroundSettings, GroundTracker
 
 W, H = 320, 240
 GEO = MatchGeometry.from_calibration(short_calibration(277.0, 0.063, (W, H)), W, H)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sonify.errors import ParameterError
-from stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, disparity_from_raw, lr_consistent,
+from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, disparity_from_raw, lr_consistent,
                              make_matcher, right_disparity, round_up16, texture_mask)
 
 

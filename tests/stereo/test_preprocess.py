@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sonify.errors import InputError
-from stereo.preprocess import PreprocessSettings, edges, enhance, preprocess, resize, to_grey
+from sonify.stereo.preprocess import PreprocessSettings, edges, enhance, preprocess, resize, to_grey
 
 
 def image():

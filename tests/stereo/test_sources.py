@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from sonify.errors import DeviceError, InputError, ParameterError
-from stereo.calibration import short_calibration
-from stereo.sources import (CameraSource, DirectorySource, RecordingWriter, StereoFrame, SyntheticSource,
+from sonify.stereo.calibration import short_calibration
+from sonify.stereo.sources import (CameraSource, DirectorySource, RecordingWriter, StereoFrame, SyntheticSource,
                             VideoSource, open_pair, open_recording, open_source, read_image)
 
 from _stereo_data import SCENES

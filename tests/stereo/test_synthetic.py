@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sonify.errors import ParameterError
-from stereo.synthetic import render_stereo, synthetic_calibration
+from sonify.stereo.synthetic import render_stereo, synthetic_calibration
 
 from _stereo_data import SCENES, rendered
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 
 from sonify.params import build
-from stereo.frontend import FrontEnd, FrontEndParams
-from stereo.sources import StereoFrame
-from stereo.visualize import render_panels, save_png
+from sonify.stereo.frontend import FrontEnd, FrontEndParams
+from sonify.stereo.sources import StereoFrame
+from sonify.stereo.visualize import render_panels, save_png
 
 from _stereo_data import SCENES, rendered
 

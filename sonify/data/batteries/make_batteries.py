@@ -1,5 +1,5 @@
 """Regenerates the battery tables here: PYTHONPATH=. python sonify/data/batteries/make_batteries.py"""
-from sonify.trials import make_trials, rows_to_csv
+from sonify.experiments.trials import make_trials, rows_to_csv
 from sonify.grid import cell_angles_deg
 az = [round(float(a), 3) for a in cell_angles_deg(16, 60.0)]
 el = [round(float(-a), 3) + 0.0 for a in cell_angles_deg(15, 45.0)]  # row 0 (top) first

@@ -1,0 +1,106 @@
+"""Presets: TOML files that choose an encoder and set every parameter, found by name or path.
+
+A preset has the tables ``[preset]`` (name, description, encoder), ``[grid]`` (the DepthGrid the
+front end or scene produces), ``[camera]`` (the mounting prior: height, pitch, field of view),
+``[encoder]`` (the chosen encoder's parameters), ``[audio]`` (the audio engine), and optionally
+``[frontend]`` (the stereo front end) and ``[belt]`` (the belt renderer). This module reads the
+file, checks the tables it owns and applies ``--set section.key=value`` overrides; the sections
+that belong to plug-ins are checked by :func:`sonify.pipeline.resolve`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import sonify.presets as shipped
+from sonify.errors import ParameterError
+from sonify.params import param, parse_value, read_toml
+
+SECTIONS = ("preset", "grid", "camera", "encoder", "audio", "frontend", "belt")
+
+
+@dataclass(frozen=True)
+class GridParams:
+    """The ``[grid]`` table: the coarse grid every source reduces to."""
+
+    rows: int = param(15, min=1, max=256)
+    cols: int = param(16, min=1, max=256)
+    min_height_m: float = param(0.0, min=0, max=3, doc="ignore obstacle points lower than this above the ground")
+    supersample: int = param(6, min=1, max=32, doc="scene inputs: rays per cell along each axis")
+
+
+@dataclass
+class Preset:
+    """A preset's raw tables plus where it came from (a shipped name or a file path)."""
+
+    name: str
+    encoder: str
+    description: str
+    tables: dict[str, dict[str, Any]]
+    origin: str
+    overrides: list[str] = field(default_factory=list)
+
+    def section(self, name: str) -> dict[str, Any]:
+        return dict(self.tables.get(name, {}))
+
+    def with_overrides(self, assignments: Iterable[str]) -> "Preset":
+        """A copy with ``section.key=value`` assignments applied (values parsed as TOML)."""
+        tables = copy.deepcopy(self.tables)
+        applied = list(self.overrides)
+        encoder = self.encoder
+        for text in assignments:
+            key, sep, raw = text.partition("=")
+            section, dot, leaf = key.strip().partition(".")
+            if not sep or not dot or not leaf:
+                raise ParameterError(f"--set {text!r}: expected section.key=value, e.g. encoder.max_distance_m=4")
+            if section not in SECTIONS:
+                raise ParameterError(f"--set {text!r}: unknown section {section!r}; allowed: {', '.join(SECTIONS)}")
+            value = parse_value(raw.strip())
+            if section == "preset":
+                if leaf != "encoder" or not isinstance(value, str):
+                    raise ParameterError(f"--set {text!r}: only preset.encoder=NAME can be set in [preset]")
+                encoder = value
+            else:
+                tables.setdefault(section, {})[leaf] = value
+            applied.append(text)
+        return Preset(self.name, encoder, self.description, tables, self.origin, applied)
+
+    def as_json(self) -> dict[str, Any]:
+        return {"name": self.name, "encoder": self.encoder, "origin": self.origin,
+                "overrides": list(self.overrides), "tables": copy.deepcopy(self.tables)}
+
+
+def _from_table(table: dict[str, Any], origin: str) -> Preset:
+    unknown = sorted(set(table) - set(SECTIONS))
+    if unknown:
+        raise ParameterError(f"{origin}: unknown table [{unknown[0]}]; allowed tables: {', '.join(SECTIONS)}")
+    for name in SECTIONS:
+        if name in table and not isinstance(table[name], dict):
+            raise ParameterError(f"{origin}: '{name}' must be a table ([{name}])")
+    head = dict(table.get("preset", {}))
+    for key in head:
+        if key not in ("name", "description", "encoder"):
+            raise ParameterError(f"{origin} [preset]: unknown key {key!r}; allowed keys: description, encoder, name")
+    name = head.get("name", Path(origin).stem)
+    encoder = head.get("encoder")
+    description = head.get("description", "")
+    for key, value in (("name", name), ("encoder", encoder), ("description", description)):
+        if not isinstance(value, str) or (key != "description" and not value):
+            raise ParameterError(f"{origin} [preset]: {key} = {value!r} is not allowed: must be a non-empty string")
+    tables = {k: dict(v) for k, v in table.items() if k != "preset"}
+    return Preset(name=name, encoder=encoder, description=description, tables=tables, origin=origin)
+
+
+def load_preset(name_or_path: str | Path) -> Preset:
+    """A shipped preset by name, or a preset file by path (anything ending in .toml or existing)."""
+    text = str(name_or_path)
+    candidate = Path(text)
+    if text.endswith(".toml") or candidate.exists():
+        return _from_table(read_toml(candidate), str(candidate))
+    found = shipped.path(text)
+    if found is None:
+        raise ParameterError(f"unknown preset {text!r}; shipped presets: {', '.join(shipped.names())} (or give a .toml file)")
+    return _from_table(read_toml(found), text)
