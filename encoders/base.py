@@ -45,6 +45,12 @@ class Encoder(ABC):
         """Fresh memory for one stream of frames (the default: an empty dict)."""
         return {}
 
+    def row_frequencies_hz(self, rows: int) -> list[float] | None:
+        """The pitch (Hz) each grid row sounds at, top row first, when rows map to pitches; ``None``
+        (the default) when they do not. Pictures and stimulus sheets label rows with it, so the
+        core never needs to know which encoder it is drawing."""
+        return None
+
     @abstractmethod
     def encode(self, grid: DepthGrid, state: Any) -> Cues:
         """The cues for one frame; may update ``state`` in place."""

@@ -133,6 +133,9 @@ class TonalEncoder(Encoder):
             self._layout = (geometry, layout)
         return self._layout[1]
 
+    def row_frequencies_hz(self, rows: int) -> list[float]:
+        return [float(f) for f in row_frequencies(self.params, rows)]
+
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         layout = self._cells(grid)

@@ -192,7 +192,6 @@ def _check_out(path: str, suffix: str, what: str) -> Path:
 def _write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | None, title: str,
                    belt_csv: str | None = None, belt_wav: str | None = None) -> None:
     """Check that every requested output can be made, then write them (each atomically)."""
-    from sonify.encoders.tonal import TonalEncoder, row_frequencies
     from sonify.render.picture import draw_snapshots, write_png
     from sonify.audio.wav import write_wav
 
@@ -210,8 +209,8 @@ def _write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | Non
         result.schedule.write_wav(belt_wav, sidecar=belt_meta)
     if png:
         freqs = None
-        if isinstance(resolved.encoder, TonalEncoder) and result.snapshots:
-            freqs = row_frequencies(resolved.encoder.params, result.snapshots[0][0].rows)
+        if result.snapshots:
+            freqs = resolved.encoder.row_frequencies_hz(result.snapshots[0][0].rows)
         write_png(png, draw_snapshots(result.snapshots, freqs, title=title))
 
 

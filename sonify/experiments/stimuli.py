@@ -383,11 +383,7 @@ def write_belt(prep: Prepared, schedule, side: dict[str, Any], out: Path) -> dic
 # --- pictures -------------------------------------------------------------------------------------------
 
 def _row_freqs(prep: Prepared, rows: int):
-    from sonify.encoders.tonal import TonalEncoder, row_frequencies
-
-    if isinstance(prep.resolved.encoder, TonalEncoder):
-        return row_frequencies(prep.resolved.encoder.params, rows)
-    return None
+    return prep.resolved.encoder.row_frequencies_hz(rows)
 
 
 def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
