@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sonify.bench.core import BLAS_SLOWDOWN_VARS
+from sonify.bench.env import clean_env
 
 FPS = 30.0
 SR = 48000
@@ -73,12 +73,8 @@ velocity_mps = [0.0, -0.6]
 
 
 def _child_env(**extra: str) -> tuple[dict[str, str], list[str]]:
-    root = str(Path(__file__).resolve().parents[1])
-    unset = [v for v in BLAS_SLOWDOWN_VARS if v in os.environ]
-    env = {k: v for k, v in os.environ.items() if k not in BLAS_SLOWDOWN_VARS}
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env.update(extra)
-    return env, unset
+    """The children's environment: without the BLAS-slowing variables, this package first on the path."""
+    return clean_env(pythonpath=True, **extra)
 
 
 def _run(scene: Path, seconds: float, device: str, env: dict[str, str], tmp: Path, name: str) -> dict[str, Any]:

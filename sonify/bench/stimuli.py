@@ -8,7 +8,7 @@ own encoder first, outside the timing. slab is optional (``pip install slab``); 
 is reported as missing. Nothing here asserts a wall time.
 
 Run it alone with ``python -m sonify.bench.stimuli`` (prints JSON); ``sonify bench`` re-runs
-itself without the BLAS-slowing variables (see sonify.bench.core) and can include :func:`bench_stimuli`.
+itself without the BLAS-slowing variables (see sonify.bench.env) and can include :func:`bench_stimuli`.
 """
 
 from __future__ import annotations

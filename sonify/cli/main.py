@@ -400,7 +400,8 @@ def cmd_bench(args) -> int:
     import os
     import subprocess
 
-    from sonify.bench.core import BLAS_SLOWDOWN_VARS, format_results, run_all
+    from sonify.bench.env import BLAS_SLOWDOWN_VARS
+    from sonify.bench.run import format_results, run_all
 
     present = [v for v in BLAS_SLOWDOWN_VARS if v in os.environ]
     if present and not os.environ.get("SONIFY_BENCH_CHILD"):

@@ -1,7 +1,8 @@
-"""``sonify bench``: speed as ratios against baselines measured in the same run.
+"""Audio engine benchmark (the ``[audio]`` section of ``sonify bench``): speed as ratios against a
+baseline measured in the same run.
 
-Audio: a 60 s, 15 fps timeline of 15x16 grids (a moving synthetic street, every frame different,
-so every frame starts a gain ramp) rendered at 48 kHz stereo by the AudioEngine, against a naive
+The timeline: 60 s at 15 fps of 15x16 grids (a moving synthetic street, every frame different, so
+every frame starts a gain ramp) rendered at 48 kHz stereo by the AudioEngine, against a naive
 renderer in the same process (one numpy sine per sounding cell per frame, summed). Results are
 × real time; nothing here asserts a wall time.
 """
@@ -9,14 +10,10 @@ renderer in the same process (one numpy sine per sounding cell per frame, summed
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Any, Callable
 
 import numpy as np
-
-#: Environment variables this machine sets that slow numpy's BLAS 3-4x (see DESIGN.md).
-BLAS_SLOWDOWN_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
 
 
 def _best_of(fn: Callable[[], Any], repeats: int) -> float:
@@ -70,6 +67,10 @@ def naive_render(cues_list, params, duration_s: float, sr: int) -> np.ndarray:
 
 
 def bench_audio(seconds: float = 60.0) -> dict[str, Any]:
+    """Engine and naive renders of the same cues: × real time each, their ratio, and the encode cost.
+
+    The naive baseline renders at most 10 s (it is slow); every rate is audio seconds per wall second.
+    """
     from sonify.encoders.tonal import TonalEncoder
     from sonify.render.offline import render_timeline
     from sonify.pipeline import offline_block
@@ -96,57 +97,3 @@ def bench_audio(seconds: float = 60.0) -> dict[str, Any]:
         "encode_ms_per_frame": round(1000 * t_encode / len(grids), 3),
         "end_to_end_x_realtime": round(seconds / (t_engine + t_encode), 1),
     }
-
-
-def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
-    results: dict[str, Any] = {"environment": {
-        "unset_for_this_run": os.environ.get("SONIFY_BENCH_UNSET", ""),
-        "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
-    }}
-    results["audio"] = bench_audio(seconds)
-    from sonify.bench.belt import bench_belt
-
-    results["belt"] = _flatten(bench_belt())
-    from sonify.bench.stimuli import bench_stimuli
-
-    results["stimuli"] = bench_stimuli()
-    from sonify.stereo.bench import bench_frontend
-
-    results["frontend"] = bench_frontend(frames=10)
-    if live:
-        from sonify.bench.live import bench_live
-
-        results["live"] = _flatten(bench_live(seconds=seconds))
-    return results
-
-
-def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested result dicts as one level of 'a.b' keys, for the plain-text report."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
-def format_results(results: dict[str, Any]) -> str:
-    lines = []
-    env = results.get("environment", {})
-    if env.get("unset_for_this_run"):
-        lines.append(f"note: {env['unset_for_this_run']} unset for this benchmark run (they slow numpy's BLAS here)")
-    for section, values in results.items():
-        if section == "environment":
-            continue
-        if section == "frontend":  # a table reads better than flattened keys
-            from sonify.stereo.bench import format_report
-
-            lines.append("[frontend]")
-            lines.extend("  " + line for line in format_report(values).splitlines())
-            continue
-        lines.append(f"[{section}]")
-        for k, v in values.items():
-            lines.append(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
-    return "\n".join(lines)
