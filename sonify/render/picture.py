@@ -21,7 +21,8 @@ CELL = 24
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
-def _note_name(freq_hz: float) -> str:
+def note_name(freq_hz: float) -> str:
+    """'C4'-style name of the equal-tempered note nearest ``freq_hz`` (A4 = 440 Hz): a row's label."""
     n = round(12 * math.log2(freq_hz / 440.0)) + 57
     return ["C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B"][n % 12] + str(n // 12)
 
@@ -77,7 +78,7 @@ def _cue_panel(grid: DepthGrid, cues: Cues, row_freqs: Sequence[float] | None) -
         cv2.circle(img, centre, radius, (0, 0, 0), 1)
     if row_freqs is not None:
         for r, f in enumerate(row_freqs):
-            cv2.putText(img, _note_name(f), (2, r * CELL + 16), FONT, 0.4, (0, 0, 0), 1)
+            cv2.putText(img, note_name(f), (2, r * CELL + 16), FONT, 0.4, (0, 0, 0), 1)
     return img
 
 
