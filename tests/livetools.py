@@ -1,8 +1,62 @@
-"""Helpers for the live tests: a static scene, the voices the encoder gives it, band envelopes."""
+"""Helpers for the live and remote tests: a static scene, the voices the encoder gives it, band
+envelopes; a remote map and MIDI message builders, and an in-memory MIDI port (a test double, so
+it lives here and not in the package)."""
 
 from __future__ import annotations
 
+import mido
+import mido.ports
 import numpy as np
+
+#: The presets of :func:`program_map` (preset 1, 2, 3).
+PRESETS = ("visual-system", "default", "quiet")
+
+
+def program_map(**kw):
+    """A remote map with Program Change + Bank Select, CC7 volume, CC20/21 volume steps and notes
+    60/62/64 for next/previous/mute; ``kw`` replaces whole tables."""
+    from sonify.remote.map import RemoteMap
+
+    table = {"remote": {"presets": list(PRESETS), "channel": "any"}, "program": {"enabled": True, "bank_select": True},
+             "cc": {"7": "volume", "20": "volume_up", "21": "volume_down"},
+             "notes": {"60": "next", "62": "previous", "64": "mute"}}
+    table.update(kw)
+    return RemoteMap.from_table(table, "test map")
+
+
+def pc(program, channel=0):
+    return mido.Message("program_change", program=program, channel=channel)
+
+
+def cc(control, value, channel=0):
+    return mido.Message("control_change", control=control, value=value, channel=channel)
+
+
+class MemoryPort(mido.ports.BaseIOPort):
+    """An in-memory MIDI port: ``send`` a message and it can be received; ``send_raw`` puts raw
+    bytes through mido's parser; ``unplug``/``plug`` make it vanish and return (reading a vanished
+    port raises OSError, as a real one does)."""
+
+    def _open(self, **kwargs):
+        self.present = True
+
+    def _send(self, msg):
+        self._messages.append(msg)
+
+    def send_raw(self, data):
+        with self._lock:
+            self._parser.feed(bytes(data))
+
+    def _receive(self, block=True):
+        if not self.present:
+            raise OSError(f"MIDI port {self.name!r} is gone")
+        return None
+
+    def unplug(self):
+        self.present = False
+
+    def plug(self):
+        self.present = True
 
 STATIC_SCENE = """
 [scene]

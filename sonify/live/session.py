@@ -10,7 +10,7 @@ Threads and what each may do:
   frame boundary, encodes, prepares the engine's new state (everything that allocates) and hands it
   over through one slot (:class:`sonify.session.conductor.Conductor`). An exception here is logged, counted,
   and the audio goes on.
-- **audio callback** (PortAudio's thread): :meth:`sonify.session.conductor.Mixer.render` only — take the
+- **audio callback** (PortAudio's thread): :meth:`sonify.session.mixer.Mixer.render` only — take the
   latest handoff, copy it into the engine, render, watch the sensor timeout; then tee the block
   into a preallocated ring for ``--record`` and note the callback's load. No allocation of sample
   buffers, no lock, no logging, no I/O.
@@ -23,7 +23,7 @@ Sources: ``scene:FILE`` (a scene gridded at the source's own times, paced by the
 the current preset's [grid]), ``recording:FILE`` (a grid ``.npz``: a sequence plays at its own
 timestamps, a single grid repeats at ``--fps``), and the stereo sources ``camera:N``/``camera:L,R``,
 ``video:FILE`` (side by side), ``pairs:DIR`` and ``recording:DIR`` (saved stereo frames), which run
-the starting preset's stereo front end (:class:`sonify.pipeline.StereoLiveSource`, ``--calib``).
+the starting preset's stereo front end (:class:`sonify.inputs.live_source.StereoLiveSource`, ``--calib``).
 """
 
 from __future__ import annotations
@@ -40,7 +40,9 @@ import numpy as np
 
 from sonify.errors import DeviceError, InputError, ParameterError
 from sonify.grid import DepthGrid, load_grids
-from sonify.session.conductor import DEFAULT_TIMEOUT_S, Conductor, Mixer, build_slots, percentiles, session_presets
+from sonify.session.conductor import Conductor
+from sonify.session.mixer import DEFAULT_TIMEOUT_S, Mixer, percentiles
+from sonify.session.slots import build_slots, session_presets
 
 SOURCE_KINDS = ("camera", "video", "pairs", "scene", "recording")
 STEREO_KINDS = ("camera", "video", "pairs")
@@ -213,7 +215,7 @@ def open_source(spec: str, grid_params: Callable[[], Any], fps: float = DEFAULT_
         return SceneSource(target, grid_params, fps, duration_s)
     if kind == "recording" and not Path(target).is_dir():
         return RecordingSource(target, fps, duration_s)
-    from sonify.pipeline import StereoLiveSource
+    from sonify.inputs.live_source import StereoLiveSource
 
     return StereoLiveSource(spec, preset, list(overrides), calib, fps, duration_s)
 
@@ -246,7 +248,8 @@ class LiveSession:
 
     def __init__(self, opts: LiveOptions, *, source: Any = None, port: Any = None,
                  log: Callable[[str], None] | None = None, on_start: Callable[[Any], None] | None = None) -> None:
-        from sonify.remote.control import MidiScript, RemoteMap
+        from sonify.remote.map import RemoteMap
+        from sonify.remote.script import MidiScript
 
         self.opts = o = opts
         self.log = log or (lambda line: sys.stderr.write(line + "\n"))
@@ -269,7 +272,7 @@ class LiveSession:
         self.rmap = (RemoteMap.load(o.remote_map) if o.remote_map else RemoteMap.default()) if remote else None
         self.script = MidiScript(o.remote_script) if o.remote_script else None
         if o.midi is not None and port is None:
-            from sonify.remote.control import list_midi_inputs
+            from sonify.remote.ports import list_midi_inputs
 
             list_midi_inputs()  # no MIDI backend at all: say so now, before any sound
         # the source first (its errors need no audio device), gridded with the current preset
@@ -284,7 +287,8 @@ class LiveSession:
             raise
 
     def _setup(self, o: LiveOptions, port: Any, on_start: Callable[[Any], None] | None) -> None:
-        from sonify.remote.control import QUIET, ControlState, RemoteControl
+        from sonify.remote.control import ControlState, RemoteControl
+        from sonify.remote.map import QUIET
 
         self.sd = import_sounddevice()
         names, start = session_presets(o.preset, self.rmap)
@@ -419,7 +423,7 @@ class LiveSession:
         return time.perf_counter() - self.t_start if self.t_start is not None else -1.0
 
     def _start_remote(self) -> None:
-        from sonify.remote.control import PortReader, list_midi_inputs, open_midi_input
+        from sonify.remote.ports import PortReader, list_midi_inputs, open_midi_input
 
         if self.port is not None:
             self._reader = PortReader(lambda: self.port, self.control, log=self.log).start()
@@ -552,7 +556,8 @@ class LiveSession:
     def _write(self, stats: dict[str, Any]) -> None:
         from sonify.files import write_json
         from sonify.render.offline import Rendered
-        from sonify.pipeline import Timeline, make_sidecar
+        from sonify.inputs.timeline import Timeline
+        from sonify.render.sidecar import make_sidecar
         if self._record:
             writer = self._writer
             audio = np.zeros((0, 2), np.float32)  # the samples are on disk already

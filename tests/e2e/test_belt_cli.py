@@ -68,7 +68,7 @@ def test_demo_writes_belt_files(tmp_path, run_cli):
 def test_a_scripted_switch_to_a_belt_preset_starts_the_belt_at_the_scripted_time(tmp_path, run_cli):
     import mido
 
-    from sonify.remote.control import write_midi_script
+    from sonify.remote.script import write_midi_script
 
     (tmp_path / "map.toml").write_text('[remote]\npresets = ["visual-system", "varde-belt"]\n')
     write_midi_script(tmp_path / "s.mid", [(0.5, mido.Message("program_change", program=1))])

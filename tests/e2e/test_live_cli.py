@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from sonify.remote.control import write_midi_script
+from sonify.remote.script import write_midi_script
 
 from livetools import band_envelope, expected_voices, onset, tone_levels_db, write_scene
 

@@ -13,9 +13,9 @@ import soundfile as sf
 
 from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.grid import DepthGrid
-from sonify.remote.control import MemoryPort, write_midi_script
+from sonify.remote.script import write_midi_script
 
-from livetools import band_envelope, expected_voices, onset, tone_levels_db, write_scene
+from livetools import MemoryPort, band_envelope, expected_voices, onset, tone_levels_db, write_scene
 
 pytestmark = pytest.mark.live
 SR = 48000
@@ -171,7 +171,9 @@ def test_the_callback_side_allocates_no_sample_buffers():
 
     from sonify.remote.control import ControlState
     from sonify.scene import Scene
-    from sonify.session.conductor import Conductor, Mixer, build_slots
+    from sonify.session.conductor import Conductor
+    from sonify.session.mixer import Mixer
+    from sonify.session.slots import build_slots
     from livetools import STATIC_SCENE
 
     scene = Scene.from_table(__import__("tomllib").loads(STATIC_SCENE.format(duration=3.0)))
@@ -206,8 +208,11 @@ def test_the_callback_side_allocates_no_sample_buffers():
 def test_volume_steps_change_the_level_and_the_ceiling_stays_a_hard_cap():
     """Offline through the same session code: volume up/down by the map's step; at the top the
     limiter's ceiling still holds; mute leaves only the heartbeat."""
-    from sonify.remote.control import ControlState, RemoteControl, RemoteMap
-    from sonify.session.conductor import Conductor, Mixer, build_slots
+    from sonify.remote.control import ControlState, RemoteControl
+    from sonify.remote.map import RemoteMap
+    from sonify.session.conductor import Conductor
+    from sonify.session.mixer import Mixer
+    from sonify.session.slots import build_slots
 
     grid = DepthGrid(np.where(np.arange(240).reshape(15, 16) == 120, 1.0, np.inf).astype(np.float32),
                      np.ones((15, 16)), 60.0, 45.0)
@@ -252,8 +257,11 @@ def test_a_handoff_the_renderer_did_not_take_loses_neither_voices_nor_alerts():
     """Latest wins, but an unconsumed frame's earcons carry into the next frame, and a control
     change (volume) on top of an unconsumed frame keeps that frame's voices."""
     from sonify.cues import Cues, Event
-    from sonify.remote.control import Action, ControlState, RemoteControl, RemoteMap
-    from sonify.session.conductor import Conductor, Mixer, build_slots
+    from sonify.remote.control import ControlState, RemoteControl
+    from sonify.remote.map import Action, RemoteMap
+    from sonify.session.conductor import Conductor
+    from sonify.session.mixer import Mixer
+    from sonify.session.slots import build_slots
 
     class Enc:  # frame k: one voice, an alert on frame 1 only
         def encode(self, grid, state):

@@ -1,38 +1,14 @@
-"""The MIDI remote: mapping files, messages to actions, garbage never changes state wrongly."""
+"""Messages to actions and actions to state: Program Change with Bank Select, controls, notes,
+channels; garbage never raises and never changes state wrongly."""
 
 import mido
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from sonify.errors import InputError, ParameterError
-from sonify.remote.control import (Action, ControlState, MemoryPort, MidiScript, PortReader, RemoteControl, RemoteMap,
-                           write_midi_script)
+from sonify.remote.control import ControlState, RemoteControl
+from sonify.remote.map import QUIET, Action
 
-PRESETS = ("visual-system", "default", "quiet")
-
-
-def program_map(**kw):
-    table = {"remote": {"presets": list(PRESETS), "channel": "any"}, "program": {"enabled": True, "bank_select": True},
-             "cc": {"7": "volume", "20": "volume_up", "21": "volume_down"},
-             "notes": {"60": "next", "62": "previous", "64": "mute"}}
-    table.update(kw)
-    return RemoteMap.from_table(table, "test map")
-
-
-def pc(program, channel=0):
-    return mido.Message("program_change", program=program, channel=channel)
-
-
-def cc(control, value, channel=0):
-    return mido.Message("control_change", control=control, value=value, channel=channel)
-
-
-def test_sample_maps_load():
-    for name in ("four-button", "program-change"):
-        m = RemoteMap.load(f"samples/remote/{name}.toml")
-        assert m.presets and (m.cc or m.notes)
-    assert RemoteMap.default().presets == PRESETS
-
+from livetools import MemoryPort, PRESETS, cc, pc, program_map
 
 def test_program_change_with_bank_select_picks_the_index():
     rc = RemoteControl(program_map(), n_presets=300)
@@ -74,74 +50,33 @@ def test_channel_filter_and_unmapped_counts():
     assert rc.counts == {"received": 5, "actions": 1, "ignored": 0, "unmapped": 4}
 
 
-@pytest.mark.parametrize("table, message", [
-    ({"remote": {"channel": 17}}, "channel = 17"),
-    ({"remote": {"announce": "shout"}}, "announce = 'shout'"),
-    ({"cc": {"7": "louder"}}, "7 = 'louder'"),
-    ({"cc": {"0": "volume"}}, "Bank Select"),
-    ({"notes": {"200": "next"}}, "key '200'"),
-    ({"volume": {"min_db": 5, "max_db": 0}}, "max_db = 0"),
-    ({"wobble": {}}, "unknown table [wobble]"),
-    ({"remote": {"announce": "wav"}}, "needs a [prompts] table"),
-])
-def test_bad_maps_name_the_key(table, message):
-    with pytest.raises(ParameterError, match=None) as e:
-        RemoteMap.from_table(table, "m.toml")
-    assert message in str(e.value) and "m.toml" in str(e.value)
+def test_quiet_selects_the_quiet_preset_only_when_there_is_one():
+    s = ControlState(n_presets=3, index=0, quiet_index=2)
+    assert s.apply(Action(QUIET)) == "preset" and s.index == 2
+    assert s.apply(Action(QUIET)) is None  # already quiet
+    s = ControlState(n_presets=3, index=1)
+    assert s.apply(Action(QUIET)) is None and s.index == 1
 
 
-def test_midi_script_round_trip(tmp_path):
-    path = tmp_path / "s.mid"
-    write_midi_script(path, [(0.5, pc(1)), (1.25, cc(7, 64)), (2.0, mido.Message("note_on", note=60, velocity=80))])
-    script = MidiScript(path)
-    assert [round(t, 3) for t, _ in script.events] == [0.5, 1.25, 2.0]
+def test_volume_control_spans_the_map_range_and_unmute_only_unmutes():
+    s = ControlState(n_presets=1, volume_min_db=-30.0, volume_max_db=6.0)
+    assert s.apply(Action("volume", 0)) == "volume" and s.volume_db == -30.0
+    assert s.apply(Action("volume", 127)) == "volume" and s.volume_db == 6.0
+    assert s.volume_gain == pytest.approx(10 ** (6 / 20))
+    assert s.apply(Action("volume", 127)) is None  # no change, no event
+    assert s.apply(Action("volume", 128)) is None and s.volume_db == 6.0
+    assert s.apply(Action("unmute")) is None and not s.muted
+    assert s.apply(Action("mute")) == "mute" and s.muted
+    assert s.apply(Action("unmute")) == "mute" and not s.muted
+
+
+def test_feed_bytes_parses_a_stream_and_counts_stray_bytes():
     rc = RemoteControl(program_map())
-    assert script.feed_until(1.0, rc) == 1 and rc.drain() == [Action("preset", 1)]
-    assert script.feed_until(5.0, rc) == 2
-    bad = tmp_path / "bad.mid"
-    bad.write_bytes(b"MThd garbage")
-    with pytest.raises(InputError, match="bad.mid"):
-        MidiScript(bad)
-
-
-def test_port_that_disappears_is_reopened_and_state_kept():
-    import time
-
-    rc = RemoteControl(program_map())
-    plugged = {"on": True, "port": None}
-
-    def opener():  # like mido.open_input: a new port object each time, or an error
-        if not plugged["on"]:
-            raise OSError("no such port")
-        plugged["port"] = MemoryPort("remote")
-        return plugged["port"]
-
-    reader = PortReader(opener, rc, retry_s=0.05, log=lambda line: None).start()
-    try:
-        _wait(lambda: plugged["port"] is not None)
-        plugged["port"].send(pc(1))
-        _wait(lambda: rc.counts["actions"] == 1)
-        plugged["port"].unplug()
-        plugged["on"] = False
-        _wait(lambda: reader.counts["lost"] >= 1)
-        time.sleep(0.2)
-        plugged["on"] = True
-        _wait(lambda: reader.counts["opened"] >= 2)
-        plugged["port"].send(pc(2))
-        _wait(lambda: rc.counts["actions"] == 2)
-    finally:
-        reader.stop()
-    assert rc.drain() == [Action("preset", 1), Action("preset", 2)]
-
-
-def _wait(cond, timeout=5.0):
-    import time
-
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.01)
-
+    assert rc.feed_bytes(bytes([0xC0, 1, 0x90, 60, 100])) == 2
+    assert rc.drain() == [Action("preset", 1), Action("next")]
+    assert rc.feed_bytes(bytes([0x45, 0xC0, 2])) == 1  # a stray data byte first
+    assert rc.counts["ignored"] == 1 and rc.drain() == [Action("preset", 2)]
+    assert rc.feed_bytes(object()) == 0 and rc.counts["ignored"] == 2
 
 # --- garbage -------------------------------------------------------------------------------------------
 
