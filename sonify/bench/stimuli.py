@@ -29,7 +29,8 @@ REPEATS = 3  # best of: the machines are shared, one slow run says little
 
 
 def _sonify_rate(trials, jobs: int, root: Path, repeats: int = REPEATS) -> float:
-    from sonify.experiments.stimuli import Options, run_batch
+    from sonify.experiments.batch import run_batch
+    from sonify.experiments.prepare import Options
 
     best = float("inf")
     for k in range(repeats):
@@ -44,8 +45,9 @@ def _sonify_rate(trials, jobs: int, root: Path, repeats: int = REPEATS) -> float
 
 def _voices(trials) -> list[tuple[float, list[tuple[float, float, float, float]]]]:
     """Per trial: (duration, [(freq, amplitude, left gain, right gain)]) from sonify's encoder."""
-    from sonify.experiments.stimuli import Options, middle_snapshot, prepare
-    from sonify.audio.engine import pan_gains
+    from sonify.experiments.pictures import middle_snapshot
+    from sonify.experiments.prepare import Options, prepare
+    from sonify.audio.pan import pan_gains
 
     out = []
     for t in trials:
@@ -80,7 +82,7 @@ def _slab_rate(voices, root: Path, sr: int = 48000, repeats: int = REPEATS) -> f
 
 def bench_stimuli(limit: int | None = None) -> dict[str, Any]:
     """Stimuli per second for the combined battery: sonify with 1 and 2 jobs, slab as the peer."""
-    from sonify.experiments.stimuli import load_trials
+    from sonify.experiments.batch import load_trials
 
     trials, _ = load_trials(None, BATTERY, limit)
     result: dict[str, Any] = {

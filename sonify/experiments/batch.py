@@ -1,0 +1,199 @@
+"""A batch of trials: check them all, render what is missing or changed, write the manifest.
+
+Every trial is checked first (sonify.experiments.prepare): one bad row and nothing is written. A
+re-run skips every trial whose sidecar carries the same ``spec_sha256`` and whose files are all
+there (sonify.experiments.manifest.done_row), so an interrupted batch resumes and a finished one
+renders nothing. One batch at a time writes a folder (an advisory lock); the temporary files a
+killed run left are removed. Rendering is deterministic: the same table (and inputs, preset,
+calibration) gives byte-identical files with any number of ``jobs`` (forked worker processes).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+from sonify.errors import InputError, ParameterError, SonifyError
+from sonify.experiments.batteries import battery_table
+from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
+from sonify.experiments.pictures import write_sheet
+from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
+from sonify.experiments.rendering import render_trial
+from sonify.experiments.trials import Trial, parse_table
+
+LOCK_NAME = ".sonify-stimuli.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(out: Path) -> Iterator[None]:
+    """One batch at a time per output folder (an advisory flock on ``DIR/.sonify-stimuli.lock``,
+    released by the kernel if the process dies): a second run into the same folder is refused."""
+    import fcntl
+
+    f = open(out / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{out}: another sonify stimuli run is writing to this folder") from None
+        yield
+    finally:
+        f.close()
+
+
+def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
+    """Remove the temporary files (``.NAME.XXXX.tmp``, sonify.files.atomic_paths) a killed run left
+    for this batch's outputs. Called with the folder lock held, so no live writer owns them."""
+    prefixes = tuple(f".{s}." for s in stems) + (f".{MANIFEST}.",)
+    n = 0
+    for p in out.glob(".*.tmp"):
+        if p.name.startswith(prefixes):
+            p.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
+# --- progress ------------------------------------------------------------------------------------------
+
+class Progress:
+    """stderr progress. ``bar``: one self-rewriting line of text ``[####----] 3/16``; ``plain``: one
+    line per trial (for screen readers and logs); ``none``. No meaning is carried by colour."""
+
+    def __init__(self, mode: str, total: int, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        if mode == "auto":
+            mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "plain"
+        self.mode, self.total, self.done = mode, total, 0
+        self.counts = {"rendered": 0, "unchanged": 0, "failed": 0}
+
+    def update(self, trial_id: str, status: str, detail: str = "") -> None:
+        self.done += 1
+        self.counts[status] = self.counts.get(status, 0) + 1
+        if self.mode == "plain":
+            self.stream.write(f"[{self.done}/{self.total}] {trial_id}: {status}{': ' + detail if detail else ''}\n")
+        elif self.mode == "bar":
+            width = 30
+            fill = int(width * self.done / max(1, self.total))
+            c = self.counts
+            self.stream.write(f"\r[{'#' * fill}{'-' * (width - fill)}] {self.done}/{self.total} trials, "
+                              f"{c['rendered']} rendered, {c['unchanged']} unchanged, {c['failed']} failed")
+            if self.done == self.total:
+                self.stream.write("\n")
+        self.stream.flush()
+
+
+# --- the batch ------------------------------------------------------------------------------------------
+
+_JOBS: list[Prepared] = []
+_OPTS: Options | None = None
+
+
+def _run_one(i: int) -> tuple[int, dict[str, Any] | None, str | None, float]:
+    t0 = time.perf_counter()
+    try:
+        return i, render_trial(_JOBS[i], _OPTS), None, time.perf_counter() - t0
+    except SonifyError as e:
+        return i, None, str(e), time.perf_counter() - t0
+
+
+@dataclass
+class BatchResult:
+    """What a batch did: trials in the table, rendered now, left as they were, the failures (one
+    line each), the manifest rows in table order, the wall time (s) and the manifest's path."""
+
+    total: int
+    rendered: int
+    unchanged: int
+    failures: list[str]
+    rows: list[dict[str, Any]]
+    seconds: float
+    manifest: Path
+
+
+def load_trials(table: str | Path | None, battery: str | None, limit: int | None) -> tuple[list[Trial], str]:
+    """The trials of a table file or a shipped battery (the first ``limit``), and a name for messages."""
+    if battery:
+        text, name = battery_table(battery)
+        trials = parse_table(Path(name), text=text, name=name)
+    else:
+        trials = parse_table(table)
+        name = str(table)
+    if limit is not None:
+        if limit < 1:
+            raise ParameterError(f"--limit {limit} is not allowed: must be >= 1")
+        trials = trials[:limit]
+    return trials, name
+
+
+def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress: str = "auto",
+              sheet: Path | None = None, title: str = "", stream=None) -> BatchResult:
+    """Check every trial first (nothing is written if any row is bad), then render what is missing
+    or changed, with ``jobs`` processes; write the manifest (and the sheet) at the end."""
+    if not 1 <= jobs <= 64:
+        raise ParameterError(f"--jobs {jobs} is not allowed: must be within 1..64")
+    if opts.subtype not in SUBTYPES:
+        raise ParameterError(f"--subtype {opts.subtype} is not allowed for stimuli: {', '.join(SUBTYPES)} "
+                             "(PCM_16 clips silently)")
+    start = time.perf_counter()
+    preps = [prepare(t, opts) for t in trials]
+    out = opts.out_dir
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):
+        return _run_locked(preps, opts, jobs, progress, sheet, title, stream, start)
+
+
+def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> BatchResult:
+    global _JOBS, _OPTS
+    out = opts.out_dir
+    clean_stale_temps(out, [p.stem for p in preps])
+    rows: dict[int, dict[str, Any]] = {}
+    bar = Progress(progress, len(preps), stream)
+    todo = []
+    for i, p in enumerate(preps):
+        row = done_row(p, opts)
+        if row is None:
+            todo.append(i)
+        else:
+            rows[i] = row
+            bar.update(p.trial.trial_id, "unchanged")
+    failures: list[str] = []
+    _JOBS, _OPTS = list(preps), opts
+
+    def record(i, row, err, secs):
+        if err is None:
+            rows[i] = row
+            bar.update(preps[i].trial.trial_id, "rendered", f"{secs:.2f} s, peak {_fmt(row['peak_dbfs'])} dBFS")
+        else:
+            failures.append(err)
+            bar.update(preps[i].trial.trial_id, "failed", err)
+
+    if jobs == 1 or len(todo) <= 1:
+        for i in todo:
+            record(*_run_one(i))
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        ctx = mp.get_context("fork")
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+            futures = [pool.submit(_run_one, i) for i in todo]
+            for f in as_completed(futures):
+                record(*f.result())
+    ordered = [rows[i] for i in sorted(rows)]
+    manifest = out / MANIFEST
+    write_manifest(manifest, ordered)
+    if sheet is not None and ordered:
+        done = {r["trial_id"] for r in ordered}
+        write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")
+    return BatchResult(total=len(preps), rendered=len(todo) - len(failures), unchanged=len(preps) - len(todo),
+                       failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest)
+
+
+def _fmt(x) -> str:
+    return "-inf" if x is None else f"{x:.1f}"

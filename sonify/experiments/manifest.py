@@ -1,0 +1,86 @@
+"""``manifest.csv``: one row per rendered trial, in table order, rebuilt at the end of every batch.
+
+Each row joins what the table asked for (trial id and row, kind, preset, angles in degrees,
+distance in metres, belt pattern, input, seed, overrides, ``meta.*`` as JSON) with what was
+written and measured (the WAV's name, sha256, duration in s, sample rate in Hz, peak and RMS in
+dBFS, loudest 125 ms in dB SPL when calibrated, limited blocks, the side files) and the spec hash
+a re-run compares (:func:`done_row`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+from sonify.experiments.levels import loudest_spl
+from sonify.experiments.prepare import Options, Prepared
+from sonify.files import atomic_paths, sha256_file, sidecar_path
+
+MANIFEST = "manifest.csv"
+MANIFEST_COLUMNS = (
+    "trial_id", "row", "file", "sha256", "duration_s", "sample_rate", "peak_dbfs", "rms_dbfs",
+    "left_rms_dbfs", "right_rms_dbfs", "spl_max_db", "reference_dbfs", "ramp_ms", "limited_blocks",
+    "kind", "preset", "encoder", "azimuth_deg", "elevation_deg", "distance_m", "cell_row", "cell_col",
+    "belt_pattern", "input", "seed", "overrides", "belt_csv", "belt_wav", "png", "spec_sha256", "meta",
+    "parameters",
+)
+
+
+
+def manifest_row(prep: Prepared, wav: Path, side: dict[str, Any]) -> dict[str, Any]:
+    """The manifest row of a trial from its table row, the WAV on disk (hashed here) and its sidecar."""
+    t = prep.trial
+    spl = side.get("spl")
+    outputs = side.get("outputs", {})
+    return {
+        "trial_id": t.trial_id, "row": t.row, "file": wav.name, "sha256": sha256_file(wav),
+        "duration_s": side["duration_s"], "sample_rate": side["sample_rate"], "peak_dbfs": side["peak_dbfs"],
+        "rms_dbfs": side["rms_dbfs"], "left_rms_dbfs": side.get("left_rms_dbfs"),
+        "right_rms_dbfs": side.get("right_rms_dbfs"),
+        "spl_max_db": None if not spl else loudest_spl(spl), "reference_dbfs": prep.reference_dbfs,
+        "ramp_ms": t.ramp_ms, "limited_blocks": side["limited_blocks"], "kind": t.kind, "preset": t.preset,
+        "encoder": side["encoder"], "azimuth_deg": t.azimuth_deg, "elevation_deg": t.elevation_deg,
+        "distance_m": t.distance_m, "cell_row": None if prep.cell is None else prep.cell[0],
+        "cell_col": None if prep.cell is None else prep.cell[1], "belt_pattern": t.belt_pattern,
+        "input": next((getattr(t, k) for k in ("scene", "grid", "left") if getattr(t, k)), ""),
+        "seed": t.seed, "overrides": ";".join(t.overrides), "belt_csv": outputs.get("belt_csv", ""),
+        "belt_wav": outputs.get("belt_wav", ""), "png": outputs.get("png", ""), "spec_sha256": prep.spec_sha256,
+        "meta": json.dumps(dict(t.meta), sort_keys=True) if t.meta else "",
+        "parameters": json.dumps(side["preset"]["parameters"], sort_keys=True, separators=(",", ":")),
+    }
+
+
+def write_manifest(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    """``rows`` as CSV with the MANIFEST_COLUMNS header (None as an empty cell), written atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(MANIFEST_COLUMNS), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in MANIFEST_COLUMNS})
+    with atomic_paths(path) as (tmp,):
+        tmp.write_text(buf.getvalue(), encoding="utf-8")
+
+
+def done_row(prep: Prepared, opts: Options) -> dict[str, Any] | None:
+    """The manifest row of a trial already rendered with the same spec (all its files present), else None."""
+    if opts.force:
+        return None
+    wav = opts.out_dir / f"{prep.stem}.wav"
+    side_path = sidecar_path(wav)
+    if not (wav.is_file() and side_path.is_file()):
+        return None
+    try:
+        side = json.loads(side_path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+    if side.get("spec_sha256") != prep.spec_sha256:
+        return None
+    outputs = side.get("outputs", {})
+    if opts.png and not outputs.get("png"):
+        return None
+    if any(not (opts.out_dir / name).is_file() for name in outputs.values()):
+        return None
+    return manifest_row(prep, wav, side)

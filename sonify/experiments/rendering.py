@@ -1,0 +1,134 @@
+"""Rendering one trial: its timeline through a pre-rolled engine, ramps, the checks, WAV + sidecar.
+
+1. The engine is pre-rolled with the first frame's voices for its own glide (``audio.ramp_ms``)
+   plus ``PREROLL_MARGIN_S`` (s) (so the stimulus starts mid-stream, as the walker hears it, not with the
+   engine's own fade-in); the cue stream then goes through the same offline renderer and belt
+   renderer as ``sonify render`` (sonify.render.offline);
+2. with a headphone calibration the louder channel is trimmed to the quieter one; then a
+   raised-cosine onset and offset of ``ramp_ms``;
+3. calibrated, the loudest 125 ms (dB SPL) is measured and a stimulus over the ceiling refused;
+4. the WAV (FLOAT or PCM_24) and its sidecar appear together, atomically, with the belt files
+   and the PNG when there are any. The sidecar records ``spec_sha256`` (sonify.experiments.prepare).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sonify.errors import ParameterError
+from sonify.experiments.levels import loudest_spl, spl_report
+from sonify.experiments.manifest import manifest_row
+from sonify.experiments.pictures import write_trial_png
+from sonify.experiments.prepare import Options, Prepared
+from sonify.experiments.scenes import timeline_for
+
+PREROLL_MARGIN_S = 0.02
+
+
+def raised_cosine(n_total: int, n_ramp: int) -> np.ndarray | None:
+    """Onset/offset envelope: 0.5 - 0.5 cos(pi k / n) over the first and last ``n_ramp`` samples."""
+    if n_ramp <= 0:
+        return None
+    n_ramp = min(n_ramp, n_total // 2)
+    k = np.arange(n_ramp)
+    up = 0.5 - 0.5 * np.cos(np.pi * k / n_ramp)
+    env = np.ones(n_total)
+    env[:n_ramp] = up
+    env[n_total - n_ramp:] = up[::-1]
+    return env
+
+
+def _render_audio(prep: Prepared, timeline, snapshots: int):
+    """Pre-rolled engine, the cue stream, the offline renderer and the belt renderer (as in
+    sonify.render.offline.render_offline). Returns (rendered, belt schedule, kept snapshots)."""
+    from sonify.cues import Cues
+    from sonify.render.offline import offline_block, render_with
+    from sonify.audio.engine import AudioEngine
+
+    r = prep.resolved
+    sr = r.audio.sample_rate
+    engine = AudioEngine(r.audio, block=offline_block(sr, timeline.fps))
+    first_grid = next(iter(timeline.grids()), None)
+    if first_grid is not None:
+        first = r.encoder.encode(first_grid, r.new_encoder_state())
+        engine.set_cues(Cues(first.t, first.bank, None, ()))  # voices only: events sound in the stimulus
+        left = int(math.ceil((r.audio.ramp_ms * 1e-3 + PREROLL_MARGIN_S) * sr))
+        scratch = np.zeros((engine.block, 2), np.float32)
+        while left > 0:
+            n = min(engine.block, left)
+            engine.render(n, out=scratch[:n])
+            left -= n
+    engine.limited_blocks = 0
+    return render_with(engine, timeline, r, snapshots)
+
+
+def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
+    """Render, check and write one trial; returns its manifest row. Raises SonifyError (one line)."""
+    from sonify.render.sidecar import make_sidecar
+    from sonify.audio.wav import rms_dbfs, write_wav
+
+    t, r, cal = prep.trial, prep.resolved, opts.calibration
+    timeline = timeline_for(prep)
+    rendered, schedule, kept = _render_audio(prep, timeline, 2 if opts.png else 0)
+    sr = rendered.sample_rate
+    audio = rendered.audio.astype(np.float64)
+    if cal is not None:
+        audio *= 10 ** (np.array(cal.channel_trim_db) / 20)
+    env = raised_cosine(len(audio), int(round(t.ramp_ms * 1e-3 * sr)))
+    if env is not None:
+        audio *= env[:, None]
+    audio = audio.astype(np.float32)
+    spl = None
+    if cal is not None:
+        spl = spl_report(audio, sr, cal)
+        loud = loudest_spl(spl)
+        if loud > opts.ceiling_spl + 1e-9:
+            raise ParameterError(f"{t.where()}: the rendered stimulus reaches {loud:.1f} dB SPL (loudest 125 ms), "
+                                 f"over the ceiling {opts.ceiling_spl:g} dB SPL; refused, nothing written")
+    final = dataclasses.replace(rendered, audio=audio)
+    side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
+                        calibration=None if cal is None else cal.as_json())
+    side.update({
+        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)},
+        "spec_sha256": prep.spec_sha256,
+        "reference_dbfs": prep.reference_dbfs,
+        "reference_spl": None if cal is None else round(prep.reference_dbfs + cal.effective, 3),
+        "ramp_ms": t.ramp_ms, "ramp": "raised-cosine onset and offset",
+        "ceiling_spl": opts.ceiling_spl if cal is not None else None,
+        "spl": spl,
+        "left_rms_dbfs": _round(rms_dbfs(audio[:, 0])), "right_rms_dbfs": _round(rms_dbfs(audio[:, 1])),
+    })
+    out = opts.out_dir
+    wav = out / f"{prep.stem}.wav"
+    extra: dict[str, str] = {}
+    if schedule.motors > 0:
+        extra.update(write_belt(prep, schedule, side, out))
+    if opts.png:
+        png = out / f"{prep.stem}.png"
+        write_trial_png(prep, kept, png)
+        extra["png"] = png.name
+    side["outputs"] = extra
+    write_wav(wav, audio, sr, subtype=opts.subtype, sidecar=side)
+    return manifest_row(prep, wav, side)
+
+
+def _round(x: float) -> float | None:
+    return round(x, 3) if math.isfinite(x) else None
+
+
+def write_belt(prep: Prepared, schedule, side: dict[str, Any], out: Path) -> dict[str, str]:
+    """A preset whose encoder drives belt motors also gets ``ID.belt.csv`` (the schedule,
+    ``t_s,motor,duty``) and ``ID.belt.wav`` (one channel per motor, PWM or carrier from ``[belt]``)
+    with ``ID.belt.json`` (the schedule as JSON, the WAV's format and the trial)."""
+    t = prep.trial
+    csv_path, wav_path = out / f"{prep.stem}.belt.csv", out / f"{prep.stem}.belt.wav"
+    meta = {"audio_wav": f"{prep.stem}.wav", "trial_id": t.trial_id, "spec_sha256": prep.spec_sha256,
+            "preset": side["preset"], "input": side["input"], "events": side["events"]}
+    schedule.write_csv(csv_path)
+    schedule.write_wav(wav_path, sidecar=meta)
+    return {"belt_csv": csv_path.name, "belt_wav": wav_path.name, "belt_json": wav_path.with_suffix(".json").name}

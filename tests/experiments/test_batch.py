@@ -1,0 +1,90 @@
+"""The batch: resuming, re-rendering what changed, identical files with any number of jobs, the
+folder lock and a killed run's temporary files, option checks."""
+
+import fcntl
+
+import pytest
+
+from sonify.errors import InputError, SonifyError
+from sonify.experiments.batch import LOCK_NAME, load_trials, run_batch
+from sonify.experiments.prepare import Options
+
+from experiments.stimtools import manifest, table
+
+
+def test_rerunning_a_finished_batch_renders_nothing(tmp_path):
+    trials, _ = load_trials(None, "visual-system-distance", 4)
+    opts = Options(out_dir=tmp_path / "o")
+    first = run_batch(trials, opts, progress="none")
+    assert (first.rendered, first.unchanged) == (4, 0)
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (tmp_path / "o").iterdir()}
+    again = run_batch(trials, opts, progress="none")
+    assert (again.rendered, again.unchanged) == (0, 4)
+    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (tmp_path / "o").iterdir() if p.name != "manifest.csv"}
+    assert all(before[k] == v for k, v in after.items())
+    assert manifest(tmp_path / "o") == [dict(r, row=str(r["row"])) for r in manifest(tmp_path / "o")]
+
+
+def test_a_changed_row_or_a_missing_file_renders_again(tmp_path):
+    text = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\nb,visual-system,2,0,2\n"
+    opts = Options(out_dir=tmp_path / "o")
+    run_batch(table(tmp_path, text), opts, progress="none")
+    res = run_batch(table(tmp_path, text.replace(",2,0,2", ",2,0,2.5")), opts, progress="none")
+    assert (res.rendered, res.unchanged) == (1, 1)
+    (tmp_path / "o" / "a.wav").unlink()
+    res = run_batch(table(tmp_path, text.replace(",2,0,2", ",2,0,2.5")), opts, progress="none")
+    assert (res.rendered, res.unchanged) == (1, 1)
+    res = run_batch(table(tmp_path, text.replace(",2,0,2", ",2,0,2.5")), Options(out_dir=tmp_path / "o", force=True),
+                    progress="none")
+    assert res.rendered == 2
+
+
+def test_same_table_gives_byte_identical_files_with_any_number_of_jobs(tmp_path):
+    trials, _ = load_trials(None, "visual-system-combined", 6)
+    run_batch(trials, Options(out_dir=tmp_path / "a"), progress="none", jobs=1)
+    run_batch(trials, Options(out_dir=tmp_path / "b"), progress="none", jobs=2)
+    names = sorted(p.name for p in (tmp_path / "a").iterdir() if not p.name.startswith("."))
+    assert names == sorted(p.name for p in (tmp_path / "b").iterdir() if not p.name.startswith("."))
+    assert len(names) == 13  # 6 WAVs, 6 sidecars, the manifest
+    for n in names:
+        assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
+
+
+def test_bad_options():
+    with pytest.raises(SonifyError):
+        run_batch([], Options(out_dir=None, subtype="PCM_16"), progress="none")
+    with pytest.raises(SonifyError):
+        run_batch([], Options(out_dir=None), progress="none", jobs=0)
+
+
+def test_bench_stimuli_smoke():
+    from sonify.bench.stimuli import bench_stimuli
+
+    r = bench_stimuli(limit=4)
+    assert r["sonify_stimuli_per_s_1_job"] > 0 and r["sonify_stimuli_per_s_2_jobs"] > 0
+    assert r["slab_stimuli_per_s"] is None or r["slab_stimuli_per_s"] > 0
+
+
+def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder(tmp_path):
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".a.wav.k3j2h1.tmp").write_bytes(b"half a wav")
+    (out / ".someone-else.tmp").write_bytes(b"not ours")
+    run_batch(trials, Options(out_dir=out), progress="none")
+    assert not (out / ".a.wav.k3j2h1.tmp").exists() and (out / ".someone-else.tmp").exists()
+    with open(out / LOCK_NAME, "a+") as f:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(InputError, match="another sonify stimuli run is writing to this folder"):
+            run_batch(trials, Options(out_dir=out), progress="none")
+
+
+def test_moving_rows_renders_nothing_and_the_manifest_follows_the_table(tmp_path):
+    a = "a,visual-system,2,0,1\n"
+    b = "b,visual-system,2,0,2\n"
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    opts = Options(out_dir=tmp_path / "o")
+    run_batch(table(tmp_path, head + a + b), opts, progress="none")
+    res = run_batch(table(tmp_path, head + b + a), opts, progress="none")
+    assert res.rendered == 0
+    assert [(r["trial_id"], r["row"]) for r in manifest(tmp_path / "o")] == [("b", "1"), ("a", "2")]
