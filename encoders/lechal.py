@@ -42,14 +42,14 @@ class LeChalParams:
     corridor_half_width_m: float = param(0.4, gt=0, max=10, doc="half width of the walking corridor")
     distances_m: tuple[float, ...] = param((1.0, 3.0, 5.0), gt=0, max=100, doc="intensity table: distances")
     duties: tuple[float, ...] = param((1.0, 0.6, 0.3), min=0, max=1, doc="intensity table: duty per band")
-    curve: str = param("steps", choices=("steps", "linear"))
+    curve: str = param("steps", choices=("steps", "linear"), doc="steps (<= each distance) or linear interpolation")
     unknown_fraction: float = param(0.5, gt=0, max=1, doc="corridor this unknown: the unknown cue")
     unknown_distance_m: float = param(1.5, gt=0, max=100, doc="a measured obstacle nearer than this overrides it")
     unknown_duty: float = param(0.6, gt=0, max=1, doc="duty of the unknown cue")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="pulse rate of the unknown cue (0 = steady)")
     hysteresis_m: float = param(0.1, min=0, max=5, doc="intensity relaxes only this far past a table step")
-    no_depth_fraction: float = param(1.0, gt=0, max=1)
-    no_depth_repeat_s: float = param(2.0, min=0, max=60)
+    no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the whole grid that raises no_depth")
+    no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
 
     def validate(self) -> None:
         check_table(self.distances_m, self.duties)

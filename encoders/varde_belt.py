@@ -119,6 +119,7 @@ class VardeBeltEncoder(Encoder):
     description = ("Varde belt: the freest of left/centre/right paths -> left or right motors, intensity by the "
                    "path obstacle's distance; no-free-path and head-height alerts")
     Params = VardeBeltParams
+    event_names = {"head_unknown": "the head-height band has no depth: it may hide an obstacle at head height"}
 
     def new_state(self) -> dict:
         return {"choice": "centre", "duty": None, "nfp": Alert("no_free_path", self.params.alert_repeat_s),
