@@ -108,7 +108,8 @@ def test_a_stereo_trial_renders(tmp_path, run_cli):
 
 
 def test_grid_min_height_raises_the_stereo_ground_tolerance():
-    from sonify.pipeline import resolve, stereo_frontend
+    from sonify.inputs.frontend import stereo_frontend
+    from sonify.pipeline import resolve
     from sonify.preset import load_preset
     from sonify.stereo import load_calibration
 

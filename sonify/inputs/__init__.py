@@ -1,0 +1,10 @@
+"""Inputs: what a render or a session listens to, as a :class:`~sonify.inputs.timeline.Timeline`
+of DepthGrids (scenes, grid files, stereo recordings) or a live stereo source.
+
+Modules: ``timeline`` (timelines of scenes and grids), ``stereo_input`` (opening a stereo input
+and running its front end), ``frontend`` (the preset's front end and its calibration),
+``live_source`` (a stereo source paced for ``sonify live``), ``open`` (one INPUT argument to a
+timeline). Dependency direction: ``sonify.inputs`` -> ``sonify.pipeline`` and the contracts; this
+package is where ``sonify.stereo`` is imported. Nothing here imports ``sonify.render`` or
+``sonify.session``.
+"""

@@ -1,0 +1,54 @@
+"""A live stereo source for ``sonify live``: (capture time, DepthGrid) pairs, paced like a camera.
+
+Dependency direction: -> ``sonify.inputs.stereo_input``, ``sonify.pipeline`` (resolve), ``sonify.preset``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Iterator
+
+from sonify.grid import DepthGrid
+from sonify.inputs.stereo_input import open_stereo
+from sonify.pipeline import resolve
+from sonify.preset import load_preset
+
+
+class StereoLiveSource:
+    """A live stereo source for ``sonify live``: (capture time on ``time.perf_counter``, DepthGrid)
+    pairs. Cameras run as fast as frames arrive; files (video, pairs, recordings) are paced at
+    their own timestamps. The front end is the starting preset's ([frontend], [grid], [camera])."""
+
+    def __init__(self, spec: str, preset: str, overrides: list[str], calib: str | None, fps: float,
+                 duration_s: float | None = None) -> None:
+        resolved = resolve(load_preset(preset).with_overrides(overrides))
+        self.source, self.frontend, self.identity = open_stereo(spec, resolved, fps, calib=calib)
+        self.live = spec.startswith("camera:")
+        if self.live:
+            self.source.open()  # a missing camera is reported before the audio starts
+        self.duration_s = duration_s
+        self._stop = threading.Event()
+
+    def close(self) -> None:
+        self._stop.set()
+        self.source.close()
+
+    def __iter__(self) -> Iterator[tuple[float, DepthGrid]]:
+        start = time.perf_counter()
+        first = None
+        for frame in self.source:
+            if self._stop.is_set():
+                return
+            first = frame.t if first is None else first
+            due = frame.t - first
+            if self.duration_s is not None and due >= self.duration_s:
+                return
+            if self.live:
+                captured = time.perf_counter()
+            else:  # a file: wait for the frame's time, as a camera would deliver it
+                captured = start + due
+                wait = captured - time.perf_counter()
+                if wait > 0 and self._stop.wait(wait):
+                    return
+            yield captured, self.frontend.process(frame)

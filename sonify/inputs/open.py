@@ -1,0 +1,45 @@
+"""One INPUT argument of ``sonify render``/``grid`` opened as a timeline, by what it names.
+
+Dependency direction: -> ``sonify.inputs.stereo_input``, ``sonify.inputs.timeline``,
+``sonify.pipeline`` (Resolved), the contracts.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from sonify.errors import InputError, ParameterError
+from sonify.files import sha256_file
+from sonify.inputs.stereo_input import STEREO_VIDEO, stereo_timeline
+from sonify.inputs.timeline import DEFAULT_FPS, Timeline, grid_file_timeline, scene_timeline
+from sonify.pipeline import Resolved
+from sonify.scene import Scene
+
+
+def open_input(spec: str, resolved: Resolved, fps: float = DEFAULT_FPS, duration_s: float | None = None,
+               *, right: str | None = None, calib: str | None = None) -> Timeline:
+    """An INPUT of ``sonify render``/``grid``: a grid file (.npz), a scene file (.toml), or a stereo
+    input (a left image with ``right``, a directory of pairs or a recording, a side-by-side
+    video, or a prefixed ``pairs:``/``video:``/``recording:`` spec) with ``calib``."""
+    if not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise ParameterError(f"--fps {fps} is not allowed: must be > 0 and <= 1000")
+    if duration_s is not None and not (math.isfinite(duration_s) and 0 < duration_s <= 24 * 3600):
+        raise ParameterError(f"--duration {duration_s} is not allowed: must be > 0 s and <= 24 h")
+    path = Path(spec)
+    kind = spec.partition(":")[0]
+    if right is not None or (not path.exists() and kind in ("pairs", "video", "recording", "camera")):
+        return stereo_timeline(spec, resolved, fps, duration_s, right=right, calib=calib)
+    if not path.exists():
+        raise InputError(f"{spec}: no such input file")
+    suffix = path.suffix.lower()
+    if path.is_dir() or suffix in STEREO_VIDEO:
+        return stereo_timeline(spec, resolved, fps, duration_s, calib=calib)
+    if suffix == ".npz":
+        return grid_file_timeline(path, fps, duration_s)
+    if suffix == ".toml":
+        scene = Scene.load(path)
+        identity = {"kind": "scene", "path": str(path), "sha256": sha256_file(path)}
+        return scene_timeline(scene, resolved, fps, duration_s, identity)
+    raise InputError(f"{spec}: unknown input kind {suffix or '(no extension)'}; allowed: a grid file (.npz), "
+                     "a scene file (.toml), a directory of stereo pairs, a side-by-side video, or --left/--right")

@@ -1,0 +1,91 @@
+"""Timelines: grids in time order, the span to render, and what the input was.
+
+A scene is gridded frame by frame at the requested fps; a grid file plays its grids at their own
+times (a single grid is held and re-timed). Frame times in seconds from the timeline's ``t0``.
+
+Dependency direction: -> ``sonify.pipeline`` (the Resolved preset, for its [grid]) and the
+contracts (grid, scene, files).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from sonify.files import sha256_file
+from sonify.grid import DepthGrid, load_grids
+from sonify.pipeline import Resolved
+from sonify.scene import Scene
+
+DEFAULT_FPS = 15.0
+DEFAULT_GRID_DURATION_S = 2.0
+
+
+@dataclass
+class Timeline:
+    """Grids in time order (lazily), the span to render, and what the input was (for the sidecar)."""
+
+    grids: Callable[[], Iterator[DepthGrid]]
+    t0: float
+    duration_s: float
+    identity: dict[str, Any] = field(default_factory=dict)
+    scene: Scene | None = None
+    fps: float = DEFAULT_FPS
+    frontend: Any = None  # the stereo front end that made the grids, if any (for pictures)
+    frames: list[DepthGrid] | None = None  # the input's own grids, before a single one is held
+
+
+def frame_times(duration_s: float, fps: float) -> np.ndarray:
+    """The frame times (s) of ``duration_s`` at ``fps``: 0, 1/fps, ... while < duration_s."""
+    return np.arange(int(math.ceil(duration_s * fps - 1e-9))) / fps
+
+
+def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: float | None,
+                   identity: dict[str, Any]) -> Timeline:
+    """The scene gridded with the preset's [grid] at ``fps`` for ``duration_s`` (default: the
+    scene's own duration). A scene where nothing moves is gridded once and re-timed."""
+    duration = scene.duration_s if duration_s is None else duration_s
+    g = resolved.grid
+
+    static = all(o.velocity_mps == (0.0, 0.0) for o in scene.objects)
+
+    def grids() -> Iterator[DepthGrid]:
+        still = None
+        for t in frame_times(duration, fps):
+            if still is None or not static:
+                still = scene.grid(g.rows, g.cols, float(t), supersample=g.supersample, min_height_m=g.min_height_m)
+                yield still
+            else:  # nothing moves: the same grid at a new time
+                yield still.at_time(float(t))
+
+    return Timeline(grids=grids, t0=0.0, duration_s=duration, identity=identity, scene=scene, fps=fps)
+
+
+def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Timeline:
+    """A grid file (.npz) as a timeline; its identity records the file's sha256 and frame count."""
+    grids = load_grids(path)
+    identity = {"kind": "grid", "path": str(path), "sha256": sha256_file(path), "frames": len(grids)}
+    return grids_timeline(grids, identity, fps, duration_s)
+
+
+def grids_timeline(grids: list[DepthGrid], identity: dict[str, Any], fps: float,
+                   duration_s: float | None) -> Timeline:
+    """One grid: held and re-timed at ``fps`` (default 2 s). A sequence: at its own times."""
+    if len(grids) == 1:
+        one = grids[0]
+        duration = DEFAULT_GRID_DURATION_S if duration_s is None else duration_s
+
+        def repeat() -> Iterator[DepthGrid]:
+            for t in frame_times(duration, fps):
+                yield one.at_time(float(t))
+
+        return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps, frames=grids)
+    times = np.array([g.t for g in grids])
+    step = float(np.median(np.diff(times)))
+    duration = float(times[-1] - times[0] + step) if duration_s is None else duration_s
+    return Timeline(grids=lambda: iter(grids), t0=float(times[0]), duration_s=duration, identity=identity,
+                    fps=1.0 / step, frames=grids)
