@@ -1,0 +1,45 @@
+"""A stereo file as a live source: frames paced at their own times, like a camera delivers them."""
+
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sonify.inputs.live_source import StereoLiveSource
+
+STEREO = Path(__file__).resolve().parents[2] / "samples" / "stereo"
+
+
+def _pairs(folder, n):
+    folder.mkdir()
+    for i in range(n):
+        for side in ("left", "right"):
+            shutil.copy(STEREO / f"street_{side}.png", folder / f"{i:03d}_{side}.png")
+    return str(folder)
+
+
+def test_a_pairs_directory_is_paced_at_the_fps_and_stops_at_the_duration(tmp_path):
+    src = StereoLiveSource(_pairs(tmp_path / "p", 4), "visual-system", [], str(STEREO / "street_calib.json"),
+                           fps=10.0, duration_s=0.25)
+    assert not src.live and src.identity["kind"] == "stereo"
+    t0 = time.perf_counter()
+    got = list(src)
+    elapsed = time.perf_counter() - t0
+    src.close()
+    assert len(got) == 3  # frames at 0, 0.1, 0.2 s; the one at 0.3 s is past the duration
+    captured = np.array([c for c, _ in got])
+    np.testing.assert_allclose(np.diff(captured), 0.1, atol=1e-9)  # stamped at their own times ...
+    assert elapsed >= 0.2 - 0.01  # ... and not delivered before them
+    assert all(g.shape == (15, 16) for _, g in got)
+
+
+def test_close_ends_the_iteration(tmp_path):
+    src = StereoLiveSource(_pairs(tmp_path / "p", 3), "visual-system", [], str(STEREO / "street_calib.json"),
+                           fps=10.0)
+    it = iter(src)
+    next(it)
+    src.close()
+    with pytest.raises(StopIteration):
+        next(it)
