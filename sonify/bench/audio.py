@@ -45,7 +45,7 @@ def bench_grids(seconds: float, fps: float = 15.0, rows: int = 15, cols: int = 1
 
 def naive_render(cues_list, params, duration_s: float, sr: int) -> np.ndarray:
     """The baseline: for each frame, one np.sin per sounding voice over the frame's samples."""
-    from sonify.audio.engine import pan_gains
+    from sonify.audio.pan import pan_gains
 
     total = int(round(duration_s * sr))
     out = np.zeros((total, 2), dtype=np.float32)
@@ -73,7 +73,7 @@ def bench_audio(seconds: float = 60.0) -> dict[str, Any]:
     """
     from sonify.encoders.tonal import TonalEncoder
     from sonify.render.offline import render_timeline
-    from sonify.pipeline import offline_block
+    from sonify.render.offline import offline_block
     from sonify.audio.engine import AudioEngine, AudioParams
 
     fps, sr = 15.0, 48000

@@ -10,7 +10,8 @@ import soundfile as sf
 
 from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.grid import DepthGrid, save_grids
-from sonify.audio.engine import AudioParams, pan_gains
+from sonify.audio.engine import AudioParams
+from sonify.audio.pan import pan_gains
 
 from measure import dominant_freq, rms_db
 

@@ -1,0 +1,55 @@
+"""``sonify grid``: the front end only; writes the DepthGrid(s) of an input as .npz (a sequence
+when there are frames) and, on request, a picture of the input, disparity, ground and grid."""
+
+from __future__ import annotations
+
+from sonify.cli._common import add_stereo_options, check_out, input_args, resolve_preset
+
+NAME = "grid"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="front end only: write the DepthGrid(s) of an input as .npz")
+    p.add_argument("input", nargs="?", help="as for render")
+    p.add_argument("-o", "--out", required=True, help="output grid file (.npz); a sequence when there are frames")
+    p.add_argument("--png", default=None, help="also draw the input, disparity, ground and grid to this PNG")
+    p.add_argument("--preset", default="visual-system", help="preset whose [grid], [camera], [frontend] apply")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene inputs and pair directories")
+    p.add_argument("--duration", type=float, default=None, help="seconds of input to process")
+    add_stereo_options(p)
+
+
+def summary(grids) -> str:
+    """What was written: how many grids, their shape and field of view, the last one's cell counts."""
+    g = grids[-1]
+    return (f"{len(grids)} grid{'s' if len(grids) != 1 else ''} of {g.rows}x{g.cols}, "
+            f"fov {g.hfov_deg:.1f}x{g.vfov_deg:.1f} deg; last: {int(g.obstacle.sum())} obstacle, "
+            f"{int(g.free.sum())} free, {int(g.unknown.sum())} unknown, {int(g.mask('hole').sum())} hole cells")
+
+
+def run(args) -> int:
+    from sonify.cues import Cues
+    from sonify.grid import save_grids
+    from sonify.inputs.open import open_input
+    from sonify.render.picture import draw_snapshots, write_png
+
+    out = check_out(args.out, ".npz", "the output grid file")
+    if args.png:
+        check_out(args.png, ".png", "--png")
+    resolved = resolve_preset(args.preset, args.overrides)
+    spec, kw = input_args(args)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    grids = timeline.frames if timeline.frames is not None else list(timeline.grids())
+    save_grids(out, grids)
+    print(f"wrote {out} ({summary(grids)})")
+    if args.png:
+        g = grids[-1]
+        if timeline.frontend is not None and timeline.frontend.last is not None:
+            from sonify import stereo
+
+            stereo.save_png(timeline.frontend.last, args.png)
+        else:
+            write_png(args.png, draw_snapshots([(g, Cues(g.t))], title=f"{spec}: grid at t = {g.t:.2f} s"))
+        print(f"wrote {args.png}")
+    return 0

@@ -1,0 +1,88 @@
+"""``sonify live``: live earphone guidance from a camera or a file source, optionally steered by a
+MIDI remote (or a MIDI file played as one), recording what was played and its statistics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sonify.errors import SonifyError
+
+NAME = "live"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="live earphone guidance from a camera or a file source")
+    p.add_argument("--source", default=None, metavar="SRC",
+                   help="camera:N, video:FILE, pairs:DIR, scene:FILE.toml or recording:FILE.npz")
+    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one preset value in every preset (repeatable)")
+    p.add_argument("--midi", default=None, metavar="PORT", help="MIDI remote input port (name or part of it)")
+    p.add_argument("--remote-map", default=None, metavar="MAP.toml",
+                   help="remote mapping file: presets and messages (default: the built-in map)")
+    p.add_argument("--remote-script", default=None, metavar="FILE.mid",
+                   help="play remote messages from a MIDI file at its times (from the start)")
+    p.add_argument("--calib", default=None, metavar="CALIB.json", help="stereo calibration for camera/video/pairs sources")
+    p.add_argument("--device", default=None, help="output device (index or part of its name; see --list-devices)")
+    p.add_argument("--block", type=int, default=256, help="audio block size in samples (default 256)")
+    p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
+    p.add_argument("--record", default=None, metavar="OUT.wav", help="also write exactly what was played (+ sidecar)")
+    p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
+    p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
+    p.add_argument("--list-devices", action="store_true", help="list the audio output devices and exit")
+    p.add_argument("--list-midi", action="store_true", help="list the MIDI input ports and exit")
+
+
+def device_arg(text: str | None) -> int | str | None:
+    """--device: all digits is a device index, anything else part of a device name."""
+    return int(text) if text is not None and text.isdigit() else text
+
+
+def _fmt(v: float | None, scale: float = 1.0, unit: str = "") -> str:
+    return "n/a" if v is None else f"{v * scale:.1f}{unit}"
+
+
+def summary(st: dict) -> str:
+    """The closing line from the session's statistics (loads as %, latencies in ms)."""
+    load, lat = st["callback_load"], st["latency_s"]
+    return (f"stopped after {st['wall_s']:.1f} s: {st['frames']['applied']} frames, {st['underruns']} underruns, "
+            f"callback load p99 {_fmt(load['p99'], 100, ' %')}, latency p99 {_fmt(lat['p99'], 1000, ' ms')}, "
+            f"sensor lost {st['sensor_lost']} times, preset {st['preset']['end']}")
+
+
+def run(args) -> int:
+    from sonify.live.devices import list_devices
+    from sonify.live.options import LiveOptions
+    from sonify.live.session import run_live
+
+    if args.list_devices:
+        for line in list_devices() or ["no audio output devices"]:
+            print(line)
+        return 0
+    if args.list_midi:
+        from sonify.remote.ports import list_midi_inputs
+
+        for line in list_midi_inputs() or ["no MIDI input ports"]:
+            print(line)
+        return 0
+    if not args.source:
+        raise SonifyError("sonify live needs --source SRC (camera:0, video:FILE, pairs:DIR, scene:FILE, recording:FILE)")
+    opts = LiveOptions(source=args.source, preset=args.preset, overrides=args.overrides, midi=args.midi,
+                       remote_map=args.remote_map, remote_script=args.remote_script, device=device_arg(args.device),
+                       block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,
+                       fps=args.fps, timeout_s=args.timeout, calib=args.calib)
+
+    def started(session) -> None:
+        presets = ", ".join(f"{s.number} {s.name}" for s in session.slots)
+        print(f"live: source {args.source}, device {session.device_name}, {session.sr} Hz, block {args.block}; "
+              f"presets {presets}; starting with {session.slots[session.start].number}; Ctrl-C stops", flush=True)
+
+    st = run_live(opts, on_start=started)
+    print(summary(st))
+    if args.record:
+        print(f"wrote {args.record}")
+        print(f"wrote {Path(args.record).with_suffix('.json')} (sidecar)")
+    if args.stats:
+        print(f"wrote {args.stats}")
+    return 0

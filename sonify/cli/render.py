@@ -1,0 +1,87 @@
+"""``sonify render``: an input (grids, a scene, stereo pairs or video) to a WAV file and its JSON
+sidecar, optionally the belt schedule (CSV + JSON, or a WAV) and a picture, optionally switching
+presets as a scripted remote would."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sonify.cli._common import add_stereo_options, check_out, input_args, report, resolve_preset, write_outputs
+from sonify.errors import SonifyError
+
+NAME = "render"
+
+
+def add_render_options(p: argparse.ArgumentParser) -> None:
+    """Preset, overrides, timing, WAV format and the optional extra outputs."""
+    p.add_argument("--preset", default="visual-system", help="shipped preset name or a preset .toml file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one preset value, e.g. --set encoder.max_distance_m=4 (repeatable)")
+    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene and single-grid inputs (default 15)")
+    p.add_argument("--duration", type=float, default=None, help="seconds to render (default: the input's own)")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"), help="WAV sample format")
+    p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG")
+    p.add_argument("--belt", default=None, metavar="OUT.csv",
+                   help="also write the belt schedule (t_s,motor,duty) and its JSON beside it")
+    p.add_argument("--belt-wav", default=None, metavar="OUT.wav",
+                   help="also write the belt as a WAV, one channel per motor (PWM or carrier, from [belt])")
+    p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="render an input (grids, a scene, stereo pairs or video) to a WAV file")
+    p.add_argument("input", nargs="?", help="a grid file (.npz), a scene (.toml), a directory of stereo pairs, "
+                                            "a recording, a side-by-side video; or use --left/--right")
+    p.add_argument("-o", "--out", required=True, help="output WAV path; the JSON sidecar goes beside it")
+    add_stereo_options(p)
+    add_render_options(p)
+    p.add_argument("--remote-script", default=None, metavar="FILE.mid",
+                   help="switch presets at the times of this MIDI file's messages (as the remote would)")
+    p.add_argument("--remote-map", default=None, metavar="MAP.toml",
+                   help="remote mapping file: presets and messages (default: the built-in map)")
+
+
+def check_outputs(args) -> Path:
+    """Every output path checked before any work: the WAV, --png, --belt, --belt-wav (not the WAV itself)."""
+    out = check_out(args.out, ".wav", "the output")
+    if args.png:
+        check_out(args.png, ".png", "--png")
+    if args.belt:
+        check_out(args.belt, ".csv", "--belt")
+    if args.belt_wav:
+        check_out(args.belt_wav, ".wav", "--belt-wav")
+        if Path(args.belt_wav).resolve() == out.resolve():
+            raise SonifyError(f"{args.belt_wav}: --belt-wav must differ from the audio output")
+    return out
+
+
+def run(args) -> int:
+    from sonify.inputs.open import open_input
+    from sonify.render.offline import render_offline
+
+    out = check_outputs(args)
+    if args.remote_map and not args.remote_script:
+        raise SonifyError("--remote-map needs --remote-script FILE.mid (the presses to render)")
+    resolved = resolve_preset(args.preset, args.overrides)
+    spec, kw = input_args(args)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    if args.remote_script:
+        from sonify.render.scripted import render_offline_remote
+        from sonify.remote.map import RemoteMap
+        from sonify.remote.script import MidiScript
+
+        script = MidiScript(args.remote_script)
+        rmap = RemoteMap.load(args.remote_map) if args.remote_map else RemoteMap.default()
+        result = render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
+                                       snapshots=4 if args.png else 0, seed=args.seed)
+    else:
+        result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
+    write_outputs(result, resolved, out, args.subtype, args.png, f"{spec} - preset {resolved.preset.name}",
+                  args.belt, args.belt_wav)
+    report(result, out, args.png)
+    if args.belt:
+        print(f"wrote {args.belt} ({len(result.schedule)} rows, {result.schedule.motors} motors) and its JSON")
+    if args.belt_wav:
+        print(f"wrote {args.belt_wav} ({result.schedule.motors} channels)")
+    return 0

@@ -1,0 +1,64 @@
+"""``sonify stimuli``: render a trial table (or a shipped battery) to calibrated stimulus WAVs, with
+a manifest, optional pictures and a contact sheet; unchanged trials are not rendered again."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sonify.cli._common import check_out, stimuli_options
+from sonify.errors import SonifyError
+
+NAME = "stimuli"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="render a trial table (or a shipped battery) to calibrated stimulus WAVs")
+    p.add_argument("table", nargs="?", help="trial table (.csv); see sonify.experiments.trials for the columns")
+    p.add_argument("-o", "--out", help="output folder (created if missing)")
+    p.add_argument("--battery", help="a shipped battery instead of a table; 'list' lists them")
+    p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default 1)")
+    p.add_argument("--calibration", help="headphone calibration JSON (dB SPL at 0 dBFS per channel)")
+    p.add_argument("--ceiling-spl", type=float, default=80.0,
+                   help="refuse stimuli louder than this, dB SPL (default 80: ITU-T H.870, 40 h/week)")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format")
+    p.add_argument("--png", action="store_true", help="also draw each trial's grid and cue map to ID.png")
+    p.add_argument("--sheet", help="one contact sheet PNG of the whole batch")
+    p.add_argument("--progress", default="auto", choices=("auto", "bar", "plain", "none"),
+                   help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none")
+    p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
+    p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
+
+
+def check_args(args) -> None:
+    """The argument combinations refused before anything is read: table xor battery, -o, --sheet."""
+    if bool(args.table) == bool(args.battery):
+        raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
+    if not args.out:
+        raise SonifyError("sonify stimuli needs -o DIR (the output folder)")
+    if args.sheet and Path(args.sheet).parent.resolve() != Path(args.out).resolve():
+        check_out(args.sheet, ".png", "--sheet")
+    elif args.sheet and not args.sheet.lower().endswith(".png"):
+        raise SonifyError(f"{args.sheet}: --sheet must end in .png")
+
+
+def run(args) -> int:
+    from sonify.experiments.batch import load_trials, run_batch
+    from sonify.experiments.batteries import describe_batteries
+
+    if args.battery == "list":
+        for line in describe_batteries():
+            print(line)
+        return 0
+    check_args(args)
+    opts = stimuli_options(args, args.out)
+    trials, name = load_trials(args.table, args.battery, args.limit)
+    res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
+                    sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
+    cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling {opts.ceiling_spl:g} dB SPL"
+    limited = sum(1 for r in res.rows if r["limited_blocks"])
+    print(f"{res.total} trials from {name}: {res.rendered} rendered, {res.unchanged} unchanged, "
+          f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "
+          f"({res.seconds:.1f} s)")
+    if res.failures:
+        raise SonifyError(f"{len(res.failures)} of {res.total} trials failed; first: {res.failures[0]}")
+    return 0

@@ -1,0 +1,81 @@
+"""``sonify trials``: make a full-factorial trial table (blocked or shuffled, seeded), or check a
+table against its presets without rendering."""
+
+from __future__ import annotations
+
+from sonify.cli._common import Parser, check_out, stimuli_options
+from sonify.errors import SonifyError
+
+NAME = "trials"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(NAME, help="make or check trial tables")
+    tsub = p.add_subparsers(dest="trials_command", metavar="ACTION", parser_class=Parser)
+    m = tsub.add_parser("make", help="a full-factorial trial table, blocked or shuffled, seeded")
+    m.add_argument("--factor", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="a factor and its levels, e.g. distance_m=0.3,1,2,3 (repeatable)")
+    m.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
+                   help="a column with the same value in every trial, e.g. elevation_deg=0 (repeatable)")
+    m.add_argument("--preset", default="visual-system", help="preset column unless a factor/const sets it")
+    m.add_argument("--reps", type=int, default=1, help="repetitions of the factorial (default 1)")
+    m.add_argument("--seed", type=int, default=0, help="seed for the shuffle and the per-trial seeds")
+    order = m.add_mutually_exclusive_group()
+    order.add_argument("--shuffle", action="store_true", help="shuffle all trials")
+    order.add_argument("--shuffle-blocks", action="store_true", help="keep repetitions as blocks, shuffle within each")
+    m.add_argument("--prefix", default="t", help="trial_id prefix (default t)")
+    m.add_argument("-o", "--out", required=True, help="output table (.csv)")
+    c = tsub.add_parser("check", help="check a trial table against its presets without rendering")
+    c.add_argument("table")
+    c.add_argument("--calibration", help="headphone calibration JSON")
+    c.add_argument("--ceiling-spl", type=float, default=80.0)
+
+
+def parse_const(text: str) -> tuple[str, str]:
+    """--const NAME=VALUE -> (NAME, VALUE), both stripped and non-empty."""
+    k, sep, v = text.partition("=")
+    if not sep or not k.strip() or not v.strip():
+        raise SonifyError(f"--const {text!r}: expected NAME=VALUE")
+    return k.strip(), v.strip()
+
+
+def order_of(args) -> str:
+    """The trial order the flags ask for: shuffled, shuffled-blocks or blocked (the default)."""
+    return "shuffled" if args.shuffle else "shuffled-blocks" if args.shuffle_blocks else "blocked"
+
+
+def run_make(args) -> int:
+    from sonify.experiments.trials import make_trials, parse_factor, rows_to_csv
+    from sonify.files import atomic_paths
+
+    out = check_out(args.out, ".csv", "the trial table")
+    factors = [parse_factor(f) for f in args.factor]
+    consts = [parse_const(text) for text in args.const]
+    order = order_of(args)
+    header, rows = make_trials(factors, reps=args.reps, seed=args.seed, order=order, constants=consts,
+                               preset=args.preset, prefix=args.prefix)
+    with atomic_paths(out) as (tmp,):
+        tmp.write_text(rows_to_csv(header, rows), encoding="utf-8")
+    print(f"wrote {out} ({len(rows)} trials: {' x '.join(str(len(v)) for _, v in factors)} x {args.reps} reps, "
+          f"{order}, seed {args.seed})")
+    return 0
+
+
+def run_check(args) -> int:
+    from sonify.experiments.prepare import prepare
+    from sonify.experiments.trials import parse_table
+
+    opts = stimuli_options(args, ".")
+    trials = parse_table(args.table)
+    for t in trials:
+        prepare(t, opts)
+    print(f"ok: {args.table} ({len(trials)} trials)")
+    return 0
+
+
+def run(args) -> int:
+    if args.trials_command == "make":
+        return run_make(args)
+    if args.trials_command == "check":
+        return run_check(args)
+    raise SonifyError("sonify trials needs an action: make or check")
