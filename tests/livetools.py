@@ -92,7 +92,7 @@ def expected_voices(scene_path, preset="visual-system"):
     from sonify.pipeline import resolve
     from sonify.preset import load_preset
     from sonify.scene import Scene
-    from sonify.audio.engine import pan_gains
+    from sonify.audio.pan import pan_gains
 
     r = resolve(load_preset(preset))
     g = r.grid

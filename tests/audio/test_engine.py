@@ -4,7 +4,8 @@ from hypothesis import given, settings, strategies as st
 
 from sonify.cues import Cues, Event, Voice
 from sonify.errors import ParameterError
-from sonify.audio.engine import TIMBRES, AudioEngine, AudioParams, pan_gains
+from sonify.audio.engine import AudioEngine, AudioParams
+from sonify.audio.timbres import TIMBRES
 
 from measure import dominant_freq, rms_db
 
@@ -30,19 +31,6 @@ def test_one_voice_is_an_exact_continuous_sine(freq, block):
     settled = int(0.02 * SR) + 1
     assert np.max(np.abs(x[settled:] - ideal[settled:])) < 1e-6
     assert dominant_freq(x[settled:], SR) == pytest.approx(freq, rel=0.01)
-
-
-@pytest.mark.parametrize("law", ["equal_power", "linear"])
-@pytest.mark.parametrize("az", [-60.0, -20.0, 0.0, 10.0, 45.0])
-def test_pan_law_sets_the_left_right_ratio(law, az):
-    p = AudioParams(pan_law=law)
-    e = AudioEngine(p, block=1024)
-    x = render(e, {0: Cues(0, [Voice("a", 440.0, 1.0, az)])}, 20, 1024)[2048:]
-    gl, gr = pan_gains(p, np.array([az]))
-    if gl[0] > 1e-6 and gr[0] > 1e-6:
-        assert rms_db(x[:, 0]) - rms_db(x[:, 1]) == pytest.approx(20 * np.log10(gl[0] / gr[0]), abs=0.05)
-    if law == "equal_power":
-        assert gl[0] ** 2 + gr[0] ** 2 == pytest.approx(1.0)
 
 
 def test_single_full_level_voice_passes_the_limiter_untouched():
@@ -93,22 +81,6 @@ def test_gain_glides_over_ramp_ms():
     assert env[60] == pytest.approx(full, rel=1e-3)
 
 
-@pytest.mark.parametrize("timbre", TIMBRES)
-def test_timbres_have_their_fundamental(timbre):
-    e = AudioEngine(AudioParams(), block=2048)
-    x = render(e, {0: Cues(0, [Voice("a", 220.0, 1.0, 0.0, timbre=timbre)])}, 24, 2048)[4096:, 0]
-    assert dominant_freq(x, SR) == pytest.approx(220.0, rel=0.01)
-
-
-def test_earcons_sound_for_events_and_differ():
-    e = AudioEngine(AudioParams(), block=1024)
-    x = render(e, {0: Cues(0, (), events=[Event("no_free_path", 0.0)])}, 20, 1024)
-    y = render(AudioEngine(AudioParams(), block=1024), {0: Cues(0, (), events=[Event("no_depth", 0.0)])}, 20, 1024)
-    assert rms_db(x) > -40 and rms_db(y) > -40
-    assert dominant_freq(x[:, 0], SR) == pytest.approx(1000, rel=0.02)
-    assert dominant_freq(y[:, 0], SR) == pytest.approx(330, rel=0.02)
-
-
 def test_rendering_is_deterministic():
     cues = {0: Cues(0, [Voice(i, 100.0 * (i + 1), 0.3, -30 + 4 * i) for i in range(15)]),
             4: Cues(0, [Voice(i, 100.0 * (i + 2), 0.2, 10) for i in range(9)], events=[Event("hole", 0)])}
@@ -145,21 +117,6 @@ def test_peak_never_exceeds_the_ceiling(frames, ceiling):
         for _ in range(3):
             peak = max(peak, float(np.abs(e.render(800)).max()))
     assert peak <= 10 ** (ceiling / 20) * (1 + 1e-6)
-
-
-def test_output_gain_fades_smoothly_and_the_ceiling_still_caps():
-    e = AudioEngine(AudioParams(), block=480)
-    e.set_cues(Cues(0, [Voice("a", 500.0, 1.0, -90)]))
-    for _ in range(10):
-        e.render(480)
-    e.set_output_gain(0.0, ramp_ms=100.0)
-    x = np.concatenate([e.render(480).copy() for _ in range(12)])[:, 0]
-    env = np.abs(x).reshape(-1, 96).max(axis=1)
-    assert np.all(np.diff(env) <= 1e-6) and env[-1] == 0.0
-    assert np.abs(x[4800:]).max() == 0.0  # silent after 100 ms
-    e.set_output_gain(16.0, ramp_ms=10.0)
-    y = np.concatenate([e.render(480).copy() for _ in range(10)])
-    assert np.abs(y).max() <= 10 ** (-6 / 20) + 1e-7
 
 
 def test_itd_ild_law_delays_the_far_ear():
@@ -233,73 +190,12 @@ def test_apply_shortcuts_render_the_same_samples():
     assert np.array_equal(outs[0], outs[1])
 
 
-@pytest.mark.parametrize("timbre", TIMBRES)
-def test_layout_pooling_matches_the_general_path(timbre):
-    # A layout's cached pooling (one bincount for both channels) gives the pitches and gains of
-    # the general path; partials above 0.45·sr are dropped in both (the 9 kHz cells' upper ones).
-    from sonify.cues import VoiceArrays, VoiceLayout
-
-    rng = np.random.default_rng(3)
-    freqs = np.repeat([110.0, 220.0, 330.0, 9000.0, 2000.0], 6)
-    az = np.tile(np.linspace(-60, 60, 6), 5)
-    layout = VoiceLayout(list(range(len(freqs))), freqs, az, timbre=timbre)
-    e = AudioEngine(AudioParams(), block=512)
-    for _ in range(3):
-        index = np.sort(rng.choice(len(freqs), size=17, replace=False))
-        gain = rng.uniform(0.05, 1.0, size=len(index))
-        fast = e.prepare(Cues(0, VoiceArrays.from_layout(layout, index, gain)))
-        plain = e.prepare(Cues(0, VoiceArrays(list(index), freqs[index], gain, az[index], timbre=timbre)))
-        assert fast.keys == plain.keys and fast.all_sound
-        np.testing.assert_allclose(fast.gains, plain.gains, rtol=1e-12, atol=1e-15)
-
-
-def _reference_limit(engine, gain, x):
-    """The limiter written plainly (per-chunk peaks by reduction, broadcast gain ramps): what
-    AudioEngine._limit computes with fewer, cheaper operations. Returns (y, carried gain)."""
-    from sonify.audio.engine import LIMIT_CHUNK
-    import math
-
-    n = len(x)
-    c = math.gcd(n, LIMIT_CHUNK)
-    nc = n // c
-    ceiling = np.float32(engine._ceiling)
-    beta = 10.0 ** (engine.params.limiter_release_db_s / 20.0 / engine.sr)
-    steps = np.arange(nc + 1, dtype=np.float64)
-    up, down = (beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32)
-    if gain >= 1.0 and np.abs(x).max() <= engine._ceiling:
-        return x.copy(), gain
-    env = np.abs(x).reshape(nc, 2 * c).max(axis=1)
-    env = np.minimum(ceiling / np.maximum(env, np.float32(1e-30)), np.float32(1.0)) * down[:nc]
-    env[0] = min(env[0], gain * up[1])
-    env = np.minimum(np.minimum.accumulate(env) * up[:nc], np.float32(1.0))
-    h = np.concatenate([[np.float32(gain)], np.minimum(env[:-1], env[1:]), env[-1:]]).astype(np.float32)
-    ramp = np.arange(1, c + 1, dtype=np.float32) / np.float32(c)
-    g = (h[:-1, None] + (h[1:] - h[:-1])[:, None] * ramp[None, :]).reshape(-1)
-    return np.clip(x * g[:, None], -ceiling, ceiling), float(env[-1])
-
-
-@pytest.mark.parametrize("n", [3200, 256, 96, 1000, 37])
-def test_limiter_matches_its_plain_definition(n):
-    rng = np.random.default_rng(n)
-    e = AudioEngine(AudioParams(), block=4096)
-    gain = 1.0
-    for level in (0.3, 2.0, 1.0, 0.6, 0.45, 3.0, 0.2, 0.2):
-        x = (rng.standard_normal((n, 2)) * level / 3).astype(np.float32)
-        ref, gain = _reference_limit(e, gain, x)
-        y = x.copy()
-        e._limit(n, y)
-        np.testing.assert_allclose(y, ref, rtol=0, atol=2e-7)
-        assert e._lim_gain == pytest.approx(gain, rel=1e-6)
-        gain = e._lim_gain
-
-
 def test_cached_block_views_render_what_fresh_views_render():
     # Blocks of many sizes (more than the view caches keep), pitches coming and going, a loud
     # stretch for the limiter: the same samples as an engine that rebuilds every view per block.
     class Fresh(AudioEngine):
         def render(self, n, out=None):
-            self._view_cache.clear()
-            self._lim_cache.clear()
+            self._view_cache.clear()  # the synth's own views (the limiter's: tests/audio/test_limiter.py)
             return super().render(n, out)
 
     rng = np.random.default_rng(7)
@@ -316,3 +212,15 @@ def test_cached_block_views_render_what_fresh_views_render():
         assert e.limited_blocks > 0
         outs.append(np.concatenate(chunks))
     assert np.array_equal(outs[0], outs[1])
+
+
+def test_engine_reset_puts_its_limiter_at_rest_and_the_count_restarts():
+    e = AudioEngine(AudioParams(), block=512)
+    e.set_cues(Cues(0, [Voice(i, 200.0 + 37 * i, 1.0, 0.0) for i in range(40)]))
+    for _ in range(10):
+        e.render(512)
+    assert e.limiter.gain < 0.5 and e.limited_blocks == e.limiter.limited_blocks > 0
+    e.limited_blocks = 0  # a caller counting per take
+    e.reset()
+    assert e.limiter.gain == 1.0 and e.limited_blocks == 0
+    assert np.abs(e.render(512)).max() == 0.0

@@ -1,0 +1,147 @@
+"""The output limiter: a linked-stereo peak limiter after which no sample exceeds the ceiling.
+
+Instant attack, release in dB per second, then a hard clip at the ceiling. The gain is held over
+chunks of :data:`LIMIT_CHUNK` samples (0.67 ms at 48 kHz; release steps of 0.02 dB, inaudible;
+64-sample chunks put measurable sidebands on a limited tone) and glides linearly between chunks,
+so it never steps.
+
+It runs on every block the engine renders, live in the audio callback, so it allocates nothing
+per block and counts calls: chunk peaks by pairwise halving, the gain ramps as one small matrix
+product, and its array views kept per block size. Each of these gives the same samples, bit for
+bit, as the plain computation (tests/audio/test_limiter.py writes that out).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sonify.errors import ParameterError
+
+#: Samples over which the limiter holds its gain (a power of two).
+LIMIT_CHUNK = 32
+_CHUNKS = tuple(2 ** i for i in range(LIMIT_CHUNK.bit_length()))
+#: The clip ufunc itself: np.clip's Python wrapper costs more than the clip of a block.
+_clip = getattr(getattr(np, "_core", None), "umath", None)
+_clip = getattr(_clip, "clip", np.clip)
+
+
+class Limiter:
+    """Limits stereo float32 blocks of up to ``block`` samples in place, one block after another
+    (the gain carries over from block to block).
+
+    ``ceiling_dbfs``: the peak nothing exceeds, dBFS. ``release_db_s``: how fast the gain recovers
+    once the peaks fall, dB per second. Public state: ``gain`` (linear, after the last sample;
+    1 = not limiting), ``limited_blocks`` (how many blocks needed any gain reduction).
+    """
+
+    def __init__(self, ceiling_dbfs: float, release_db_s: float, sample_rate: int, block: int) -> None:
+        if block < 1:
+            raise ParameterError(f"Limiter block must be >= 1 sample, got {block}")
+        if not (math.isfinite(release_db_s) and release_db_s > 0):
+            raise ParameterError(f"limiter release = {release_db_s!r} dB/s is not allowed: must be > 0")
+        self.ceiling_dbfs = float(ceiling_dbfs)
+        self.release_db_s = float(release_db_s)
+        self.sample_rate = int(sample_rate)
+        self.block = int(block)
+        #: linear peak ceiling
+        self.ceiling = 10.0 ** (ceiling_dbfs / 20.0)
+        #: release factor per sample (> 1)
+        self.release_per_sample = beta = 10.0 ** (release_db_s / 20.0 / sample_rate)
+        steps = np.arange(self.block + 1, dtype=np.float64)
+        self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
+                                for c in _CHUNKS}
+        self.gain = 1.0
+        self.limited_blocks = 0
+        self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
+        # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see process
+        self._chunk_ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
+                                         np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
+        self._tmp = np.zeros(self.block, dtype=np.float32)
+        self._steps = np.zeros((self.block + 1, 2), dtype=np.float32)
+        self._mag = np.zeros((self.block, 2), dtype=np.float32)
+        self._mag_flat = self._mag.reshape(-1)
+        self._cache: dict[int, tuple] = {}  # block size -> the views (_views)
+
+    def reset(self) -> None:
+        """Back to rest (gain 1), as if nothing loud had ever passed. Allocation-free."""
+        self.gain = 1.0
+
+    def process(self, out: np.ndarray) -> None:
+        """Limit ``out`` ((n, 2) float32, n <= ``block``) in place.
+
+        Chunk j gets g(j) = min(carry·B^(j+1), min over i <= j of r(i)·B^(j-i)), r(i) the gain
+        that puts chunk i's peak exactly at the ceiling (<= 1) and B > 1 the per-chunk release
+        factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector operations per block. A final
+        clip makes the ceiling exact."""
+        ceiling = self.ceiling
+        n = out.shape[0]
+        v = self._cache.get(n)
+        if v is None:
+            v = self._views(n)
+        (_, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g, g_chunks) = v
+        np.abs(out, out=mag)
+        if self.gain >= 1.0 and float(mag.max()) <= ceiling:
+            return  # nothing to do: the common case for a single voice
+        self.limited_blocks += 1
+        # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
+        # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
+        # Exact, and several times faster than a reduction over rows of 2c samples.
+        mx = np.maximum
+        for even, odd, into in halving:
+            mx(even, odd, out=into)
+        mx(env, ceiling, out=env)  # r = min(ceiling / peak, 1) in two operations
+        np.divide(ceiling, env, out=env)
+        env *= down
+        gain = self.gain
+        carry = gain * up1  # up1 is the table's own scalar: the same arithmetic as min(env[0], gain·up[1])
+        if env[0] > carry:
+            env[0] = carry
+        np.minimum.accumulate(env, out=env)
+        env *= up
+        np.minimum(env, 1.0, out=env)
+        # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
+        # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
+        # gain never steps; only a drop at the very first chunk of a block can reach the clip.
+        # Row j of `steps` is [h(j) - h(j-1), h(j-1)] (h(-1) = the carried gain), so the gains of
+        # the block, for both channels side by side, are one small product steps @ [ramp; 1]:
+        # gain(j, i) = (h(j) - h(j-1))·(i + 1)/c + h(j-1), i < c (far cheaper than broadcasting).
+        h[0] = gain
+        np.minimum(env_a, env_b, out=h_inner)
+        last = env[-1]
+        h[-1] = last
+        self.gain = float(last)
+        np.subtract(h[1:], h[:-1], out=d)
+        np.matmul(steps, ramp, out=g_chunks)
+        out *= g
+        _clip(out, -ceiling, ceiling, out=out)
+
+    def chunk(self, n: int) -> int:
+        """Samples per held-gain chunk in blocks of ``n``: the largest power of two up to
+        :data:`LIMIT_CHUNK` that tiles the block."""
+        return math.gcd(n, LIMIT_CHUNK)
+
+    def _views(self, n: int) -> tuple:
+        """The slices for blocks of ``n`` samples (kept while n stays the same)."""
+        if not 0 < n <= self.block:
+            raise ParameterError(f"Limiter: a block of {n} samples is not allowed: must be 1..{self.block}")
+        c = self.chunk(n)
+        nc = n // c
+        halving, bufs, size = [], (self._mag_flat, self._tmp), 2 * n
+        while size > nc:
+            src, dst = bufs[len(halving) % 2], bufs[(len(halving) + 1) % 2]
+            half = size >> 1
+            halving.append((src[0:size:2], src[1:size:2], dst[:half]))
+            size = half
+        env = bufs[len(halving) % 2][:nc]
+        up, down = self._release_tables[c]
+        steps = self._steps[: nc + 1]
+        h = steps[:, 1]
+        v = (n, self._mag[:n], tuple(halving), env, down[:nc], up[:nc], up[1], env[:-1], env[1:],
+             steps[:nc], h, h[1:nc], steps[:nc, 0], self._chunk_ramp[c], self._gain2[:n],
+             self._gain2[:n].reshape(nc, 2 * c))
+        if len(self._cache) >= 8:
+            self._cache.clear()
+        self._cache[n] = v
+        return v
