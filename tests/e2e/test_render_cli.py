@@ -215,3 +215,35 @@ def test_presets_commands(run_cli, tmp_path):
     assert run_cli("presets", "check", "presets/default.toml")[0] == 0
     code, _, err = run_cli("presets", "check", bad_preset("level_far_db = 5")(tmp_path))
     assert code == 2 and "level_far_db = 5" in err
+
+
+def test_presets_show_prints_frontend_and_belt_with_units_and_ranges(run_cli):
+    code, out, err = run_cli("presets", "show", "varde-belt")
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    sections = [line for line in lines if line.startswith("[")]
+    assert sections == ["[grid]", "[camera]", "[frontend]", "[encoder]", "[audio]", "[belt]"]
+    frontend = lines[lines.index("[frontend]") + 1:lines.index("[encoder]")]
+    belt = lines[lines.index("[belt]") + 1:]
+    # a frontend key and a belt key, each with its value, unit and allowed range
+    assert "  min_range_m = 0.5  (a number in metres; > 0.05 and <= 100.0; " in "\n".join(frontend)
+    assert any(line.startswith("  pwm_hz = 200.0  (a number in Hz; > 0 and <= 96000; ") for line in belt)
+    # the preset's own [belt] value, not the default
+    assert any(line.startswith("  kick_ms = 20.0  (a number in milliseconds; >= 0 and <= 500; ") for line in belt)
+    # every key of both tables is listed, once
+    from sonify.haptics.belt import BeltParams
+    from sonify.stereo import FrontEndParams
+    import dataclasses
+
+    for block, cls in ((frontend, FrontEndParams), (belt, BeltParams)):
+        assert [line.split(" = ")[0].strip() for line in block] == [f.name for f in dataclasses.fields(cls)]
+
+
+def test_presets_show_frontend_reflects_the_preset_file(run_cli, tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[preset]\nname = "p"\nencoder = "tonal"\n[frontend]\nmin_range_m = 1.5\n[belt]\npwm_hz = 300.0\n')
+    code, out, _ = run_cli("presets", "show", path)
+    assert code == 0 and "  min_range_m = 1.5  (a number in metres;" in out and "  pwm_hz = 300.0  (a number in Hz;" in out
+    path.write_text('[preset]\nname = "p"\nencoder = "tonal"\n[frontend]\nmin_range_m = 0.01\n')
+    code, _, err = run_cli("presets", "show", path)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "min_range_m = 0.01" in err
