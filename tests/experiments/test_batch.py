@@ -18,11 +18,16 @@ def test_rerunning_a_finished_batch_renders_nothing(tmp_path):
     first = run_batch(trials, opts, progress="none")
     assert (first.rendered, first.unchanged) == (4, 0)
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (tmp_path / "o").iterdir()}
+    first_manifest = (tmp_path / "o" / "manifest.csv").read_text()
     again = run_batch(trials, opts, progress="none")
     assert (again.rendered, again.unchanged) == (0, 4)
     after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (tmp_path / "o").iterdir() if p.name != "manifest.csv"}
-    assert all(before[k] == v for k, v in after.items())
-    assert manifest(tmp_path / "o") == [dict(r, row=str(r["row"])) for r in manifest(tmp_path / "o")]
+    assert set(after) == set(before) - {"manifest.csv"} and all(before[k] == v for k, v in after.items())
+    # the re-run's manifest is rebuilt from the sidecars and files on disk: the same text as the
+    # one written while rendering, the same four trials in table order
+    assert (tmp_path / "o" / "manifest.csv").read_text() == first_manifest
+    assert [r["trial_id"] for r in manifest(tmp_path / "o")] == [t.trial_id for t in trials] == \
+        ["dist-001", "dist-002", "dist-003", "dist-004"]
 
 
 def test_a_changed_row_or_a_missing_file_renders_again(tmp_path):

@@ -94,7 +94,7 @@ def test_combined_battery_pitch_side_and_level_at_once(tmp_path):
 
 
 def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
-    """Varde belt (seed table 3 and 4): the free side's motors at the duty of the obstacle's
+    """Varde belt (its avoidance rules and distance-to-vibration bands): the free side's motors at the duty of the obstacle's
     distance band, none for a free centre, all at 100 % plus the no-free-path alert when blocked."""
     res, rows = battery(tmp_path, "varde-belt-training", limit=16)
     out = tmp_path / "varde-belt-training"
@@ -126,3 +126,27 @@ def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
         # PWM: each motor's mean over its steady stretch is its duty (the kick comes first)
         np.testing.assert_allclose(belt[bsr // 2:bsr].mean(axis=0), duty, atol=0.02)
     assert seen == {"left", "centre", "right", "blocked"}
+
+
+def test_the_index_names_and_describes_every_shipped_battery():
+    assert battery_names() == ["varde-belt-training", "visual-system-combined", "visual-system-distance",
+                               "visual-system-horizontal", "visual-system-vertical"]
+    counts = {line.split(":")[0]: int(line.split(": ")[1].split(" ")[0]) for line in describe_batteries()}
+    # 3 reps of 4 patterns x 3 distances; 3 x 5 x 5; 8 distances; 16 columns; 15 rows
+    assert counts == {"varde-belt-training": 36, "visual-system-combined": 75, "visual-system-distance": 8,
+                      "visual-system-horizontal": 16, "visual-system-vertical": 15}
+    text, name = battery_table("visual-system-distance")
+    assert name == "battery visual-system-distance" and text.startswith("trial_id,preset,")
+
+
+def test_an_unknown_battery_or_one_this_build_cannot_render_is_refused(monkeypatch):
+    from sonify.experiments import batteries
+
+    with pytest.raises(ParameterError, match="unknown battery 'nope'; shipped batteries: varde-belt-training, "):
+        battery_table("nope")
+    index = dict(batteries.battery_index())
+    index["future"] = {"file": "visual-system-distance.csv", "description": "x",
+                       "needs_module": "sonify.no_such_module", "needs_text": "a renderer not yet built"}
+    monkeypatch.setattr(batteries, "battery_index", lambda: index)
+    with pytest.raises(ParameterError, match="battery future needs a renderer not yet built, which this build"):
+        battery_table("future")

@@ -1,11 +1,16 @@
 """Pictures of trials: the per-trial PNG, the contact sheet, the voices as text."""
 
+import re
+
 import cv2
+import pytest
 
 from sonify.experiments.batch import load_trials, run_batch
-from sonify.experiments.prepare import Options
+from sonify.experiments.pictures import middle_snapshot, voice_lines
+from sonify.experiments.prepare import Options, prepare
+from sonify.render.picture import note_name
 
-from experiments.stimtools import manifest
+from experiments.stimtools import manifest, table
 
 
 def test_png_and_contact_sheet(tmp_path):
@@ -17,3 +22,35 @@ def test_png_and_contact_sheet(tmp_path):
     sheet = cv2.imread(str(tmp_path / "sheet.png"))
     assert sheet is not None and sheet.shape[1] >= 4 * 480
     assert manifest(tmp_path / "o")[0]["png"] == "horiz-001.png"
+
+
+@pytest.mark.parametrize("freq, name", [(440.0, "A4"), (261.6256, "C4"), (27.5, "A0"), (4186.0, "C8"),
+                                        (466.16, "A#4"), (452.0, "A4"), (453.5, "A#4"), (65.406, "C2")])
+def test_note_names_of_frequencies(freq, name):
+    assert note_name(freq) == name
+
+
+def test_voice_lines_say_cell_pitch_side_and_level(tmp_path):
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+                             "near,visual-system,2.067,0,0.3\nfar,visual-system,-28.425,21.136,3\n")
+    near, far = (prepare(t, Options(out_dir=tmp_path)) for t in trials)
+    (_, cues), = middle_snapshot(near)
+    (line,) = voice_lines(near, cues)
+    # row 7 of 15 plays E4 (329.6 Hz); column 8 is right of centre; the nearest voice at the reference
+    assert line.startswith("cell 7,8: E4 329.6 Hz, azimuth +2.1 deg (L ") and line.endswith(", -12.0 dBFS")
+    left, right = map(float, re.search(r"\(L ([0-9.]+) R ([0-9.]+)\)", line).groups())
+    assert 0.5 < left < right < 0.8  # a little right of centre, the constant-power law's gains
+    (_, cues), = middle_snapshot(far)
+    (line,) = voice_lines(far, cues)
+    # top-left cell: row 0 plays G6 (1568.0 Hz); 3 m is 17.2 dB under the reference (the level law)
+    assert line.startswith("cell 0,0: G6 1568.0 Hz, azimuth -28.4 deg") and line.endswith(", -29.2 dBFS")
+
+
+def test_voice_lines_of_a_belt_pattern_give_each_motors_duty(tmp_path):
+    (t,) = table(tmp_path, "trial_id,preset,belt_pattern,distance_m\nb,varde-belt,left,2.5\n")
+    p = prepare(t, Options(out_dir=tmp_path))
+    (_, cues), = middle_snapshot(p)
+    lines = voice_lines(p, cues)
+    # free on the left: the left motors at the 2.5 m band's 75 %, the right ones off
+    assert lines[0] == "belt (linear): motor 0 75 %, motor 1 75 %, motor 2 0 %, motor 3 0 %"
+    assert lines[-1] == "no voices"
