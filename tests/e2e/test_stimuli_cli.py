@@ -115,8 +115,8 @@ def test_trials_make_then_render(tmp_path, run_cli):
 
 
 def test_a_made_list_with_the_views_edges_renders(tmp_path, run_cli):
-    """A made trial list (4 distances x 3 azimuths x 5 reps), rendered as it comes: elevation defaults to the optical axis and
-    +-30 deg, the edges of the 60 deg view, are the outermost columns."""
+    """A made trial list (4 distances x 3 azimuths x 5 reps), rendered as it comes: elevation
+    defaults to the optical axis and +-30 deg, the edges of the 60 deg view, are the outermost columns."""
     table = tmp_path / "trials.csv"
     code, out, err = run_cli("trials", "make", "--factor", "distance_m=0.3,1,2,3", "--factor", "azimuth_deg=-30,0,30",
                              "--reps", "5", "--seed", "7", "--shuffle", "-o", table)
