@@ -1,2 +1,6 @@
-"""Real-time operation on the wearable: live sources paced by the wall clock, the PortAudio
-callback, recording and stats. sounddevice is imported only here, when audio starts."""
+"""Real-time operation on the wearable, one concern per module: :mod:`~sonify.live.sources` (frame
+sources paced by the wall clock), :mod:`~sonify.live.options` (what a run is asked to do, checked),
+:mod:`~sonify.live.devices` (sounddevice, imported only there and only when audio starts),
+:mod:`~sonify.live.session` (the threads and the PortAudio callback, stats),
+:mod:`~sonify.live.recorder` (``--record`` without allocation in the callback) and
+:mod:`~sonify.live.realtime` (SIGTERM and the GIL while audio plays)."""

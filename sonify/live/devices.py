@@ -1,0 +1,52 @@
+"""The audio output: sounddevice (PortAudio) is imported here only, and only when live audio starts
+or the devices are listed, so that everything else runs on a machine without PortAudio."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from sonify.errors import DeviceError
+
+
+def import_sounddevice():
+    """sounddevice with PortAudio, or a one-line DeviceError saying what to install."""
+    try:
+        import sounddevice as sd
+    except OSError as e:  # the wheel bundles no PortAudio on Linux
+        raise DeviceError(f"live audio needs the PortAudio library: apt-get install libportaudio2 ({e})") from None
+    except ImportError:
+        raise DeviceError("live audio needs sounddevice: pip install sounddevice") from None
+    return sd
+
+
+def list_devices() -> list[str]:
+    """One line per output device: index, name, host API, channels, default rate."""
+    sd = import_sounddevice()
+    apis = sd.query_hostapis()
+    lines = []
+    try:
+        default_out = sd.default.device[1]
+    except (TypeError, IndexError):
+        default_out = sd.default.device
+    for d in sd.query_devices():
+        if d["max_output_channels"] > 0:
+            mark = " (default)" if d["index"] == default_out else ""
+            lines.append(f"{d['index']}: {d['name']} [{apis[d['hostapi']]['name']}], {d['max_output_channels']} out, "
+                         f"{d['default_samplerate']:g} Hz{mark}")
+    return lines
+
+
+def open_output(sd: Any, sample_rate: int, block: int, device: Any, latency: Any,
+                callback: Callable[..., None]) -> tuple[Any, str]:
+    """A stereo float32 OutputStream (not started) asking for ``block`` frames per callback at
+    ``sample_rate`` Hz, and the device's name with its host API; a device PortAudio refuses is a
+    one-line DeviceError. ``device``: an index, a name (or part of it), None for the default;
+    ``latency``: seconds, or PortAudio's "low"/"high"."""
+    try:
+        stream = sd.OutputStream(samplerate=sample_rate, blocksize=block, device=device, channels=2,
+                                 dtype="float32", callback=callback, latency=latency)
+    except (sd.PortAudioError, ValueError, TypeError) as e:
+        raise DeviceError(f"audio device {device if device is not None else '(default)'}: {e}; "
+                          "see sonify live --list-devices") from None
+    info = sd.query_devices(stream.device)
+    return stream, f"{info['name']} [{sd.query_hostapis(info['hostapi'])['name']}]"

@@ -1,0 +1,99 @@
+"""``--record`` for a live run: the audio callback tees each block it plays into a preallocated
+ring (a copy, no allocation, no lock, no I/O); a thread (``sonify-record``) drains the ring to a
+:class:`sonify.audio.wav.WavStream` under a temporary name as it fills, so an hour-long walk keeps
+nothing in memory. The WAV and its sidecar are published together when the session ends, or
+removed if it fails.
+
+If the disk stalls longer than the ring holds (:data:`RING_S` seconds), the oldest samples are
+lost: the file gets that many zeros in their place (its length stays the audio's), and
+:attr:`Recorder.overflow` counts them.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sonify.audio.wav import WavStream
+
+#: Seconds of audio the ring holds between the callback and the disk.
+RING_S = 4.0
+
+
+class Recorder:
+    """The ring (``ring_s`` seconds of stereo float32 at ``sample_rate``, a whole number of
+    ``block`` s) and the WAV it drains into. :meth:`tee` is the callback's side; :meth:`run` the
+    recorder thread's; :meth:`open` and :meth:`finish`/:meth:`abort` the main thread's."""
+
+    def __init__(self, path: str | Path, sample_rate: int, block: int, ring_s: float = RING_S) -> None:
+        self.path, self.sample_rate = Path(path), int(sample_rate)
+        self.ring = np.zeros((max(1, int(ring_s * sample_rate) // block) * block, 2), dtype=np.float32)
+        self.written = 0   # samples the callback has put in the ring (a position that never wraps)
+        self.drained = 0   # samples gone to the WAV (or lost, as zeros)
+        self.overflow = 0  # samples lost because the ring was full
+        self.writer: WavStream | None = None
+
+    def open(self) -> None:
+        """Start the WAV (under its temporary name): called once the audio device is open, so a
+        refused device leaves no file behind."""
+        self.writer = WavStream(self.path, self.sample_rate)
+
+    def tee(self, block: np.ndarray, frames: int) -> None:
+        """Copy the first ``frames`` rows of ``block`` (frames, 2) into the ring; callback-safe."""
+        ring = self.ring
+        size = len(ring)
+        i = self.written % size
+        m = min(frames, size - i)
+        ring[i:i + m] = block[:m]
+        if m < frames:
+            ring[:frames - m] = block[m:frames]
+        self.written += frames
+
+    def drain(self) -> None:
+        """Write what the callback has teed since the last drain (zeros for what was lost)."""
+        size = len(self.ring)
+        w, r = self.written, self.drained
+        if w - r > size:
+            self.overflow += w - r - size
+            self.writer.write(np.zeros((w - r - size, 2), np.float32))
+            r = w - size
+        while r < w:
+            i = r % size
+            m = min(w - r, size - i)
+            self.writer.write(self.ring[i:i + m])
+            r += m
+        self.drained = r
+
+    def run(self, stop: threading.Event, poll_s: float = 0.05) -> None:
+        """The recorder thread: drain every ``poll_s`` seconds until ``stop``, then once more."""
+        while True:
+            stopping = stop.is_set()
+            self.drain()
+            if stopping:
+                return
+            stop.wait(poll_s)
+
+    @property
+    def duration_s(self) -> float:
+        """Seconds of audio in the WAV so far."""
+        return self.writer.frames / self.sample_rate if self.writer is not None else 0.0
+
+    def finish(self, sidecar: dict[str, Any]) -> None:
+        """Publish the WAV with ``sidecar`` plus its channels and measured peak/RMS (dBFS; None
+        for silence)."""
+        w = self.writer
+        sidecar.update(channels=2, peak_dbfs=_db_or_none(w.peak_dbfs()), rms_dbfs=_db_or_none(w.rms_dbfs()))
+        w.finish(sidecar)
+
+    def abort(self) -> None:
+        """Remove the half-written WAV: no partial recording is left behind."""
+        if self.writer is not None:
+            self.writer.abort()
+
+
+def _db_or_none(x: float) -> float | None:
+    return round(x, 3) if math.isfinite(x) else None
