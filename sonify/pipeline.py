@@ -20,7 +20,7 @@ from sonify.cues import Cues
 from sonify.encoders import registry
 from sonify.encoders.base import Encoder
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltParams
+from sonify.haptics.params import BeltParams
 from sonify.params import build, to_table
 from sonify.preset import GridParams, Preset
 from sonify.scene import Camera

@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from sonify.haptics.belt import BeltParams, BeltRenderer
+from sonify.haptics.params import BeltParams
+from sonify.haptics.renderer import BeltRenderer
 from sonify.scene import Camera, Scene, SceneObject
 
 

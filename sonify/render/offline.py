@@ -6,7 +6,7 @@ so a WAV rendered here is what the walker would have heard. The belt schedule is
 same cues, its times (like the audio's) starting at 0.
 
 Dependency direction: -> ``sonify.pipeline`` (Resolved, encode), ``sonify.inputs.timeline``
-(Timeline), ``sonify.render.sidecar``, ``sonify.audio.engine``, ``sonify.haptics.belt``, the
+(Timeline), ``sonify.render.sidecar``, ``sonify.audio.engine``, ``sonify.haptics.renderer``, the
 contracts. Never ``sonify.session`` (a render driven by a remote is :mod:`sonify.render.scripted`).
 """
 
@@ -21,7 +21,8 @@ from sonify.audio.engine import AudioEngine
 from sonify.cues import Cues
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltRenderer, BeltSchedule
+from sonify.haptics.renderer import BeltRenderer
+from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline
 from sonify.pipeline import Resolved, encode
 from sonify.render.sidecar import make_sidecar, timeline_calibration

@@ -16,7 +16,7 @@ import numpy as np
 from sonify.cues import Cues
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltRenderer
+from sonify.haptics.renderer import BeltRenderer
 from sonify.inputs.timeline import Timeline, frame_times
 from sonify.pipeline import Resolved
 from sonify.remote.control import ControlState, RemoteControl

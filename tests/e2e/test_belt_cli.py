@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from sonify.haptics.belt import BeltSchedule
+from sonify.haptics.schedule import BeltSchedule
 
 from measure import dominant_freq
 

@@ -231,7 +231,7 @@ def test_presets_show_prints_frontend_and_belt_with_units_and_ranges(run_cli):
     # the preset's own [belt] value, not the default
     assert any(line.startswith("  kick_ms = 20.0  (a number in milliseconds; >= 0 and <= 500; ") for line in belt)
     # every key of both tables is listed, once
-    from sonify.haptics.belt import BeltParams
+    from sonify.haptics.params import BeltParams
     from sonify.stereo import FrontEndParams
     import dataclasses
 

@@ -11,7 +11,8 @@ import pytest
 from sonify.encoders.lechal import LeChalEncoder, LeChalParams
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltParams, BeltRenderer
+from sonify.haptics.params import BeltParams
+from sonify.haptics.renderer import BeltRenderer
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 from sonify.encoders.ring_belt import RingBeltEncoder, RingBeltParams, sector_of_azimuth
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltParams, BeltRenderer
+from sonify.haptics.params import BeltParams
+from sonify.haptics.renderer import BeltRenderer
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

@@ -20,7 +20,9 @@ from sonify.encoders.varde_belt import VardeBeltEncoder, VardeBeltParams
 from sonify.cues import HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics.belt import BeltParams, BeltRenderer, BeltSchedule
+from sonify.haptics.params import BeltParams
+from sonify.haptics.renderer import BeltRenderer
+from sonify.haptics.schedule import BeltSchedule
 from sonify.params import build, read_toml
 from sonify.scene import Scene
 

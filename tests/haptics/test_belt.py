@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 
 from sonify.cues import Cues, Event, HapticFrame
 from sonify.errors import InputError, ParameterError
-from sonify.haptics.belt import BeltParams, BeltRenderer, BeltSchedule, render_schedule
+from sonify.haptics.params import BeltParams
+from sonify.haptics.renderer import BeltRenderer, render_schedule
+from sonify.haptics.schedule import BeltSchedule
 from sonify.params import build
 
 EPS = 1e-9
@@ -276,7 +278,7 @@ def test_no_haptic_frames(tmp_path):
 
 
 def test_belt_params_from_a_table():
-    from sonify.haptics.belt import belt_params
+    from sonify.haptics.params import belt_params
     assert belt_params({"kick_ms": 20}, "p.toml [belt]").kick_ms == 20.0
     with pytest.raises(ParameterError, match=r"^p.toml \[belt\]: unknown key 'kick'"):
         belt_params({"kick": 1}, "p.toml [belt]")
