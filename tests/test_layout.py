@@ -1,0 +1,220 @@
+"""The layout rules (docs/architecture.md), read from the source with ``ast``:
+
+- no import cycles among sonify's modules, counting every import statement wherever it is
+  (function-level imports included: they only hide a cycle until the function runs);
+- no module outside tests/ over 500 lines;
+- the dependency rule: the leaves (sonify.grid, .cues, .scene, .params, .errors, .files) import no
+  other sonify module but each other; sonify.stereo and sonify.encoders import only the leaves
+  (and their own package's modules);
+- the encoder author's API imports from one place, and every encoder module imports first.
+
+The folders stereo/, encoders/ and presets/ install as sonify.stereo, sonify.encoders and
+sonify.presets, so their files are named that way here. An edge goes to the module an import names
+(``from a.b import c`` names a.b.c when c is a module, else a.b); a package's ``__init__`` running
+before its submodules is Python's order, not a dependency, so it adds no edge.
+"""
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: folder -> the dotted package it installs as
+PACKAGES = {"sonify": "sonify", "stereo": "sonify.stereo", "encoders": "sonify.encoders", "presets": "sonify.presets"}
+LEAVES = {"sonify.grid", "sonify.cues", "sonify.scene", "sonify.params", "sonify.errors", "sonify.files"}
+MAX_LINES = 500
+
+
+def modules() -> dict[str, Path]:
+    """Dotted module name -> file, for every module of the installed sonify tree."""
+    out = {}
+    for folder, dotted in PACKAGES.items():
+        base = ROOT / folder
+        for path in sorted(base.rglob("*.py")):
+            rel = path.relative_to(base).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            if not (path.parent / "__init__.py").exists():
+                continue  # a script in a data folder, not a module
+            out[".".join([dotted, *parts])] = path
+    return out
+
+
+MODULES = modules()
+
+
+def imports_of(name: str, path: Path) -> set[str]:
+    """The sonify modules ``name`` imports, anywhere in the file."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([base] if base else []))
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names]
+        else:
+            continue
+        for t in targets:
+            while t and t not in MODULES:  # import a.b.c.name -> the module that holds it
+                t = t.rpartition(".")[0]
+            if t and t != name:
+                found.add(t)
+            elif t == name:
+                found.add(t)  # a module importing itself is a cycle too
+    return found
+
+
+GRAPH = {name: imports_of(name, path) for name, path in MODULES.items()}
+
+
+def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle (as a closed path a -> ... -> a) per strongly connected component that has one."""
+    index, low, stack, on, comps = {}, {}, [], set(), []
+    counter = [0]
+
+    def visit(v):  # Tarjan, iterative enough for this graph's depth
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            comps.append(comp)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    cycles = []
+    for comp in comps:
+        members = set(comp)
+        start = min(comp)
+        if len(comp) == 1 and start not in graph.get(start, ()):
+            continue
+        # shortest path from start back to start inside the component (breadth first)
+        prev, frontier, path = {}, [start], None
+        while frontier and path is None:
+            nxt = []
+            for v in frontier:
+                for w in sorted(graph[v] & members):
+                    if w == start:
+                        path = [v]
+                        break
+                    if w not in prev:
+                        prev[w] = v
+                        nxt.append(w)
+                if path:
+                    break
+            frontier = nxt
+        while path[-1] != start:
+            path.append(prev[path[-1]])
+        cycles.append([start] + path[::-1][1:] + [start] if len(path) > 1 else [start, start])
+    return cycles
+
+
+def test_the_walk_sees_the_whole_tree():
+    for name in ("sonify.grid", "sonify.pipeline", "sonify.stereo", "sonify.stereo.frontend", "sonify.encoders",
+                 "sonify.encoders.tonal", "sonify.encoders.registry", "sonify.presets", "sonify.testing"):
+        assert name in MODULES, name
+    assert "sonify.encoders.base" in GRAPH["sonify.encoders.registry"]
+    assert "sonify.grid" in GRAPH["sonify.encoders.base"]
+
+
+def test_the_cycle_finder_finds_a_cycle_through_a_function_level_import(tmp_path):
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"d"}, "e": {"a"}}
+    cycles = find_cycles(graph)
+    assert sorted(map(tuple, cycles)) == [("a", "b", "c", "a"), ("d", "d")]
+    probe = tmp_path / "probe.py"
+    probe.write_text("import os\n\ndef f():\n    from sonify.grid import DepthGrid\n\n"
+                     "class C:\n    def g(self):\n        from ..audio import engine\n")
+    assert imports_of("sonify.render.probe", probe) == {"sonify.grid", "sonify.audio.engine"}
+
+
+def test_no_import_cycles():
+    cycles = find_cycles(GRAPH)
+    assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_no_module_outside_tests_is_over_500_lines():
+    skip = {"tests", ".git", "build", "dist", ".venv", "venv", "node_modules"}
+    long = []
+    for dirpath, dirnames, filenames in os.walk(ROOT):
+        dirnames[:] = [d for d in dirnames if d not in skip and not d.endswith(".egg-info") and not d.startswith(".")]
+        for f in filenames:
+            if f.endswith(".py"):
+                p = Path(dirpath) / f
+                n = len(p.read_text().splitlines())
+                if n > MAX_LINES:
+                    long.append(f"{p.relative_to(ROOT)} ({n} lines)")
+    assert not long, f"modules over {MAX_LINES} lines: " + ", ".join(sorted(long))
+
+
+def _outside(name: str, allowed) -> list[str]:
+    return sorted(t for t in GRAPH[name] if not allowed(t))
+
+
+@pytest.mark.parametrize("leaf", sorted(LEAVES))
+def test_leaves_import_only_leaves(leaf):
+    assert leaf in MODULES
+    bad = _outside(leaf, lambda t: t in LEAVES)
+    assert not bad, f"{leaf} is a leaf but imports {', '.join(bad)}"
+
+
+@pytest.mark.parametrize("package", ["sonify.stereo", "sonify.encoders"])
+def test_plugin_packages_import_only_the_leaves(package):
+    members = [m for m in MODULES if m == package or m.startswith(package + ".")]
+    assert len(members) > 3
+    bad = {m: _outside(m, lambda t: t in LEAVES or t == package or t.startswith(package + ".")) for m in members}
+    bad = {m: v for m, v in bad.items() if v}
+    assert not bad, "; ".join(f"{m} imports {', '.join(v)}" for m, v in sorted(bad.items()))
+
+
+def test_encoder_modules_never_import_their_package():
+    """Inside sonify.encoders, modules use full paths (sonify.encoders.base), never the package
+    ``__init__``, which imports the registry and so would form a cycle."""
+    for m in MODULES:
+        if m.startswith("sonify.encoders."):
+            assert "sonify.encoders" not in GRAPH[m], f"{m} imports the sonify.encoders package"
+
+
+def _fresh(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
+
+
+def test_every_encoder_module_imports_first_in_a_fresh_interpreter():
+    names = [m for m in MODULES if m.startswith("sonify.encoders")] + ["sonify.testing"]
+    for m in names:
+        r = _fresh(f"import {m}")
+        assert r.returncode == 0, f"import {m}: {r.stderr[-2000:]}"
+
+
+def test_the_encoder_api_imports_from_one_place_and_the_entry_points_load():
+    r = _fresh("from sonify.encoders import (Cues, DepthGrid, Encoder, Event, HapticFrame, ParameterError, Voice,"
+               " VoiceArrays, VoiceLayout, available, get, param)\n"
+               "import sonify.params, sonify.errors, sonify.grid, sonify.cues, sonify.encoders.base as b\n"
+               "assert param is sonify.params.param and ParameterError is sonify.errors.ParameterError\n"
+               "assert Encoder is b.Encoder and DepthGrid is sonify.grid.DepthGrid and Cues is sonify.cues.Cues\n"
+               "found = available()\n"
+               "assert {'tonal', 'varde-belt', 'ring-belt', 'lechal'} <= set(found), found\n"
+               "assert all(issubclass(c, Encoder) for c in found.values())\n"
+               "assert get('tonal').__module__ == 'sonify.encoders.tonal'\n")
+    assert r.returncode == 0, r.stderr[-2000:]
