@@ -35,8 +35,8 @@ from sonify.stereo import grid as gridmod
 from sonify.stereo.calibration import Calibration
 from sonify.stereo.geometry import MatchGeometry
 from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker
-from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, lr_consistent, make_matcher, right_disparity,
-                             round_up16, texture_mask)
+from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, claimed_by_nearer, lr_consistent,
+                             make_matcher, right_disparity, round_up16, texture_mask)
 from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
 from sonify.stereo.sources import StereoFrame
 
@@ -118,6 +118,15 @@ class FrontEndResult:
     obstacle: np.ndarray
     geometry: MatchGeometry
     timings_ms: dict[str, float] = field(default_factory=dict)
+    #: per match column (match width,): the nearest depth Z (m) a pixel in that column can observe,
+    #: f·B/(min(u − block // 2, nd − 1) + doffs) (its match window must lie inside the right image,
+    #: and the disparity search stops at nd − 1, about min_range_m); +inf where the column observes
+    #: nothing. A cell whose
+    #: columns cannot observe a depth cannot report a surface nearer than it there: blind, not free.
+    observable_depth_m: np.ndarray | None = None
+    #: match-size bool mask: pixels made invalid because their match was ambiguous along the
+    #: epipolar line (periodic texture). Something textured is there at an unknown distance.
+    ambiguous: np.ndarray | None = None
 
     @property
     def disparity(self) -> np.ndarray:
@@ -194,7 +203,13 @@ class FrontEnd:
         self.matcher = make_matcher(params.matcher, MatcherSettings(
             num_disparities=nd, block_size=block, min_disparity=0, uniqueness_ratio=params.uniqueness_ratio,
             speckle_window=params.speckle_window, speckle_range=params.speckle_range,
-            lr_max_diff=params.lr_max_diff))
+            lr_max_diff=params.lr_max_diff, full_width=True))
+        # per match column u: the nearest depth (m) it can observe, f·B/(matcher.max_disparity + doffs);
+        # +inf where the column observes nothing. A surface nearer than that is invisible there.
+        top = self.matcher.max_disparity(mw) + np.float32(geo.doffs)
+        with np.errstate(divide="ignore"):
+            self.observable_depth_m = np.where(top > 0, np.float32(geo.fb) / top, np.float32(np.inf)).astype(np.float32)
+        self._strip_max = np.maximum(self.matcher.max_disparity(mw)[:nd] + np.float32(0.5), 0)[None, :]
         self.pre = PreprocessSettings(equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
@@ -243,8 +258,9 @@ class FrontEnd:
         el, er = enhance(gl, self.pre), enhance(gr, self.pre)
         ml, mr = edges(el, self.pre), edges(er, self.pre)
         t2 = time.perf_counter()
-        raw = self.matcher.compute(ml, mr)
+        raw = self.matcher.compute(ml, mr)     # full width: every column u matched for d <= u
         t3 = time.perf_counter()
+        ambiguous = None
         valid = raw >= 0
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
@@ -253,6 +269,12 @@ class FrontEnd:
                                   skip_columns=self.matcher.blind_columns)
         # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
         dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
+        # near the left border a surface outside the right view (d > u) still gets a (far, wrong)
+        # match: its right-view pixels are claimed by the surface's real, nearer pixels
+        nd = self.num_disparities
+        occluded = claimed_by_nearer(dz, valid, nd)
+        valid[:, :nd] &= ~occluded
+        dz[:, :nd] *= ~occluded
         if p.lr_check == "full" and p.lr_max_diff >= 0:
             valid = lr_consistent(dz, right_disparity(self.matcher, ml, mr), valid, max(1.0, float(p.lr_max_diff)))
             dz *= valid
@@ -260,6 +282,8 @@ class FrontEnd:
             dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True,
                                      skip_columns=self.matcher.blind_columns)   # 0 where invalid
             np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
+            strip = dz[:, : self.num_disparities]     # column u: d <= u + 0.5 (its match inside the right view)
+            np.minimum(strip, self._strip_max, out=strip)
         D = dz + np.float32(self.geometry.doffs)
         t4 = time.perf_counter()
         g = self.ground.fit(D, valid, self.d_far)
@@ -272,7 +296,8 @@ class FrontEnd:
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
         self.last = FrontEndResult(grid=grid, left=gl, disparity_or_zero=dz, valid=valid, ground=g, obstacle=obstacle,
-                                   geometry=self.geometry, timings_ms=tm)
+                                   geometry=self.geometry, timings_ms=tm,
+                                   observable_depth_m=self.observable_depth_m, ambiguous=ambiguous)
         return self.last
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:

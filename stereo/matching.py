@@ -4,9 +4,17 @@
   texture threshold, uniqueness ratio, speckle filter and left-right check (disp12MaxDiff).
 - ``sgbm``: cv2.StereoSGBM in MODE_SGBM_3WAY with the same speckle filter and left-right check.
 
-OpenCV returns int16 disparities × 16; invalid pixels are (minDisparity − 1)·16. The first
-minDisparity + numDisparities columns of the left image cannot be matched (the blind strip):
-:func:`disparity_from_raw` marks all of those invalid, so their cells end up unknown, not free.
+OpenCV returns int16 disparities × 16; invalid pixels are (minDisparity − 1)·16. OpenCV leaves
+the first minDisparity + numDisparities columns of the left image unmatched (its blind strip),
+although most of that strip is observable: a pixel at column u sees every disparity d ≤ u (its
+match u − d is inside the right image). With ``MatcherSettings.full_width`` the matcher pads both
+images on the left by that strip (edge pixels replicated), matches, crops, and keeps a pixel only
+where d ≤ u − block_size // 2 (a match whose window reaches into the padding compares against
+invented pixels). Only what is truly unobservable stays invalid: a surface nearer than
+f·B/(u − block_size // 2 + doffs) at column u
+(:meth:`Matcher.max_disparity`, the front end's ``observable_depth_m``). Measured on Motorcycle at
+half resolution (SGBM, 64 disparities): valid pixels 78 % → 93 % of those with ground truth, left
+half 63 % → 91 %, at the same rate of pixels off by > 2 px (6.6 %).
 
 SGBM smears a textured surface's disparity into texture-less neighbours: :func:`texture_mask`
 (local horizontal-gradient energy under a threshold → invalid) keeps those pixels unknown.
@@ -17,6 +25,9 @@ pair), i.e. the built-in check does next to nothing for SGBM; :func:`right_dispa
 :func:`lr_consistent` are the real check (one more match of the mirrored pair, ``lr_check =
 "full"`` in the front end). Neither removes *symmetric* boundary fattening (a window straddling
 a depth edge gives the foreground disparity in both views).
+
+Periodic texture (fences, railings, blinds) matches equally well one period away, and OpenCV's
+uniqueness ratio does not catch it: :mod:`sonify.stereo.ambiguity` finds those pixels.
 """
 
 from __future__ import annotations
@@ -42,6 +53,7 @@ class MatcherSettings:
     speckle_range: int = 2
     lr_max_diff: int = 1            # left-right consistency tolerance (px); -1 disables the check
     texture_threshold: int = 10     # StereoBM's own texture threshold
+    full_width: bool = False        # pad the left border: every column u is matched for d <= u
 
     def check(self) -> None:
         if self.num_disparities < 16 or self.num_disparities % 16:
@@ -64,17 +76,55 @@ class Matcher:
         raise NotImplementedError
 
     def compute(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        """Raw OpenCV disparity of two 8-bit grey images of equal size (int16, ×16)."""
+        """Raw disparity of two 8-bit grey images of equal size (int16, ×16). Without
+        ``full_width`` this is the bare OpenCV call; with it, see :meth:`compute_full_width`."""
+        if self.settings.full_width:
+            return self.compute_full_width(left, right)
         return self._cv.compute(left, right)
+
+    def compute_full_width(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """Raw disparity (int16 ×16) of every column: both images padded on the left by OpenCV's
+        blind strip (edge replicated), matched, cropped; a pixel at column u whose disparity
+        exceeds u − block_size // 2 (its match window reached into the padding, which holds no real
+        pixels: measured, such matches at the border come out too far) is set invalid
+        ((minDisparity − 1)·16); half a pixel of sub-pixel slack is kept."""
+        pad = self.settings.min_disparity + self.settings.num_disparities
+        pl = cv2.copyMakeBorder(left, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        pr = cv2.copyMakeBorder(right, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        raw = self._cv.compute(pl, pr)[:, pad:]
+        n = min(pad, raw.shape[1])
+        strip = raw[:, :n]                                     # a view: edited in place
+        strip[strip > self._strip_limit(n)] = (self.settings.min_disparity - 1) * 16
+        return raw
+
+    def _strip_limit(self, n: int) -> np.ndarray:
+        lim = getattr(self, "_limit", None)
+        if lim is None or lim.shape[1] != n:
+            lim = self._limit = (16 * (np.arange(n, dtype=np.int16) - self.settings.block_size // 2) + 8)[None, :]
+        return lim
 
     @property
     def blind_columns(self) -> int:
-        return self.settings.min_disparity + self.settings.num_disparities
+        """Leading columns the matcher gives no disparity at all (0 with ``full_width``)."""
+        return 0 if self.settings.full_width else self.settings.min_disparity + self.settings.num_disparities
+
+    def max_disparity(self, width: int) -> np.ndarray:
+        """The largest disparity (px, float32) a pixel of each of ``width`` columns can report:
+        u − block_size // 2 (its match window must lie inside the right image), capped by the range
+        min_disparity + num_disparities − 1; −1 where a column gets no disparity at all (without
+        ``full_width``, OpenCV's blind strip). Depth nearer than f·B/(max + doffs) is unobservable."""
+        s = self.settings
+        u = np.arange(width, dtype=np.float32)
+        top = np.minimum(u - np.float32(s.block_size // 2), np.float32(s.min_disparity + s.num_disparities - 1))
+        top[: self.blind_columns] = -1.0
+        top[top < s.min_disparity] = -1.0
+        return top
 
     def disparity(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(raw int16, disparity float32 px with NaN where invalid, valid mask)."""
         raw = self.compute(left, right)
-        d, valid = disparity_from_raw(raw, self.settings.min_disparity, self.settings.num_disparities)
+        d, valid = disparity_from_raw(raw, self.settings.min_disparity, self.settings.num_disparities,
+                                      self.blind_columns)
         return raw, d, valid
 
 
@@ -119,10 +169,12 @@ def make_matcher(name: str, settings: MatcherSettings | None = None) -> Matcher:
     return cls(settings or MatcherSettings())
 
 
-def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int) -> tuple[np.ndarray, np.ndarray]:
-    """int16×16 → (float32 disparity px, NaN where invalid; valid mask). The blind strip is invalid."""
+def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int,
+                       blind_columns: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """int16×16 → (float32 disparity px, NaN where invalid; valid mask). The first
+    ``blind_columns`` (default min_disparity + num_disparities, OpenCV's blind strip) are invalid."""
     valid = raw >= min_disparity * 16
-    valid[:, :min_disparity + num_disparities] = False
+    valid[:, :min_disparity + num_disparities if blind_columns is None else blind_columns] = False
     d = raw.astype(np.float32) * np.float32(1 / 16)
     d[~valid] = np.nan
     return d, valid
@@ -248,6 +300,26 @@ class SubpixelRefiner:
             ok = e_var <= np.float32(max_misalignment_px ** 2) * g_var + np.float32(4.0)   # + sensor noise (2 grey levels)
             valid = valid & ok
         return dd, valid
+
+
+def claimed_by_nearer(d: np.ndarray, valid: np.ndarray, columns: int) -> np.ndarray:
+    """Mask (h, columns) of valid pixels among the first ``columns`` whose match in the right view
+    is claimed by a nearer pixel to their right: u' > u with u' − d(u') <= u − d(u). Only one
+    surface is seen at a right-view pixel, the nearer one, so the farther claimant is occluded or
+    wrong. Near the left border this catches what padding alone cannot: a pixel whose surface lies
+    outside the right view (true d > u) still gets the best match among d <= u, a far one; the
+    surface's real pixels further right claim the same right-view pixels with the true, larger d.
+    One suffix minimum per row (columns + max disparity columns)."""
+    h, w = d.shape
+    n = min(columns, w)
+    m = min(w, 2 * columns + 1)
+    u = np.arange(m, dtype=np.float32)[None, :]
+    r = np.where(valid[:, :m], u - d[:, :m], np.float32(1e9))
+    after = np.minimum.accumulate(r[:, ::-1], axis=1)[:, ::-1]      # after[:, k] = min over u' >= k
+    k = min(n, m - 1)                                                # the last column has no right neighbour
+    out = np.zeros((h, n), bool)
+    np.less_equal(after[:, 1:k + 1], r[:, :k], out=out[:, :k])
+    return out & valid[:, :n]
 
 
 def right_disparity(matcher: Matcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:
