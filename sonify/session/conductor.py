@@ -15,7 +15,7 @@ import sys
 import time
 from typing import Any, Callable
 
-from sonify.audio.engine import Prepared
+from sonify.audio.prepare import Prepared
 from sonify.cues import Cues
 from sonify.preset import GridParams
 from sonify.remote.control import ControlState, RemoteControl

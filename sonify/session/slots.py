@@ -20,7 +20,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sonify.audio.engine import AudioEngine, AudioParams, Prepared
+from sonify.audio.engine import AudioEngine, AudioParams
+from sonify.audio.prepare import Prepared
 from sonify.cues import Cues, Event
 from sonify.errors import DeviceError, InputError, ParameterError
 from sonify.pipeline import Resolved, resolve
