@@ -190,6 +190,8 @@ class LiveSession:
 
     # --- running ------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
+        """Open the device, play until the end, write ``--record``/``--stats``; returns the stats
+        (:meth:`stats`). A failure on the way leaves no half-written recording."""
         sd = self.sd
         o = self.opts
         self._reader = None
