@@ -1,6 +1,6 @@
 """sonify's stereo-depth front end: calibrated stereo pairs → metres → coarse DepthGrid.
 
-What ``sonify.pipeline`` / ``sonify.cli.main`` call::
+What ``sonify.inputs`` / ``sonify.cli`` call::
 
     from sonify.stereo import frontend_from_preset, load_calibration, open_source, open_pair, calibrate, save_png
 
