@@ -57,12 +57,26 @@ def test_low_objects_ignored_with_min_height():
     assert not np.isfinite(s.grid(8, 8, min_height_m=0.15).distance).any()
 
 
-def test_roll_moves_a_centred_pole_off_vertical():
+@pytest.mark.parametrize("roll", [20.0, -20.0, 0.0])
+def test_roll_tilts_a_centred_pole_by_the_roll_angle_and_the_right_way(roll):
+    """Positive roll = clockwise as the wearer sees it, so the world turns anticlockwise in the
+    image: a vertical pole's top leans left. Its column, row by row, moves by tan(roll) * fx / fy
+    pixels per row (fx, fy of the 64x48, 60x45 degree view)."""
     pole = SceneObject(kind="pole", x_m=0, y_m=3.0, radius_m=0.05, height_m=3.0)
-    cast = Scene(camera=Camera(pitch_deg=0, roll_deg=20), objects=(pole,)).cast(64, 48)
-    cols_top = np.flatnonzero(cast.label[5] == 1)
-    cols_bottom = np.flatnonzero(cast.label[42] == 1)
-    assert cols_top.mean() != pytest.approx(cols_bottom.mean(), abs=2)
+    cast = Scene(camera=Camera(pitch_deg=0, roll_deg=roll), objects=(pole,)).cast(64, 48)
+    rows = [r for r in range(48) if (cast.label[r] == 1).any()]
+    assert len(rows) >= 40, f"the pole crosses only rows {rows}"  # no empty row gets compared
+    centre = np.array([np.flatnonzero(cast.label[r] == 1).mean() for r in rows])
+    slope = np.polyfit(rows, centre, 1)[0]
+    fx, fy = 32 / math.tan(math.radians(30)), 24 / math.tan(math.radians(22.5))
+    assert slope == pytest.approx(math.tan(math.radians(roll)) * fx / fy, abs=0.02)
+    top, bottom = centre[rows.index(5)], centre[rows.index(42)]
+    if roll > 0:
+        assert top < 31.5 - 4 and bottom > 31.5 + 4   # top left of centre, bottom right
+    elif roll < 0:
+        assert top > 31.5 + 4 and bottom < 31.5 - 4
+    else:
+        assert top == bottom == 31.5
 
 
 def test_scene_file_round_trip(tmp_path):
