@@ -1,0 +1,73 @@
+"""`sonify trials`: the make/check sub-actions, their flags, --const parsing, the trial order the
+flags choose, and the one-line errors."""
+
+import pytest
+
+from sonify.cli.main import build_parser
+from sonify.cli.trials import order_of, parse_const
+from sonify.errors import SonifyError
+
+
+def test_make_flags():
+    a = build_parser().parse_args(["trials", "make", "--factor", "distance_m=1,2", "--factor", "azimuth_deg=0,30",
+                                   "--const", "elevation_deg=0", "--reps", "3", "--seed", "9", "--shuffle-blocks",
+                                   "--prefix", "x", "--preset", "default", "-o", "t.csv"])
+    assert a.trials_command == "make" and a.factor == ["distance_m=1,2", "azimuth_deg=0,30"]
+    assert (a.const, a.reps, a.seed, a.prefix, a.preset, a.out) == (["elevation_deg=0"], 3, 9, "x", "default", "t.csv")
+    assert order_of(a) == "shuffled-blocks"
+
+
+def test_check_flags():
+    a = build_parser().parse_args(["trials", "check", "t.csv", "--ceiling-spl", "70"])
+    assert (a.trials_command, a.table, a.calibration, a.ceiling_spl) == ("check", "t.csv", None, 70.0)
+
+
+@pytest.mark.parametrize("flags, order", [([], "blocked"), (["--shuffle"], "shuffled"),
+                                          (["--shuffle-blocks"], "shuffled-blocks")])
+def test_order(flags, order):
+    assert order_of(build_parser().parse_args(["trials", "make", "-o", "t.csv", *flags])) == order
+
+
+def test_shuffle_flags_exclude_each_other(capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(["trials", "make", "-o", "t.csv", "--shuffle", "--shuffle-blocks"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and "not allowed with argument" in err
+    assert err.startswith("sonify trials make: error: ")
+
+
+@pytest.mark.parametrize("text, pair", [("elevation_deg=0", ("elevation_deg", "0")), (" a = b ", ("a", "b")),
+                                        ("k=v=w", ("k", "v=w"))])
+def test_parse_const(text, pair):
+    assert parse_const(text) == pair
+
+
+@pytest.mark.parametrize("text", ["novalue", "=1", "k=", " = "])
+def test_parse_const_errors(text):
+    with pytest.raises(SonifyError) as e:
+        parse_const(text)
+    assert str(e.value) == f"--const {text!r}: expected NAME=VALUE"
+
+
+def test_no_action(run_cli):
+    assert run_cli("trials") == (2, "", "sonify: error: sonify trials needs an action: make or check\n")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["make", "-o", "{d}/t.tsv"], "{d}/t.tsv: the trial table must end in .csv"),
+    (["make", "-o", "{d}/t.csv", "--const", "x"], "--const 'x': expected NAME=VALUE"),
+    (["make", "-o", "{d}/t.csv", "--factor", "distance_m"], "--factor 'distance_m': expected NAME=V1,V2,..."),
+    (["check", "{d}/missing.csv"], "missing.csv"),
+])
+def test_user_errors_nothing_written(run_cli, tmp_path, argv, needle):
+    code, out, err = run_cli("trials", *[a.format(d=tmp_path) for a in argv])
+    assert code == 2 and out == "" and len(err.splitlines()) == 1 and needle.format(d=tmp_path) in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_make_writes_the_table(run_cli, tmp_path):
+    code, out, err = run_cli("trials", "make", "--factor", "distance_m=1,2,3", "--reps", "2", "--shuffle",
+                             "--seed", "4", "-o", tmp_path / "t.csv")
+    assert code == 0 and err == ""
+    assert out == f"wrote {tmp_path / 't.csv'} (6 trials: 3 x 2 reps, shuffled, seed 4)\n"
+    assert len((tmp_path / "t.csv").read_text().splitlines()) == 7
