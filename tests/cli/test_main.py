@@ -92,3 +92,14 @@ def test_unexpected_errors_are_not_swallowed(monkeypatch):
 def test_python_m_runs_main(module):
     r = subprocess.run([sys.executable, "-m", module, "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == f"sonify {sonify.__version__}"
+
+
+def test_importing_the_cli_loads_no_heavy_module():
+    """`sonify --help` and argument errors answer at once: the command modules import their
+    engines (numpy, OpenCV, sounddevice, ...) only when they run."""
+    code = ("import sys, sonify.cli.main\n"
+            "heavy = sorted(m for m in ('numpy', 'scipy', 'cv2', 'sounddevice', 'soundfile', 'mido') if m in sys.modules)\n"
+            "ours = sorted(m for m in sys.modules if m.startswith('sonify.') and not m.startswith('sonify.cli'))\n"
+            "print(heavy, ours)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[] ['sonify.errors']", r.stdout + r.stderr
