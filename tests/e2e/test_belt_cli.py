@@ -1,6 +1,7 @@
 """sonify render with --belt/--belt-wav on scenes with known truth, measured on the written files."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,26 +11,51 @@ from sonify.haptics.schedule import BeltSchedule
 
 from measure import dominant_freq
 
+ROOT = Path(__file__).resolve().parents[2]
+
 
 def render_belt(run_cli, tmp_path, scene, *extra):
-    code, out, err = run_cli("render", f"samples/scenes/belt/{scene}.toml", "-o", tmp_path / "a.wav",
+    path = scene if isinstance(scene, Path) else f"samples/scenes/belt/{scene}.toml"
+    code, out, err = run_cli("render", path, "-o", tmp_path / "a.wav",
                              "--preset", "varde-belt", "--belt", tmp_path / "b.csv", "--belt-wav", tmp_path / "b.wav",
                              *extra)
     assert code == 0, err
     return BeltSchedule.read_csv(tmp_path / "b.csv"), sf.read(str(tmp_path / "b.wav"))
 
 
-@pytest.mark.parametrize("scene, motors_on, duty", [
-    ("free-left", [0, 1], None), ("free-right", [2, 3], None), ("free-centre", [], 0.0), ("all-blocked", [0, 1, 2, 3], 1.0)])
-def test_the_freest_path_drives_the_right_motors(tmp_path, run_cli, scene, motors_on, duty):
+# the seed's intensity table: the obstacle in the current (centre) path at 2 m -> 75 %
+@pytest.mark.parametrize("scene, duty", [
+    ("free-left", [0.75, 0.75, 0, 0]), ("free-right", [0, 0, 0.75, 0.75]), ("free-centre", [0, 0, 0, 0]),
+    ("all-blocked", [1, 1, 1, 1])])
+def test_the_freest_path_drives_the_right_motors(tmp_path, run_cli, scene, duty):
     sched, (wav, sr) = render_belt(run_cli, tmp_path, scene)
+    assert sched.motors == 4 and wav.shape == (sr, 4)   # a whole second of a rendered 4-motor belt
     mid = sched.duty_at(0.5)
-    assert [m for m in range(4) if mid[m] > 0] == motors_on
-    if duty is not None and motors_on:
-        assert np.allclose(mid[motors_on], duty)
+    assert np.allclose(mid, duty, atol=1e-6), f"{scene}: duties {mid}, expected {duty}"
     # the PWM channel's mean over the steady middle equals the scheduled duty
     seg = wav[int(0.2 * sr):int(0.8 * sr)]
-    assert np.allclose(seg.mean(axis=0), mid, atol=0.01)
+    assert np.allclose(seg.mean(axis=0), duty, atol=0.01)
+
+
+def test_a_freest_centre_that_is_not_free_still_drives_no_motor(tmp_path, run_cli):
+    """Centre -> no vibration, even with an obstacle in the centre path that the intensity table
+    rates at 25 % (5 m): the same obstacle drives the left motors at 25 % once the left is freer."""
+    camera = (ROOT / "samples/scenes/belt/free-centre.toml").read_text().split("[[object]]")[0]
+
+    def wall(name, x0, x1, y):
+        return (f'[[object]]\nkind = "wall"\nname = "{name}"\nstart_m = [{x0}, {y}]\nend_m = [{x1}, {y}]\n'
+                'thickness_m = 0.02\nheight_m = 3.0\n')
+
+    both = tmp_path / "sides-2m-centre-5m.toml"
+    both.write_text(camera + wall("left", -2.0, -0.41, 2.0) + wall("right", 0.41, 2.0, 2.0) + wall("far", -1.0, 1.0, 5.0))
+    only_right = tmp_path / "right-2m-centre-5m.toml"
+    only_right.write_text(camera + wall("right", 0.41, 2.0, 2.0) + wall("far", -1.0, 1.0, 5.0))
+    sched, (wav, sr) = render_belt(run_cli, tmp_path, both)
+    assert sched.motors == 4
+    assert np.allclose(sched.duty_at(0.5), [0, 0, 0, 0]), sched.duty_at(0.5)
+    assert np.abs(wav).max() == 0
+    sched, _ = render_belt(run_cli, tmp_path, only_right)
+    assert np.allclose(sched.duty_at(0.5), [0.25, 0.25, 0, 0]), sched.duty_at(0.5)
 
 
 def test_all_blocked_raises_the_no_free_path_alert_in_the_audio(tmp_path, run_cli):
