@@ -1,6 +1,6 @@
 """LeChal navigational shoe: a shoe-height camera, obstacles in the walking corridor, one motor (or a pair).
 
-After shared/seeds/lechal-navigational-shoe.txt: the camera sits on the shoe (~0.1 m up), looks
+After the LeChal shoe (docs/architecture.md, Reference behaviours): the camera sits on the shoe (~0.1 m up), looks
 3-5 m ahead, and only obstacles taller than a threshold (15 cm) count. The height threshold is
 applied *before* the encoder, where the ground is known: the preset's ``[grid] min_height_m = 0.15``
 (the scene's ground for scene input, the front end's ground plane for stereo), so the grid this

@@ -1,6 +1,6 @@
 """Ring belt (feelSpace / Sound of Vision style): N motors around the waist, one per azimuth sector.
 
-Motor numbering (DESIGN.md): 0 straight ahead, numbers growing clockwise seen from above (to the
+Motor numbering (docs/architecture.md): 0 straight ahead, numbers growing clockwise seen from above (to the
 right); motor k is centred on azimuth k·360/N and covers ±180/N around it. Each grid column goes to
 the sector holding its centre ray; motors behind the camera's field of view simply stay off.
 

@@ -1,6 +1,6 @@
 """The Visual System tonal encoder: every near cell sounds at once (no scan).
 
-After shared/seeds/visual-system-auditory-transformation.txt: column -> stereo position (the
+After the Visual System (docs/architecture.md, Reference behaviours): column -> stereo position (the
 cell's azimuth), row -> pitch on a ladder of scale degrees across octaves (default Do, Mi, Sol over
 octaves 2..6, C2 = 65.4 Hz ... G6 = 1568 Hz, top row highest, A4 = 440 Hz equal temperament),
 nearness -> loudness (louder = nearer).

@@ -1,7 +1,7 @@
 """The Varde obstacle-avoidance belt: left / centre / right path regions and a head-height band.
 
-After shared/seeds/varde-obstacle-avoidance-belt.txt, with the seed's grey-level thresholds stated
-in metres (DESIGN.md): every frame, each region gets one distance (a statistic over its cells:
+After the Varde belt (docs/architecture.md, Reference behaviours), with the seed's grey-level thresholds stated
+in metres: every frame, each region gets one distance (a statistic over its cells:
 ``mode`` as in the seed, or ``p90`` = the nearest 10 %, which a narrow pole cannot hide from); the
 freest region (the farthest distance) decides where to go:
 
@@ -99,7 +99,7 @@ def region_distance(cells: np.ndarray, p: VardeBeltParams) -> tuple[float, float
         return 0.0, frac
     d = d[~unknown]
     if p.statistic == "p90":
-        # the nearest 10 % of the known cells (the DESIGN's 90th-percentile disparity): a sort, no nanpercentile
+        # the nearest 10 % of the known cells (the 90th-percentile disparity, docs/architecture.md): a sort, no nanpercentile
         k = int(math.ceil(0.1 * d.size)) - 1
         return float(np.partition(d, k)[k]), frac
     inv_near, inv_far = 1.0 / p.mode_near_m, 1.0 / p.mode_far_m

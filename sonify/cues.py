@@ -8,7 +8,7 @@ Encoders never synthesise samples; renderers never look at depth. Units:
   ``timbre`` a name the audio engine knows. The same ``key`` in the next frame is the same sound:
   the renderer keeps its phase and smooths its gain.
 - :class:`HapticFrame`: one duty value per motor, 0..1, and optionally a pulse rate per motor
-  (Hz, 0 = steady vibration). ``layout`` says how motors are numbered (DESIGN.md): ``"linear"``
+  (Hz, 0 = steady vibration). ``layout`` says how motors are numbered (docs/architecture.md): ``"linear"``
   (0 leftmost, growing to the right) or ``"ring"`` (0 straight ahead, growing clockwise from above).
 - :class:`Event`: a discrete cue at time ``t`` (an alert earcon, a preset announcement, "no depth").
   ``data`` holds small JSON-able details for the sidecar.

@@ -1,6 +1,6 @@
 """Stereo matchers behind one small interface, selected by name.
 
-- ``sad``: cv2.StereoBM (block sum of absolute differences, the seeds' SAD) with its prefilter,
+- ``sad``: cv2.StereoBM (block sum of absolute differences, the SAD of the reference systems) with its prefilter,
   texture threshold, uniqueness ratio, speckle filter and left-right check (disp12MaxDiff).
 - ``sgbm``: cv2.StereoSGBM in MODE_SGBM_3WAY with the same speckle filter and left-right check.
 

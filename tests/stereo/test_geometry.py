@@ -46,7 +46,7 @@ def test_ground_plane_matches_ray_geometry():
     yn = (v - geo.cy) / geo.fy
     z = h / (yn * math.cos(math.radians(pitch)) + math.sin(math.radians(pitch)))
     assert a == 0.0 and b * (v - geo.cy) + c == pytest.approx(geo.fb / z)
-    assert b == pytest.approx(0.063 * math.cos(math.radians(pitch)) / h * geo.fx / geo.fy)   # DESIGN: B·cos(p)/h
+    assert b == pytest.approx(0.063 * math.cos(math.radians(pitch)) / h * geo.fx / geo.fy)   # docs/architecture.md: B·cos(p)/h
 
 
 def test_wall_is_not_a_ground_pose():
