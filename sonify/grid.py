@@ -13,10 +13,41 @@ Units and conventions
 - ``masks``: optional named boolean (rows, cols) arrays, e.g. ``"hole"`` for a negative obstacle
   (ground expected but far deeper). A hole cell also carries a finite distance (the hazard is
   there), so an encoder that does not know about masks still warns.
+- ``columns``: optional named float32 (cols,) arrays, one value per grid column.
+- ``camera_height_m``, ``camera_pitch_deg`` (down), ``camera_roll_deg`` (clockwise as the wearer
+  sees it): the pose the grid was made with, NaN = unknown (the stereo front end: its tracked
+  ground plane, else its mounting prior; a scene: its camera).
+
+Ground evidence (what tells a texture-less *near* surface from empty sky; both producers, the
+stereo front end and :meth:`sonify.scene.Scene.grid`, fill it with the same definitions):
+
+- ``masks["ground"]``: the ground was seen in the cell: at least ``GROUND_FRACTION`` of its pixels
+  are ground within ``max_range_m``.
+- ``columns["ground_clear_m"]``: per column, the depth Z (m, like ``distance``) out to which the
+  ground is seen continuous and clear of obstacles, walking up the column from the bottom of the
+  view (:func:`ground_clear`): free space bounded by visible ground. ``max_range_m`` = clear to the
+  end of range; NaN = no ground seen (or an obstacle before any ground).
+- ``masks["sky"]``: cells that are not obstacles (unknown or free) whose rays never meet the ground
+  within ``max_range_m`` (above the horizon, :meth:`DepthGrid.ground_depth_m`) while the ground
+  below them is seen clear to at least ``SKY_CLEAR_FRACTION``·``max_range_m``: evidence of
+  "nothing there" rather than a texture-less near surface (a blank wall at 1–2 m is never sky:
+  the ground below it is seen only to its base). It cannot exclude an overhang.
+- ``masks["blind"]``: cells the sensor cannot observe down to its nearest range (a stereo pixel at
+  column u cannot see disparities > u): something nearer may be there unseen. The stereo front end
+  also gives ``columns["observable_m"]``, the nearest depth every pixel of the column can observe.
+- :meth:`DepthGrid.height_span_m`: each cell's bottom and top height above the ground at its
+  distance (or any depth), from the pose: "what stands in the path between a minimum height and
+  head height" from the grid alone.
+
+Encoders: an obstacle cell is what it says; a free cell is free; an unknown cell is free only
+with evidence — ``sky`` (nothing there), or its column's ``ground_clear_m`` beyond the distance
+that matters to the encoder together with a height span above the head; never when ``blind``.
 
 Files: ``.npz`` with arrays ``distance``, ``confidence``, scalars ``hfov_deg``, ``vfov_deg``, ``t``,
-``max_range_m`` and one ``mask_<name>`` array per mask. A sequence has a leading time axis on the
-arrays and ``t`` as a 1-D array. Always loaded with ``allow_pickle=False``.
+``max_range_m``, ``camera_height_m``, ``camera_pitch_deg``, ``camera_roll_deg``, one
+``mask_<name>`` array per mask and one ``col_<name>`` array per column array. A sequence has a
+leading time axis on the arrays and ``t`` and the pose as 1-D arrays. Always loaded with
+``allow_pickle=False``.
 
 A leaf module: it imports nothing of ours but :mod:`sonify.errors`.
 """
@@ -35,6 +66,12 @@ import numpy as np
 from sonify.errors import InputError, ParameterError
 
 _MASK_PREFIX = "mask_"
+_COL_PREFIX = "col_"
+_POSE = ("camera_height_m", "camera_pitch_deg", "camera_roll_deg")
+GROUND_FRACTION = 0.25        # masks["ground"]: fraction of a cell's pixels that are ground
+SKY_CLEAR_FRACTION = 0.5      # masks["sky"]: ground seen clear to this fraction of max_range_m
+CLEAR_BLOCK_FRACTION = 0.1    # ground_clear: obstacle fraction of a row (across the column) that blocks it
+CLEAR_ROW_FRACTION = 0.5      # ground_clear: ground (or beyond-range) fraction that makes a row clear
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -54,6 +91,10 @@ class DepthGrid:
     t: float = 0.0
     max_range_m: float = 10.0
     masks: Mapping[str, np.ndarray] = field(default_factory=dict)
+    columns: Mapping[str, np.ndarray] = field(default_factory=dict)
+    camera_height_m: float = math.nan
+    camera_pitch_deg: float = math.nan
+    camera_roll_deg: float = math.nan
 
     def __post_init__(self) -> None:
         d = np.asarray(self.distance)
@@ -86,6 +127,26 @@ class DepthGrid:
             if m.shape != d.shape or m.dtype != np.bool_:
                 raise ParameterError(f"DepthGrid mask {name!r} must be a boolean array of shape {d.shape}")
             masks[str(name)] = _readonly(m)
+        columns = {}
+        for name, a in dict(self.columns).items():
+            a = np.asarray(a)
+            if a.shape != (d.shape[1],) or not np.issubdtype(a.dtype, np.floating):
+                raise ParameterError(f"DepthGrid column array {name!r} must be floating point of shape ({d.shape[1]},)")
+            a = a.astype(np.float32)
+            if np.any(np.isinf(a) & (a < 0)):
+                raise ParameterError(f"DepthGrid column array {name!r} must not hold -inf")
+            columns[str(name)] = _readonly(a)
+        gc = columns.get("ground_clear_m")
+        if gc is not None and np.any(~np.isnan(gc) & ~((gc > 0) & (gc <= np.float32(self.max_range_m) * 1.0001))):
+            raise ParameterError("DepthGrid columns['ground_clear_m'] must be NaN or in (0, max_range_m] metres")
+        pose = []
+        for name in _POSE:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or math.isinf(float(v)):
+                raise ParameterError(f"DepthGrid {name} must be a finite number or NaN (unknown), got {v!r}")
+            pose.append(float(v))
+        if not (math.isnan(pose[0]) or pose[0] > 0):
+            raise ParameterError(f"DepthGrid camera_height_m must be > 0 m (or NaN), got {pose[0]!r}")
         object.__setattr__(self, "distance", _readonly(d))
         object.__setattr__(self, "confidence", _readonly(c))
         object.__setattr__(self, "hfov_deg", float(self.hfov_deg))
@@ -93,6 +154,9 @@ class DepthGrid:
         object.__setattr__(self, "t", float(self.t))
         object.__setattr__(self, "max_range_m", float(self.max_range_m))
         object.__setattr__(self, "masks", masks)
+        object.__setattr__(self, "columns", columns)
+        for name, v in zip(_POSE, pose):
+            object.__setattr__(self, name, v)
 
     # --- shape and geometry -------------------------------------------------------------------
     @property
@@ -115,6 +179,37 @@ class DepthGrid:
         """Elevation of each row's centre ray in degrees relative to the optical axis, positive = up."""
         return -cell_angles_deg(self.rows, self.vfov_deg)
 
+    @property
+    def pose(self) -> dict[str, float]:
+        """The camera pose scalars (NaN = unknown) by name."""
+        return {k: getattr(self, k) for k in _POSE}
+
+    def _cell_corners(self) -> np.ndarray:
+        """k = up·(x, y, 1) at each cell's four corners (rows, cols, 4): a point at depth Z on that
+        ray is h + Z·k above the ground (x, y: tangent-space image coordinates, y down)."""
+        up = camera_up(self.camera_pitch_deg, self.camera_roll_deg)
+        xe = np.linspace(-1.0, 1.0, self.cols + 1) * math.tan(math.radians(self.hfov_deg) / 2)
+        ye = np.linspace(-1.0, 1.0, self.rows + 1) * math.tan(math.radians(self.vfov_deg) / 2)
+        k = up[0] * xe[None, :] + up[1] * ye[:, None] + up[2]          # (rows + 1, cols + 1)
+        return np.stack([k[:-1, :-1], k[:-1, 1:], k[1:, :-1], k[1:, 1:]], axis=-1)
+
+    def height_span_m(self, depth: np.ndarray | float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(bottom, top) height in metres above the ground of each cell's rays at depth Z (the
+        cell's ``distance`` by default, or a scalar / (rows, cols) array of depths), both
+        (rows, cols) float64. NaN where the depth is not finite or the pose is unknown."""
+        z = self.distance.astype(np.float64) if depth is None else np.broadcast_to(
+            np.asarray(depth, dtype=np.float64), self.shape)
+        k = self._cell_corners()
+        with np.errstate(invalid="ignore"):
+            h = self.camera_height_m + np.where(np.isfinite(z), z, np.nan)[..., None] * k
+        return h.min(axis=-1), h.max(axis=-1)
+
+    def ground_depth_m(self) -> np.ndarray:
+        """Per cell (rows, cols): the depth Z (m) at which the nearest of its rays meets the ground
+        plane, +inf when none does (the cell lies wholly above the horizon); NaN if the pose is
+        unknown. A cell whose ground depth exceeds ``max_range_m`` sees no ground within range."""
+        return ground_depth(self._cell_corners().min(axis=-1), self.camera_height_m)
+
     # --- the three kinds of cell ----------------------------------------------------------------
     @property
     def unknown(self) -> np.ndarray:
@@ -135,7 +230,8 @@ class DepthGrid:
 
     def replace(self, **changes) -> "DepthGrid":
         fields = dict(distance=self.distance, confidence=self.confidence, hfov_deg=self.hfov_deg,
-                      vfov_deg=self.vfov_deg, t=self.t, max_range_m=self.max_range_m, masks=self.masks)
+                      vfov_deg=self.vfov_deg, t=self.t, max_range_m=self.max_range_m, masks=self.masks,
+                      columns=self.columns, **self.pose)
         fields.update(changes)
         return DepthGrid(**fields)
 
@@ -144,7 +240,7 @@ class DepthGrid:
         if not math.isfinite(float(t)):
             raise ParameterError(f"DepthGrid t must be a finite time in seconds, got {t!r}")
         g = object.__new__(DepthGrid)
-        for name in ("distance", "confidence", "hfov_deg", "vfov_deg", "max_range_m", "masks"):
+        for name in ("distance", "confidence", "hfov_deg", "vfov_deg", "max_range_m", "masks", "columns") + _POSE:
             object.__setattr__(g, name, getattr(self, name))
         object.__setattr__(g, "t", float(t))
         return g
@@ -157,7 +253,11 @@ class DepthGrid:
                 and (self.hfov_deg, self.vfov_deg, self.t, self.max_range_m)
                 == (other.hfov_deg, other.vfov_deg, other.t, other.max_range_m)
                 and sorted(self.masks) == sorted(other.masks)
-                and all(np.array_equal(self.masks[k], other.masks[k]) for k in self.masks))
+                and all(np.array_equal(self.masks[k], other.masks[k]) for k in self.masks)
+                and sorted(self.columns) == sorted(other.columns)
+                and all(np.array_equal(self.columns[k], other.columns[k], equal_nan=True) for k in self.columns)
+                and np.array_equal(np.array(list(self.pose.values())), np.array(list(other.pose.values())),
+                                   equal_nan=True))
 
     # --- files ------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
@@ -183,6 +283,73 @@ def cell_angles_deg(n: int, fov_deg: float) -> np.ndarray:
     return np.degrees(np.arctan(x * math.tan(math.radians(fov_deg) / 2.0)))
 
 
+def camera_up(pitch_deg: float, roll_deg: float) -> np.ndarray:
+    """World 'up' in camera coordinates (X right, Y down, Z forward) for a camera pitched down by
+    ``pitch_deg`` and rolled by ``roll_deg`` (as :class:`sonify.scene.Camera`); NaN if unknown."""
+    p, r = math.radians(pitch_deg), math.radians(roll_deg)
+    return np.array([-math.sin(r) * math.cos(p), -math.cos(r) * math.cos(p), -math.sin(p)])
+
+
+def ground_depth(k: np.ndarray, height_m: float) -> np.ndarray:
+    """Depth Z (m) at which rays with up-component ``k`` (= up·(x, y, 1), see
+    :meth:`DepthGrid.height_span_m`) meet the ground ``height_m`` below the camera: −h/k where the
+    ray descends (k < 0), +inf where it never meets it; NaN where k or the height is NaN."""
+    k = np.asarray(k, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(k < 0, -height_m / k, np.inf)
+    return np.where(np.isnan(k) | math.isnan(height_m), np.nan, z)
+
+
+def ground_clear(ground: np.ndarray, blocked: np.ndarray, beyond: np.ndarray, depth: np.ndarray,
+                 max_range_m: float, gap_rows: int = 0) -> np.ndarray:
+    """``columns["ground_clear_m"]`` from per-row fractions across each grid column (R, cols),
+    row 0 at the top: ``ground`` (ground pixels within range), ``blocked`` (obstacle or hole
+    pixels), ``beyond`` (pixels measured beyond ``max_range_m`` where the ground itself lies
+    beyond it: clear), and ``depth``, the ground plane's depth Z at each row (+inf above the
+    horizon). Walking up from the bottom: a row is clear when ground + beyond >=
+    ``CLEAR_ROW_FRACTION``, blocked when obstacles >= ``CLEAR_BLOCK_FRACTION``, else unseen. The
+    walk starts at the first clear row (an obstacle before it: NaN), passes runs of at most
+    ``gap_rows`` unseen rows, and stops at a blocked row or a longer unseen run. The result is the
+    ground depth of the last clear row, capped at ``max_range_m`` (clear to the end), NaN when the
+    walk saw no ground row. Vectorised over columns (cumulative sums, no per-column loop)."""
+    g = ground[::-1] >= CLEAR_ROW_FRACTION                     # bottom row first
+    clear = (ground[::-1] + beyond[::-1]) >= CLEAR_ROW_FRACTION
+    block = blocked[::-1] >= CLEAR_BLOCK_FRACTION
+    clear &= ~block
+    n, cols = clear.shape
+    i = np.arange(n)[:, None]
+    has = clear.any(axis=0)
+    start = np.where(has, np.argmax(clear, axis=0), n)
+    gap = ~clear & ~block
+    cs = np.concatenate([np.zeros((1, cols), np.int64), np.cumsum(gap, axis=0)])
+    L = gap_rows + 1
+    long_gap = np.zeros_like(gap)
+    if n >= L:
+        long_gap[: n - L + 1] = (cs[L:] - cs[:-L]) == L
+    long_gap[n - L + 1:] = False     # a gap running off the top of the view ends at the last clear row anyway
+    stop_row = (block | long_gap) & (i >= start[None, :])
+    stop = np.where(stop_row.any(axis=0), np.argmax(stop_row, axis=0), n)
+    early = (block & (i < start[None, :])).any(axis=0)
+    last = np.maximum.accumulate(np.where(clear, i, -1), axis=0)
+    last_clear = last[np.clip(stop - 1, 0, n - 1), np.arange(cols)]
+    gcs = np.concatenate([np.zeros((1, cols), np.int64), np.cumsum(g, axis=0)])
+    saw_ground = gcs[stop, np.arange(cols)] - gcs[np.minimum(start, n), np.arange(cols)] > 0
+    z = depth[::-1][np.clip(last_clear, 0, n - 1), np.arange(cols)].astype(np.float64)
+    z = np.minimum(z, max_range_m)
+    ok = has & ~early & saw_ground & (last_clear >= 0)
+    return np.where(ok, z, np.nan).astype(np.float32)
+
+
+def sky_mask(distance: np.ndarray, ground_depth_cells: np.ndarray, clear_m: np.ndarray,
+             max_range_m: float) -> np.ndarray:
+    """``masks["sky"]``: not an obstacle, no ray of the cell meets the ground within range, and the
+    ground seen clear below it to at least ``SKY_CLEAR_FRACTION``·``max_range_m``."""
+    with np.errstate(invalid="ignore"):
+        far_column = np.nan_to_num(clear_m, nan=0.0) >= SKY_CLEAR_FRACTION * max_range_m * 0.9999
+        return (~np.isfinite(distance) & (np.nan_to_num(ground_depth_cells, nan=0.0) > max_range_m)
+                & far_column[None, :])
+
+
 def save_grids(path: str | os.PathLike, grids: Sequence[DepthGrid]) -> None:
     """Write one grid (scalars) or a sequence (leading time axis, ``t`` array) as ``.npz``.
 
@@ -194,19 +361,28 @@ def save_grids(path: str | os.PathLike, grids: Sequence[DepthGrid]) -> None:
         raise ParameterError("save_grids: no grids to write")
     first = grids[0]
     for g in grids[1:]:
-        if (g.shape, g.hfov_deg, g.vfov_deg, g.max_range_m, sorted(g.masks)) != (
-                first.shape, first.hfov_deg, first.vfov_deg, first.max_range_m, sorted(first.masks)):
-            raise ParameterError("save_grids: a sequence's grids must share shape, fov, max range and masks")
+        if (g.shape, g.hfov_deg, g.vfov_deg, g.max_range_m, sorted(g.masks), sorted(g.columns)) != (
+                first.shape, first.hfov_deg, first.vfov_deg, first.max_range_m, sorted(first.masks),
+                sorted(first.columns)):
+            raise ParameterError("save_grids: a sequence's grids must share shape, fov, max range, masks and columns")
     if len(grids) == 1:
         arrays = dict(distance=first.distance, confidence=first.confidence, t=np.float64(first.t))
         for k, m in first.masks.items():
             arrays[_MASK_PREFIX + k] = m
+        for k, a in first.columns.items():
+            arrays[_COL_PREFIX + k] = a
+        for k in _POSE:
+            arrays[k] = np.float64(getattr(first, k))
     else:
         arrays = dict(distance=np.stack([g.distance for g in grids]),
                       confidence=np.stack([g.confidence for g in grids]),
                       t=np.array([g.t for g in grids], dtype=np.float64))
         for k in first.masks:
             arrays[_MASK_PREFIX + k] = np.stack([g.masks[k] for g in grids])
+        for k in first.columns:
+            arrays[_COL_PREFIX + k] = np.stack([g.columns[k] for g in grids])
+        for k in _POSE:
+            arrays[k] = np.array([getattr(g, k) for g in grids], dtype=np.float64)
     arrays.update(hfov_deg=np.float64(first.hfov_deg), vfov_deg=np.float64(first.vfov_deg),
                   max_range_m=np.float64(first.max_range_m))
     path = Path(path)
@@ -239,8 +415,8 @@ def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
         raise InputError(f"{path}: missing array(s) {', '.join(missing)}; a grid file needs "
                          "distance, confidence, hfov_deg, vfov_deg (and t, max_range_m)")
     d, c = data["distance"], data["confidence"]
-    allowed = {"distance", "confidence", "hfov_deg", "vfov_deg", "t", "max_range_m"}
-    unknown = [k for k in data if k not in allowed and not k.startswith(_MASK_PREFIX)]
+    allowed = {"distance", "confidence", "hfov_deg", "vfov_deg", "t", "max_range_m", *_POSE}
+    unknown = [k for k in data if k not in allowed and not k.startswith((_MASK_PREFIX, _COL_PREFIX))]
     if unknown:
         raise InputError(f"{path}: unknown array(s) {', '.join(sorted(unknown))}")
     if not np.issubdtype(d.dtype, np.floating):
@@ -253,11 +429,18 @@ def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
     except (TypeError, ValueError):
         raise InputError(f"{path}: hfov_deg, vfov_deg and max_range_m must be scalars") from None
     masks = {k[len(_MASK_PREFIX):]: v for k, v in data.items() if k.startswith(_MASK_PREFIX)}
+    columns = {k[len(_COL_PREFIX):]: v for k, v in data.items() if k.startswith(_COL_PREFIX)}
     t = np.asarray(data.get("t", 0.0), dtype=np.float64)
+    try:
+        pose = {k: np.asarray(data.get(k, math.nan), dtype=np.float64) for k in _POSE}
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: {', '.join(_POSE)} must be numbers") from None
     if d.ndim == 2:
-        frames = [(d, c, t.reshape(()) if t.size == 1 else t, masks)]
         if t.size != 1:
             raise InputError(f"{path}: a single grid needs a scalar t, got shape {t.shape}")
+        if any(v.size != 1 for v in pose.values()):
+            raise InputError(f"{path}: a single grid needs scalar camera pose values")
+        frames = [(d, c, t.reshape(()), masks, columns, {k: float(v.reshape(())) for k, v in pose.items()})]
     else:
         n = d.shape[0]
         if t.shape != (n,):
@@ -266,11 +449,18 @@ def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
             raise InputError(f"{path}: sequence times t must increase strictly")
         if c.shape != d.shape or any(m.shape != d.shape for m in masks.values()):
             raise InputError(f"{path}: confidence/masks must have the shape of distance {d.shape}")
-        frames = [(d[i], c[i], t[i], {k: m[i] for k, m in masks.items()}) for i in range(n)]
+        if any(a.ndim != 2 or a.shape[0] != n for a in columns.values()):
+            raise InputError(f"{path}: column arrays of a sequence need shape ({n}, cols)")
+        pose = {k: (np.full(n, float(v)) if v.size == 1 else v) for k, v in pose.items()}
+        if any(v.shape != (n,) for v in pose.values()):
+            raise InputError(f"{path}: camera pose arrays of a sequence of {n} grids need shape ({n},)")
+        frames = [(d[i], c[i], t[i], {k: m[i] for k, m in masks.items()}, {k: a[i] for k, a in columns.items()},
+                   {k: float(v[i]) for k, v in pose.items()}) for i in range(n)]
     grids = []
-    for di, ci, ti, mi in frames:
+    for di, ci, ti, mi, coli, posei in frames:
         try:
-            grids.append(DepthGrid(distance=di, confidence=ci, t=float(ti), masks=mi, **scalars))
+            grids.append(DepthGrid(distance=di, confidence=ci, t=float(ti), masks=mi, columns=coli, **posei,
+                                   **scalars))
         except ParameterError as e:
             raise InputError(f"{path}: {e}") from None
     return grids

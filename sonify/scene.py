@@ -12,7 +12,9 @@ the ground (a negative obstacle: a kerb down, a trench).
 
 :meth:`Scene.grid` returns what a perfect front end would: ground removed as safe (+inf), every
 obstacle the nearest depth in its cell, holes finite and flagged in ``masks["hole"]``, points
-lower than ``min_height_m`` above the ground ignored (LeChal counts only obstacles > 15 cm).
+lower than ``min_height_m`` above the ground ignored (LeChal counts only obstacles > 15 cm), the
+camera pose, and the exact ground evidence of :mod:`sonify.grid` (``masks["ground"]``,
+``masks["sky"]``, ``masks["blind"]`` (never: a perfect sensor), ``columns["ground_clear_m"]``).
 :meth:`Scene.cast` gives per-pixel depth, labels and world points for the synthetic stereo renderer.
 
 A leaf module: imports only the other leaves (grid, params, errors).
@@ -28,7 +30,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.grid import DepthGrid
+from sonify.grid import GROUND_FRACTION, DepthGrid, ground_clear, sky_mask
 from sonify.params import build, param, read_toml
 
 LABEL_SKY = -1
@@ -210,9 +212,35 @@ class Scene:
         hazard = np.where(obstacle | hole, z, np.inf)
         cells = hazard.reshape(rows, supersample, cols, supersample).min(axis=(1, 3))
         hole_cells = hole.reshape(rows, supersample, cols, supersample).any(axis=(1, 3))
-        return DepthGrid(distance=cells.astype(np.float32), confidence=np.ones((rows, cols), np.float32),
-                         hfov_deg=self.camera.hfov_deg, vfov_deg=self.camera.vfov_deg, t=t,
-                         max_range_m=self.camera.max_range_m, masks={"hole": hole_cells})
+        cam = self.camera
+        base = DepthGrid(distance=cells.astype(np.float32), confidence=np.ones((rows, cols), np.float32),
+                         hfov_deg=cam.hfov_deg, vfov_deg=cam.vfov_deg, t=t, max_range_m=cam.max_range_m,
+                         camera_height_m=cam.height_m, camera_pitch_deg=cam.pitch_deg, camera_roll_deg=cam.roll_deg)
+        masks, columns = self._evidence(res, obstacle | hole, far, rows, cols, supersample)
+        masks["hole"] = hole_cells
+        masks["sky"] = sky_mask(base.distance, base.ground_depth_m(), columns["ground_clear_m"], cam.max_range_m)
+        return base.replace(masks=masks, columns=columns)
+
+    def _evidence(self, res: CastResult, hazard: np.ndarray, far: np.ndarray, rows: int, cols: int,
+                  ss: int) -> tuple[dict, dict]:
+        """The exact ground evidence (see :mod:`sonify.grid`): ``masks["ground"]`` (ground rays
+        within range, and object points too low to count), ``masks["blind"]`` (none: a perfect
+        sensor sees everything), ``columns["ground_clear_m"]`` (the walk up each column over the
+        supersampled ray rows, the ground depth of each row at the column centre)."""
+        ground = ~hazard & ~far & (res.label >= LABEL_GROUND)
+        frac = ground.reshape(rows, ss, cols, ss).mean(axis=(1, 3))
+        rays = self.rays(cols * ss, rows * ss)
+        k = rays[..., 2]                                    # height change per metre of depth along each ray
+        with np.errstate(divide="ignore"):
+            ray_ground = np.where(k < 0, -self.camera.height_m / k, np.inf)
+        beyond = far & (ray_ground > self.camera.max_range_m)
+        row_k = k.reshape(rows * ss, cols, ss).mean(axis=2)   # linear in x: the column centre's value
+        with np.errstate(divide="ignore"):
+            row_depth = np.where(row_k < 0, -self.camera.height_m / row_k, np.inf)
+        per_row = lambda m: m.reshape(rows * ss, cols, ss).mean(axis=2)   # noqa: E731
+        clear = ground_clear(per_row(ground), per_row(hazard), per_row(beyond), row_depth, self.camera.max_range_m)
+        return ({"ground": frac >= GROUND_FRACTION, "blind": np.zeros((rows, cols), bool)},
+                {"ground_clear_m": clear})
 
     def at(self, obj: SceneObject, t: float) -> tuple[float, float]:
         """Where object ``obj``'s centre is at time ``t`` (x, y), metres."""

@@ -5,7 +5,11 @@ works). Disparities are quantised to 1/16 px (the matchers' own resolution) and 
 with ``np.bincount`` over the obstacle pixels only (whole pixels, then sixteenths); the statistic
 comes from the per-cell histogram:
 
-- ``p90``: the 90th-percentile disparity of the cell's obstacle pixels (the nearest 10 %; default);
+- ``nearest`` (default): the nearest surface with real support in the cell, located by its centre
+  (see :func:`nearest_cluster`): unbiased where ``p90`` is biased toward the camera by about one
+  noise sigma (0.5–0.7 px at half resolution: 12–18 % at 3–7 m on a 63 mm baseline), and a thin
+  pole holding a few percent of the cell still wins it;
+- ``p90``: the 90th-percentile disparity of the cell's obstacle pixels (the nearest 10 %);
 - ``mode``: the most frequent whole-pixel disparity (the Varde seed's statistic, kept for fidelity;
   it picks whichever surface covers more of a mixed cell);
 - ``min``: the nearest pixel (largest disparity) — the least robust to a single outlier.
@@ -23,8 +27,26 @@ import numpy as np
 
 from sonify.errors import ParameterError
 
-STATISTICS = ("p90", "mode", "min")
+STATISTICS = ("nearest", "p90", "mode", "min")
 SUBPIX = 16
+NEAREST_STEP = 4           # the nearest-cluster search works on 1/4 px bins (4 sixteenths)
+
+
+@dataclass(frozen=True)
+class NearestSettings:
+    """How :func:`nearest_cluster` decides that a cluster of disparities is a real surface.
+
+    ``support``: the fraction of the cell's valid pixels the cluster must hold within
+    ±``window_px`` of a disparity, and at least ``min_pixels`` of them (so a few mismatched or
+    noisy-tail pixels never make a surface); ``centre_px``: half-width of the window whose mean
+    locates the cluster (a flat-kernel mean shift, ``iterations`` steps from the near edge).
+    Windows are in matching pixels: the matcher's noise (≈ 0.5 px) is in pixels at any depth."""
+
+    support: float = 0.05
+    min_pixels: int = 8
+    window_px: float = 0.5
+    centre_px: float = 0.75
+    iterations: int = 5
 
 
 @lru_cache(maxsize=16)
@@ -94,40 +116,101 @@ def _quantile_coarse_fine(counts: np.ndarray, quantile: float, coarse: np.ndarra
 
 
 def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
-           statistic: str = "p90") -> CellStats:
+           statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
     """Reduce bin indices ``q`` (H, W) of the ``obstacle`` pixels to one bin per cell.
 
     ``valid`` (H, W) counts towards confidence; ``obstacle`` must be a subset of ``valid``. The
     returned ``value`` is in bins (divide by 16 and add the quantisation origin to get pixels).
     """
-    if statistic not in STATISTICS:
-        raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
+    _check_statistic(statistic)
     h, w = q.shape
     sel = np.flatnonzero(obstacle)                  # only the obstacle pixels (typically a minority)
-    return _reduce_selected(q.ravel()[sel], sel, valid, h, w, rows, cols, nbins, statistic)
+    return _reduce_selected(q.ravel()[sel], sel, valid, h, w, rows, cols, nbins, statistic, nearest)
 
 
 def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
-                     statistic: str = "p90") -> CellStats:
+                     statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
     """:func:`reduce` of disparities ``d`` (px, >= 0) quantised to round(16·d) (clipped to the
     last bin) — quantised only at the obstacle pixels."""
-    if statistic not in STATISTICS:
-        raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
+    _check_statistic(statistic)
     h, w = d.shape
     sel = np.flatnonzero(obstacle)
     q = (d.ravel()[sel] * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
     np.minimum(q, nbins - 1, out=q)
-    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic)
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
+
+
+def _check_statistic(statistic: str) -> None:
+    if statistic not in STATISTICS:
+        raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")
+
+
+def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSettings, step: float = 1.0,
+                    origin: float = 0.0) -> np.ndarray:
+    """Per row of ``counts`` (ncell, nbins; bin b is the disparity origin + b·step px): the centre
+    of the nearest supported cluster of disparities, in px (NaN where the row is empty).
+
+    1. The window mass S[b] = pixels within ±``window_px`` of bin b (two gathers of a cumulative
+       sum). The threshold is max(``min_pixels``, ``support``·valid) — capped at the row's largest
+       window mass, so a cell whose obstacle pixels are all spread out still gets its densest part.
+    2. From the near end (largest disparity) the first bin whose window reaches the threshold: the
+       near edge of the nearest real surface (a handful of noisy-tail or mismatched pixels never
+       reach it).
+    3. A flat-kernel mean shift from there (``iterations`` steps of "the mean of the pixels within
+       ±``centre_px``"): it walks into the cluster and stops at its centre, which is unbiased where
+       the near edge (and any fixed quantile) is biased toward the camera by the noise.
+
+    All cells at once: cumulative sums and gathers, no per-cell loop.
+    """
+    ncell, nb = counts.shape
+    if nb == 0:
+        return np.full(ncell, np.nan)
+    rows = np.arange(ncell)[:, None]
+    cum = np.zeros((ncell, nb + 1), np.float64)
+    np.cumsum(counts, axis=1, out=cum[:, 1:])
+    mom = np.zeros((ncell, nb + 1), np.float64)
+    np.cumsum(counts * np.arange(nb, dtype=np.float64), axis=1, out=mom[:, 1:])
+    k = max(0, int(round(settings.window_px / step)))
+    b = np.arange(nb)
+    S = cum[:, np.minimum(b + k + 1, nb)] - cum[:, np.maximum(b - k, 0)]
+    need = np.maximum(float(settings.min_pixels), settings.support * np.asarray(valid, np.float64).ravel())
+    need = np.minimum(need, S.max(axis=1))
+    reach = S >= need[:, None]
+    start = (nb - 1 - np.argmax(reach[:, ::-1], axis=1)).astype(np.float64)
+    kc = max(1, int(round(settings.centre_px / step)))
+    c = start
+    r1 = rows[:, 0]
+    for _ in range(max(0, settings.iterations)):
+        ci = np.rint(c).astype(np.int64)
+        lo, hi = np.maximum(ci - kc, 0), np.minimum(ci + kc + 1, nb)
+        m = cum[r1, hi] - cum[r1, lo]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.where(m > 0, (mom[r1, hi] - mom[r1, lo]) / m, c)
+    out = origin + c * step
+    out[cum[:, -1] == 0] = np.nan
+    return out
 
 
 def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: int, w: int, rows: int, cols: int,
-                     nbins: int, statistic: str) -> CellStats:
+                     nbins: int, statistic: str, nearest: NearestSettings | None = None) -> CellStats:
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
     vcount = cell_any_fraction(valid, rows, cols).ravel()
     key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
+    if statistic == "nearest" and nbins % NEAREST_STEP == 0:
+        # 1/4 px bins: q in [4b, 4b + 3] sixteenths, i.e. the bin's centre is at 4b + 1.5
+        nq = nbins // NEAREST_STEP
+        counts = np.bincount(key >> 2, minlength=ncell * nq).reshape(ncell, nq)
+        ocount = counts.sum(axis=1)
+        value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=NEAREST_STEP / SUBPIX,
+                                origin=1.5 / SUBPIX) * SUBPIX
+        return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
+                         obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
-    if statistic in ("p90", "min") and nbins % SUBPIX == 0:
+    if statistic == "nearest":
+        ocount = counts.sum(axis=1)
+        value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=1.0 / SUBPIX) * SUBPIX
+    elif statistic in ("p90", "min") and nbins % SUBPIX == 0:
         coarse = np.bincount(key >> 4, minlength=ncell * nbins // SUBPIX).reshape(ncell, nbins // SUBPIX)
         ocount = coarse.sum(axis=1)
         value = _quantile_coarse_fine(counts, 0.9 if statistic == "p90" else 1.0, coarse)
@@ -157,6 +240,11 @@ def _scaled_index(height: int, width: int, rows: int, cols: int, nbins: int) -> 
     return out
 
 
+def cell_edges(height: int, width: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """(row edges (rows + 1,), column edges (cols + 1,)): each cell's first pixel and one past its last."""
+    return _edges(height, width, rows, cols)
+
+
 @lru_cache(maxsize=16)
 def _edges(height: int, width: int, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     """First pixel row/column of each cell and one past the last (the cells of :func:`cell_index`)."""
@@ -175,13 +263,14 @@ def cell_any_fraction(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 
 def disparity_grid(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int,
-                   statistic: str = "p90", d_max: float | None = None, d_min: float = 0.0) -> CellStats:
+                   statistic: str = "nearest", d_max: float | None = None, d_min: float = 0.0,
+                   nearest: NearestSettings | None = None) -> CellStats:
     """Like :func:`reduce` but on float disparities (px); ``value`` comes back in pixels."""
     if d_max is None:
         vals = d[obstacle]
         d_max = float(vals.max()) if vals.size else d_min + 1.0
     nbins = int(np.ceil((d_max - d_min) * SUBPIX)) + 2
     nbins = ((nbins + SUBPIX - 1) // SUBPIX) * SUBPIX
-    stats = reduce(quantise(d, d_min, nbins), obstacle, valid, rows, cols, nbins, statistic)
+    stats = reduce(quantise(d, d_min, nbins), obstacle, valid, rows, cols, nbins, statistic, nearest)
     return CellStats(value=stats.value / SUBPIX + d_min, valid=stats.valid, obstacle=stats.obstacle,
                      total=stats.total)

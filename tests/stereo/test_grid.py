@@ -9,6 +9,26 @@ from hypothesis import given, settings, strategies as st
 from sonify.stereo import grid as gridmod
 
 
+def nearest_reference(vals, n_valid, s=gridmod.NearestSettings()):
+    """The nearest-cluster statistic of one cell, written out plainly: 1/4 px bins of the 1/16 px
+    values, the first window (from the near end) holding the support, then a flat mean shift."""
+    q = np.floor(np.rint(vals * 16) / 4).astype(int)          # quarter bins, centre (4b + 1.5)/16
+    nb = q.max() + 1
+    counts = np.bincount(q, minlength=nb)
+    k = int(round(s.window_px / 0.25))
+    mass = [counts[max(b - k, 0): b + k + 1].sum() for b in range(nb)]
+    need = min(max(s.min_pixels, s.support * n_valid), max(mass))
+    b = max(i for i in range(nb) if mass[i] >= need)
+    c = float(b)
+    kc = max(1, int(round(s.centre_px / 0.25)))
+    for _ in range(s.iterations):
+        ci = int(np.rint(c))
+        sel = (q >= ci - kc) & (q <= ci + kc)
+        if sel.any():
+            c = q[sel].mean()
+    return 1.5 / 16 + c * 0.25
+
+
 def reference(d, ob, valid, rows, cols, statistic):
     h, w = d.shape
     out = np.full((rows, cols), np.nan)
@@ -21,7 +41,9 @@ def reference(d, ob, valid, rows, cols, statistic):
             conf[r, c] = valid[rs, cs].mean()
             if vals.size == 0:
                 continue
-            if statistic == "p90":
+            if statistic == "nearest":
+                out[r, c] = nearest_reference(vals, valid[rs, cs].sum())
+            elif statistic == "p90":
                 out[r, c] = vals[int(np.ceil(0.9 * vals.size)) - 1]
             elif statistic == "min":
                 out[r, c] = vals[-1]
