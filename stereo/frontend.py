@@ -29,12 +29,12 @@ import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.grid import DepthGrid
+from sonify.grid import DepthGrid, sky_mask
 from sonify.params import build, param
 from sonify.stereo import grid as gridmod
 from sonify.stereo.calibration import Calibration
 from sonify.stereo.geometry import MatchGeometry
-from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker
+from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker, ground_evidence
 from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, claimed_by_nearer, lr_consistent,
                              make_matcher, right_disparity, round_up16, texture_mask)
 from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
@@ -74,7 +74,17 @@ class FrontEndParams:
     equalize: bool = param(False, doc="histogram equalisation")
     bilateral: bool = param(False, doc="bilateral filter")
     canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
-    statistic: str = param("p90", choices=gridmod.STATISTICS, doc="per-cell statistic of disparity")
+    statistic: str = param("nearest", choices=gridmod.STATISTICS,
+                           doc="per-cell statistic of disparity: nearest = centre of the nearest supported cluster "
+                               "(unbiased); p90 = nearest 10 % (biased near by ~1 noise sigma); mode = the seed's; "
+                               "min = nearest pixel")
+    nearest_support: float = param(0.05, min=0.0, max=1.0,
+                                   doc="nearest: fraction of a cell's valid pixels a surface needs within "
+                                       "±nearest_window_px (a thin pole still wins its cell)")
+    nearest_min_pixels: int = param(8, min=1, max=100000, doc="nearest: and at least this many pixels")
+    nearest_window_px: float = param(0.5, min=0.0, max=8.0, doc="nearest: half-width of the support window (match px)")
+    nearest_centre_px: float = param(0.75, gt=0.0, max=8.0,
+                                     doc="nearest: half-width of the window whose mean locates the surface (match px)")
     confidence_floor: float = param(0.25, min=0.0, max=1.0, doc="cells with a smaller valid fraction are unknown")
     free_confidence: float = param(0.5, min=0.0, max=1.0,
                                    doc="valid fraction a cell needs to be reported free (an obstacle needs only "
@@ -219,6 +229,9 @@ class FrontEnd:
             adaptive_noise=params.ground_adaptive_noise, search_every=params.ground_search_every),
             camera_height_m, camera_pitch_deg)
         self.d_far = geo.effective_of_depth(params.max_range_m)
+        self.nearest = gridmod.NearestSettings(support=params.nearest_support, min_pixels=params.nearest_min_pixels,
+                                               window_px=params.nearest_window_px,
+                                               centre_px=params.nearest_centre_px)
         self.nbins = nd * gridmod.SUBPIX
         self.subpixel_iterations = (DEFAULT_SUBPIXEL[params.matcher] if params.subpixel_iterations < 0
                                     else params.subpixel_iterations)
@@ -292,6 +305,7 @@ class FrontEnd:
         near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
         obstacle = np.greater(near, g.ground.view(np.uint8))
         grid = self._reduce(dz, valid, obstacle, g.hole, frame.t)   # a hole pixel is never far (ground.classify)
+        grid = self._evidence(grid, g, valid, near.view(np.bool_), obstacle)
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -302,7 +316,8 @@ class FrontEnd:
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
         p = self.params
-        st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic)   # d >= 0
+        st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic,
+                                      self.nearest)   # d >= 0
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs
@@ -321,3 +336,24 @@ class FrontEnd:
         return DepthGrid(distance=dist, confidence=conf, hfov_deg=self.calibration.hfov_deg,
                          vfov_deg=self.calibration.vfov_deg, t=float(t), max_range_m=p.max_range_m,
                          masks={"hole": hole_cell})
+
+    def _evidence(self, grid: DepthGrid, g: GroundResult, valid: np.ndarray, near: np.ndarray,
+                  obstacle: np.ndarray) -> DepthGrid:
+        """The grid with the pose it was made with (the fitted ground plane, else the mounting
+        prior) and the ground evidence of :mod:`sonify.grid` (ground, blind, sky, ground_clear_m)."""
+        p = self.params
+        if g.plane is not None:
+            plane, pose = g.plane, (g.height_m, g.pitch_deg, g.roll_deg)
+        else:
+            plane, pose = (self.ground.prior if p.ground else None), (self.camera_height_m, self.camera_pitch_deg, 0.0)
+        observable = getattr(self, "observable_depth_m", None)
+        if observable is None:    # a matcher without full-width matching: column u sees d <= u + padding (none)
+            top = np.minimum(np.arange(self.match_size[0]), self.num_disparities - 1) + self.geometry.doffs
+            with np.errstate(divide="ignore"):
+                observable = np.where(top > 0, self.geometry.fb / top, np.inf)
+        masks, columns = ground_evidence(self.geometry, g, plane, valid, near, obstacle, self.rows, self.cols,
+                                         p.max_range_m, observable, p.min_range_m)
+        base = grid.replace(camera_height_m=pose[0], camera_pitch_deg=pose[1], camera_roll_deg=pose[2])
+        masks.update(base.masks)
+        masks["sky"] = sky_mask(base.distance, base.ground_depth_m(), columns["ground_clear_m"], p.max_range_m)
+        return base.replace(masks=masks, columns=columns)
