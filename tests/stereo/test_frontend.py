@@ -275,16 +275,114 @@ def test_bad_frames_raise_input_error(bad):
         fe.process(frame)
 
 
-@pytest.mark.parametrize("statistic", gridmod.STATISTICS)
-@pytest.mark.parametrize("flags", [{}, {"equalize": True}, {"bilateral": True}, {"canny": True}, {"lr_check": "full"},
-                                   {"max_misalignment_px": 1.0}, {"subpixel_iterations": 0}, {"ground_adaptive_noise": True},
-                                   {"texture_threshold": 0.0}, {"ground": False}])
-def test_every_switch_gives_a_valid_grid(statistic, flags):
-    fe, r = synth_frontend("mid", "sad", statistic=statistic, **flags)
-    g = fe.process(StereoFrame(r.left, r.right, 0.0, "mid"))
-    assert g.shape == (ROWS, COLS)
-    assert np.all(np.isnan(g.distance) | (g.distance > 0))
-    assert np.all(np.isnan(g.distance[:, 0]))              # blind strip
+# --- each switch's own effect, measured on the output (the "mid" scene, StereoBM) -------------
+
+def switched(left=None, right=None, **flags):
+    """The front end's result on the mid scene's pair (or a modified one) with ``flags`` set; the
+    result also carries the exact disparity at the matching size (``truth``)."""
+    fe, r = synth_frontend("mid", "sad", **flags)
+    res = fe.process_full(StereoFrame(r.left if left is None else left, r.right if right is None else right, 0.0, "mid"))
+    w, h = fe.match_size
+    res.truth = cv2.resize(r.disparity.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST) * (w / r.left.shape[1])
+    g = res.grid
+    assert g.shape == (ROWS, COLS) and np.all(np.isnan(g.distance) | (g.distance > 0))
+    res.r, res.fe = r, fe
+    return res
+
+
+def bad_fraction(res, mask=None) -> float:
+    """Fraction of valid pixels (within ``mask``) more than 1 px off the exact disparity."""
+    m = res.valid if mask is None else res.valid & mask
+    return float(np.mean(np.abs(res.disparity_or_zero[m] - res.truth[m]) > 1.0))
+
+
+@pytest.fixture(scope="module")
+def plain():
+    return switched()
+
+
+def test_statistics_order_each_cell_as_they_say():
+    """min = the nearest valid pixel, nearest/p90 = the nearest few per cent, mode = the majority
+    surface: per cell min <= nearest, min <= p90 <= mode (depths), and each differs somewhere."""
+    z = {st: switched(statistic=st).grid.distance for st in gridmod.STATISTICS}
+    known = np.all([np.isfinite(v) for v in z.values()], axis=0)
+    assert known.sum() >= 40
+    zk = {k: v[known] for k, v in z.items()}
+    assert np.all(zk["min"] <= zk["nearest"] + 1e-6) and np.all(zk["min"] <= zk["p90"] + 1e-6)
+    assert np.all(zk["p90"] <= zk["mode"] + 1e-6)
+    for a, b in [("min", "nearest"), ("min", "p90"), ("p90", "mode"), ("nearest", "mode")]:
+        assert np.any(np.abs(zk[a] - zk[b]) > 0.01 * zk[b]), f"{a} and {b} give the same grid"
+
+
+def test_subpixel_off_leaves_the_matchers_sixteenth_pixel_steps(plain):
+    off = switched(subpixel_iterations=0)
+    on16 = lambda res: float(np.mean(np.abs(res.disparity_or_zero[res.valid] * 16  # noqa: E731
+                                            - np.round(res.disparity_or_zero[res.valid] * 16)) < 1e-4))
+    assert on16(off) == 1.0                 # StereoBM's fixed point, untouched
+    assert on16(plain) < 0.1                # refined: off the 1/16 px grid
+
+
+@pytest.mark.parametrize("flags", [{"lr_check": "full"}, {"max_misalignment_px": 1.0}])
+def test_consistency_checks_remove_only_wrong_matches(plain, flags):
+    """The left-right check and the photometric misalignment check only ever invalidate pixels,
+    and the pixels they remove are mostly wrong (> 1 px off the exact disparity), unlike those kept."""
+    res = switched(**flags)
+    assert not np.any(res.valid & ~plain.valid)                 # a subset
+    removed = plain.valid & ~res.valid
+    assert removed.sum() >= 200
+    wrong_removed = float(np.mean(np.abs(plain.disparity_or_zero[removed] - res.truth[removed]) > 1.0))
+    assert wrong_removed >= 0.2 and wrong_removed >= 4 * bad_fraction(res)
+    assert bad_fraction(res) < bad_fraction(plain)
+
+
+def test_texture_threshold_only_ever_removes_low_texture_pixels(plain):
+    off, strict = switched(texture_threshold=0.0), switched(texture_threshold=30.0)
+    assert not np.any(plain.valid & ~off.valid) and off.valid.sum() > plain.valid.sum()        # 0 = mask off
+    assert not np.any(strict.valid & ~plain.valid) and strict.valid.sum() < 0.97 * plain.valid.sum()
+
+
+def test_ground_off_reports_the_ground_as_obstacles(plain):
+    off = switched(ground=False)
+    ground_cells = (label_fraction(plain.r.label, lambda lab: lab == LABEL_GROUND) >= 0.9)
+    ground_cells &= outside_blind_strip(plain.fe)
+    assert not off.ground.ground.any()
+    assert np.mean(np.isfinite(off.grid.distance[ground_cells])) >= 0.8      # the ground is "in the way"
+    assert ground_cells.sum() >= 30
+    assert np.mean(np.isposinf(plain.grid.distance[ground_cells])) >= 0.8    # removed as safe: free
+
+
+def test_adaptive_ground_noise_only_widens_the_ground(plain):
+    res = switched(ground_adaptive_noise=True)
+    assert not np.any(plain.ground.ground & ~res.ground.ground)     # every ground pixel stays ground
+    assert res.ground.ground.sum() > plain.ground.ground.sum()
+    assert res.obstacle.sum() < plain.obstacle.sum()
+
+
+def test_equalize_recovers_a_low_contrast_pair():
+    r = rendered("mid")
+    dim = lambda im: (im.astype(np.float32) / 10 + 100).astype(np.uint8)  # noqa: E731 - a tenth of the contrast
+    flat, eq = switched(dim(r.left), dim(r.right)), switched(dim(r.left), dim(r.right), equalize=True)
+    assert eq.valid.sum() >= 1.05 * flat.valid.sum()
+    assert bad_fraction(eq) <= bad_fraction(flat) + 0.01
+
+
+def test_bilateral_filter_recovers_a_noisy_pair():
+    r = rendered("mid")
+    rng = np.random.default_rng(0)
+    noisy = lambda im: np.clip(im + rng.normal(0, 12, im.shape), 0, 255).astype(np.uint8)  # noqa: E731
+    left, right = noisy(r.left.astype(np.float32)), noisy(r.right.astype(np.float32))
+    raw, smooth = switched(left, right), switched(left, right, bilateral=True)
+    assert smooth.valid.sum() >= 1.05 * raw.valid.sum()
+    assert bad_fraction(smooth) <= 0.1
+
+
+def test_canny_matches_edges_whatever_their_polarity():
+    """Edges are binary, so a right view with inverted brightness still matches on Canny edges,
+    while grey-level matching fails."""
+    r = rendered("mid")
+    grey, edges = switched(right=255 - r.right), switched(right=255 - r.right, canny=True)
+    assert edges.valid.sum() >= 5 * grey.valid.sum()
+    assert bad_fraction(edges) <= 0.1 and bad_fraction(grey) >= 0.5
 
 
 def test_match_size_independent_of_input():
