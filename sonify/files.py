@@ -1,5 +1,52 @@
-"""Safe file output: every file is written under a temporary name and renamed into place, so an
-error or an interruption never leaves a half-written output behind."""
+"""Every file sonify writes, and every regular file it reads, goes through this module.
+
+The promise (docs/reliability.md): a command declares *all* its outputs before doing any work;
+the set is checked against the inputs and against itself (paths resolved, symlinks followed, hard
+links compared by inode) so nothing the user gave as an input is ever replaced; each output is
+written under a unique temporary name in its own folder; at the end the whole set is renamed into
+place together (or, on any error or signal, nothing is, and the temporaries are removed).
+
+How a command (or a writer inside it, e.g. the streaming renderer) uses it::
+
+    outs = OutputSet()
+    outs.input(args.calib, "--calib")                  # every file or folder the command reads
+    wav = outs.output(args.out, "the output", suffix=".wav")
+    side = outs.output(sidecar_path(wav), "the sidecar of " + str(wav))
+    with outs:                                         # stale temporaries cleaned, temps created,
+        write_wav_to(outs.temp(wav), ...)              #   SIGTERM/SIGINT/SIGHUP -> Interrupted
+        outs.write_json(side, sidecar)                 # write into the temporaries, any way you like
+    # leaving the block normally publishes every declared output at once (outs.published lists
+    # them, for the "wrote ..." lines); an exception (or a signal) removes every temporary instead.
+
+Guarantees and their mechanisms:
+
+- **Clashes** (:meth:`OutputSet.output`, :meth:`OutputSet.input`): an output equal to an input or
+  to another output (``Path.resolve``, then ``os.path.samefile`` for hard links), an output that
+  is an existing folder, or an output whose folder is missing: one-line :class:`OutputError`
+  before any work. Declare inputs and outputs in any order; each new one is checked against all.
+- **Unique temporaries** (:meth:`OutputSet.temp`): ``tempfile.mkstemp`` in the destination
+  folder (same file system, so the final rename is atomic), named ``.NAME.~PID.XXXXXXXX.tmp``;
+  two processes writing the same ``-o`` never share a temporary.
+- **One set, published together** (:meth:`OutputSet.publish`): the destination folders are locked
+  (``flock`` on the folders themselves: no lock files left around) so two concurrent publishes of
+  the same outputs never interleave; signals are held off during the renames; if a rename fails
+  the outputs already renamed are rolled back to their previous contents (kept as hard links).
+- **Temporaries removed** on any exception, on SIGTERM/SIGINT/SIGHUP (turned into
+  :class:`Interrupted`, a ``KeyboardInterrupt``, so the stack unwinds through the ``with``; a
+  handler someone installed before, e.g. live's SIGTERM-as-Ctrl-C, is called instead), and, when a
+  process was killed outright (SIGKILL, power loss), on the next run: entering an OutputSet
+  removes ``.*.~PID.*.tmp`` files in its folders whose PID is no longer alive
+  (``os.kill(pid, 0)``), see :func:`clean_stale`.
+- **Errors while writing** (a full disk, a read-only folder, libsndfile's "System error.") come
+  out as one :class:`OutputError` line naming the final path, never the temporary.
+
+Reading: :func:`regular_file` refuses (one line) what is missing, a folder where a file is
+expected, or a FIFO/device (which would block ``open`` forever), using ``os.stat`` before any
+``open``. :func:`read_json` reads a JSON input with those checks and turns malformed, non-UTF-8
+or too-deeply-nested text into an :class:`sonify.errors.InputError`.
+
+A leaf: imports only :mod:`sonify.errors` and the standard library.
+"""
 
 from __future__ import annotations
 
@@ -7,36 +54,336 @@ import contextlib
 import hashlib
 import json
 import os
+import re
+import signal
+import stat
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any, Iterator
 
-from sonify.errors import InputError
+from sonify.errors import InputError, SonifyError
+
+
+class OutputError(SonifyError, OSError):
+    """An output cannot be made: it would replace an input or another output, its folder is
+    missing or unwritable, or writing it failed (disk full, read-only). One line, exit 2."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM/SIGINT/SIGHUP arrived while outputs were being written (``signum`` says which)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: Signals that remove the temporaries of an open OutputSet (then end the command).
+CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP") if hasattr(signal, n))
+
+_TEMP_RE = re.compile(r"^\..+\.~(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
+
+
+def _key(path: Path) -> Path:
+    """The path compared for clashes: absolute, symlinks followed (also for missing files)."""
+    return Path(os.path.abspath(path)).resolve()
+
+
+def _same(a: Path, b: Path) -> bool:
+    if _key(a) == _key(b):
+        return True
+    with contextlib.suppress(OSError):
+        return os.path.samefile(a, b)  # hard links, bind mounts
+    return False
+
+
+class OutputSet:
+    """The files one command writes, declared up front, published together (see the module text).
+
+    ``output()`` / ``input()`` declare and check; ``with outs:`` opens (cleans stale temporaries,
+    creates one temporary per output, turns the cleanup signals into :class:`Interrupted`);
+    ``temp(path)`` is where to write each output; a normal exit from the block publishes
+    (:meth:`publish` may also be called inside it, e.g. before printing); an exception removes
+    every temporary and is re-raised (an ``OSError``/libsndfile error as :class:`OutputError`).
+    """
+
+    def __init__(self) -> None:
+        self.outputs: dict[Path, str] = {}  # final path -> role ("the output", "--png", ...)
+        self.inputs: list[tuple[Path, str]] = []
+        self._temps: dict[Path, Path] = {}
+        self._dropped: set[Path] = set()
+        self._last: Path | None = None
+        self._open = False
+        self.published: list[Path] = []
+
+    # --- declaring ------------------------------------------------------------------------------
+    def input(self, path: str | os.PathLike | None, role: str) -> Path | None:
+        """Declare something the command reads (a file or a folder; None is skipped): no output
+        may be it (a folder input may still receive new files)."""
+        if path is None:
+            return None
+        p = Path(path)
+        for out, orole in self.outputs.items():
+            self._check_pair(out, orole, p, role)
+        self.inputs.append((p, role))
+        return p
+
+    def output(self, path: str | os.PathLike, role: str, *, suffix: str | None = None) -> Path:
+        """Declare an output; ``suffix`` (any case) is required when given. Raises OutputError at
+        once for a wrong suffix, a missing folder, an existing folder in its place, or a clash."""
+        if self._open:
+            raise RuntimeError("OutputSet.output() after the set was opened: declare every output up front")
+        p = Path(path)
+        if suffix is not None and p.suffix.lower() != suffix:
+            raise OutputError(f"{p}: {role} must end in {suffix}")
+        if not p.parent.is_dir():
+            raise OutputError(f"{p}: {role}: output folder {p.parent} does not exist")
+        if p.is_dir():
+            raise OutputError(f"{p}: {role} is a folder, not a file")
+        for other, orole in self.outputs.items():
+            if _same(p, other):
+                raise OutputError(f"{p}: {role} would be the same file as {orole} ({other})")
+        for inp, irole in self.inputs:
+            self._check_pair(p, role, inp, irole)
+        self.outputs[p] = role
+        return p
+
+    @staticmethod
+    def _check_pair(out: Path, orole: str, inp: Path, irole: str) -> None:
+        if _same(out, inp):
+            raise OutputError(f"{out}: {orole} would overwrite the input {irole} ({inp})")
+
+    def discard(self, path: str | os.PathLike) -> None:
+        """An output that turned out not to be needed (e.g. no picture for an empty render): it
+        is neither published nor left behind."""
+        p = Path(path)
+        if p not in self.outputs:
+            raise KeyError(f"{p} is not an output of this set")
+        self._dropped.add(p)
+        tmp = self._temps.pop(p, None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+    # --- writing --------------------------------------------------------------------------------
+    def __enter__(self) -> "OutputSet":
+        _push_signals()
+        self._open = True
+        try:
+            for folder in {p.parent for p in self.outputs}:
+                clean_stale(folder)
+            for p in self.outputs:
+                self.temp(p)
+        except BaseException as e:
+            self._remove_temps()
+            self._open = False
+            _pop_signals()
+            if _is_env_error(e) and not isinstance(e, SonifyError):
+                raise self._as_output_error(e) from None
+            raise
+        return self
+
+    def temp(self, path: str | os.PathLike) -> Path:
+        """The temporary to write output ``path`` into (made on first request; 0600 until published)."""
+        p = Path(path)
+        if p not in self.outputs or p in self._dropped:
+            raise KeyError(f"{p} is not an output of this set")
+        if p not in self._temps:
+            if not self._open:
+                raise RuntimeError("OutputSet.temp() outside `with outs:`")
+            try:
+                fd, name = tempfile.mkstemp(prefix=f".{p.name}.~{os.getpid()}.", suffix=".tmp", dir=p.parent)
+            except OSError as e:
+                raise OutputError(f"{p}: cannot write in {p.parent} ({e.strerror or e})") from None
+            os.close(fd)
+            self._temps[p] = Path(name)
+        self._last = p
+        return self._temps[p]
+
+    def write_bytes(self, path: str | os.PathLike, data: bytes) -> None:
+        self.temp(path).write_bytes(data)
+
+    def write_text(self, path: str | os.PathLike, text: str) -> None:
+        """UTF-8 text (lone surrogates from undecodable file names are escaped, not fatal)."""
+        self.temp(path).write_bytes(text.encode("utf-8", "backslashreplace"))
+
+    def write_json(self, path: str | os.PathLike, data: Any, *, indent: int = 2, default=None) -> None:
+        """Indented JSON, keys in insertion order, no NaN/Infinity (they are not JSON)."""
+        self.write_text(path, json.dumps(data, indent=indent, allow_nan=False, default=default) + "\n")
+
+    def publish(self) -> list[Path]:
+        """Rename every temporary into place, together (see the module text); returns the finals."""
+        if self.published:
+            return self.published
+        finals = [p for p in self.outputs if p not in self._dropped]
+        missing = [p for p in finals if p not in self._temps]
+        if missing:
+            raise RuntimeError(f"publish: {missing[0]} was never written")
+        mode = new_file_mode()
+        with _signals_held(), _locked({p.parent for p in finals}):
+            done: list[tuple[Path, Path | None]] = []
+            try:
+                for p in finals:
+                    tmp = self._temps[p]
+                    os.chmod(tmp, mode)  # mkstemp makes 0600 files; give them the usual permissions
+                    backup = _backup(p)
+                    try:
+                        os.replace(tmp, p)
+                    except BaseException:
+                        if backup is not None:
+                            backup.unlink(missing_ok=True)
+                        raise
+                    done.append((p, backup))
+            except OSError as e:
+                for p, backup in reversed(done):  # roll back: the set appears whole or not at all
+                    with contextlib.suppress(OSError):
+                        if backup is not None:
+                            os.replace(backup, p)
+                        else:
+                            p.unlink()
+                self._remove_temps()
+                raise OutputError(f"{p}: cannot publish ({e.strerror or e}); nothing was replaced") from None
+            finally:
+                for _, backup in done:
+                    if backup is not None:
+                        backup.unlink(missing_ok=True)
+        self._temps.clear()
+        self.published = finals
+        return finals
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc is None:
+                self.publish()
+                return
+            self._remove_temps()
+            if _is_env_error(exc) and not isinstance(exc, SonifyError):
+                raise self._as_output_error(exc) from None
+        except BaseException:
+            self._remove_temps()
+            raise
+        finally:
+            self._open = False
+            _pop_signals()
+
+    def _remove_temps(self) -> None:
+        with _signals_held():
+            for tmp in self._temps.values():
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
+            self._temps.clear()
+
+    def _as_output_error(self, e: BaseException) -> OutputError:
+        """An OSError/libsndfile error while writing, as one line naming the final output."""
+        final = self._last
+        name = getattr(e, "filename", None)
+        for p, tmp in list(self._temps.items()):
+            if name is not None and os.fspath(name) == str(tmp):
+                final = p
+        if final is None and self.outputs:
+            final = next(iter(self.outputs))
+        if isinstance(e, OSError):
+            reason = e.strerror or str(e)
+        elif isinstance(e, MemoryError):
+            reason = "out of memory"
+        else:  # libsndfile says "System error." for a full disk: find out
+            reason = str(e).strip() or type(e).__name__
+            with contextlib.suppress(OSError, TypeError):
+                if final is not None and _free_bytes(final.parent) < 65536:
+                    reason = "No space left on device"
+        return OutputError(f"{final}: cannot write ({reason}); nothing was written")
 
 
 @contextlib.contextmanager
 def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
-    """Yield temporary paths beside ``paths``; rename all of them into place only if the block
-    succeeds, delete them otherwise. Use it to publish a WAV and its sidecar together."""
-    finals = [Path(p) for p in paths]
-    for f in finals:
-        if not f.parent.is_dir():
-            raise InputError(f"{f}: output folder {f.parent} does not exist")
-    temps = []
+    """Temporaries for ``paths``, all renamed into place together if the block succeeds, removed
+    otherwise (a one-shot :class:`OutputSet` without inputs; prefer declaring an OutputSet)."""
+    outs = OutputSet()
+    finals = [outs.output(p, "the output") for p in paths]
+    with outs:
+        yield [outs.temp(p) for p in finals]
+
+
+def clean_stale(folder: str | os.PathLike) -> list[Path]:
+    """Remove this module's temporaries in ``folder`` whose process is gone (killed outright, so
+    no handler ran); returns what was removed. A live process's temporaries (it may be a parallel
+    job) are left alone, as is anything not named ``.NAME.~PID.XXXXXXXX.tmp``."""
+    removed = []
     try:
-        for f in finals:  # unique names: parallel jobs may write beside each other
-            fd, name = tempfile.mkstemp(prefix=f".{f.name}.", suffix=".tmp", dir=f.parent)
-            os.close(fd)
-            temps.append(Path(name))
-        yield temps
-        mode = new_file_mode()  # mkstemp makes 0600 files; give them the usual permissions
-        for tmp, final in zip(temps, finals):
-            os.chmod(tmp, mode)
-            os.replace(tmp, final)
-    finally:
-        for tmp in temps:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        m = _TEMP_RE.match(name)
+        if m and not pid_alive(int(m.group(1))):
+            p = Path(folder) / name
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(p)
+    return removed
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (``os.kill(pid, 0)``; another user's process counts)."""
+    if pid <= 0:
+        return False
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):
+        return False
+    except PermissionError:
+        return True  # exists, another user's
+    return True
+
+
+def regular_file(path: str | os.PathLike, what: str = "input") -> Path:
+    """``path`` if it is a regular file (symlinks followed), else one-line InputError: missing,
+    a folder, or a FIFO/device/socket (an ``open`` on those can block forever). Stat, no open."""
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such {what}") from None
+    except OSError as e:
+        raise InputError(f"{p}: cannot read {what} ({e.strerror or e})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{p}: {what} is a folder, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(f"{p}: {what} is not a regular file (a FIFO, device or socket); give a file")
+    return p
+
+
+def read_text(path: str | os.PathLike, what: str = "input", max_bytes: int = 64 << 20) -> str:
+    """UTF-8 text of a regular input file (:func:`regular_file`) of at most ``max_bytes``;
+    unreadable, too big or badly encoded is a one-line InputError."""
+    p = regular_file(path, what)
+    try:
+        size = os.stat(p).st_size
+        if size > max_bytes:
+            raise InputError(f"{p}: {what} is {size} bytes; at most {max_bytes} are read")
+        return p.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise InputError(f"{p}: cannot read {what} ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"{p}: {what} is not UTF-8 text (byte {e.start})") from None
+
+
+def read_json(path: str | os.PathLike, what: str = "JSON file", max_bytes: int = 64 << 20) -> Any:
+    """Parse a JSON input; malformed, non-UTF-8, NaN-free-violating or too deeply nested text
+    (Python's parser recurses: ~1000 levels) is a one-line InputError naming the file."""
+    p = Path(path)
+    text = read_text(p, what, max_bytes)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{p}: {what} is not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise InputError(f"{p}: {what} is nested too deeply") from None
+
+
+def _is_env_error(e: BaseException) -> bool:
+    return isinstance(e, (OSError, MemoryError)) or type(e).__name__ == "LibsndfileError"
 
 
 def new_file_mode() -> int:
@@ -54,7 +401,7 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
 
 def sha256_file(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with open(regular_file(path), "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
@@ -63,3 +410,89 @@ def sha256_file(path: str | os.PathLike) -> str:
 def sidecar_path(wav_path: str | os.PathLike) -> Path:
     """``OUT.wav`` -> ``OUT.json``."""
     return Path(wav_path).with_suffix(".json")
+
+
+# --- internals: signals, locks, backups --------------------------------------------------------
+_depth = 0
+_saved: dict[int, Any] = {}
+
+
+def _on_signal(signum, frame):
+    old = _saved.get(signum)
+    if callable(old) and old is not _on_signal:
+        return old(signum, frame)  # e.g. live's SIGTERM-as-Ctrl-C: it writes its files itself
+    if old == signal.SIG_IGN:
+        return None
+    raise Interrupted(signum)
+
+
+def _push_signals() -> None:
+    global _depth
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if _depth == 0:
+        for s in CLEANUP_SIGNALS:
+            _saved[s] = signal.signal(s, _on_signal)
+    _depth += 1
+
+
+def _pop_signals() -> None:
+    global _depth
+    if threading.current_thread() is not threading.main_thread() or _depth == 0:
+        return
+    _depth -= 1
+    if _depth == 0:
+        for s, old in _saved.items():
+            signal.signal(s, old if old is not None else signal.SIG_DFL)
+        _saved.clear()
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold the cleanup signals (delivered right after) so renames or removals are not cut short."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, CLEANUP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def _locked(folders: set[Path]) -> Iterator[None]:
+    """An exclusive flock on each folder (sorted, so two sets never deadlock)."""
+    import fcntl
+
+    fds = []
+    try:
+        for folder in sorted({_key(f) for f in folders}):
+            fd = os.open(folder, os.O_RDONLY)
+            fds.append(fd)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)  # closing releases the lock
+
+
+def _backup(final: Path) -> Path | None:
+    """A hard link to the current ``final`` (to roll back to), or None if there is none."""
+    if not os.path.lexists(final):
+        return None
+    for _ in range(100):
+        name = final.parent / f".{final.name}.~{os.getpid()}.{os.urandom(6).hex()[:8]}.tmp"
+        try:
+            os.link(final, name, follow_symlinks=False)
+            return name
+        except FileExistsError:
+            continue
+        except OSError:
+            return None  # no hard links here: publish without rollback for this one
+    return None
+
+
+def _free_bytes(folder: Path) -> int:
+    st = os.statvfs(folder)
+    return st.f_bavail * st.f_frsize
