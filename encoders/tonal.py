@@ -6,8 +6,20 @@ octaves 2..6, C2 = 65.4 Hz ... G6 = 1568 Hz, top row highest, A4 = 440 Hz equal 
 nearness -> loudness (louder = nearer).
 
 Level law (dB re the engine's reference level): ``level_near_db`` at ``min_distance_m`` (and
-nearer), falling linearly in dB to ``level_far_db`` at ``max_distance_m``; silent beyond. The
-amplitude is then weighted by the cell's confidence. Unknown cells are silent but counted: when
+nearer), falling linearly in dB to ``level_far_db`` at ``max_distance_m``; silent beyond.
+
+Loudness per object (``loudness = "object"``, the default): the law is the level of an *object*,
+not of a cell. The grid's cells are grouped into objects (:mod:`sonify.objects`: connected cells
+at similar distance, tolerances ``object_rel_tol`` and ``object_abs_tol_m``); within an object
+each cell keeps its own law level relative to the others (its near parts louder), and the object
+as a whole is scaled so that its summed power equals one voice at the law's level for the
+object's *nearest* distance. So a 40-cell wall and a one-cell pole at the same distance are
+equally loud, a person approaching rises by the law whatever the cells it covers, and a busy view
+adds up to a few voices' worth rather than hundreds (the limiter stays the exception). The power
+counts the cells that share a pitch (one row, or rows mapped to the same pitch) as adding in
+amplitude, since the engine sounds them as one oscillator, and the pitches as adding in power.
+``loudness = "cell"`` is the plain per-cell law (every cell at its own level: bigger = louder).
+The amplitude is then weighted by the cell's confidence. Unknown cells are silent but counted: when
 the unknown fraction reaches ``no_depth_fraction`` a ``no_depth`` event is raised (on entering
 that condition and every ``no_depth_repeat_s`` while it lasts), so an all-unknown view is never
 silence alone. Cells the front end flags as a hole (``masks["hole"]``: ground expected but far
@@ -26,6 +38,7 @@ from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
+from sonify.objects import ObjectParams, label_objects
 from sonify.params import param
 
 NAMED_SCALES = {
@@ -53,6 +66,10 @@ class TonalParams:
     level_near_db: float = param(0.0, min=-60, max=0, doc="level at min_distance_m, dB re reference")
     level_far_db: float = param(-30.0, min=-90, max=0, doc="level at max_distance_m, dB re reference")
     confidence_weight: bool = param(True, doc="scale each cell's amplitude by its confidence")
+    loudness: str = param("object", choices=("object", "cell"),
+                          doc="object = each object's summed power follows the law for its nearest distance; cell = per cell")
+    object_rel_tol: float = param(0.25, min=0, max=2, doc="neighbouring cells whose distances differ by at most this fraction (plus object_abs_tol_m) are one object")
+    object_abs_tol_m: float = param(0.15, min=0, max=5, doc="absolute part of that distance tolerance, m")
     max_voices: int = param(0, min=0, max=10000, doc="keep only the K loudest cells (0 = all)")
     timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"), doc="the voices' waveform")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction that raises a no_depth event")
@@ -120,6 +137,8 @@ class TonalEncoder(Encoder):
     def __init__(self, params: TonalParams | None = None) -> None:
         super().__init__(params)
         self._layout: tuple | None = None
+        p = self.params
+        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m)
 
     def _cells(self, grid: DepthGrid) -> VoiceLayout:
         """One possible voice per cell (frequency by row, direction by cell), cached per geometry."""
@@ -130,8 +149,26 @@ class TonalEncoder(Encoder):
                                  np.repeat(row_frequencies(self.params, rows), cols),
                                  np.tile(grid.azimuths_deg(), rows), np.repeat(grid.elevations_deg(), cols),
                                  self.params.timbre)
-            self._layout = (geometry, layout)
+            _, pitch = np.unique(np.repeat(row_frequencies(self.params, rows), cols), return_inverse=True)
+            self._layout = (geometry, layout, pitch.astype(np.int64), int(pitch.max()) + 1)
         return self._layout[1]
+
+    def _per_object(self, grid: DepthGrid, amp: np.ndarray, on: np.ndarray) -> np.ndarray:
+        """Gains of the sounding cells ``on`` (flat indices, law amplitudes ``amp[on]``) scaled so
+        that each object's summed power is one voice at the law's level for its nearest distance
+        (same-pitch cells add in amplitude, pitches in power)."""
+        labels, n = label_objects(grid, self._objects)
+        lab = labels.reshape(-1)[on]
+        a = amp[on]
+        pitch, npitch = self._layout[2][on], self._layout[3]
+        s = np.bincount(lab * npitch + pitch, weights=a, minlength=(n + 1) * npitch)
+        power = (s * s).reshape(n + 1, npitch).sum(axis=1)
+        nearest = np.full(n + 1, np.inf)
+        np.minimum.at(nearest, lab, grid.distance.reshape(-1)[on].astype(np.float64))
+        target = 10.0 ** (level_db(self.params, nearest) / 20.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.where(power > 0, target / np.sqrt(power), 0.0)
+        return a * k[lab]
 
     def row_frequencies_hz(self, rows: int) -> list[float]:
         return [float(f) for f in row_frequencies(self.params, rows)]
@@ -141,12 +178,18 @@ class TonalEncoder(Encoder):
         layout = self._cells(grid)
         d = grid.distance.reshape(-1)
         amp = 10.0 ** (level_db(p, d) / 20.0)
-        if p.confidence_weight:
-            amp = amp * grid.confidence.reshape(-1)
         on = np.flatnonzero(amp > 0)
+        gain = amp[on]
+        if p.loudness == "object" and on.size:
+            gain = self._per_object(grid, amp, on)
         if p.max_voices and on.size > p.max_voices:
-            on = on[np.argsort(-amp[on], kind="stable")[: p.max_voices]]
-            on.sort()
+            keep = np.sort(np.argsort(-gain, kind="stable")[: p.max_voices])
+            on = on[keep]
+            gain = self._per_object(grid, amp, on) if p.loudness == "object" else gain[keep]
+        if p.confidence_weight:
+            gain = gain * grid.confidence.reshape(-1)[on]
+        keep = gain > 0
+        on, gain = on[keep], gain[keep]
         events = []
         unknown = float(np.mean(grid.unknown))
         if unknown >= p.no_depth_fraction:
@@ -169,7 +212,7 @@ class TonalEncoder(Encoder):
                 state["hole_t"] = grid.t
         else:
             state.pop("hole_t", None)
-        return Cues(grid.t, VoiceArrays.from_layout(layout, on, amp[on]), None, events)
+        return Cues(grid.t, VoiceArrays.from_layout(layout, on, gain), None, events)
 
 
 def nearest_octave_name(freq_hz: float, a4_hz: float = 440.0) -> str:
