@@ -25,7 +25,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: folder -> the dotted package it installs as
 PACKAGES = {"sonify": "sonify", "stereo": "sonify.stereo", "encoders": "sonify.encoders", "presets": "sonify.presets"}
-LEAVES = {"sonify.grid", "sonify.cues", "sonify.scene", "sonify.params", "sonify.errors", "sonify.files"}
+LEAVES = {"sonify.grid", "sonify.cues", "sonify.scene", "sonify.params", "sonify.errors", "sonify.files",
+          "sonify.objects"}
 MAX_LINES = 500
 
 
