@@ -65,7 +65,7 @@ from typing import Any, Iterator
 from sonify.errors import InputError, SonifyError
 
 
-class OutputError(SonifyError, OSError):
+class OutputError(InputError, OSError):
     """An output cannot be made: it would replace an input or another output, its folder is
     missing or unwritable, or writing it failed (disk full, read-only). One line, exit 2."""
 
