@@ -1,5 +1,6 @@
-"""Helpers shared by the belt encoders (varde-belt, ring-belt, lechal): distance -> duty tables,
-intensity hysteresis, repeating alerts and grid regions given as fractions.
+"""Helpers shared by the belt encoders (varde-belt, ring-belt, lechal): what stands in the walker's
+path (:func:`judge_cells`), distance -> duty tables, intensity hysteresis, repeating alerts and grid
+regions given as fractions.
 
 Private to the encoders package; imports only the leaves.
 """
@@ -7,12 +8,14 @@ Private to the encoders package; imports only the leaves.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from sonify.cues import Event
 from sonify.errors import ParameterError
+from sonify.grid import DepthGrid
 
 
 def check_table(distances: Sequence[float], duties: Sequence[float], dname: str = "distances_m",
@@ -110,3 +113,85 @@ def region_slices(name: str, r: Sequence[float], shape: tuple[int, int]) -> tupl
         raise ParameterError(f"{name} = {list(r)} covers no cell of a {rows}x{cols} grid: use a finer grid "
                              "or a larger region")
     return slice(r0, r1), slice(c0, c1)
+
+
+@dataclass(frozen=True)
+class PathCells:
+    """What each grid cell means for the walker's path (see :func:`judge_cells`), all (rows, cols).
+
+    ``distance`` (m, float64): finite = something that may stand in the path at that depth (a
+    measured obstacle, a hole, or an unknown cell's lower bound from the ground seen clear in front
+    of it); +inf = nothing in the path; NaN = unknown without evidence (``unresolved``).
+    ``bounded``: unknown cells whose distance is that lower bound. ``blind``: cells whose column
+    cannot observe nearer than ``blind_near_m``. ``evidence``: the grid carried ground evidence.
+    """
+
+    distance: np.ndarray
+    unresolved: np.ndarray
+    bounded: np.ndarray
+    blind: np.ndarray
+    evidence: bool
+
+
+def has_evidence(grid: DepthGrid) -> bool:
+    """Whether ``grid`` carries the ground evidence and pose that resolve unknown cells."""
+    return ("ground_clear_m" in grid.columns and "ground" in grid.masks
+            and math.isfinite(grid.camera_height_m) and math.isfinite(grid.camera_pitch_deg))
+
+
+def judge_cells(grid: DepthGrid, min_height_m: float, head_height_m: float, blind_near_m: float) -> PathCells:
+    """Each cell judged by what could stand in the walker's path between ``min_height_m`` and
+    ``head_height_m`` above the ground (metres).
+
+    - A measured obstacle counts at its distance when its cell's height span there overlaps
+      [min_height_m, head_height_m] (a sign above the head or a patch lower than a kerb does not);
+      a hole always counts. Without a pose (NaN) every obstacle counts.
+    - A free cell (+inf) is free.
+    - An unknown cell is free only with evidence of "nothing there": ``masks["sky"]``, or ground
+      seen in its column at or below it (``masks["ground"]``) and clear out to
+      ``columns["ground_clear_m"]`` = G with its rays at depth G wholly below ``min_height_m`` or
+      above ``head_height_m`` (whatever stands at G or beyond in it is lower or higher still), or G
+      at the end of range. With ground seen clear to a nearer G otherwise, nothing standing on the
+      ground can be nearer than G: the cell counts at G (``bounded``; a texture-less wall at 1.5 m
+      counts at its base). Any other unknown cell is ``unresolved`` (NaN): it could be anything.
+      It cannot exclude an overhang nearer than G.
+    - Grids without evidence (no ``ground_clear_m``/``ground``, or no pose: old files, other
+      producers): every unknown cell is unresolved, as before.
+    - ``blind``: cells whose column cannot observe nearer than ``blind_near_m``
+      (``columns["observable_m"]``, else the whole column of ``masks["blind"]``); their
+      measurement stands for what lies beyond, and the caller decides how much of a region may be
+      blind (the edge of the stereo view is like the edge of the field of view).
+    """
+    d = grid.distance.astype(np.float64)
+    unknown = np.isnan(d)
+    posed = math.isfinite(grid.camera_height_m) and math.isfinite(grid.camera_pitch_deg)
+    if posed and not math.isfinite(grid.camera_roll_deg):
+        grid = grid.replace(camera_roll_deg=0.0)
+    out = d.copy()
+    hole = grid.mask("hole")
+    if posed:
+        lo, hi = grid.height_span_m()
+        with np.errstate(invalid="ignore"):
+            outside = (hi < min_height_m) | (lo > head_height_m)
+        out[np.isfinite(d) & outside & ~hole] = np.inf
+    bounded = np.zeros(d.shape, bool)
+    evidence = has_evidence(grid)
+    if evidence and unknown.any():
+        gc = grid.columns["ground_clear_m"].astype(np.float64)
+        seen = np.flip(np.logical_or.accumulate(np.flip(grid.mask("ground"), axis=0), axis=0), axis=0)
+        g = np.broadcast_to(gc[None, :], d.shape)
+        ok = unknown & seen & np.isfinite(g)
+        lo, hi = grid.height_span_m(np.where(ok, g, np.nan))
+        with np.errstate(invalid="ignore"):
+            clear = (hi < min_height_m) | (lo > head_height_m) | (g >= grid.max_range_m * 0.999)
+        out[unknown & grid.mask("sky")] = np.inf
+        out[ok & clear] = np.inf
+        bounded = ok & ~clear & ~grid.mask("sky")
+        out[bounded] = g[bounded]
+    obs = grid.columns.get("observable_m")
+    if obs is not None:
+        blind_cols = ~(np.asarray(obs, np.float64) <= blind_near_m)
+        blind = grid.mask("blind") & blind_cols[None, :]
+    else:
+        blind = grid.mask("blind")
+    return PathCells(distance=out, unresolved=np.isnan(out), bounded=bounded, blind=blind, evidence=evidence)

@@ -2,9 +2,12 @@
 
 After the LeChal shoe (docs/architecture.md, Reference behaviours): the camera sits on the shoe (~0.1 m up), looks
 3-5 m ahead, and only obstacles taller than a threshold (15 cm) count. The height threshold is
-applied *before* the encoder, where the ground is known: the preset's ``[grid] min_height_m = 0.15``
-(the scene's ground for scene input, the front end's ground plane for stereo), so the grid this
-encoder sees already treats anything lower as ground (free).
+applied twice. Per pixel, before the encoder, where the ground is known: the preset's
+``[grid] min_height_m = 0.15`` (the scene's ground for scene input, the front end's ground plane
+for stereo), so the grid already treats anything lower as ground. Per cell, here
+(:func:`sonify.encoders._haptic.judge_cells`): a cell counts only when its height span above the
+ground at its distance overlaps [``min_height_m``, ``head_height_m``], so a grid from another
+producer that kept a 10 cm kerb still does not buzz for it (the grid's pose gives the heights).
 
 The encoder looks at the walking corridor: cells whose lateral offset (depth × tan azimuth, at the
 cell's edge nearest the axis) lies within ``corridor_half_width_m`` and nearer than
@@ -14,7 +17,10 @@ an obstacle does not become safe by being close; set ``min_distance_m = 3`` to r
 ``motors = 2`` (a left/right pair, linear layout 0 = left) each motor takes its half of the corridor;
 cells straddling the axis drive both.
 
-Unknown is never free: when the corridor's unknown fraction reaches ``unknown_fraction`` the motor(s)
+Unknown is never free, but the grid's ground evidence clears what is seen to be nothing (sky,
+ground seen clear beyond it): an unknown cell in front of which the ground is seen clear only to G
+counts as an obstacle at G. When the corridor holds an unknown cell without evidence (on grids
+without ground evidence: when its unknown fraction reaches ``unknown_fraction``) the motor(s)
 pulse at ``unknown_pulse_hz`` with ``unknown_duty`` (unless a measured obstacle is nearer than
 ``unknown_distance_m``), and ``no_depth`` is raised when the whole grid is that unknown.
 """
@@ -25,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import Alert, check_table, relax, table_duty
+from sonify.encoders._haptic import Alert, check_table, judge_cells, relax, table_duty
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -48,11 +54,19 @@ class LeChalParams:
     unknown_duty: float = param(0.6, gt=0, max=1, doc="duty of the unknown cue")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="pulse rate of the unknown cue (0 = steady)")
     hysteresis_m: float = param(0.1, min=0, max=5, doc="intensity relaxes only this far past a table step")
+    min_height_m: float = param(0.15, min=0, max=3,
+                                doc="only obstacles reaching this height above the ground count, m (seed: 15 cm)")
+    head_height_m: float = param(2.0, gt=0, max=5, doc="obstacles wholly higher than this (m) pass overhead")
+    blind_near_m: float = param(1.0, gt=0, max=100,
+                                doc="a cell whose column cannot observe this near (m) counts as blind")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the whole grid that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
 
     def validate(self) -> None:
         check_table(self.distances_m, self.duties)
+        if self.head_height_m <= self.min_height_m:
+            raise ParameterError(f"head_height_m = {self.head_height_m} is not allowed: must be > min_height_m = "
+                                 f"{self.min_height_m}")
         if self.min_distance_m >= self.max_distance_m:
             raise ParameterError(f"min_distance_m = {self.min_distance_m} is not allowed: must be < max_distance_m = {self.max_distance_m}")
         if self.distances_m[-1] > self.max_distance_m:
@@ -74,8 +88,9 @@ class LeChalEncoder(Encoder):
         edges = (np.arange(cols + 1) / cols * 2.0 - 1.0) * np.tan(np.radians(grid.hfov_deg) / 2)
         lo, hi = edges[:-1], edges[1:]
         inner = np.where((lo < 0) & (hi > 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))  # |tan az| nearest the axis
-        d = grid.distance.astype(np.float64)
-        unknown = np.isnan(d)
+        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
+        d = cells.distance
+        unknown, blind = cells.unresolved, cells.blind
         with np.errstate(invalid="ignore"):
             in_corr = (d * inner[None, :] <= p.corridor_half_width_m) & (d < p.max_distance_m) & (d >= p.min_distance_m)
         sides = [np.ones(cols, bool)] if p.motors == 1 else [lo < 0, hi > 0]
@@ -88,8 +103,10 @@ class LeChalEncoder(Encoder):
             # unknown cells that could hide a corridor obstacle: those whose corridor reach is open
             reach = side & (inner * p.unknown_distance_m <= p.corridor_half_width_m)
             frac = float(unknown[:, reach].mean()) if np.any(reach) else 0.0
+            blind_frac = float(blind[:, reach].mean()) if np.any(reach) else 0.0
+            unseen = (frac > 0 if cells.evidence else frac >= p.unknown_fraction) or blind_frac >= p.unknown_fraction
             level = relax(prev[k], near, p.hysteresis_m, duty_of)
-            if frac >= p.unknown_fraction and not near < p.unknown_distance_m:
+            if unseen and not near < p.unknown_distance_m:
                 duty.append(max(p.unknown_duty, level))
                 pulse.append(p.unknown_pulse_hz)
             else:
@@ -97,7 +114,7 @@ class LeChalEncoder(Encoder):
                 pulse.append(0.0)
         state["duty"] = list(duty)
         events: list = []
-        frac = float(np.mean(unknown))
+        frac = float(np.mean(cells.unresolved))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)
         haptic = HapticFrame(tuple(duty), tuple(pulse) if any(pulse) else None, "linear")
         return Cues(grid.t, (), haptic, events)

@@ -14,11 +14,19 @@ duty at ``pulse_duty`` and encodes distance as pulse rate instead (the curve's v
 Distance is ``range`` (along the cell's centre ray: what "how far in that direction" means on a belt)
 or ``depth`` (the grid's value, along the optical axis; never larger than the range).
 
-Unknown is never free: a sector whose unknown fraction reaches ``unknown_fraction`` is treated as an
-obstacle at ``unknown_distance_m`` (unless a nearer one is measured there) and pulses at
-``unknown_pulse_hz`` (0 = steady) so it feels different from a measured obstacle. When the unknown
-fraction of the whole grid reaches ``no_depth_fraction`` the Event ``no_depth`` is raised (on
-entering and every ``no_depth_repeat_s``), as the tonal encoder does.
+Only what stands in the walker's path counts (:func:`sonify.encoders._haptic.judge_cells`): an
+obstacle whose cell's height span above the ground overlaps [``min_height_m``, ``head_height_m``]
+(a sign overhead or a patch lower than a kerb does not), at its distance.
+
+Unknown is never free, but the grid's ground evidence clears what is seen to be nothing (sky,
+ground seen clear beyond it), so an open street is silent. An unknown cell in front of which the
+ground is seen clear only to G counts as an obstacle at G and pulses at ``unknown_pulse_hz``
+(0 = steady) so it feels different from a measured one. A sector holding an unknown cell without
+evidence (or, on grids without ground evidence, whose unknown fraction reaches
+``unknown_fraction``; or blind columns, :func:`judge_cells`, reaching it) is treated as an obstacle
+at ``unknown_distance_m`` (unless a nearer one is measured there) and pulses too. When the fraction
+of the whole grid that is unknown without evidence reaches ``no_depth_fraction`` the Event
+``no_depth`` is raised (on entering and every ``no_depth_repeat_s``), as the tonal encoder does.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import Alert, check_table, relax_array, table_duty
+from sonify.encoders._haptic import Alert, check_table, judge_cells, relax_array, table_duty
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -48,6 +56,12 @@ class RingBeltParams:
     pulse_min_hz: float = param(1.0, gt=0, max=16, doc="pulse mode: rate as the curve value tends to 0")
     distance: str = param("range", choices=("range", "depth"), doc="range along the ray, or depth along the axis")
     rows: tuple[float, ...] = param((0.0, 1.0), min=0, max=1, length=2, doc="row band [top, bottom] as grid fractions")
+    min_height_m: float = param(0.15, min=0, max=3,
+                                doc="lowest height above the ground that stands in the path, m (cells wholly lower are ground)")
+    head_height_m: float = param(2.0, gt=0, max=5,
+                                 doc="highest height above the ground that stands in the path, m (the head plus a margin)")
+    blind_near_m: float = param(1.5, gt=0, max=100,
+                                doc="a cell whose column cannot observe this near (m) counts as blind")
     unknown_fraction: float = param(0.5, gt=0, max=1, doc="a sector this unknown counts as an obstacle")
     unknown_distance_m: float = param(1.5, gt=0, max=100, doc="where an unknown sector's obstacle is assumed")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="unknown sectors pulse at this rate (0 = steady)")
@@ -61,6 +75,9 @@ class RingBeltParams:
         check_table(self.distances_m, self.duties)
         if self.rows[1] <= self.rows[0]:
             raise ParameterError(f"rows = {list(self.rows)} is not allowed: needs top < bottom")
+        if self.head_height_m <= self.min_height_m:
+            raise ParameterError(f"head_height_m = {self.head_height_m} is not allowed: must be > min_height_m = "
+                                 f"{self.min_height_m}")
         if self.pulse_min_hz > self.pulse_max_hz:
             raise ParameterError(f"pulse_min_hz = {self.pulse_min_hz} is not allowed: must be <= pulse_max_hz = {self.pulse_max_hz}")
 
@@ -100,19 +117,31 @@ class RingBeltEncoder(Encoder):
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         rsl, scale, onehot = self._layout(grid)
-        d = grid.distance[rsl].astype(np.float64)
+        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
+        d = cells.distance[rsl]
         if p.distance == "range":
             d = d * scale
         unknown = np.isnan(d)
-        col_near = np.where(unknown, np.inf, d).min(axis=0)          # per column
-        col_unknown = unknown.sum(axis=0)                              # per column
+        bounded = cells.bounded[rsl]
         nrows = d.shape[0]
-        near = np.where(onehot, col_near[:, None], np.inf).min(axis=0)  # per motor
-        cells = onehot.sum(axis=0) * nrows
-        with np.errstate(invalid="ignore", divide="ignore"):
-            unk_frac = np.where(cells > 0, (onehot * col_unknown[:, None]).sum(axis=0) / np.maximum(cells, 1), 0.0)
-        is_unknown = (cells > 0) & (unk_frac >= p.unknown_fraction) & ~(near < p.unknown_distance_m)
+
+        def per_motor_min(x):       # nearest per column, then per motor
+            return np.where(onehot, x.min(axis=0)[:, None], np.inf).min(axis=0)
+
+        def per_motor_frac(m):
+            cnt = onehot.sum(axis=0) * nrows
+            return np.where(cnt > 0, (onehot * m.sum(axis=0)[:, None]).sum(axis=0) / np.maximum(cnt, 1), 0.0)
+
+        measured = per_motor_min(np.where(unknown | bounded, np.inf, d))
+        bound = per_motor_min(np.where(bounded, d, np.inf))
+        near = np.minimum(measured, bound)
+        cells_per = onehot.sum(axis=0) * nrows
+        unk_frac = per_motor_frac(unknown)
+        blind_frac = per_motor_frac(cells.blind[rsl])
+        unseen = (unk_frac > 0) if cells.evidence else (unk_frac >= p.unknown_fraction)
+        is_unknown = (cells_per > 0) & (unseen | (blind_frac >= p.unknown_fraction)) & ~(near < p.unknown_distance_m)
         near = np.where(is_unknown, p.unknown_distance_m, near)
+        is_unknown |= (bound < measured) & np.isfinite(bound)
 
         prev = state.get("value")
         duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
@@ -136,7 +165,7 @@ class RingBeltEncoder(Encoder):
         state["nearest_m"] = near
 
         events: list = []
-        frac = float(np.mean(grid.unknown))
+        frac = float(np.mean(cells.unresolved))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)
         haptic = HapticFrame(tuple(duty), tuple(pulse) if np.any(pulse > 0) else None, "ring")
         return Cues(grid.t, (), haptic, events)

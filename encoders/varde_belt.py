@@ -1,20 +1,32 @@
 """The Varde obstacle-avoidance belt: left / centre / right path regions and a head-height band.
 
 After the Varde belt (docs/architecture.md, Reference behaviours), with the seed's grey-level thresholds stated
-in metres: every frame, each region gets one distance (a statistic over its cells:
-``mode`` as in the seed, or ``p90`` = the nearest 10 %, which a narrow pole cannot hide from); the
-freest region (the farthest distance) decides where to go:
+in metres: every frame, each region gets one distance, a statistic over what stands in the walker's
+path there (:func:`sonify.encoders._haptic.judge_cells`: obstacles whose height span above the
+ground overlaps [``min_height_m``, ``head_height_m``], at their distance). ``nearest`` (the
+default) is the nearest such cell, so a pole or a narrow obstacle in a region is never outvoted;
+``mode`` is the seed's statistic (the most common of its grey levels), which a narrow obstacle
+loses to the ground around it; ``p90`` is the nearest 10 %. The freest region (the farthest
+distance) decides where to go:
 
 - left -> the left half of the motors, centre -> no vibration, right -> the right half;
 - the intensity follows the distance of the obstacle in the current (centre) path, from the
   preset's table (seed: <= 1.7 m 100 %, 1.7-3.7 m 75 %, 3.7-5.7 m 25 %, beyond 0 %);
 - every region nearer than ``no_free_path_m`` (2.6 m) -> every motor at ``no_free_path_duty`` and
   the Event ``no_free_path`` (an audio alert);
-- the head band nearer than ``head_alert_m`` (3.0 m) -> the Event ``head_height``.
+- a measured obstacle in the head band nearer than ``head_alert_m`` (3.0 m) -> ``head_height``.
 
-Unknown is never free: a region whose unknown (NaN) cells exceed ``unknown_block_fraction`` counts
-as blocked at 0 m (it can never be chosen as the free path); an unknown head band raises
-``head_unknown`` (a distinct, softer alert) unless ``head_unknown_alerts`` is false.
+Unknown is never free. A region is free where the ground is seen clear through it: an unknown cell
+is cleared only by the grid's ground evidence (sky, or ground seen clear beyond it); with ground seen
+clear only to G in front of it, it counts as an obstacle at G (a texture-less wall at 1.5 m blocks
+at 1.5 m, so the belt steers round it); an unknown cell without evidence blocks its region (0 m).
+Cells whose column cannot observe nearer than ``blind_near_m`` (the stereo view's left edge) are
+like the edge of the field of view: a region more than ``unknown_block_fraction`` blind is blocked.
+Grids without ground evidence (older files, other producers) keep the earlier rule: a region more
+than ``unknown_block_fraction`` unknown is blocked. ``head_unknown`` (a distinct, softer alert,
+off with ``head_unknown_alerts = false``) is raised only when something unknown could be at head
+height within ``head_alert_m``: an unresolved cell in the head band, or one whose ground is seen
+clear only to less than ``head_alert_m`` -- never for sky.
 
 Hysteresis: the side changes only when another region is freer by ``switch_margin_m`` (or at once,
 to any freer region, when the current one is nearer than ``no_free_path_m``); intensity
@@ -34,8 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import (Alert, check_region, check_table, region_slices, regions_overlap, relax,
-                              table_duty)
+from sonify.encoders._haptic import (Alert, PathCells, check_region, check_table, judge_cells, region_slices,
+                                     regions_overlap, relax, table_duty)
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
@@ -55,8 +67,15 @@ class VardeBeltParams:
     centre_region: tuple[float, ...] = param((0.25, 1.0, _T, 2 * _T), min=0, max=1, length=4,
                                              doc="centre (current) path region")
     right_region: tuple[float, ...] = param((0.25, 1.0, 2 * _T, 1.0), min=0, max=1, length=4, doc="right path region")
-    statistic: str = param("mode", choices=("mode", "p90"),
-                           doc="per-region distance: mode of the seed's grey levels, or p90 = nearest 10 %")
+    statistic: str = param("nearest", choices=("nearest", "mode", "p90"),
+                           doc="per-region distance: nearest path obstacle, mode of the seed's grey levels "
+                               "(the seed's), or p90 = nearest 10 %")
+    min_height_m: float = param(0.15, min=0, max=3,
+                                doc="lowest height above the ground that stands in the path, m (cells wholly lower are ground)")
+    head_height_m: float = param(2.0, gt=0, max=5,
+                                 doc="highest height above the ground that stands in the path, m (the head plus a margin)")
+    blind_near_m: float = param(1.5, gt=0, max=100,
+                                doc="a cell whose column cannot observe this near (m) counts as blind")
     mode_near_m: float = param(1.7, gt=0, max=100, doc="mode: grey 255 at and nearer than this (seed 1.7 m)")
     mode_far_m: float = param(7.0, gt=0, max=1000, doc="mode: grey 0 at and beyond this, and free (seed 7 m)")
     mode_levels: int = param(256, min=2, max=4096, doc="mode: grey levels between far and near (seed 256)")
@@ -67,7 +86,8 @@ class VardeBeltParams:
     no_free_path_duty: float = param(1.0, min=0, max=1, doc="duty of every motor when there is no free path")
     head_alert_m: float = param(3.0, gt=0, max=100, doc="head band nearer than this: head_height alert")
     unknown_block_fraction: float = param(0.3, min=0, lt=1,
-                                          doc="a region with more unknown cells than this counts as blocked")
+                                          doc="a region more blind than this (or, on grids without ground evidence, "
+                                              "more unknown) counts as blocked")
     head_unknown_alerts: bool = param(True, doc="an unknown head band raises head_unknown")
     switch_margin_m: float = param(0.3, min=0, max=10, doc="another region must be this much freer to switch")
     distance_hysteresis_m: float = param(0.15, min=0, max=5, doc="relax intensity/alerts only this far past a threshold")
@@ -86,18 +106,27 @@ class VardeBeltParams:
                     raise ParameterError(f"{a} = {_r(regions[a])} overlaps {b} = {_r(regions[b])}: "
                                          "regions must not overlap")
         check_table(self.distances_m, self.duties)
+        if self.head_height_m <= self.min_height_m:
+            raise ParameterError(f"head_height_m = {self.head_height_m} is not allowed: must be > min_height_m = "
+                                 f"{self.min_height_m}")
         if self.mode_far_m <= self.mode_near_m:
             raise ParameterError(f"mode_far_m = {self.mode_far_m} is not allowed: must be > mode_near_m = {self.mode_near_m}")
 
 
-def region_distance(cells: np.ndarray, p: VardeBeltParams) -> tuple[float, float]:
-    """(distance in m, unknown fraction) of one region; +inf = free, 0 = blocked by unknown."""
+def region_distance(cells: np.ndarray, p: VardeBeltParams, *, evidence: bool = False,
+                    blind: np.ndarray | None = None) -> tuple[float, float]:
+    """(distance in m, unknown fraction) of one region's judged cells (:class:`PathCells`
+    ``distance``: NaN = unresolved unknown); +inf = free, 0 = blocked by what cannot be seen."""
     d = cells.reshape(-1)
     unknown = np.isnan(d)
     frac = float(unknown.mean())
-    if frac > p.unknown_block_fraction or frac == 1.0:
+    if (evidence and frac > 0) or frac > p.unknown_block_fraction or frac == 1.0:
         return 0.0, frac
+    if blind is not None and float(blind.mean()) > p.unknown_block_fraction:
+        return 0.0, max(frac, float(blind.mean()))
     d = d[~unknown]
+    if p.statistic == "nearest":
+        return float(d.min()), frac
     if p.statistic == "p90":
         # the nearest 10 % of the known cells (the 90th-percentile disparity, docs/architecture.md): a sort, no nanpercentile
         k = int(math.ceil(0.1 * d.size)) - 1
@@ -114,12 +143,27 @@ def region_distance(cells: np.ndarray, p: VardeBeltParams) -> tuple[float, float
     return 1.0 / (inv_far + g / top * (inv_near - inv_far)), frac
 
 
+def head_band(cells: PathCells, sl, p: VardeBeltParams) -> tuple[float, bool, float]:
+    """(measured obstacle distance m, whether something unknown could be at head height within
+    ``head_alert_m``, unknown fraction) of the head band. Without ground evidence: the earlier rule
+    (more than ``unknown_block_fraction`` unknown -> unknown, distance 0)."""
+    d, bounded = cells.distance[sl], cells.bounded[sl]
+    if not cells.evidence:
+        dist, frac = region_distance(d, p)
+        return dist, dist == 0.0 and frac > 0, frac
+    unresolved = np.isnan(d)
+    dist, _ = region_distance(np.where(bounded | unresolved, np.inf, d), p)
+    could = bool(unresolved.any() or np.any(bounded & (d < p.head_alert_m)))
+    return dist, could, float((unresolved | bounded).mean())
+
+
 class VardeBeltEncoder(Encoder):
     name = "varde-belt"
     description = ("Varde belt: the freest of left/centre/right paths -> left or right motors, intensity by the "
                    "path obstacle's distance; no-free-path and head-height alerts")
     Params = VardeBeltParams
-    event_names = {"head_unknown": "the head-height band has no depth: it may hide an obstacle at head height"}
+    event_names = {"head_unknown": "the head-height band has no depth where something could stand within the "
+                                   "alert distance: it may hide an obstacle at head height"}
 
     def new_state(self) -> dict:
         return {"choice": "centre", "duty": None, "nfp": Alert("no_free_path", self.params.alert_repeat_s),
@@ -138,9 +182,12 @@ class VardeBeltEncoder(Encoder):
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         sl = self._slices(grid.shape)
+        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
         dist, unk = {}, {}
-        for n in PATHS + ("head",):
-            dist[n], unk[n] = region_distance(grid.distance[sl[n]], p)
+        for n in PATHS:
+            dist[n], unk[n] = region_distance(cells.distance[sl[n]], p, evidence=cells.evidence,
+                                              blind=cells.blind[sl[n]])
+        dist["head"], head_unknown, unk["head"] = head_band(cells, sl["head"], p)
         h = p.distance_hysteresis_m
         events: list = []
 
@@ -161,10 +208,9 @@ class VardeBeltEncoder(Encoder):
         state["nfp"].update(nfp, grid.t, {n + "_m": _json_m(dist[n]) for n in PATHS}
                             | {"unknown": [n for n in PATHS if dist[n] == 0.0 and unk[n] > 0]}, events)
 
-        # head height: a measured obstacle, or (distinct alert) an unknown band
-        head_unknown = dist["head"] == 0.0 and unk["head"] > 0
+        # head height: a measured obstacle, or (distinct alert) something unknown that could be there
         limit = p.head_alert_m + (h if state["head"].active else 0.0)
-        state["head"].update(dist["head"] < limit and not head_unknown, grid.t,
+        state["head"].update(0.0 < dist["head"] < limit, grid.t,
                              {"distance_m": _json_m(dist["head"])}, events)
         state["head_unknown"].update(head_unknown and p.head_unknown_alerts, grid.t,
                                      {"unknown_fraction": round(unk["head"], 3)}, events)

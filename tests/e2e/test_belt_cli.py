@@ -47,9 +47,9 @@ def test_a_freest_centre_that_is_not_free_still_drives_no_motor(tmp_path, run_cl
                 'thickness_m = 0.02\nheight_m = 3.0\n')
 
     both = tmp_path / "sides-2m-centre-5m.toml"
-    both.write_text(camera + wall("left", -2.0, -0.41, 2.0) + wall("right", 0.41, 2.0, 2.0) + wall("far", -1.0, 1.0, 5.0))
+    both.write_text(camera + wall("left", -2.0, -0.41, 2.0) + wall("right", 0.41, 2.0, 2.0) + wall("far", -0.9, 0.9, 5.0))
     only_right = tmp_path / "right-2m-centre-5m.toml"
-    only_right.write_text(camera + wall("right", 0.41, 2.0, 2.0) + wall("far", -1.0, 1.0, 5.0))
+    only_right.write_text(camera + wall("right", 0.41, 2.0, 2.0) + wall("far", -0.9, 0.9, 5.0))
     sched, (wav, sr) = render_belt(run_cli, tmp_path, both)
     assert sched.motors == 4
     assert np.allclose(sched.duty_at(0.5), [0, 0, 0, 0]), sched.duty_at(0.5)

@@ -51,7 +51,20 @@ def test_only_tall_obstacles_in_range_count(names, duty):
 
 
 def test_the_kerb_counts_without_the_height_threshold():
-    assert encode(only("kerb-stone"), min_height_m=0.0).haptic.duty == (0.6,)
+    params = dataclasses.replace(build(LeChalParams, PRESET["encoder"], "lechal.toml"), min_height_m=0.0)
+    assert encode(only("kerb-stone"), params, min_height_m=0.0).haptic.duty == (0.6,)
+
+
+@pytest.mark.parametrize("height,y,duty", [(0.10, 2.0, 0.0), (0.20, 2.0, 0.6), (0.10, 4.0, 0.0), (0.20, 4.0, 0.3),
+                                           (0.10, 0.8, 0.0), (0.20, 0.8, 1.0)])
+def test_the_15cm_rule_holds_per_cell_on_a_grid_that_kept_the_low_points(height, y, duty):
+    """A producer that did not remove low points (the grid's min height 0): the encoder's own
+    15 cm rule, from the cells' height spans, still ignores a 10 cm kerb but not a 20 cm box."""
+    kerb = dataclasses.replace(next(o for o in SCENE.objects if o.name == "kerb-stone"), height_m=height, y_m=y)
+    grid = dataclasses.replace(SCENE, objects=(kerb,)).grid(ROWS, COLS, min_height_m=0.0)
+    assert np.isfinite(grid.distance).any()          # the grid itself reports the kerb
+    enc = LeChalEncoder(build(LeChalParams, PRESET["encoder"], "lechal.toml [encoder]"))
+    assert enc.encode(grid, enc.new_state()).haptic.duty == (duty,)
 
 
 @pytest.mark.parametrize("y,duty", [(0.8, 1.0), (2.0, 0.6), (3.5, 0.3), (4.8, 0.3), (6.0, 0.0)])

@@ -197,7 +197,7 @@ def test_hysteresis_keeps_side_and_intensity_steady():
     ({"head_region": [-0.1, 0.2, 0.3, 0.7]}, "head_region = [-0.1, 0.2, 0.3, 0.7] is not allowed"),
     ({"centre_region": [0.5, 0.25, 0.3333, 0.6667]}, "needs row_top < row_bottom"),
     ({"motors": 3}, "motors = 3 is not allowed: must be even"),
-    ({"statistic": "median"}, "statistic = 'median' is not allowed: must be one of 'mode', 'p90'"),
+    ({"statistic": "median"}, "statistic = 'median' is not allowed: must be one of 'nearest', 'mode', 'p90'"),
     ({"hysteresis": 1}, "unknown key 'hysteresis'"),
 ])
 def test_bad_preset_values_are_one_line_errors(table, message):
