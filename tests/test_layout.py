@@ -3,7 +3,7 @@
 - no import cycles among sonify's modules, counting every import statement wherever it is
   (function-level imports included: they only hide a cycle until the function runs);
 - no module outside tests/ over 500 lines;
-- the dependency rule: the leaves (sonify.grid, .cues, .scene, .params, .errors, .files) import no
+- the dependency rule: the leaves (sonify.grid, .cues, .scene, .params, .errors, .files, .objects) import no
   other sonify module but each other; sonify.stereo and sonify.encoders import only the leaves
   (and their own package's modules);
 - the encoder author's API imports from one place, and every encoder module imports first.
@@ -22,11 +22,12 @@ from pathlib import Path
 
 import pytest
 
+import sonify.testing.static as leaves
+
 ROOT = Path(__file__).resolve().parents[1]
 #: folder -> the dotted package it installs as
 PACKAGES = {"sonify": "sonify", "stereo": "sonify.stereo", "encoders": "sonify.encoders", "presets": "sonify.presets"}
-LEAVES = {"sonify.grid", "sonify.cues", "sonify.scene", "sonify.params", "sonify.errors", "sonify.files",
-          "sonify.objects"}
+LEAVES = set(leaves.LEAVES)  # one list of the leaves, shared with check_encoder's 'imports' rule
 MAX_LINES = 500
 
 

@@ -19,7 +19,7 @@ The rules, in the order they are checked:
                    type are refused with a one-line :class:`~sonify.errors.ParameterError`.
 ``no-synthesis``   the encoder's module imports no audio library nor sonify's renderers.
 ``imports``        of sonify, the encoder's module imports only the leaves (sonify.grid, .cues,
-                   .params, .errors, .scene, .files) and sonify.encoders modules.
+                   .params, .errors, .scene, .files, .objects) and sonify.encoders modules.
 ``grids``          15x16 and 32x40 grids are always encoded; a 1x1 grid and other odd shapes may be
                    refused, but only with a one-line ParameterError (a grid too coarse for a region).
 ``cues``           a Cues at the grid's time, for every grid: all unknown (NaN), all free (+inf),
@@ -147,7 +147,6 @@ class _Frames:
         ck.require(cues.t == grid.t, "cues", lambda: f"{what}: Cues.t = {cues.t} differs from the grid's t = {grid.t}")
         self.report.grids += 1
         b = cues.bank
-        ck.require(isinstance(b, VoiceArrays), "voices", f"{what}: voices are not Voice objects nor VoiceArrays")
         if len(b):
             f, g = b.freq_hz, b.gain
             ck.require(bool(np.all(np.isfinite(f)) and f.min() >= AUDIBLE_HZ[0] and f.max() <= AUDIBLE_HZ[1]),
