@@ -21,6 +21,7 @@ from sonify.encoders import registry
 from sonify.encoders.base import Encoder
 from sonify.grid import DepthGrid
 from sonify.haptics.params import BeltParams
+from sonify.modifiers import Modifier, apply_chain, build_chain
 from sonify.params import build, to_table
 from sonify.preset import GridParams, Preset
 from sonify.scene import Camera
@@ -28,7 +29,8 @@ from sonify.scene import Camera
 
 @dataclass
 class Resolved:
-    """A preset with every section checked and built into its parameter object."""
+    """A preset with every section checked and built into its parameter object; ``modifiers``:
+    its ``[[modifier]]`` chain (:mod:`sonify.modifiers`), applied by :meth:`encode`."""
 
     preset: Preset
     encoder: Encoder
@@ -36,16 +38,27 @@ class Resolved:
     camera: Camera
     audio: AudioParams
     belt: BeltParams
+    modifiers: tuple[Modifier, ...] = ()
 
     def new_encoder_state(self) -> Any:
         return self.encoder.new_state()
+
+    def modify(self, grid: DepthGrid) -> DepthGrid:
+        """``grid`` through the preset's modifiers (itself when there are none)."""
+        return apply_chain(self.modifiers, grid) if self.modifiers else grid
+
+    def encode(self, grid: DepthGrid, state: Any) -> Cues:
+        """One frame's cues: the modifiers, then the encoder. Every path that sounds a preset
+        (renders, live, stimuli) encodes through here, never through ``encoder.encode`` directly."""
+        return self.encoder.encode(self.modify(grid), state)
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
                 "overrides": list(self.preset.overrides),
                 "parameters": {"grid": to_table(self.grid), "camera": to_table(self.camera),
                                "encoder": to_table(self.encoder.params), "audio": to_table(self.audio),
-                               "belt": to_table(self.belt)}}
+                               "belt": to_table(self.belt)},
+                "modifiers": [m.as_json() for m in self.modifiers]}
 
 
 def resolve(preset: Preset) -> Resolved:
@@ -60,7 +73,9 @@ def resolve(preset: Preset) -> Resolved:
     from sonify.stereo import FrontEndParams  # checked now, so `presets check` catches a bad [frontend]
 
     build(FrontEndParams, preset.section("frontend"), f"{where} [frontend]")
-    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt)
+    modifiers = build_chain(preset.modifiers, where)
+    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt,
+                    modifiers=modifiers)
 
 
 class GridSource(Protocol):
@@ -71,8 +86,9 @@ class GridSource(Protocol):
 
 
 def encode(timeline: GridSource, resolved: Resolved) -> Iterator[tuple[DepthGrid, Cues]]:
-    """Each grid of the timeline with the cues the preset's encoder makes of it (one encoder state
-    for the whole timeline, as a walk has)."""
+    """Each grid of the timeline, through the preset's modifiers, with the cues the preset's
+    encoder makes of it (one encoder state for the whole timeline, as a walk has)."""
     state = resolved.new_encoder_state()
     for grid in timeline.grids():
+        grid = resolved.modify(grid)
         yield grid, resolved.encoder.encode(grid, state)

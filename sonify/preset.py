@@ -3,9 +3,12 @@
 A preset has the tables ``[preset]`` (name, description, encoder), ``[grid]`` (the DepthGrid the
 front end or scene produces), ``[camera]`` (the mounting prior: height, pitch, field of view),
 ``[encoder]`` (the chosen encoder's parameters), ``[audio]`` (the audio engine), and optionally
-``[frontend]`` (the stereo front end) and ``[belt]`` (the belt renderer). This module reads the
-file, checks the tables it owns and applies ``--set section.key=value`` overrides; the sections
-that belong to plug-ins are checked by :func:`sonify.pipeline.resolve`.
+``[frontend]`` (the stereo front end) and ``[belt]`` (the belt renderer), and any number of
+``[[modifier]]`` tables (grid modifiers applied in order before the encoder, each with ``name =``
+and its parameters: :mod:`sonify.modifiers`). This module reads the file, checks the tables it
+owns and applies ``--set section.key=value`` overrides (``--set modifier.N.key=value`` for the
+N-th modifier table, 1-based); the sections that belong to plug-ins, and the modifiers'
+parameters, are checked by :func:`sonify.pipeline.resolve`.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ class Preset:
     tables: dict[str, dict[str, Any]]
     origin: str
     overrides: list[str] = field(default_factory=list)
+    modifiers: list[dict[str, Any]] = field(default_factory=list)
 
     def section(self, name: str) -> dict[str, Any]:
         return dict(self.tables.get(name, {}))
@@ -49,6 +53,7 @@ class Preset:
     def with_overrides(self, assignments: Iterable[str]) -> "Preset":
         """A copy with ``section.key=value`` assignments applied (values parsed as TOML)."""
         tables = copy.deepcopy(self.tables)
+        modifiers = copy.deepcopy(self.modifiers)
         applied = list(self.overrides)
         encoder = self.encoder
         for text in assignments:
@@ -56,6 +61,14 @@ class Preset:
             section, dot, leaf = key.strip().partition(".")
             if not sep or not dot or not leaf:
                 raise ParameterError(f"--set {text!r}: expected section.key=value, e.g. encoder.max_distance_m=4")
+            if section == "modifier":
+                number, dot, mkey = leaf.partition(".")
+                if not (number.isdigit() and dot and mkey and 1 <= int(number) <= len(modifiers)):
+                    raise ParameterError(f"--set {text!r}: expected modifier.N.key=value with N = 1..{len(modifiers)} "
+                                         f"(the preset's [[modifier]] tables, in order)")
+                modifiers[int(number) - 1][mkey] = parse_value(raw.strip())
+                applied.append(text)
+                continue
             if section not in SECTIONS:
                 raise ParameterError(f"--set {text!r}: unknown section {section!r}; allowed: {', '.join(SECTIONS)}")
             value = parse_value(raw.strip())
@@ -66,17 +79,22 @@ class Preset:
             else:
                 tables.setdefault(section, {})[leaf] = value
             applied.append(text)
-        return Preset(self.name, encoder, self.description, tables, self.origin, applied)
+        return Preset(self.name, encoder, self.description, tables, self.origin, applied, modifiers)
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.name, "encoder": self.encoder, "origin": self.origin,
-                "overrides": list(self.overrides), "tables": copy.deepcopy(self.tables)}
+                "overrides": list(self.overrides), "tables": copy.deepcopy(self.tables),
+                "modifiers": copy.deepcopy(self.modifiers)}
 
 
 def _from_table(table: dict[str, Any], origin: str) -> Preset:
+    modifiers = table.get("modifier", [])
+    if not isinstance(modifiers, list) or not all(isinstance(m, dict) for m in modifiers):
+        raise ParameterError(f"{origin}: 'modifier' must be an array of tables ([[modifier]] with name = ...)")
+    table = {k: v for k, v in table.items() if k != "modifier"}
     unknown = sorted(set(table) - set(SECTIONS))
     if unknown:
-        raise ParameterError(f"{origin}: unknown table [{unknown[0]}]; allowed tables: {', '.join(SECTIONS)}")
+        raise ParameterError(f"{origin}: unknown table [{unknown[0]}]; allowed tables: {', '.join(SECTIONS)}, [[modifier]]")
     for name in SECTIONS:
         if name in table and not isinstance(table[name], dict):
             raise ParameterError(f"{origin}: '{name}' must be a table ([{name}])")
@@ -91,7 +109,8 @@ def _from_table(table: dict[str, Any], origin: str) -> Preset:
         if not isinstance(value, str) or (key != "description" and not value):
             raise ParameterError(f"{origin} [preset]: {key} = {value!r} is not allowed: must be a non-empty string")
     tables = {k: dict(v) for k, v in table.items() if k != "preset"}
-    return Preset(name=name, encoder=encoder, description=description, tables=tables, origin=origin)
+    return Preset(name=name, encoder=encoder, description=description, tables=tables, origin=origin,
+                  modifiers=[dict(m) for m in modifiers])
 
 
 def load_preset(name_or_path: str | Path) -> Preset:

@@ -9,6 +9,12 @@ It runs on every block the engine renders, live in the audio callback, so it all
 per block and counts calls: chunk peaks by pairwise halving, the gain ramps as one small matrix
 product, and its array views kept per block size. Each of these gives the same samples, bit for
 bit, as the plain computation (tests/audio/test_limiter.py writes that out).
+
+It also measures itself, cheaply enough for the callback (a few scalar operations per block, no
+array allocated): every block is counted, and each limited block's largest gain reduction (dB,
+from the held gains; the final clip's share is not counted) goes into a fixed histogram of
+:data:`GR_BIN_DB` bins. :func:`limiter_stats` turns one or several limiters' counts into the
+numbers the sidecars and ``sonify live --stats`` report.
 """
 
 from __future__ import annotations
@@ -25,6 +31,9 @@ _CHUNKS = tuple(2 ** i for i in range(LIMIT_CHUNK.bit_length()))
 #: The clip ufunc itself: np.clip's Python wrapper costs more than the clip of a block.
 _clip = getattr(getattr(np, "_core", None), "umath", None)
 _clip = getattr(_clip, "clip", np.clip)
+#: Width of a gain-reduction histogram bin, dB; the last of :data:`GR_BINS` bins holds all beyond.
+GR_BIN_DB = 0.25
+GR_BINS = 241
 
 
 class Limiter:
@@ -33,7 +42,10 @@ class Limiter:
 
     ``ceiling_dbfs``: the peak nothing exceeds, dBFS. ``release_db_s``: how fast the gain recovers
     once the peaks fall, dB per second. Public state: ``gain`` (linear, after the last sample;
-    1 = not limiting), ``limited_blocks`` (how many blocks needed any gain reduction).
+    1 = not limiting), ``limited_blocks`` (how many blocks needed any gain reduction; setting it
+    to 0 restarts the whole measurement, for a caller counting per take), ``blocks`` (every block
+    processed), ``gr_hist`` (limited blocks per ``GR_BIN_DB`` bin of their largest gain
+    reduction), ``max_gr_db`` (the largest gain reduction so far, dB).
     """
 
     def __init__(self, ceiling_dbfs: float, release_db_s: float, sample_rate: int, block: int) -> None:
@@ -53,7 +65,10 @@ class Limiter:
         self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
                                 for c in _CHUNKS}
         self.gain = 1.0
-        self.limited_blocks = 0
+        self.blocks = 0
+        self._limited = 0
+        self.gr_hist = np.zeros(GR_BINS, dtype=np.int64)
+        self.max_gr_db = 0.0
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
         # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see process
         self._chunk_ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
@@ -63,6 +78,22 @@ class Limiter:
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
         self._mag_flat = self._mag.reshape(-1)
         self._cache: dict[int, tuple] = {}  # block size -> the views (_views)
+
+    @property
+    def limited_blocks(self) -> int:
+        return self._limited
+
+    @limited_blocks.setter
+    def limited_blocks(self, value: int) -> None:
+        self._limited = int(value)
+        if self._limited == 0:
+            self.blocks = 0
+            self.gr_hist[:] = 0
+            self.max_gr_db = 0.0
+
+    def stats(self) -> dict:
+        """This limiter's measurement (:func:`limiter_stats`)."""
+        return limiter_stats([self])
 
     def reset(self) -> None:
         """Back to rest (gain 1), as if nothing loud had ever passed. Allocation-free."""
@@ -82,9 +113,10 @@ class Limiter:
             v = self._views(n)
         (_, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g, g_chunks) = v
         np.abs(out, out=mag)
+        self.blocks += 1
         if self.gain >= 1.0 and float(mag.max()) <= ceiling:
             return  # nothing to do: the common case for a single voice
-        self.limited_blocks += 1
+        self._limited += 1
         # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
         # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
         # Exact, and several times faster than a reduction over rows of 2c samples.
@@ -112,6 +144,14 @@ class Limiter:
         last = env[-1]
         h[-1] = last
         self.gain = float(last)
+        low = float(h.min())
+        gr = -20.0 * math.log10(low) if low > 0.0 else 999.0
+        if gr > 0.0:
+            if gr > self.max_gr_db:
+                self.max_gr_db = gr
+            self.gr_hist[min(int(gr / GR_BIN_DB), GR_BINS - 1)] += 1
+        else:
+            self.gr_hist[0] += 1
         np.subtract(h[1:], h[:-1], out=d)
         np.matmul(steps, ramp, out=g_chunks)
         out *= g
@@ -145,3 +185,25 @@ class Limiter:
             self._cache.clear()
         self._cache[n] = v
         return v
+
+
+def limiter_stats(limiters) -> dict:
+    """The gain reduction of one or several limiters (e.g. every engine of a session), summed:
+    ``blocks``, ``limited_blocks``, ``limited_fraction`` (of all blocks), ``max_gain_reduction_db``
+    and ``p99_gain_reduction_db`` (the 99th percentile over *all* blocks, unlimited ones counting
+    as 0 dB, to :data:`GR_BIN_DB`: the upper edge of its bin; 0 when at most 1 % of blocks were
+    limited). Plain numbers, JSON-ready."""
+    limiters = list(limiters)
+    blocks = sum(lim.blocks for lim in limiters)
+    limited = sum(lim.limited_blocks for lim in limiters)
+    worst = max((lim.max_gr_db for lim in limiters), default=0.0)
+    hist = sum((lim.gr_hist for lim in limiters), np.zeros(GR_BINS, dtype=np.int64))
+    p99 = 0.0
+    rank = math.ceil(0.99 * blocks)
+    free = blocks - int(hist.sum())
+    if blocks and rank > free:
+        k = int(np.searchsorted(np.cumsum(hist), rank - free))
+        p99 = min((k + 1) * GR_BIN_DB, worst)
+    return {"blocks": int(blocks), "limited_blocks": int(limited),
+            "limited_fraction": round(limited / blocks, 6) if blocks else 0.0,
+            "max_gain_reduction_db": round(float(worst), 3), "p99_gain_reduction_db": round(float(p99), 3)}

@@ -55,7 +55,7 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
     engine = AudioEngine(r.audio, block=offline_block(sr, timeline.fps))
     first_grid = next(iter(timeline.grids()), None)
     if first_grid is not None:
-        first = r.encoder.encode(first_grid, r.new_encoder_state())
+        first = r.encode(first_grid, r.new_encoder_state())
         engine.set_cues(Cues(first.t, first.bank, None, ()))  # voices only: events sound in the stimulus
         left = int(math.ceil((r.audio.ramp_ms * 1e-3 + PREROLL_MARGIN_S) * sr))
         scratch = np.zeros((engine.block, 2), np.float32)

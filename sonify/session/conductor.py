@@ -80,7 +80,7 @@ class Conductor:
                 if slot.quiet:
                     prepared = slot.empty
                 else:
-                    cues = slot.resolved.encoder.encode(grid, slot.state)
+                    cues = slot.resolved.encode(grid, slot.state)
                     events = cues.events
                     self.haptic = None if self.state.muted else cues.haptic
                     if self.state.muted:  # voices off; alerts still sound
