@@ -185,13 +185,8 @@ class DepthGrid:
         return {k: getattr(self, k) for k in _POSE}
 
     def _cell_corners(self) -> np.ndarray:
-        """k = up·(x, y, 1) at each cell's four corners (rows, cols, 4): a point at depth Z on that
-        ray is h + Z·k above the ground (x, y: tangent-space image coordinates, y down)."""
-        up = camera_up(self.camera_pitch_deg, self.camera_roll_deg)
-        xe = np.linspace(-1.0, 1.0, self.cols + 1) * math.tan(math.radians(self.hfov_deg) / 2)
-        ye = np.linspace(-1.0, 1.0, self.rows + 1) * math.tan(math.radians(self.vfov_deg) / 2)
-        k = up[0] * xe[None, :] + up[1] * ye[:, None] + up[2]          # (rows + 1, cols + 1)
-        return np.stack([k[:-1, :-1], k[:-1, 1:], k[1:, :-1], k[1:, 1:]], axis=-1)
+        return cell_corner_k(self.rows, self.cols, self.hfov_deg, self.vfov_deg, self.camera_pitch_deg,
+                             self.camera_roll_deg)
 
     def height_span_m(self, depth: np.ndarray | float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(bottom, top) height in metres above the ground of each cell's rays at depth Z (the
@@ -245,6 +240,19 @@ class DepthGrid:
         object.__setattr__(g, "t", float(t))
         return g
 
+    @staticmethod
+    def trusted(distance, confidence, hfov_deg, vfov_deg, t, max_range_m, masks, columns,
+                camera_height_m, camera_pitch_deg, camera_roll_deg) -> "DepthGrid":
+        """A grid built without ``__post_init__``, for a sequence already validated as a whole (as
+        :mod:`sonify.inputs.grid_stream` does). The caller guarantees everything ``__post_init__``
+        checks and the types it would make: read-only float32 arrays (masks bool), Python floats."""
+        g = object.__new__(DepthGrid)
+        for name, v in zip(("distance", "confidence", "hfov_deg", "vfov_deg", "t", "max_range_m", "masks",
+                            "columns") + _POSE, (distance, confidence, hfov_deg, vfov_deg, t, max_range_m, masks,
+                                                 columns, camera_height_m, camera_pitch_deg, camera_roll_deg)):
+            object.__setattr__(g, name, v)
+        return g
+
     def same_as(self, other: "DepthGrid") -> bool:
         """Exact equality of every array and scalar (NaN equal to NaN)."""
         return (self.shape == other.shape
@@ -271,6 +279,17 @@ class DepthGrid:
         if len(grids) != 1:
             raise InputError(f"{path}: holds a sequence of {len(grids)} grids, expected one")
         return grids[0]
+
+
+def cell_corner_k(rows: int, cols: int, hfov_deg: float, vfov_deg: float, pitch_deg: float,
+                  roll_deg: float) -> np.ndarray:
+    """k = up·(x, y, 1) at each cell's four corners (rows, cols, 4): a point at depth Z on that
+    ray is h + Z·k above the ground (x, y: tangent-space image coordinates, y down)."""
+    up = camera_up(pitch_deg, roll_deg)
+    xe = np.linspace(-1.0, 1.0, cols + 1) * math.tan(math.radians(hfov_deg) / 2)
+    ye = np.linspace(-1.0, 1.0, rows + 1) * math.tan(math.radians(vfov_deg) / 2)
+    k = up[0] * xe[None, :] + up[1] * ye[:, None] + up[2]          # (rows + 1, cols + 1)
+    return np.stack([k[:-1, :-1], k[:-1, 1:], k[1:, :-1], k[1:, 1:]], axis=-1)
 
 
 def cell_angles_deg(n: int, fov_deg: float) -> np.ndarray:

@@ -29,14 +29,14 @@ import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.grid import DepthGrid, sky_mask
+from sonify.grid import DepthGrid, cell_corner_k, ground_depth, sky_mask
 from sonify.params import build, param
 from sonify.stereo import grid as gridmod
 from sonify.stereo.calibration import Calibration
 from sonify.stereo.geometry import MatchGeometry
 from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker, ground_evidence
-from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, claimed_by_nearer, lr_consistent,
-                             make_matcher, right_disparity, round_up16, texture_mask)
+from sonify.stereo.matching import (MATCHERS, MatcherSettings, PeriodicDetector, SubpixelRefiner, claimed_by_nearer,
+                             lr_consistent, make_matcher, right_disparity, round_up16, texture_mask)
 from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
 from sonify.stereo.sources import StereoFrame
 
@@ -71,6 +71,10 @@ class FrontEndParams:
     texture_local_threshold: float = param(2.0, min=0.0, max=255.0,
                                            doc="the same test over 5x5 px around the pixel; 0 = off")
     texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
+    periodic_ratio: float = param(0.35, min=0.0, max=1.0,
+                                  doc="periodic texture (fences, railings) -> unknown: the left image matching "
+                                      "itself one period away within the disparity range to this fraction of its "
+                                      "contrast; 0 = off")
     equalize: bool = param(False, doc="histogram equalisation")
     bilateral: bool = param(False, doc="bilateral filter")
     canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
@@ -216,10 +220,13 @@ class FrontEnd:
             lr_max_diff=params.lr_max_diff, full_width=True))
         # per match column u: the nearest depth (m) it can observe, f·B/(matcher.max_disparity + doffs);
         # +inf where the column observes nothing. A surface nearer than that is invisible there.
-        top = self.matcher.max_disparity(mw) + np.float32(geo.doffs)
+        top = self.matcher.max_disparity(mw)
         with np.errstate(divide="ignore"):
-            self.observable_depth_m = np.where(top > 0, np.float32(geo.fb) / top, np.float32(np.inf)).astype(np.float32)
+            self.observable_depth_m = np.where((top >= 0) & (top + geo.doffs > 0), np.float32(geo.fb) / (top + np.float32(geo.doffs)),
+                                               np.float32(np.inf)).astype(np.float32)
         self._strip_max = np.maximum(self.matcher.max_disparity(mw)[:nd] + np.float32(0.5), 0)[None, :]
+        self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio) if params.periodic_ratio > 0
+                         else None)
         self.pre = PreprocessSettings(equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
@@ -280,6 +287,9 @@ class FrontEnd:
         if p.texture_threshold > 0:
             valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold,
                                   skip_columns=self.matcher.blind_columns)
+        if self.periodic is not None:      # ambiguous along the epipolar line: unknown, never a guess
+            ambiguous = self.periodic(el)
+            valid &= ~ambiguous
         # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
         dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
         # near the left border a surface outside the right view (d > u) still gets a (far, wrong)
@@ -304,8 +314,8 @@ class FrontEnd:
         # obstacle = valid & ~far & ~ground with far = D <= d_far; as uint8 0/1 masks: (valid & ~far) > ground
         near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
         obstacle = np.greater(near, g.ground.view(np.uint8))
-        grid = self._reduce(dz, valid, obstacle, g.hole, frame.t)   # a hole pixel is never far (ground.classify)
-        grid = self._evidence(grid, g, valid, near.view(np.bool_), obstacle)
+        grid = self._reduce(dz, valid, obstacle, g.hole, frame.t,   # a hole pixel is never far (ground.classify)
+                            evidence=(g, near.view(np.bool_)))
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -314,7 +324,10 @@ class FrontEnd:
                                    observable_depth_m=self.observable_depth_m, ambiguous=ambiguous)
         return self.last
 
-    def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float) -> DepthGrid:
+    def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float,
+                evidence: tuple[GroundResult, np.ndarray] | None = None) -> DepthGrid:
+        """The DepthGrid of one frame; with ``evidence`` = (ground result, near-pixel mask) also the
+        pose and the ground evidence (:meth:`_evidence`)."""
         p = self.params
         st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic,
                                       self.nearest)   # d >= 0
@@ -333,14 +346,19 @@ class FrontEnd:
         unknown = (conf < p.confidence_floor) | (np.isposinf(dist) & (conf < max(p.free_confidence, p.confidence_floor)))
         dist = np.where(unknown, np.nan, dist).astype(np.float32)
         hole_cell &= ~unknown & np.isfinite(dist)
+        masks, extra = {"hole": hole_cell}, {}
+        if evidence is not None:
+            masks, extra = self._evidence(dist, conf, evidence[0], d, valid, evidence[1], obstacle)   # may set NaN
+            masks["hole"] = hole_cell
         return DepthGrid(distance=dist, confidence=conf, hfov_deg=self.calibration.hfov_deg,
                          vfov_deg=self.calibration.vfov_deg, t=float(t), max_range_m=p.max_range_m,
-                         masks={"hole": hole_cell})
+                         masks=masks, **extra)
 
-    def _evidence(self, grid: DepthGrid, g: GroundResult, valid: np.ndarray, near: np.ndarray,
-                  obstacle: np.ndarray) -> DepthGrid:
-        """The grid with the pose it was made with (the fitted ground plane, else the mounting
-        prior) and the ground evidence of :mod:`sonify.grid` (ground, blind, sky, ground_clear_m)."""
+    def _evidence(self, dist: np.ndarray, conf: np.ndarray, g: GroundResult, d: np.ndarray, valid: np.ndarray,
+                  near: np.ndarray, obstacle: np.ndarray) -> tuple[dict, dict]:
+        """(masks, DepthGrid keywords): the pose the grid is made with (the fitted ground plane,
+        else the mounting prior) and the ground evidence of :mod:`sonify.grid` (ground, blind, sky,
+        ground_clear_m, observable_m). Cells of ``dist`` that the evidence shows are not free become NaN."""
         p = self.params
         if g.plane is not None:
             plane, pose = g.plane, (g.height_m, g.pitch_deg, g.roll_deg)
@@ -351,9 +369,15 @@ class FrontEnd:
             top = np.minimum(np.arange(self.match_size[0]), self.num_disparities - 1) + self.geometry.doffs
             with np.errstate(divide="ignore"):
                 observable = np.where(top > 0, self.geometry.fb / top, np.inf)
-        masks, columns = ground_evidence(self.geometry, g, plane, valid, near, obstacle, self.rows, self.cols,
+        masks, columns = ground_evidence(self.geometry, g, plane, d, valid, near, obstacle, self.rows, self.cols,
                                          p.max_range_m, observable, p.min_range_m)
-        base = grid.replace(camera_height_m=pose[0], camera_pitch_deg=pose[1], camera_roll_deg=pose[2])
-        masks.update(base.masks)
-        masks["sky"] = sky_mask(base.distance, base.ground_depth_m(), columns["ground_clear_m"], p.max_range_m)
-        return base.replace(masks=masks, columns=columns)
+        k = cell_corner_k(self.rows, self.cols, self.calibration.hfov_deg, self.calibration.vfov_deg, pose[1], pose[2])
+        clear = columns["ground_clear_m"]
+        # a free cell partly unmeasured whose rays reach farther than the column's visible ground
+        # (the foot of a blank wall is in it): not free, unknown (the contract: unknown is never free)
+        with np.errstate(invalid="ignore"):
+            beyond_clear = ground_depth(k.max(axis=-1), pose[0]) > 1.05 * clear[None, :]
+            demote = np.isposinf(dist) & (conf < 0.95) & (clear < p.max_range_m)[None, :] & beyond_clear
+        dist[demote] = np.nan
+        masks["sky"] = sky_mask(dist, ground_depth(k.min(axis=-1), pose[0]), clear, p.max_range_m)
+        return masks, dict(columns=columns, camera_height_m=pose[0], camera_pitch_deg=pose[1], camera_roll_deg=pose[2])

@@ -163,31 +163,34 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     All cells at once: cumulative sums and gathers, no per-cell loop.
     """
     ncell, nb = counts.shape
-    if nb == 0:
-        return np.full(ncell, np.nan)
-    rows = np.arange(ncell)[:, None]
-    cum = np.zeros((ncell, nb + 1), np.float64)
-    np.cumsum(counts, axis=1, out=cum[:, 1:])
-    mom = np.zeros((ncell, nb + 1), np.float64)
-    np.cumsum(counts * np.arange(nb, dtype=np.float64), axis=1, out=mom[:, 1:])
+    out = np.full(ncell, np.nan)
+    filled = np.flatnonzero(counts.any(axis=1)) if ncell else np.zeros(0, np.int64)
+    if nb == 0 or filled.size == 0:
+        return out
+    cnt = counts[filled] if filled.size < ncell else counts
+    n = cnt.shape[0]
     k = max(0, int(round(settings.window_px / step)))
-    b = np.arange(nb)
-    S = cum[:, np.minimum(b + k + 1, nb)] - cum[:, np.maximum(b - k, 0)]
-    need = np.maximum(float(settings.min_pixels), settings.support * np.asarray(valid, np.float64).ravel())
-    need = np.minimum(need, S.max(axis=1))
-    reach = S >= need[:, None]
-    start = (nb - 1 - np.argmax(reach[:, ::-1], axis=1)).astype(np.float64)
     kc = max(1, int(round(settings.centre_px / step)))
-    c = start
-    r1 = rows[:, 0]
+    pad = max(k, kc) + 1
+    # cumulative counts and moments with `pad` empty bins either side: window sums are slices
+    cum = np.zeros((n, nb + 2 * pad + 1), np.int64)
+    np.cumsum(cnt, axis=1, out=cum[:, pad + 1: pad + 1 + nb])
+    cum[:, pad + 1 + nb:] = cum[:, pad + nb: pad + 1 + nb]
+    mom = np.zeros_like(cum)
+    np.cumsum(cnt * np.arange(nb), axis=1, out=mom[:, pad + 1: pad + 1 + nb])
+    mom[:, pad + 1 + nb:] = mom[:, pad + nb: pad + 1 + nb]
+    S = cum[:, pad + 1 + k: pad + 1 + k + nb] - cum[:, pad - k: pad - k + nb]   # pixels within ±k of each bin
+    need = np.maximum(float(settings.min_pixels), settings.support * np.asarray(valid, np.float64).ravel()[
+        filled if filled.size < ncell else slice(None)])
+    need = np.minimum(need, S.max(axis=1))
+    start = nb - 1 - np.argmax((S >= need[:, None])[:, ::-1], axis=1)
+    c = start.astype(np.float64)
+    r = np.arange(n)
     for _ in range(max(0, settings.iterations)):
-        ci = np.rint(c).astype(np.int64)
-        lo, hi = np.maximum(ci - kc, 0), np.minimum(ci + kc + 1, nb)
-        m = cum[r1, hi] - cum[r1, lo]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = np.where(m > 0, (mom[r1, hi] - mom[r1, lo]) / m, c)
-    out = origin + c * step
-    out[cum[:, -1] == 0] = np.nan
+        ci = np.clip(np.rint(c).astype(np.int64), 0, nb - 1) + pad
+        m = cum[r, ci + kc + 1] - cum[r, ci - kc]
+        c = np.where(m > 0, (mom[r, ci + kc + 1] - mom[r, ci - kc]) / np.maximum(m, 1), c)
+    out[filled] = origin + c * step
     return out
 
 
@@ -196,16 +199,20 @@ def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: in
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
     vcount = cell_any_fraction(valid, rows, cols).ravel()
-    key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
     if statistic == "nearest" and nbins % NEAREST_STEP == 0:
-        # 1/4 px bins: q in [4b, 4b + 3] sixteenths, i.e. the bin's centre is at 4b + 1.5
-        nq = nbins // NEAREST_STEP
-        counts = np.bincount(key >> 2, minlength=ncell * nq).reshape(ncell, nq)
+        # 1/4 px bins (q in [4b, 4b + 3] sixteenths: the bin's centre is 4b + 1.5), over only the
+        # range of bins the obstacle pixels use
+        qb = qsel >> 2
+        lo = int(qb.min()) if qb.size else 0
+        nq = (int(qb.max()) - lo + 1) if qb.size else 1
+        cell = cell_index(h, w, rows, cols)[0][sel]
+        counts = np.bincount(cell * nq + (qb - lo), minlength=ncell * nq).reshape(ncell, nq)
         ocount = counts.sum(axis=1)
         value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=NEAREST_STEP / SUBPIX,
-                                origin=1.5 / SUBPIX) * SUBPIX
+                                origin=(lo * NEAREST_STEP + 1.5) / SUBPIX) * SUBPIX
         return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
                          obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
+    key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
     if statistic == "nearest":
         ocount = counts.sum(axis=1)

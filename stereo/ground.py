@@ -31,7 +31,7 @@ import numpy as np
 
 from sonify.grid import GROUND_FRACTION, ground_clear
 from sonify.stereo.geometry import MatchGeometry, plane_pose
-from sonify.stereo.grid import cell_any_fraction, cell_edges, cell_index
+from sonify.stereo.grid import cell_edges
 
 
 @dataclass(frozen=True)
@@ -344,12 +344,12 @@ class GroundTracker:
         return ground, hole
 
 
-def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | None, valid: np.ndarray,
+def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | None, d: np.ndarray, valid: np.ndarray,
                     near: np.ndarray, obstacle: np.ndarray, rows: int, cols: int, max_range_m: float,
                     observable_m: np.ndarray, min_range_m: float) -> tuple[dict, dict]:
     """The ground evidence of :mod:`sonify.grid` for one frame, at the matching resolution.
 
-    ``near`` = valid pixels nearer than ``max_range_m`` (D > d_far), ``obstacle`` = near and not
+    ``d`` = disparity (match px, 0 where invalid), ``near`` = valid pixels nearer than ``max_range_m`` (D > d_far), ``obstacle`` = near and not
     ground (holes included), ``plane`` = the ground plane used for the row depths (the fitted one,
     else the mounting prior), ``observable_m`` = per match column the nearest observable depth.
     Returns (masks: ground, blind; columns: ground_clear_m, observable_m). Per image row and grid
@@ -357,12 +357,15 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     one ``np.add.reduceat`` each; the walk itself is :func:`sonify.grid.ground_clear`.
     """
     H, W = valid.shape
-    _, cedge = cell_edges(H, W, rows, cols)
+    redge, cedge = cell_edges(H, W, rows, cols)
     starts = cedge[:-1]
     width = np.diff(cedge).astype(np.float32)[None, :]
     ground = g.ground & near
     far = valid & ~near
-    per_row = lambda m: np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=np.int32) / width   # noqa: E731
+    # per image row and grid column: pixel counts of ground, obstacle, far in one reduceat
+    stack = np.stack([ground, obstacle, far]).view(np.uint8)
+    counts = np.add.reduceat(stack, starts, axis=2, dtype=np.int32)          # (3, H, cols)
+    frac = counts / width
     if plane is not None:
         uc = (cedge[:-1] + cedge[1:] - 1) / 2.0 - geo.cx
         Dg = plane[0] * uc[None, :] + plane[1] * (np.arange(H)[:, None] - geo.cy) + plane[2]
@@ -370,14 +373,22 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
             depth = np.where(Dg > 0, geo.fb / np.maximum(Dg, 1e-12), np.inf)
     else:
         depth = np.full((H, cols), np.inf)
-    beyond = per_row(far) * (depth >= max_range_m)
+    beyond = frac[2] * (depth >= max_range_m)
+    # where a row holds ground pixels, their measured depth (the foot of an obstacle lies within the
+    # ground tolerance: the plane's depth there would be the ground's behind it)
+    dsum = np.add.reduceat(cv2.multiply(d, ground.view(np.uint8), dtype=cv2.CV_32F), starts, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Dm = dsum / np.maximum(counts[0], 1) + np.float32(geo.doffs)
+        measured = np.where(Dm > 0, geo.fb / Dm, np.inf)
+    depth = np.where(counts[0] >= 2, np.minimum(measured, depth), depth)
     # obstacle fractions as a running mean over a few rows: scattered ground pixels the noise lifts
     # over the tolerance do not block a column, an obstacle (tens of rows tall) does
     k = max(3, H // 48)
-    blocked = cv2.blur(per_row(obstacle).astype(np.float32), (1, k), borderType=cv2.BORDER_REPLICATE)
-    clear = ground_clear(per_row(ground), blocked, beyond, depth, max_range_m, gap_rows=k)
-    total = cell_index(H, W, rows, cols)[1].reshape(rows, cols)
-    seen = cell_any_fraction(ground, rows, cols) >= GROUND_FRACTION * total
+    blocked = cv2.blur(frac[1].astype(np.float32), (1, k), borderType=cv2.BORDER_REPLICATE)
+    clear = ground_clear(frac[0], blocked, beyond, depth, max_range_m, gap_rows=k)
+    ground_cells = np.add.reduceat(counts[0], redge[:-1], axis=0)           # (rows, cols)
+    total = np.diff(redge)[:, None] * np.diff(cedge)[None, :]
+    seen = ground_cells >= GROUND_FRACTION * total
     obs = np.maximum.reduceat(np.asarray(observable_m, np.float32), starts) if observable_m is not None \
         else np.zeros(cols, np.float32)
     blind = np.broadcast_to(obs > np.float32(min_range_m * 1.001), (rows, cols)).copy()
