@@ -32,6 +32,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from sonify.audio.limiter import limiter_stats
 from sonify.files import write_json
 from sonify.grid import DepthGrid
 from sonify.live.devices import import_sounddevice, open_output
@@ -286,6 +287,7 @@ class LiveSession:
             "errors": {"source": self.counts["source_errors"],
                        "pipeline": self.counts["pipeline_errors"] + self.conductor.counts["errors"]},
             "sensor_lost": self.mixer.lost_count,
+            "limiter": limiter_stats(s.engine.limiter for s in self.slots),
             "preset": {"start": self.slots[self.start].name, "end": self.slots[self.state.index].name,
                        "switches": self.conductor.counts["switches"]},
             "remote": dict(self.control.counts) if self.control is not None else None,
@@ -311,7 +313,8 @@ class LiveSession:
         resolved = next((s.resolved for s in self.slots[self.start:] + self.slots if s.resolved is not None), None)
         rendered = Rendered(audio=np.zeros((0, 2), np.float32),  # the samples are on disk already
                             sample_rate=self.sr, events=self.mixer.events(), frames=self.mixer.frames,
-                            limited_blocks=sum(s.engine.limited_blocks for s in self.slots))
+                            limited_blocks=sum(s.engine.limited_blocks for s in self.slots),
+                            limiter=stats["limiter"])
         timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=self.recorder.duration_s,
                             identity=getattr(self.source, "identity", {"kind": "given"}))
         sidecar = make_sidecar(resolved, timeline, rendered, seed=None) if resolved is not None else {}

@@ -37,6 +37,7 @@ class Rendered:
     events: list[dict] = field(default_factory=list)
     frames: int = 0
     limited_blocks: int = 0
+    limiter: dict | None = None  # the limiter's gain reduction (sonify.audio.limiter.limiter_stats)
 
 
 @dataclass
@@ -86,7 +87,7 @@ def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float
         events.extend({**e.as_json(), "t": round(pos / sr, 6)} for e in c.events)
     advance(total)
     return Rendered(audio=audio, sample_rate=sr, events=events, frames=frames,
-                    limited_blocks=engine.limited_blocks)
+                    limited_blocks=engine.limited_blocks, limiter=engine.limiter.stats())
 
 
 def offline_block(sample_rate: int, fps: float) -> int:

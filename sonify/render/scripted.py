@@ -22,6 +22,7 @@ from sonify.pipeline import Resolved
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.remote.map import QUIET
 from sonify.render.offline import OfflineResult, Rendered, offline_block
+from sonify.audio.limiter import limiter_stats
 from sonify.render.sidecar import make_sidecar
 from sonify.session.conductor import Conductor
 from sonify.session.mixer import Mixer
@@ -78,10 +79,11 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
         slot = slots[state.index]
         if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
             kept.append((grid, Cues(t, ()) if slot.resolved is None else
-                         slot.resolved.encoder.encode(grid, slot.resolved.new_encoder_state())))
+                         slot.resolved.encode(grid, slot.resolved.new_encoder_state())))
     advance(total)
     rendered = Rendered(audio=audio, sample_rate=sr, events=mixer.events(), frames=mixer.frames,
-                        limited_blocks=sum(s.engine.limited_blocks for s in slots))
+                        limited_blocks=sum(s.engine.limited_blocks for s in slots),
+                        limiter=limiter_stats(s.engine.limiter for s in slots))
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed)
     sidecar["remote"] = {"script": str(script.path), "sha256": sha256_file(script.path), "map": rmap.origin,
                          "presets": [{"index": s.number, "name": s.name} for s in slots],

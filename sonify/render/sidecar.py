@@ -57,5 +57,6 @@ def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: RenderedAudio
         "peak_dbfs": _finite_or_none(peak_dbfs(rendered.audio)),
         "rms_dbfs": _finite_or_none(rms_dbfs(rendered.audio)),
         "limited_blocks": rendered.limited_blocks,
+        "limiter": getattr(rendered, "limiter", None),
         "events": rendered.events,
     }
