@@ -122,13 +122,16 @@ class PathCells:
     ``distance`` (m, float64): finite = something that may stand in the path at that depth (a
     measured obstacle, a hole, or an unknown cell's lower bound from the ground seen clear in front
     of it); +inf = nothing in the path; NaN = unknown without evidence (``unresolved``).
-    ``bounded``: unknown cells whose distance is that lower bound. ``blind``: cells whose column
+    ``bounded``: unknown cells whose distance is that lower bound; ``explained``: those of them
+    whose column's clear ground ends at a measured obstacle (the thing that stops it is seen, e.g.
+    the sky above a box), not at something unseen. ``blind``: cells whose column
     cannot observe nearer than ``blind_near_m``. ``evidence``: the grid carried ground evidence.
     """
 
     distance: np.ndarray
     unresolved: np.ndarray
     bounded: np.ndarray
+    explained: np.ndarray
     blind: np.ndarray
     evidence: bool
 
@@ -175,6 +178,7 @@ def judge_cells(grid: DepthGrid, min_height_m: float, head_height_m: float, blin
             outside = (hi < min_height_m) | (lo > head_height_m)
         out[np.isfinite(d) & outside & ~hole] = np.inf
     bounded = np.zeros(d.shape, bool)
+    explained = bounded
     evidence = has_evidence(grid)
     if evidence and unknown.any():
         gc = grid.columns["ground_clear_m"].astype(np.float64)
@@ -188,10 +192,13 @@ def judge_cells(grid: DepthGrid, min_height_m: float, head_height_m: float, blin
         out[ok & clear] = np.inf
         bounded = ok & ~clear & ~grid.mask("sky")
         out[bounded] = g[bounded]
+        seen_near = np.where(np.isfinite(d), d, np.inf).min(axis=0)      # nearest measured obstacle per column
+        explained = bounded & (seen_near[None, :] <= g * 1.1 + 0.1)
     obs = grid.columns.get("observable_m")
     if obs is not None:
         blind_cols = ~(np.asarray(obs, np.float64) <= blind_near_m)
         blind = grid.mask("blind") & blind_cols[None, :]
     else:
         blind = grid.mask("blind")
-    return PathCells(distance=out, unresolved=np.isnan(out), bounded=bounded, blind=blind, evidence=evidence)
+    return PathCells(distance=out, unresolved=np.isnan(out), bounded=bounded, explained=explained,
+                     blind=blind, evidence=evidence)

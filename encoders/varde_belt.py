@@ -26,7 +26,8 @@ Grids without ground evidence (older files, other producers) keep the earlier ru
 than ``unknown_block_fraction`` unknown is blocked. ``head_unknown`` (a distinct, softer alert,
 off with ``head_unknown_alerts = false``) is raised only when something unknown could be at head
 height within ``head_alert_m``: an unresolved cell in the head band, or one whose ground is seen
-clear only to less than ``head_alert_m`` -- never for sky.
+clear only to less than ``head_alert_m`` and ends there at nothing measured -- never for sky, nor
+for the sky above an obstacle that is seen.
 
 Hysteresis: the side changes only when another region is freer by ``switch_margin_m`` (or at once,
 to any freer region, when the current one is nearer than ``no_free_path_m``); intensity
@@ -153,7 +154,10 @@ def head_band(cells: PathCells, sl, p: VardeBeltParams) -> tuple[float, bool, fl
         return dist, dist == 0.0 and frac > 0, frac
     unresolved = np.isnan(d)
     dist, _ = region_distance(np.where(bounded | unresolved, np.inf, d), p)
-    could = bool(unresolved.any() or np.any(bounded & (d < p.head_alert_m)))
+    # something unknown could stand at head height within the alert distance: an unknown cell without
+    # evidence, or one whose clear ground ends nearer than head_alert_m at something unseen (a blank
+    # wall); not the sky above a measured obstacle
+    could = bool(unresolved.any() or np.any(bounded & ~cells.explained[sl] & (d < p.head_alert_m)))
     return dist, could, float((unresolved | bounded).mean())
 
 
