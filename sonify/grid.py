@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -404,15 +405,10 @@ def save_grids(path: str | os.PathLike, grids: Sequence[DepthGrid]) -> None:
             arrays[k] = np.array([getattr(g, k) for g in grids], dtype=np.float64)
     arrays.update(hfov_deg=np.float64(first.hfov_deg), vfov_deg=np.float64(first.vfov_deg),
                   max_range_m=np.float64(first.max_range_m))
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    from sonify.files import atomic_paths  # a unique temporary, renamed into place (or removed)
+
+    with atomic_paths(path) as (tmp,), open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
 
 
 def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
@@ -427,7 +423,7 @@ def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as e:
         raise InputError(f"{path}: not a readable .npz grid file ({e.__class__.__name__}: {e})") from None
     missing = [k for k in ("distance", "confidence", "hfov_deg", "vfov_deg") if k not in data]
     if missing:

@@ -186,16 +186,11 @@ class Calibration:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the JSON file atomically (temporary name, then rename)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            with open(tmp, "w", encoding="utf-8") as f:
-                json.dump(self.to_dict(), f, indent=1)
-                f.write("\n")
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        from sonify.files import atomic_paths  # a unique temporary, renamed into place (or removed)
+
+        with atomic_paths(path) as (tmp,), open(tmp, "w", encoding="utf-8") as f:
+            json.dump(self.to_dict(), f, indent=1)
+            f.write("\n")
 
     def scaled(self, sx: float, sy: float | None = None) -> "Calibration":
         """The short-form geometry of the rectified images resized by (sx, sy) (INTER_AREA-style

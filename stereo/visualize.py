@@ -127,10 +127,7 @@ def save_png(res: FrontEndResult, path: str | os.PathLike) -> None:
     ok, buf = cv2.imencode(".png", img)
     if not ok:  # pragma: no cover
         raise OSError(f"{path}: PNG encoding failed")
-    tmp = path.with_name(path.name + ".tmp")
-    try:
+    from sonify.files import atomic_paths  # a unique temporary, renamed into place (or removed)
+
+    with atomic_paths(path) as (tmp,):
         tmp.write_bytes(buf.tobytes())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise

@@ -8,8 +8,12 @@ functions so that ``sonify --help`` and argument errors answer at once.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from sonify.errors import SonifyError
 
@@ -55,48 +59,171 @@ def resolve_preset(preset_name: str, overrides: list[str]):
 
 def check_out(path: str, suffix: str, what: str) -> Path:
     """``path`` as a Path, if it ends in ``suffix`` (any case) and its folder exists."""
-    out = Path(path)
-    if out.suffix.lower() != suffix:
-        raise SonifyError(f"{path}: {what} must end in {suffix}")
-    if not out.parent.is_dir():
-        raise SonifyError(f"{path}: output folder {out.parent} does not exist")
-    return out
+    from sonify.files import OutputSet
+
+    return OutputSet().output(path, what, suffix=suffix)
 
 
-def write_outputs(result, resolved, out_wav: Path, subtype: str, png: str | None, title: str,
-                  belt_csv: str | None = None, belt_wav: str | None = None) -> None:
-    """Check that every requested output can be made, then write them (each atomically)."""
-    from sonify.audio.wav import write_wav
+#: The flags naming something a command reads: no output may replace one of them.
+INPUT_FLAGS = (("input", "INPUT"), ("table", "the trial table"), ("left", "--left"), ("right", "--right"),
+               ("calib", "--calib"), ("calibration", "--calibration"), ("remote_script", "--remote-script"),
+               ("remote_map", "--remote-map"), ("preset", "--preset"))
+
+
+def declare_inputs(outs, args) -> None:
+    """Every input flag of ``args`` (and ``pairs:DIR``-style specs) declared on the OutputSet;
+    an existing one must be a regular file (INPUT may be a folder of pairs): a FIFO or a device
+    would block the read forever."""
+    from sonify.files import regular_file
+
+    for attr, role in INPUT_FLAGS:
+        values = getattr(args, attr, None)
+        for v in values if isinstance(values, list) else [values]:
+            if not v or not isinstance(v, str):
+                continue
+            p = Path(v)
+            if not p.exists() and ":" in v:  # pairs:DIR, video:FILE, recording:FILE
+                p = Path(v.partition(":")[2])
+            if attr == "preset" and not p.exists():
+                continue  # a shipped preset's name
+            if p.exists() and not (attr == "input" and p.is_dir()):
+                regular_file(p, role)
+            outs.input(p, role)
+
+
+def check_input(spec: str) -> None:
+    """INPUT's own budget from its header: a grid file's frames and cells (nothing decompressed)."""
+    from sonify.limits import check_grid_file
+
+    if spec.lower().endswith(".npz") and Path(spec).is_file():
+        check_grid_file(spec)
+
+
+@dataclass
+class RenderPlan:
+    """The outputs of one render, declared on ``outs`` before any work: the WAV and its sidecar,
+    and each of --png, --belt (CSV + its JSON), --belt-wav (+ its JSON) that was asked for. When
+    --belt and --belt-wav share a stem they share one JSON (the belt WAV's, a superset)."""
+
+    outs: Any
+    wav: Path
+    sidecar: Path
+    png: Path | None = None
+    belt_csv: Path | None = None
+    belt_json: Path | None = None
+    belt_wav: Path | None = None
+    belt_wav_json: Path | None = None
+
+
+def plan_render(out: str, png: str | None = None, belt: str | None = None, belt_wav: str | None = None,
+                args=None) -> RenderPlan:
+    """Declare a render's outputs (and, with ``args``, its inputs): any clash is a one-line error now."""
+    from sonify.files import OutputSet, sidecar_path
+
+    outs = OutputSet()
+    if args is not None:
+        declare_inputs(outs, args)
+    wav = outs.output(out, "the output", suffix=".wav")
+    plan = RenderPlan(outs, wav, outs.output(sidecar_path(wav), f"the sidecar of {wav}"))
+    if png:
+        plan.png = outs.output(png, "--png", suffix=".png")
+    if belt:
+        plan.belt_csv = outs.output(belt, "--belt", suffix=".csv")
+        plan.belt_json = outs.output(sidecar_path(plan.belt_csv), f"the JSON of --belt {belt}")
+    if belt_wav:
+        plan.belt_wav = outs.output(belt_wav, "--belt-wav", suffix=".wav")
+        j = sidecar_path(plan.belt_wav)
+        if plan.belt_json is not None and j.resolve() == plan.belt_json.resolve():
+            plan.belt_wav_json = plan.belt_json
+        else:
+            plan.belt_wav_json = outs.output(j, f"the JSON of --belt-wav {belt_wav}")
+    return plan
+
+
+def check_budgets(timeline, resolved, png: bool = False) -> None:
+    """Refuse (one line) a render whose size taken from the input would exhaust memory, before
+    any allocation: the duration (24 h, as --duration), the grid and picture sizes."""
+    from sonify.limits import check_duration, check_grid_cells, check_picture, check_rays, check_scene_objects
+
+    check_duration(timeline.duration_s, "the input's duration")
+    shape = (resolved.grid.rows, resolved.grid.cols)
+    if timeline.frames:
+        shape = timeline.frames[0].shape
+    check_grid_cells(shape, "the grid")
+    if timeline.scene is not None:
+        check_scene_objects(len(timeline.scene.objects), f"scene {timeline.identity.get('path', '')}".strip())
+        check_rays(resolved.grid.rows, resolved.grid.cols, resolved.grid.supersample)
+    if png:
+        check_picture(shape)
+
+
+def _jsonable(value: Any) -> Any:
+    if hasattr(value, "item") and hasattr(value, "dtype"):
+        return value.tolist()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    raise TypeError(f"not JSON-able: {type(value).__name__}")
+
+
+def write_outputs(render, resolved, plan: RenderPlan, subtype: str, title: str):
+    """Write every planned output into its temporary and publish them together (or none);
+    returns the render's result.
+
+    ``render``: an OfflineResult already rendered in memory, or a function taking the open
+    :class:`sonify.audio.wav.WavBlocks` on the WAV's temporary (samples streamed straight to
+    disk) and returning the OfflineResult."""
+    from sonify.audio.wav import WavBlocks, write_wav
     from sonify.render.picture import draw_snapshots, write_png
 
-    if (belt_csv or belt_wav) and result.schedule.motors == 0:
-        raise SonifyError(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}) drives no belt "
-                          "motors; use a belt preset (varde-belt, ring-belt, lechal) for --belt/--belt-wav")
-    result.sidecar["subtype"] = subtype
-    write_wav(out_wav, result.rendered.audio, result.rendered.sample_rate, subtype=subtype, sidecar=result.sidecar)
-    belt_meta = {"audio_wav": out_wav.name, "preset": result.sidecar["preset"], "input": result.sidecar["input"],
-                 "software": result.sidecar["software"], "events": result.sidecar["events"]}
-    if belt_csv:
-        result.schedule.write_csv(belt_csv)
-        result.schedule.write_json(Path(belt_csv).with_suffix(".json"), belt_meta)
-    if belt_wav:
-        result.schedule.write_wav(belt_wav, sidecar=belt_meta)
-    if png:
-        freqs = None
-        if result.snapshots:
-            freqs = resolved.encoder.row_frequencies_hz(result.snapshots[0][0].rows)
-        write_png(png, draw_snapshots(result.snapshots, freqs, title=title))
+    outs = plan.outs
+    with outs:
+        if callable(render):
+            blocks = WavBlocks(outs.temp(plan.wav), resolved.audio.sample_rate, 2, subtype)
+            try:
+                result = render(blocks)
+            finally:
+                blocks.close()
+        else:
+            result = render
+        if (plan.belt_csv or plan.belt_wav) and result.schedule.motors == 0:
+            raise SonifyError(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}) drives no belt "
+                              "motors; use a belt preset (varde-belt, ring-belt, lechal) for --belt/--belt-wav")
+        result.sidecar["subtype"] = subtype
+        if not callable(render):
+            write_wav(outs.temp(plan.wav), result.rendered.audio, result.rendered.sample_rate, subtype=subtype)
+        outs.write_json(plan.sidecar, result.sidecar, default=_jsonable)
+        belt_meta = {"audio_wav": plan.wav.name, "preset": result.sidecar["preset"], "input": result.sidecar["input"],
+                     "software": result.sidecar["software"], "events": result.sidecar["events"]}
+        if plan.belt_csv:
+            outs.write_text(plan.belt_csv, result.schedule.csv_text())
+            if plan.belt_json is not plan.belt_wav_json:
+                outs.write_text(plan.belt_json, json.dumps(result.schedule.as_json(belt_meta), indent=1) + "\n")
+        if plan.belt_wav:
+            result.schedule.write_wav_files(outs.temp(plan.belt_wav), outs.temp(plan.belt_wav_json),
+                                            sidecar=belt_meta, name=plan.belt_wav.name)
+        if plan.png:
+            freqs = None
+            if result.snapshots:
+                freqs = resolved.encoder.row_frequencies_hz(result.snapshots[0][0].rows)
+            write_png(outs.temp(plan.png), draw_snapshots(result.snapshots, freqs, title=title))
+    return result
 
 
-def report(result, out: Path, png: str | None) -> None:
-    """The lines saying what a render wrote: the WAV (duration, rate, peak, frames, events), its sidecar, the PNG."""
+def report(result, plan: RenderPlan) -> None:
+    """One line per file a render wrote: the WAV (duration, rate, peak, frames, events), its
+    sidecar, the picture, the belt files."""
     sc = result.sidecar
     peak = "silent" if sc["peak_dbfs"] is None else f"peak {sc['peak_dbfs']:.1f} dBFS"
-    print(f"wrote {out} ({sc['duration_s']:.2f} s, {sc['sample_rate']} Hz, {peak}, "
-          f"{sc['frames']} frames, {len(sc['events'])} events)")
-    print(f"wrote {out.with_suffix('.json')} (sidecar)")
-    if png:
-        print(f"wrote {png}")
+    what = {plan.wav: f"({sc['duration_s']:.2f} s, {sc['sample_rate']} Hz, {peak}, {sc['frames']} frames, "
+                      f"{len(sc['events'])} events)",
+            plan.sidecar: "(sidecar)", plan.png: "(picture)", plan.belt_wav_json: "(belt JSON)",
+            plan.belt_json: "(belt JSON)"}
+    if plan.belt_csv:
+        what[plan.belt_csv] = f"(belt schedule, {len(result.schedule)} rows, {result.schedule.motors} motors)"
+    if plan.belt_wav:
+        what[plan.belt_wav] = f"(belt WAV, {result.schedule.motors} channels)"
+    for p in plan.outs.published or [p for p in what if p is not None]:
+        print(f"wrote {p} {what.get(p, '')}".rstrip())
 
 
 def stimuli_options(args, out: str):

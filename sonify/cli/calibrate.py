@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import re
 
-from sonify.cli._common import check_out
+from sonify.cli._common import declare_inputs
 from sonify.errors import SonifyError
 
 NAME = "calibrate"
@@ -24,19 +25,27 @@ def parse_pattern(text: str) -> tuple[int, int]:
     m = re.fullmatch(r"(\d+)x(\d+)", text.strip())
     if not m:
         raise SonifyError(f"--pattern {text!r} is not allowed: must be COLSxROWS of inner corners, e.g. 9x6")
-    return int(m.group(1)), int(m.group(2))
+    from sonify.limits import check_pattern
+
+    cols, rows = int(m.group(1)), int(m.group(2))
+    check_pattern(cols, rows)
+    return cols, rows
 
 
 def run(args) -> int:
     from sonify import stereo
+    from sonify.files import OutputSet
 
     pattern = parse_pattern(args.pattern)
     if len(args.left) != len(args.right):
         raise SonifyError(f"--left has {len(args.left)} images but --right has {len(args.right)}: they pair in order")
-    out = check_out(args.out, ".json", "the calibration file")
-    if not args.square_mm > 0:
-        raise SonifyError(f"--square-mm {args.square_mm} is not allowed: must be > 0")
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    out = outs.output(args.out, "the calibration file", suffix=".json")
+    if not (math.isfinite(args.square_mm) and 0 < args.square_mm <= 1000):
+        raise SonifyError(f"--square-mm {args.square_mm} is not allowed: must be > 0 and <= 1000")
     cal = stereo.calibrate(args.left, args.right, pattern=pattern, square_mm=args.square_mm)
-    cal.save(out)
+    with outs:
+        cal.save(outs.temp(out))
     print(f"wrote {out}: {cal.summary()}")
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sonify.cli._common import report, resolve_preset, write_outputs
+from sonify.cli._common import plan_render, report, resolve_preset, write_outputs
 from sonify.errors import SonifyError
 
 NAME = "demo"
@@ -41,26 +41,29 @@ def run(args) -> int:
     if out_dir.exists() and not out_dir.is_dir():
         raise SonifyError(f"{out_dir}: exists and is not a folder")
     out_dir.mkdir(parents=True, exist_ok=True)
+    plan = plan_render(str(out_dir / "demo.wav"), str(out_dir / "demo.png"), str(out_dir / "demo.belt.csv"),
+                       str(out_dir / "demo.belt.wav"), args=args)
     resolved = resolve_preset(args.preset, [])
     source = resources.files("sonify") / "data" / "demo-street.toml"
     text = source.read_text(encoding="utf-8")
     scene = Scene.from_table(tomllib.loads(text), where="built-in demo scene")
     identity = {"kind": "scene", "path": "builtin:demo-street", "sha256": hashlib.sha256(text.encode()).hexdigest()}
     timeline = scene_timeline(scene, resolved, 15.0, None, identity)
-    result = render_offline(timeline, resolved, snapshots=4)
     print(f"scene '{scene.name}', {scene.duration_s:.1f} s: " + "; ".join(describe(o) for o in scene.objects))
     print(f"preset {resolved.preset.name} (encoder {resolved.preset.encoder}), grid "
           f"{resolved.grid.rows}x{resolved.grid.cols}, {resolved.audio.sample_rate} Hz")
-    wav, png = out_dir / "demo.wav", out_dir / "demo.png"
     # The belt files come from the belt preset on the same scene: what a walker wearing both feels.
     belt_preset = resolve_preset("varde-belt", [])
     belt_result = render_offline(scene_timeline(scene, belt_preset, 15.0, None, identity), belt_preset)
-    result.schedule = belt_result.schedule
-    result.sidecar["belt"] = {"preset": belt_preset.preset.name, "events": belt_result.sidecar["events"]}
-    belt_csv, belt_wav = out_dir / "demo.belt.csv", out_dir / "demo.belt.wav"
-    write_outputs(result, resolved, wav, "FLOAT", str(png), f"sonify demo - {scene.name} - preset {resolved.preset.name}",
-                  str(belt_csv), str(belt_wav))
-    report(result, wav, str(png))
-    print(f"wrote {belt_csv} and {belt_wav} (belt preset {belt_preset.preset.name}, "
-          f"{result.schedule.motors} motors, {len(result.schedule)} changes)")
+
+    def render(wav_out):
+        result = render_offline(timeline, resolved, snapshots=4, wav=wav_out)
+        result.schedule = belt_result.schedule
+        result.sidecar["belt"] = {"preset": belt_preset.preset.name, "events": belt_result.sidecar["events"]}
+        return result
+
+    result = write_outputs(render, resolved, plan, "FLOAT", f"sonify demo - {scene.name} - preset {resolved.preset.name}")
+    report(result, plan)
+    print(f"belt preset {belt_preset.preset.name} on the same scene: {result.schedule.motors} motors, "
+          f"{len(result.schedule)} changes")
     return 0

@@ -3,7 +3,7 @@ when there are frames) and, on request, a picture of the input, disparity, groun
 
 from __future__ import annotations
 
-from sonify.cli._common import add_stereo_options, check_out, input_args, resolve_preset
+from sonify.cli._common import add_stereo_options, check_budgets, check_input, declare_inputs, input_args, resolve_preset
 
 NAME = "grid"
 
@@ -30,26 +30,35 @@ def summary(grids) -> str:
 
 def run(args) -> int:
     from sonify.cues import Cues
+    from sonify.files import OutputSet
     from sonify.grid import save_grids
+    from sonify.limits import check_picture
     from sonify.inputs.open import open_input
     from sonify.render.picture import draw_snapshots, write_png
 
-    out = check_out(args.out, ".npz", "the output grid file")
-    if args.png:
-        check_out(args.png, ".png", "--png")
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    out = outs.output(args.out, "the output grid file", suffix=".npz")
+    png = outs.output(args.png, "--png", suffix=".png") if args.png else None
     resolved = resolve_preset(args.preset, args.overrides)
     spec, kw = input_args(args)
+    check_input(spec)
     timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    check_budgets(timeline, resolved, png=False)
+    if png is not None:
+        check_picture(timeline.frames[0].shape if timeline.frames else (resolved.grid.rows, resolved.grid.cols), 1)
     grids = timeline.frames if timeline.frames is not None else list(timeline.grids())
-    save_grids(out, grids)
-    print(f"wrote {out} ({summary(grids)})")
-    if args.png:
-        g = grids[-1]
-        if timeline.frontend is not None and timeline.frontend.last is not None:
-            from sonify import stereo
+    with outs:
+        save_grids(outs.temp(out), grids)
+        if png is not None:
+            g = grids[-1]
+            if timeline.frontend is not None and timeline.frontend.last is not None:
+                from sonify import stereo
 
-            stereo.save_png(timeline.frontend.last, args.png)
-        else:
-            write_png(args.png, draw_snapshots([(g, Cues(g.t))], title=f"{spec}: grid at t = {g.t:.2f} s"))
-        print(f"wrote {args.png}")
+                stereo.save_png(timeline.frontend.last, outs.temp(png))
+            else:
+                write_png(outs.temp(png), draw_snapshots([(g, Cues(g.t))], title=f"{spec}: grid at t = {g.t:.2f} s"))
+    print(f"wrote {out} ({summary(grids)})")
+    if png is not None:
+        print(f"wrote {png}")
     return 0

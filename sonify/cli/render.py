@@ -5,9 +5,8 @@ presets as a scripted remote would."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-from sonify.cli._common import add_stereo_options, check_out, input_args, report, resolve_preset, write_outputs
+from sonify.cli._common import (add_stereo_options, check_budgets, check_input, input_args, plan_render, report,
+                                resolve_preset, write_outputs)
 from sonify.errors import SonifyError
 
 NAME = "render"
@@ -42,30 +41,24 @@ def register(sub) -> None:
                    help="remote mapping file: presets and messages (default: the built-in map)")
 
 
-def check_outputs(args) -> Path:
-    """Every output path checked before any work: the WAV, --png, --belt, --belt-wav (not the WAV itself)."""
-    out = check_out(args.out, ".wav", "the output")
-    if args.png:
-        check_out(args.png, ".png", "--png")
-    if args.belt:
-        check_out(args.belt, ".csv", "--belt")
-    if args.belt_wav:
-        check_out(args.belt_wav, ".wav", "--belt-wav")
-        if Path(args.belt_wav).resolve() == out.resolve():
-            raise SonifyError(f"{args.belt_wav}: --belt-wav must differ from the audio output")
-    return out
+def check_outputs(args):
+    """Every output declared and checked before any work (a RenderPlan): the WAV and its sidecar,
+    --png, --belt and its JSON, --belt-wav and its JSON; none may replace an input or another."""
+    return plan_render(args.out, args.png, args.belt, args.belt_wav, args=args)
 
 
 def run(args) -> int:
     from sonify.inputs.open import open_input
     from sonify.render.offline import render_offline
 
-    out = check_outputs(args)
+    plan = check_outputs(args)
     if args.remote_map and not args.remote_script:
         raise SonifyError("--remote-map needs --remote-script FILE.mid (the presses to render)")
     resolved = resolve_preset(args.preset, args.overrides)
     spec, kw = input_args(args)
+    check_input(spec)
     timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    check_budgets(timeline, resolved, png=bool(args.png))
     if args.remote_script:
         from sonify.render.scripted import render_offline_remote
         from sonify.remote.map import RemoteMap
@@ -73,15 +66,13 @@ def run(args) -> int:
 
         script = MidiScript(args.remote_script)
         rmap = RemoteMap.load(args.remote_map) if args.remote_map else RemoteMap.default()
-        result = render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
-                                       snapshots=4 if args.png else 0, seed=args.seed)
+
+        def render(wav):
+            return render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
+                                         snapshots=4 if args.png else 0, seed=args.seed, wav=wav)
     else:
-        result = render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed)
-    write_outputs(result, resolved, out, args.subtype, args.png, f"{spec} - preset {resolved.preset.name}",
-                  args.belt, args.belt_wav)
-    report(result, out, args.png)
-    if args.belt:
-        print(f"wrote {args.belt} ({len(result.schedule)} rows, {result.schedule.motors} motors) and its JSON")
-    if args.belt_wav:
-        print(f"wrote {args.belt_wav} ({result.schedule.motors} channels)")
+        def render(wav):
+            return render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed, wav=wav)
+    result = write_outputs(render, resolved, plan, args.subtype, f"{spec} - preset {resolved.preset.name}")
+    report(result, plan)
     return 0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from sonify.cli._common import Parser, check_out, input_args, report, resolve_preset, write_outputs
+from sonify.cli._common import Parser, check_out, input_args, plan_render, report, resolve_preset, write_outputs
 from sonify.errors import SonifyError
 
 
@@ -62,19 +62,20 @@ class Result:
 
 
 def test_report_lines(capsys, tmp_path):
-    report(Result(-7.25), tmp_path / "o.wav", None)
+    report(Result(-7.25), plan_render(str(tmp_path / "o.wav")))
     assert capsys.readouterr().out.splitlines() == [
         f"wrote {tmp_path / 'o.wav'} (2.50 s, 48000 Hz, peak -7.2 dBFS, 38 frames, 1 events)",
         f"wrote {tmp_path / 'o.json'} (sidecar)"]
-    report(Result(None), tmp_path / "o.wav", "p.png")
+    report(Result(None), plan_render(str(tmp_path / "o.wav"), str(tmp_path / "p.png")))
     out = capsys.readouterr().out.splitlines()
-    assert "silent" in out[0] and out[2] == "wrote p.png"
+    assert "silent" in out[0] and out[2] == f"wrote {tmp_path / 'p.png'} (picture)"
 
 
 def test_belt_outputs_refused_without_motors_before_anything_is_written(tmp_path):
     resolved = resolve_preset("visual-system", [])
     with pytest.raises(SonifyError) as e:
-        write_outputs(Result(-6.0), resolved, tmp_path / "o.wav", "FLOAT", None, "t", belt_csv=str(tmp_path / "b.csv"))
+        write_outputs(Result(-6.0), resolved, plan_render(str(tmp_path / "o.wav"), belt=str(tmp_path / "b.csv")),
+                      "FLOAT", "t")
     assert str(e.value).startswith("preset visual-system (encoder tonal) drives no belt motors; use a belt preset")
     assert list(tmp_path.iterdir()) == []
 

@@ -79,13 +79,16 @@ def test_broken_pipe_is_not_an_error(monkeypatch):
     assert cli_main.main(["encoders"]) == 0 and closed == [True]
 
 
-def test_unexpected_errors_are_not_swallowed(monkeypatch):
+def test_unexpected_errors_are_not_swallowed(monkeypatch, capsys):
+    """A bug keeps its traceback (and asks to be reported), exit 1: never dressed as a user error."""
     def boom(args):
-        raise ZeroDivisionError
+        raise ZeroDivisionError("division by zero in a bug")
 
     monkeypatch.setattr(cli_main.COMMANDS["encoders"], "run", boom)
-    with pytest.raises(ZeroDivisionError):
-        cli_main.main(["encoders"])
+    assert cli_main.main(["encoders"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ZeroDivisionError: division by zero in a bug" in err
+    assert err.splitlines()[-1].startswith("sonify: internal error (a bug in sonify") and "please report it" in err
 
 
 @pytest.mark.parametrize("module", ["sonify", "sonify.cli.main"])

@@ -44,7 +44,7 @@ def test_argparse_errors_one_line(capsys, argv, needle):
     (["x.npz", "-o", "{d}/no/o.wav"], "{d}/no/o.wav: output folder {d}/no does not exist"),
     (["x.npz", "-o", "{d}/o.wav", "--png", "{d}/o.jpg"], "{d}/o.jpg: --png must end in .png"),
     (["x.npz", "-o", "{d}/o.wav", "--belt", "{d}/b.txt"], "{d}/b.txt: --belt must end in .csv"),
-    (["x.npz", "-o", "{d}/o.wav", "--belt-wav", "{d}/o.wav"], "{d}/o.wav: --belt-wav must differ from the audio output"),
+    (["x.npz", "-o", "{d}/o.wav", "--belt-wav", "{d}/o.wav"], "{d}/o.wav: --belt-wav would be the same file as the output ({d}/o.wav)"),
     (["x.npz", "-o", "{d}/o.wav", "--remote-map", "m.toml"], "--remote-map needs --remote-script FILE.mid"),
     (["-o", "{d}/o.wav", "--left", "l.png"], "--left and --right go together"),
     (["{d}/missing.npz", "-o", "{d}/o.wav"], "missing.npz"),

@@ -1,0 +1,103 @@
+"""Budgets: sizes taken from an input (its header, its scene table, the preset) are checked here
+before anything is allocated, so an input that asks for terabytes is one line, exit 2, not an
+out-of-memory kill after some outputs were half made.
+
+Each limit is far above any real use and far below what the machine would need to die: the
+numbers and what they cost are in the constants' comments (and docs/reliability.md). Imports
+only :mod:`sonify.errors` (numpy lazily, for reading an .npz header).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import zipfile
+
+from sonify.errors import InputError, ParameterError
+
+#: Longest render or recording, s: 24 h (as --duration); 24 h of float stereo at 48 kHz is 33 GB
+#: in memory, and a streamed render takes about 90 s of CPU per hour.
+MAX_DURATION_S = 24 * 3600.0
+#: Cells of one grid: 256 x 256. The engine holds a voice per sounding cell; the preset allows 64 x 64.
+MAX_GRID_CELLS = 256 * 256
+#: Values of a whole grid file (frames x cells, per array): 2^27, 1 GiB of float64 distances.
+MAX_GRID_VALUES = 2 ** 27
+#: Pixels of a snapshot picture: 60 M (180 MB as 8-bit BGR; a 2000 x 2000 grid would need 23 GB).
+MAX_PICTURE_PIXELS = 60_000_000
+#: Objects in one scene: labels are int16 (sky -1, ground 0, hole -2, objects 1..N), and each
+#: object costs one pass over the rays; 4096 is a crowded street many times over.
+MAX_SCENE_OBJECTS = 4096
+#: Supersampled rays of one scene frame (rows x cols x supersample^2): 2^21, about 370 MB of ray
+#: state (~176 bytes a ray measured: 32 x 32 supersampling of 256 x 256 took 11.8 GB).
+MAX_RAYS_PER_FRAME = 2 ** 21
+#: Inner corners of a calibration chessboard, per side: 3 (OpenCV's minimum) to 64.
+PATTERN_SIDE = (3, 64)
+
+#: Pixel layout of :func:`sonify.render.picture.draw_snapshots` (cell size, per-band and fixed
+#: margins) and its number of snapshot bands in a render.
+_CELL, _BAND_EXTRA, _FIXED_H, _FIXED_W, _BANDS = 24, 30, 66, 60, 4
+
+
+def check_duration(seconds: float, what: str = "the duration") -> float:
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_DURATION_S):
+        raise ParameterError(f"{what} is {seconds:g} s: more than the 24 h limit (or not > 0); "
+                             "render a part with --duration")
+    return seconds
+
+
+def check_grid_cells(shape: tuple[int, int], what: str = "the grid") -> None:
+    rows, cols = int(shape[0]), int(shape[1])
+    if rows * cols > MAX_GRID_CELLS:
+        raise ParameterError(f"{what} is {rows}x{cols} = {rows * cols} cells: more than the {MAX_GRID_CELLS} "
+                             "(256x256) limit")
+
+
+def picture_pixels(shape: tuple[int, int], bands: int = _BANDS) -> int:
+    """Pixels of a snapshot picture of ``bands`` grids of ``shape`` (rows, cols)."""
+    rows, cols = int(shape[0]), int(shape[1])
+    return (bands * (rows * _CELL + _BAND_EXTRA) + _FIXED_H) * (2 * cols * _CELL + _FIXED_W)
+
+
+def check_picture(shape: tuple[int, int], bands: int = _BANDS) -> None:
+    px = picture_pixels(shape, bands)
+    if px > MAX_PICTURE_PIXELS:
+        raise ParameterError(f"a picture of {shape[0]}x{shape[1]} grids would be {px / 1e6:.0f} M pixels: more "
+                             f"than the {MAX_PICTURE_PIXELS / 1e6:.0f} M limit; leave out --png")
+
+
+def check_scene_objects(n: int, where: str = "the scene") -> None:
+    if n > MAX_SCENE_OBJECTS:
+        raise InputError(f"{where} has {n} objects: more than the {MAX_SCENE_OBJECTS} limit")
+
+
+def check_rays(rows: int, cols: int, supersample: int) -> None:
+    rays = int(rows) * int(cols) * int(supersample) ** 2
+    if rays > MAX_RAYS_PER_FRAME:
+        raise ParameterError(f"grid {rows}x{cols} with grid.supersample = {supersample} casts {rays} rays a frame: "
+                             f"more than the {MAX_RAYS_PER_FRAME} limit; lower grid.supersample")
+
+
+def check_pattern(cols: int, rows: int) -> None:
+    lo, hi = PATTERN_SIDE
+    if not (lo <= cols <= hi and lo <= rows <= hi):
+        raise ParameterError(f"--pattern {cols}x{rows} is not allowed: each side must be {lo} to {hi} inner corners")
+
+
+def check_grid_file(path: str | os.PathLike) -> None:
+    """From the header of the .npz's ``distance`` array alone (nothing decompressed): one grid or
+    a sequence within :data:`MAX_GRID_CELLS` per frame and :data:`MAX_GRID_VALUES` in all.
+    Unreadable files are left to the loader (which names what is wrong)."""
+    import numpy as np
+
+    try:
+        with zipfile.ZipFile(path) as z, z.open("distance.npy") as f:
+            version = np.lib.format.read_magic(f)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape = read(f)[0]
+    except Exception:  # unreadable or damaged (zlib.error too): the loader names what is wrong
+        return
+    if len(shape) in (2, 3):
+        check_grid_cells(shape[-2:], f"{path}: a grid")
+        if math.prod(shape) > MAX_GRID_VALUES:
+            raise InputError(f"{path}: {shape[0]} grids of {shape[1]}x{shape[2]} are {math.prod(shape)} values: "
+                             f"more than the {MAX_GRID_VALUES} limit")
