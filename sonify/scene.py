@@ -136,8 +136,11 @@ class Scene:
         present = ground.pop("present", True)
         if ground or not isinstance(present, bool):
             raise ParameterError(f"{where} [ground]: only 'present = true/false' is allowed")
+        for key in ("scene", "camera", "ground"):  # e.g. camera = 5 instead of a [camera] table
+            if not isinstance(table.get(key, {}), Mapping):
+                raise ParameterError(f"{where}: '{key}' must be a table ([{key}]), not {type(table[key]).__name__}")
         for key in ("object", "hole"):
-            if not isinstance(table.get(key, []), list):
+            if not isinstance(table.get(key, []), list) or not all(isinstance(o, Mapping) for o in table.get(key, [])):
                 raise ParameterError(f"{where}: '{key}' must be an array of tables ([[{key}]])")
         camera = build(Camera, table.get("camera", {}), f"{where} [camera]")
         objects = tuple(build(SceneObject, o, f"{where} [[object]] #{i + 1}")

@@ -57,9 +57,9 @@ class Calibration:
             raise ParameterError(f"calibration image_size must be positive [width, height], got {self.image_size}")
         object.__setattr__(self, "image_size", (w, h))
         for name in ("focal_px", "baseline_m"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"calibration {name} must be a positive number, got {v!r}")
+            v, most = float(getattr(self, name)), (1e6 if name == "focal_px" else 100.0)  # px, m
+            if not (math.isfinite(v) and 0 < v <= most):
+                raise ParameterError(f"calibration {name} must be a positive number <= {most:g}, got {v!r}")
         for name in ("cx", "cy", "doffs"):
             if not math.isfinite(float(getattr(self, name))):
                 raise ParameterError(f"calibration {name} must be a finite number")
@@ -307,6 +307,10 @@ def from_dict(data: Any, where: str = "calibration") -> Calibration:
 def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration JSON file (either form); InputError names the file and the problem."""
     path = Path(path)
+    if path.exists() and not path.is_dir():
+        from sonify.files import regular_file
+
+        regular_file(path, "calibration file")  # a FIFO or a device would block the read forever
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -319,6 +323,8 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise InputError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not a calibration (JSON nested too deeply)") from None
     return from_dict(data, where=str(path))
 
 
