@@ -1,0 +1,165 @@
+"""sonify.objects on synthetic scenes (Scene.grid is the exact truth)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sonify.errors import ParameterError
+from sonify.grid import DepthGrid
+from sonify.objects import ObjectParams, Tracker, TrackerParams, find_objects, label_objects
+from sonify.scene import Camera, Scene, SceneObject
+
+
+def scene(*objects, **camera):
+    return Scene(camera=Camera(**camera), objects=tuple(objects))
+
+
+def box(x, y, w, h=1.0, length=0.4, **kw):
+    return SceneObject(kind="box", x_m=x, y_m=y + length / 2, width_m=w, length_m=length, height_m=h, **kw)
+
+
+@pytest.mark.parametrize("rows, cols", [(15, 16), (30, 40)])
+@pytest.mark.parametrize("x, y, w", [(0.1, 2.0, 1.0), (0.1, 3.0, 1.0), (-0.3, 2.0, 0.6), (0.4, 4.0, 1.5),
+                                     (0.0, 2.5, 0.8), (-0.7, 3.0, 1.2)])
+def test_width_and_height_within_15_percent(rows, cols, x, y, w):
+    """Within 15 % on the 30x40 grid; on 15x16, where these boxes span 4-8 cells, within one
+    cell (an edge can lie anywhere in its cell: the grid's own resolution)."""
+    g = scene(box(x, y, w, h=1.0)).grid(rows, cols)
+    (o,) = find_objects(g)
+    cell = o.nearest_m * 2 * math.tan(math.radians(30)) / cols
+    assert abs(o.width_m - w) <= (0.15 * w if cols == 40 else max(0.15 * w, cell)), o.width_m
+    assert o.grounded and o.bottom_m == 0.0
+    assert abs(o.height_m - 1.0) <= 0.15, o.height_m
+    assert o.nearest_m == pytest.approx(float(np.nanmin(np.where(np.isfinite(g.distance), g.distance, np.nan))))
+
+
+def test_width_error_is_15_percent_on_average_even_on_the_coarse_grid():
+    errors = []
+    for x in np.linspace(-0.5, 0.5, 7):
+        for y, w in ((2.0, 1.0), (3.0, 1.0), (2.5, 0.8), (4.0, 1.5), (2.0, 0.6)):
+            (o,) = find_objects(scene(box(float(x), y, w)).grid(15, 16))
+            errors.append(abs(o.width_m - w) / w)
+    assert np.mean(errors) <= 0.15 and np.percentile(errors, 90) <= 0.25, (np.mean(errors), max(errors))
+
+
+def test_width_is_measured_against_the_ground_not_the_head():
+    """Sound of Vision's definition: the same box, the same width whatever the camera's pitch or
+    roll (a width on the image plane would change with both)."""
+    widths = []
+    for pitch, roll in [(10, 0), (25, 0), (0, 0), (10, 15), (10, -20)]:
+        g = scene(box(0.0, 2.5, 1.0), pitch_deg=pitch, roll_deg=roll, vfov_deg=60).grid(30, 40)
+        (o,) = find_objects(g)
+        widths.append(o.width_m)
+    assert max(widths) - min(widths) <= 0.12, widths
+    assert all(abs(wd - 1.0) <= 0.15 for wd in widths)
+
+
+def test_angles_are_level_with_the_ground():
+    """A box straight ahead is at azimuth ~0 in the ground frame even with the camera rolled; its
+    elevation span is measured from the horizontal, so pitching the camera does not move it."""
+    for roll in (0, 20):
+        (o,) = find_objects(scene(box(0.0, 3.0, 0.6, h=2.0), roll_deg=roll, vfov_deg=70).grid(30, 40))
+        assert abs(o.azimuth_deg) < 2.0
+        lo, hi = o.azimuth_span_deg
+        assert lo < 0 < hi
+    tops = []
+    for pitch in (0, 15):
+        (o,) = find_objects(scene(box(0.0, 3.0, 0.6, h=1.0), pitch_deg=pitch, vfov_deg=80).grid(40, 40))
+        tops.append(o.elevation_span_deg[1])
+    # the box top (1 m) is 0.2 m below a 1.2 m camera at 3 m: about -4 deg, whatever the pitch
+    assert all(-8.0 < t < 0.5 for t in tops), tops
+
+
+def test_two_objects_side_by_side_at_different_distances_are_separate():
+    g = scene(box(-0.45, 2.0, 0.6), box(0.3, 3.2, 0.8)).grid(15, 16)
+    labels, n = label_objects(g)
+    assert n == 2
+    objs = find_objects(g)
+    assert [round(o.nearest_m, 1) for o in objs] == sorted(round(o.nearest_m, 1) for o in objs)
+    assert objs[0].azimuth_deg < 0 < objs[1].azimuth_deg
+    # touching in the image: some cell of one is a neighbour of a cell of the other
+    near = labels == 1
+    grown = near | np.roll(near, 1, axis=1) | np.roll(near, -1, axis=1)
+    assert np.any(grown & (labels == 2))
+
+
+def test_a_wall_is_one_object():
+    frontal = scene(SceneObject(kind="wall", start_m=(-3.0, 3.0), end_m=(3.0, 3.0), height_m=2.5))
+    receding = scene(SceneObject(kind="wall", start_m=(1.4, 0.5), end_m=(1.4, 6.0), height_m=2.0))
+    for s in (frontal, receding):
+        for shape in ((15, 16), (30, 40)):
+            labels, n = label_objects(s.grid(*shape))
+            assert n == 1, (shape, labels)
+
+
+def test_a_moving_object_keeps_its_id_across_the_view():
+    """A box crossing the view left to right at 1 m/s beside a static pole: same id every frame,
+    the pole's id never changes either."""
+    mover = box(-2.0, 3.0, 0.6, velocity_mps=(1.0, 0.0))
+    pole = SceneObject(kind="pole", x_m=0.9, y_m=1.5, radius_m=0.1, height_m=2.0)
+    s = scene(mover, pole)
+    tracker = Tracker()
+    ids, azimuths = {}, []
+    for k in range(60):
+        t = k / 15
+        objs = tracker.update(find_objects(s.grid(15, 16, t)), t)
+        for o in objs:
+            kind = "pole" if o.nearest_m < 2.0 else "box"
+            ids.setdefault(kind, set()).add(o.id)
+            if kind == "box":
+                azimuths.append(o.azimuth_deg)
+    assert len(ids["box"]) == 1 and len(ids["pole"]) == 1 and ids["box"] != ids["pole"]
+    assert azimuths[0] < -20 and azimuths[-1] > 15    # it did cross the view
+
+
+def test_tracker_gate_and_memory():
+    g = lambda c: DepthGrid(np.where(np.arange(16)[None, :] == c, 2.0, np.inf).astype(np.float32)  # noqa: E731
+                            * np.ones((15, 1), np.float32), np.ones((15, 16)), 60, 45, camera_height_m=1.2,
+                            camera_pitch_deg=0.0, camera_roll_deg=0.0)
+    tr = Tracker(TrackerParams(gate_m=0.3, max_speed_mps=0.0, keep_s=0.5))
+    (a,) = tr.update(find_objects(g(3)), 0.0)
+    (b,) = tr.update(find_objects(g(4)), 0.1)        # one column: ~0.14 m at 2 m, within the gate
+    assert a.id == b.id == 1
+    (c,) = tr.update(find_objects(g(12)), 0.2)       # a jump across the view: a new object
+    assert c.id == 2
+    tr.update([], 0.3)
+    (d,) = tr.update(find_objects(g(12)), 0.5)       # hidden for a moment: its id comes back
+    assert d.id == 2
+    tr.update([], 1.2)
+    (e,) = tr.update(find_objects(g(12)), 1.3)       # gone longer than keep_s: new id, never reused
+    assert e.id == 3
+
+
+def test_holes_never_merge_with_obstacles_and_unknown_is_no_object():
+    d = np.full((15, 16), np.inf, np.float32)
+    d[10:12, 4:8] = 2.0
+    d[10:12, 8:10] = 2.05
+    d[0:3, 0:3] = np.nan
+    hole = np.zeros((15, 16), bool)
+    hole[10:12, 8:10] = True
+    g = DepthGrid(d, np.ones((15, 16)), 60, 45, masks={"hole": hole})
+    objs = find_objects(g)
+    assert len(objs) == 2 and sorted(o.hole for o in objs) == [False, True]
+    assert not label_objects(g)[0][0:3, 0:3].any()
+    assert find_objects(DepthGrid(np.full((4, 4), np.inf, np.float32), np.ones((4, 4)), 60, 45)) == []
+
+
+def test_unknown_pose_measures_relative_to_the_camera():
+    d = np.full((15, 16), np.inf, np.float32)
+    d[4:9, 6:10] = 2.0
+    (o,) = find_objects(DepthGrid(d, np.ones((15, 16)), 60, 45))
+    assert math.isnan(o.bottom_m) and math.isnan(o.top_m) and not o.grounded
+    assert o.height_m > 0 and o.width_m > 0
+    assert o.as_json()["bottom_m"] is None
+
+
+def test_tolerance_decides_what_links():
+    d = np.full((3, 6), np.inf, np.float32)
+    d[1, :3] = 2.0
+    d[1, 3:] = 2.4
+    g = DepthGrid(d, np.ones((3, 6)), 60, 45)
+    assert label_objects(g, ObjectParams(rel_tol=0.25))[1] == 1
+    assert label_objects(g, ObjectParams(rel_tol=0.1, abs_tol_m=0.1))[1] == 2
+    with pytest.raises(ParameterError, match="connectivity"):
+        ObjectParams(connectivity=6)
