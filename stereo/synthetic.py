@@ -9,6 +9,11 @@ at a distance or at grazing angles. Each surface label gets its own albedo; the 
 (texture-less) gradient unless ``sky="far"`` gives it a texture anchored to direction (disparity 0).
 Gaussian sensor noise is added independently to each view.
 
+``stripes`` paints objects with vertical bars instead (fences, railings, blinds: the periodic
+texture that fools a matcher): a square wave of the given period along the object's horizontal
+axis, integrated over each pixel's footprint as a camera's pixel area does (so a period near
+two pixels aliases like it would in a real image, no more).
+
 Ground-truth disparity is f·B/Z in input pixels (0 where nothing is hit).
 """
 
@@ -20,7 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.scene import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, Scene
+from typing import Mapping
+
+from sonify.scene import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, Scene, SceneObject
 from sonify.stereo.calibration import Calibration, short_calibration
 
 
@@ -91,8 +98,35 @@ def _footprint(points: np.ndarray, axis: int) -> np.ndarray:
     return np.where(edge, bwd, out)
 
 
+def _stripe_axis(obj: SceneObject) -> np.ndarray:
+    """The horizontal world direction along which an object's bars repeat (its face's width)."""
+    if obj.kind == "wall":
+        (x1, y1), (x2, y2) = obj.start_m, obj.end_m
+        a = math.atan2(y2 - y1, x2 - x1)
+    else:
+        a = math.radians(obj.yaw_deg)
+    return np.array([math.cos(a), math.sin(a), 0.0])
+
+
+def _stripes(points: np.ndarray, du: np.ndarray, dv: np.ndarray, axis: np.ndarray, period: float) -> np.ndarray:
+    """Square wave (±1, bars half a period wide) along ``axis``, averaged over each pixel's
+    footprint: with Q the wave's integral (a triangle wave), mean = (Q(s + f/2) − Q(s − f/2)) / f."""
+    s = points @ axis
+    f = np.abs(du @ axis) + np.abs(dv @ axis)
+
+    def integral(x):
+        fr = x / period - np.floor(x / period)
+        return period * (0.5 - np.abs(fr - 0.5))
+
+    sharp = np.where((s / period - np.floor(s / period)) < 0.5, 1.0, -1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        avg = (integral(s + f / 2) - integral(s - f / 2)) / f
+    return np.where(f > 1e-9, avg, sharp)
+
+
 def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, offset_m: float,
-                texture: _Texture, sky: str, albedo_seed: int) -> tuple[np.ndarray, object]:
+                texture: _Texture, sky: str, albedo_seed: int,
+                stripes: Mapping[int, float] | None = None) -> tuple[np.ndarray, object]:
     res = scene.cast(width, height, t, intrinsics=intrinsics, offset_m=offset_m)
     pts = np.where(np.isfinite(res.depth)[..., None], res.points, 0.0)
     du, dv = _footprint(pts, 1), _footprint(pts, 0)
@@ -105,6 +139,11 @@ def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, off
     base[LABEL_HOLE + 2] = 80.0
     contrast = rng.uniform(35, 55, n_lab)
     img = base[label + 2] + contrast[label + 2] * tex
+    for lab, period in (stripes or {}).items():
+        on = label == lab
+        if np.any(on):
+            bars = _stripes(pts[on], du[on], dv[on], _stripe_axis(scene.objects[lab - 1]), float(period))
+            img[on] = base[lab + 2] + 60.0 * bars
     sky_px = label == LABEL_SKY
     if np.any(sky_px):
         fx, fy, cx, cy = intrinsics
@@ -122,24 +161,32 @@ def render_view(scene: Scene, width: int, height: int, t: float, intrinsics, off
 
 def render_stereo(scene: Scene, width: int = 640, height: int = 480, t: float = 0.0, *,
                   baseline_m: float = 0.063, noise_sigma: float = 2.0, seed: int = 0,
-                  sky: str = "blank", texture_seed: int = 1234, textured: bool = True) -> StereoRender:
+                  sky: str = "blank", texture_seed: int = 1234, textured: bool = True,
+                  stripes: Mapping[int, float] | None = None) -> StereoRender:
     """Render a stereo pair of ``scene`` at time ``t``; the focal length follows the scene camera's
     horizontal field of view (square pixels). ``noise_sigma`` is the sensor noise in grey levels;
-    ``textured=False`` renders every surface flat (a blank wall: only noise to match)."""
+    ``textured=False`` renders every surface flat (a blank wall: only noise to match).
+    ``stripes`` maps an object label (1 = the scene's first object) to a bar period in metres:
+    that object shows vertical bars (±60 grey levels) along its face instead of its texture."""
     if width < 16 or height < 16:
         raise ParameterError(f"render_stereo: image size {width}x{height} is too small (>= 16x16)")
     if sky not in ("blank", "far"):
         raise ParameterError(f"sky = {sky!r} is not allowed: must be 'blank' or 'far'")
     if not baseline_m > 0:
         raise ParameterError(f"baseline_m = {baseline_m} is not allowed: must be > 0")
+    for lab, period in (stripes or {}).items():
+        if not (isinstance(lab, int) and 1 <= lab <= len(scene.objects)):
+            raise ParameterError(f"stripes: object {lab!r} is not allowed: must be 1..{len(scene.objects)}")
+        if not period > 0:
+            raise ParameterError(f"stripes: period {period!r} m is not allowed: must be > 0")
     f = (width / 2.0) / math.tan(math.radians(scene.camera.hfov_deg) / 2)
     cx, cy = width / 2.0, height / 2.0           # Scene.rays convention: pixel centres at +0.5
     intr = (f, f, cx, cy)
     tex = _Texture(texture_seed)
     if not textured:
         tex.amp = np.zeros_like(tex.amp)
-    left_f, res = render_view(scene, width, height, t, intr, 0.0, tex, sky, texture_seed)
-    right_f, _ = render_view(scene, width, height, t, intr, baseline_m, tex, sky, texture_seed)
+    left_f, res = render_view(scene, width, height, t, intr, 0.0, tex, sky, texture_seed, stripes)
+    right_f, _ = render_view(scene, width, height, t, intr, baseline_m, tex, sky, texture_seed, stripes)
     rng = np.random.default_rng(seed)
     noise = max(0.0, float(noise_sigma))
     left = np.clip(left_f + rng.normal(0, noise, left_f.shape) if noise else left_f, 0, 255)
