@@ -8,6 +8,7 @@ more than two channels go to WAVEX (channel mask); long metadata goes to the JSO
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -59,10 +60,87 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
                                 encoding="utf-8")
 
 
-class WavStream:
+class WavBlocks:
+    """A WAV written block by block to ``path`` as given (e.g. the temporary an output set hands
+    out), keeping nothing but running statistics: the peak and the sum of squares (float64) for
+    the sidecar's peak and RMS. ``refuse_clip``: a block beyond full scale in a PCM subtype, or a
+    non-finite sample in any, raises ParameterError (the caller discards the file), as
+    :func:`write_wav` refuses before writing."""
+
+    def __init__(self, path: str | os.PathLike, sample_rate: int, channels: int = 2, subtype: str = "FLOAT",
+                 *, refuse_clip: bool = True) -> None:
+        if subtype not in SUBTYPES:
+            raise ParameterError(f"WAV subtype {subtype!r} is not allowed: must be one of {', '.join(SUBTYPES)}")
+        self.path = Path(path)
+        self.subtype = subtype
+        self.sample_rate, self.channels = int(sample_rate), int(channels)
+        self.refuse_clip = refuse_clip
+        self._f = sf.SoundFile(str(path), "w", self.sample_rate, self.channels, subtype=subtype,
+                               format="WAVEX" if channels > 2 else "WAV")
+        _no_peak_chunk(self._f)
+        self.frames = 0
+        self._peak = 0.0
+        self._sumsq = 0.0
+        # blocks are gathered into about BUFFER_S seconds before they are checked and written: a
+        # few large writes instead of one per frame (the per-call cost is most of a small block's)
+        self._buf = np.zeros((max(1, int(self.sample_rate * self.BUFFER_S)), self.channels), dtype=np.float32)
+        self._n = 0
+
+    BUFFER_S = 0.5
+
+    def write(self, block: np.ndarray) -> None:
+        block = np.asarray(block, dtype=np.float32).reshape(-1, self.channels)
+        self.frames += len(block)
+        while len(block):
+            k = min(len(block), len(self._buf) - self._n)
+            self._buf[self._n:self._n + k] = block[:k]
+            self._n += k
+            block = block[k:]
+            if self._n == len(self._buf):
+                self._flush()
+
+    def _flush(self) -> None:
+        if not self._n:
+            return
+        data = self._buf[:self._n]
+        peak = float(np.max(np.abs(data)))
+        if self.refuse_clip:
+            if not math.isfinite(peak):
+                raise ParameterError(f"{self.path}: refusing to write non-finite samples")
+            if self.subtype.startswith("PCM") and peak > 1.0:
+                raise ParameterError(f"{self.path}: peak {peak:.3f} exceeds full scale; {self.subtype} "
+                                     "would clip (use FLOAT)")
+        self._f.write(data)
+        self._peak = max(self._peak, peak)
+        b = data.ravel().astype(np.float64)
+        self._sumsq += float(np.dot(b, b))
+        self._n = 0
+
+    def peak_dbfs(self) -> float:
+        if not self._f.closed:
+            self._flush()
+        return 20 * np.log10(self._peak) if self._peak > 0 else float("-inf")
+
+    def rms_dbfs(self) -> float:
+        if not self._f.closed:
+            self._flush()
+        n = self.frames * self.channels
+        return 10 * np.log10(self._sumsq / n) if n and self._sumsq > 0 else float("-inf")
+
+    def close(self) -> None:
+        """Write what is gathered, then close the file (a refused block leaves it closed, partial)."""
+        if not self._f.closed:
+            try:
+                self._flush()
+            finally:
+                self._f.close()
+
+
+class WavStream(WavBlocks):
     """A WAV written block by block (a long live recording keeps nothing in memory) under a
     temporary name; :meth:`finish` publishes it and its sidecar, :meth:`abort` removes it.
-    Peak and RMS are tracked as blocks arrive, for the sidecar."""
+    Peak and RMS are tracked as blocks arrive, for the sidecar (samples are written as they are:
+    a recording never stops for a loud block)."""
 
     def __init__(self, path: str | os.PathLike, sample_rate: int, channels: int = 2, subtype: str = "FLOAT") -> None:
         import tempfile
@@ -71,40 +149,20 @@ class WavStream:
 
         if subtype not in SUBTYPES:
             raise ParameterError(f"WAV subtype {subtype!r} is not allowed: must be one of {', '.join(SUBTYPES)}")
-        self.path = Path(path)
-        if not self.path.parent.is_dir():
-            raise InputError(f"{self.path}: output folder {self.path.parent} does not exist")
-        fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        final = Path(path)
+        if not final.parent.is_dir():
+            raise InputError(f"{final}: output folder {final.parent} does not exist")
+        fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
         os.close(fd)
         self._tmp = Path(name)
-        self.sample_rate, self.channels = int(sample_rate), int(channels)
-        self._f = sf.SoundFile(name, "w", self.sample_rate, self.channels, subtype=subtype,
-                               format="WAVEX" if channels > 2 else "WAV")
-        _no_peak_chunk(self._f)
-        self.frames = 0
-        self._peak = 0.0
-        self._sumsq = 0.0
-
-    def write(self, block: np.ndarray) -> None:
-        block = np.asarray(block, dtype=np.float32).reshape(-1, self.channels)
-        if len(block):
-            self._f.write(block)
-            self.frames += len(block)
-            self._peak = max(self._peak, float(np.max(np.abs(block))))
-            self._sumsq += float(np.sum(np.square(block, dtype=np.float64)))
-
-    def peak_dbfs(self) -> float:
-        return 20 * np.log10(self._peak) if self._peak > 0 else float("-inf")
-
-    def rms_dbfs(self) -> float:
-        n = self.frames * self.channels
-        return 10 * np.log10(self._sumsq / n) if n and self._sumsq > 0 else float("-inf")
+        super().__init__(name, sample_rate, channels, subtype, refuse_clip=False)
+        self.path = final
 
     def finish(self, sidecar: dict[str, Any] | None = None) -> None:
         """Close, then rename the WAV (and write its sidecar) into place."""
         from sonify.files import new_file_mode
 
-        self._f.close()
+        self.close()
         os.chmod(self._tmp, new_file_mode())
         try:
             if sidecar is None:

@@ -32,7 +32,7 @@ import numpy as np
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.haptics.params import BeltParams
-from sonify.haptics.schedule import TIME_EPS, BeltSchedule
+from sonify.haptics.schedule import TIME_EPS, BeltSchedule, RowLog
 
 
 class BeltRenderer:
@@ -53,7 +53,7 @@ class BeltRenderer:
         self.layout: str | None = None
         self._layout_first: str | None = None
         self._layout_changes: list = []
-        self._rows: list[tuple[float, int, float]] = []
+        self._rows = RowLog()  # compact: 24 bytes a row, whatever the length of the stream
         self._heap: list = []
         self._seq = 0
         self._t: float | None = None       # time of the last frame
@@ -105,6 +105,14 @@ class BeltRenderer:
         self._run(t, inclusive=True)
         return self._rows[start:]
 
+    def retune(self, params: BeltParams) -> None:
+        """Shape the changes from now on with ``params`` (a preset switch: its kick, minimum
+        on-time, update limit, duty steps, pulse fraction); motors, rows and timers carry on."""
+        self.params = params
+        self._min_on = params.min_on_ms / 1000.0
+        self._kick = params.kick_ms / 1000.0
+        self._interval = 1.0 / params.max_update_hz if params.max_update_hz > 0 else 0.0
+
     def advance(self, t: float) -> list[tuple[float, int, float]]:
         """Rows due up to and including ``t`` between frames (live use); no new targets."""
         start = len(self._rows)
@@ -129,11 +137,10 @@ class BeltRenderer:
                 self._pulse_gen[m] += 1
                 self._push(end_t, 0, m, 0.0)
             self._run(math.inf, inclusive=True)  # only finite timers remain: min on-time, kick, rate limit
-            if self._rows:
-                final = max(final, max(r[0] for r in self._rows))
-        rows = sorted(self._rows, key=lambda r: (r[0], r[1]))
-        a = np.array(rows, dtype=np.float64).reshape(-1, 3)
-        return BeltSchedule(a[:, 0].copy(), a[:, 1].astype(np.int64), a[:, 2].copy(), self.motors,
+            if len(self._rows):
+                final = max(final, self._rows.max_t())
+        t_s, motor, duty = self._rows.sorted_arrays()
+        return BeltSchedule(t_s, motor, duty, self.motors,
                             self._first_layout(), float(self._t_first), final, p, tuple(self._layout_changes))
 
     def render(self, frames: Iterable[tuple[float, HapticFrame | None]] | Iterable[Cues],

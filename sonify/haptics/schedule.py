@@ -37,6 +37,39 @@ TIME_EPS = 1e-9
 SCHEDULE_FORMAT = "sonify-belt-schedule"
 
 
+class RowLog:
+    """Rows ``(t_s, motor, duty)`` as they are decided, kept compactly (one float64 triple, 24
+    bytes, a row, in an array that doubles as it fills): a long walk's belt costs a few MB, not a
+    Python tuple per row. ``log[start:]`` gives rows as tuples."""
+
+    def __init__(self) -> None:
+        self._a = np.empty((1024, 3))
+        self._n = 0
+
+    def append(self, row: tuple[float, int, float]) -> None:
+        if self._n == len(self._a):
+            grown = np.empty((2 * len(self._a), 3))
+            grown[:self._n] = self._a
+            self._a = grown
+        self._a[self._n] = row
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, index: slice) -> list[tuple[float, int, float]]:
+        return [(float(t), int(m), float(d)) for t, m, d in self._a[:self._n][index]]
+
+    def max_t(self) -> float:
+        return float(self._a[:self._n, 0].max())
+
+    def sorted_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t_s, motor int64, duty), ordered by time then motor (equal rows keep their order)."""
+        a = self._a[:self._n]
+        k = np.lexsort((a[:, 1], a[:, 0]))
+        return a[k, 0].copy(), a[k, 1].astype(np.int64), a[k, 2].copy()
+
+
 @dataclass(frozen=True, eq=False)
 class BeltSchedule:
     """Rows ``(t_s, motor, duty)`` sorted by time then motor; ``end_s`` is when the stream ends."""
@@ -185,6 +218,19 @@ class BeltSchedule:
                   sidecar: Mapping[str, Any] | None = None) -> Path:
         """Write the belt WAV (channel n = motor n) atomically; with ``sidecar`` also ``OUT.json``
         (the schedule JSON plus those fields), renamed into place only once both are complete."""
+        path = Path(path)
+        targets = [path] + ([path.with_suffix(".json")] if sidecar is not None else [])
+        with atomic_paths(*targets) as temps:
+            self.write_wav_files(temps[0], temps[1] if sidecar is not None else None, mode, sample_rate,
+                                 sidecar, name=path.name)
+        return path
+
+    def write_wav_files(self, wav_path: str | os.PathLike, json_path: str | os.PathLike | None = None,
+                        mode: str | None = None, sample_rate: int | None = None,
+                        sidecar: Mapping[str, Any] | None = None, *, name: str | None = None) -> None:
+        """Write the belt WAV to ``wav_path`` and (with ``json_path``) the schedule JSON with the
+        WAV's format and ``sidecar``'s fields to ``json_path``, as given: the temporaries of an
+        output set that publishes them (``name``: the WAV's final file name, for the JSON)."""
         import soundfile as sf
 
         p = self.params
@@ -193,21 +239,17 @@ class BeltSchedule:
         if self.motors < 1:
             raise ParameterError("belt WAV: the schedule drives no motors (the encoder produced no HapticFrames)")
         fmt = "WAVEX" if self.motors > 2 else "WAV"
-        path = Path(path)
-        with atomic_paths(path) as (tmp,):
-            with sf.SoundFile(str(tmp), "w", samplerate=sr, channels=self.motors, subtype=p.subtype,
-                              format=fmt) as out:
-                for blk in self.iter_blocks(mode, sr):
-                    out.write(_to_pcm(blk, p.subtype))
-            if fmt == "WAVEX":
-                _set_channel_mask(tmp, p.channel_mask)
-            if sidecar is not None:
-                meta = {"wav": {"path": path.name, "mode": mode, "sample_rate": sr, "channels": self.motors,
-                                "channel_motor": list(range(self.motors)), "format": fmt, "subtype": p.subtype},
-                        **dict(sidecar)}
-                with atomic_paths(path.with_suffix(".json")) as (jtmp,):
-                    jtmp.write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
-        return path
+        with sf.SoundFile(str(wav_path), "w", samplerate=sr, channels=self.motors, subtype=p.subtype,
+                          format=fmt) as out:
+            for blk in self.iter_blocks(mode, sr):
+                out.write(_to_pcm(blk, p.subtype))
+        if fmt == "WAVEX":
+            _set_channel_mask(Path(wav_path), p.channel_mask)
+        if json_path is not None:
+            meta = {"wav": {"path": name or Path(wav_path).name, "mode": mode, "sample_rate": sr,
+                            "channels": self.motors, "channel_motor": list(range(self.motors)), "format": fmt,
+                            "subtype": p.subtype}, **dict(sidecar or {})}
+            Path(json_path).write_text(json.dumps(self.as_json(meta), indent=1) + "\n", encoding="utf-8")
 
 
 def _ramped(idx: np.ndarray, val: np.ndarray, pos: np.ndarray, ramp: float) -> np.ndarray:

@@ -3,8 +3,8 @@
 A scene is gridded frame by frame at the requested fps; a grid file plays its grids at their own
 times (a single grid is held and re-timed). Frame times in seconds from the timeline's ``t0``.
 
-Dependency direction: -> ``sonify.pipeline`` (the Resolved preset, for its [grid]) and the
-contracts (grid, scene, files).
+Dependency direction: -> ``sonify.pipeline`` (the Resolved preset, for its [grid]),
+``sonify.inputs.grid_stream`` and the contracts (grid, scene, files).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid, load_grids
+from sonify.inputs.grid_stream import GridSequenceFile
 from sonify.pipeline import Resolved
 from sonify.scene import Scene
 
@@ -66,10 +67,31 @@ def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: flo
 
 
 def grid_file_timeline(path: Path, fps: float, duration_s: float | None) -> Timeline:
-    """A grid file (.npz) as a timeline; its identity records the file's sha256 and frame count."""
-    grids = load_grids(path)
-    identity = {"kind": "grid", "path": str(path), "sha256": sha256_file(path), "frames": len(grids)}
-    return grids_timeline(grids, identity, fps, duration_s)
+    """A grid file (.npz) as a timeline; its identity records the file's sha256 and frame count.
+
+    A sequence is streamed (:class:`~sonify.inputs.grid_stream.GridSequenceFile`: validated once as
+    whole arrays, then read a block of frames at a time), so its memory does not grow with its
+    length; a single grid is loaded and held."""
+    identity = {"kind": "grid", "path": str(path), "sha256": sha256_file(path)}
+    if not GridSequenceFile.is_sequence(path):
+        grids = load_grids(path)
+        identity["frames"] = len(grids)
+        return grids_timeline(grids, identity, fps, duration_s)
+    seq = GridSequenceFile(path)
+    identity["frames"] = seq.frames
+    if seq.frames == 1:
+        return grids_timeline(list(seq.grids()), identity, fps, duration_s)
+    return _timed(seq.grids, seq.times, identity, duration_s)
+
+
+def _timed(grids: Callable[[], Iterator[DepthGrid]], times: np.ndarray, identity: dict[str, Any],
+           duration_s: float | None, frames: list[DepthGrid] | None = None) -> Timeline:
+    """Grids at their own ``times`` (s): t0 the first, fps from the median step, the duration to
+    one step past the last frame unless given."""
+    step = float(np.median(np.diff(times)))
+    duration = float(times[-1] - times[0] + step) if duration_s is None else duration_s
+    return Timeline(grids=grids, t0=float(times[0]), duration_s=duration, identity=identity,
+                    fps=1.0 / step, frames=frames)
 
 
 def grids_timeline(grids: list[DepthGrid], identity: dict[str, Any], fps: float,
@@ -84,8 +106,4 @@ def grids_timeline(grids: list[DepthGrid], identity: dict[str, Any], fps: float,
                 yield one.at_time(float(t))
 
         return Timeline(grids=repeat, t0=0.0, duration_s=duration, identity=identity, fps=fps, frames=grids)
-    times = np.array([g.t for g in grids])
-    step = float(np.median(np.diff(times)))
-    duration = float(times[-1] - times[0] + step) if duration_s is None else duration_s
-    return Timeline(grids=lambda: iter(grids), t0=float(times[0]), duration_s=duration, identity=identity,
-                    fps=1.0 / step, frames=grids)
+    return _timed(lambda: iter(grids), np.array([g.t for g in grids]), identity, duration_s, frames=grids)

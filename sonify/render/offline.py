@@ -1,19 +1,25 @@
-"""Offline rendering: a timeline of Cues through the AudioEngine into one array of samples.
+"""Offline rendering: a timeline through the AudioEngine into samples, in memory or streamed to a WAV.
 
 The clock is the only thing that differs from live output: each frame's Cues are applied at the
 sample ``round(t · sample_rate)`` of its time and the engine then renders up to the next frame,
-so a WAV rendered here is what the walker would have heard. The belt schedule is made from the
-same cues, its times (like the audio's) starting at 0.
+so a WAV rendered here is what the walker would have heard, safety cues included: every render
+runs through the live session's mixer (:mod:`sonify.render.walk`), so a gap in the input's own
+timestamps sounds ``sensor_lost``/``sensor_resumed`` as live would. The belt schedule is made
+from the same cues, its times (like the audio's) starting at 0.
 
-Dependency direction: -> ``sonify.pipeline`` (Resolved, encode), ``sonify.inputs.timeline``
-(Timeline), ``sonify.render.sidecar``, ``sonify.audio.engine``, ``sonify.haptics.renderer``, the
-contracts. Never ``sonify.session`` (a render driven by a remote is :mod:`sonify.render.scripted`).
+:func:`render_offline` with ``wav`` streams the samples to that file block by block (running
+peak and RMS for the sidecar): its memory does not grow with the duration. Without it the samples
+are kept in memory (``Rendered.audio``), for stimuli and tests.
+
+Dependency direction: -> ``sonify.render.walk`` (and through it ``sonify.session``),
+``sonify.pipeline`` (Resolved), ``sonify.inputs.timeline`` (Timeline), ``sonify.render.sidecar``,
+``sonify.audio.engine``, the contracts.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -21,23 +27,27 @@ from sonify.audio.engine import AudioEngine
 from sonify.cues import Cues
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
-from sonify.haptics.renderer import BeltRenderer
 from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline
-from sonify.pipeline import Resolved, encode
+from sonify.pipeline import Resolved
 from sonify.render.sidecar import make_sidecar, timeline_calibration
+from sonify.render.walk import ArraySink, StreamSink, walk
+from sonify.session.slots import make_slot
 
 
 @dataclass
 class Rendered:
-    """Samples (frames, 2) float32 at ``sample_rate``; the events played, with their times."""
+    """Samples (frames, 2) float32 at ``sample_rate`` (None when streamed to a WAV: then
+    ``levels`` holds their (peak, RMS) dBFS); the events played, with their times."""
 
-    audio: np.ndarray
+    audio: np.ndarray | None
     sample_rate: int
     events: list[dict] = field(default_factory=list)
     frames: int = 0
     limited_blocks: int = 0
     limiter: dict | None = None  # the limiter's gain reduction (sonify.audio.limiter.limiter_stats)
+    channels: int = 2
+    levels: tuple[float, float] | None = None
 
 
 @dataclass
@@ -52,10 +62,9 @@ class OfflineResult:
 
 
 def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float, t0: float = 0.0) -> Rendered:
-    """Render ``duration_s`` seconds; frame times are relative to ``t0``. Cues must be in time order.
-
-    Frames after the end are ignored; before the first frame the output is silence.
-    """
+    """The engine alone, in memory: ``duration_s`` seconds of ``cues`` (times relative to ``t0``,
+    in time order), each applied at its sample; before the first, silence; after the end, ignored.
+    (No session and no safety cues: the benchmark's engine-only baseline and engine tests.)"""
     if not duration_s > 0:
         raise ParameterError(f"duration must be > 0 s, got {duration_s}")
     sr = engine.sr
@@ -99,31 +108,27 @@ def offline_block(sample_rate: int, fps: float) -> int:
     return 4096
 
 
-def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int = 0
-                ) -> tuple[Rendered, BeltSchedule, list[tuple[DepthGrid, Cues]]]:
+def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int = 0, *,
+                wav: Any = None) -> tuple[Rendered, BeltSchedule, list[tuple[DepthGrid, Cues]]]:
     """The timeline's cues through ``engine`` (as it stands: fresh, or pre-rolled by a caller) and
-    the belt renderer: (audio, belt schedule, ``snapshots`` evenly spaced (grid, cues) pairs)."""
-    kept: list[tuple[DepthGrid, Cues]] = []
-    wanted = [timeline.t0 + (i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
-    belt = BeltRenderer(resolved.belt)
-    end = timeline.t0 + timeline.duration_s
+    the belt renderer: (audio, belt schedule, ``snapshots`` evenly spaced (grid, cues) pairs).
 
-    def cues() -> Iterator[Cues]:
-        for grid, c in encode(timeline, resolved):
-            if len(kept) < len(wanted) and grid.t >= wanted[len(kept)] - 1e-9:
-                kept.append((grid, c))
-            if c.t < end:
-                belt.feed(c.t - timeline.t0, c.haptic)  # belt times, like audio, start at 0
-            yield c
-
-    rendered = render_timeline(cues(), engine, timeline.duration_s, t0=timeline.t0)
-    return rendered, belt.finish(end_t=timeline.duration_s), kept
+    ``wav`` (a :class:`sonify.audio.wav.WavBlocks`, open): the samples go there block by block and
+    ``Rendered.audio`` is None; else they are kept in memory."""
+    total = int(round(timeline.duration_s * engine.sr))
+    sink = ArraySink(total) if wav is None else StreamSink(wav, engine.block)
+    done = walk(timeline, [make_slot(1, resolved, engine)], 0, sink, snapshots=snapshots)
+    rendered = Rendered(audio=sink.audio if wav is None else None, sample_rate=engine.sr, events=done.events,
+                        frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
+                        limiter=engine.limiter.stats())
+    return rendered, done.schedule, done.snapshots
 
 
 def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,
-                   seed: int | None = None) -> OfflineResult:
-    """Render the timeline to audio; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures."""
+                   seed: int | None = None, wav: Any = None) -> OfflineResult:
+    """Render the timeline; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures.
+    ``wav``: stream the samples to that open :class:`sonify.audio.wav.WavBlocks` (see :func:`render_with`)."""
     engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
-    rendered, schedule, kept = render_with(engine, timeline, resolved, snapshots)
+    rendered, schedule, kept = render_with(engine, timeline, resolved, snapshots, wav=wav)
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed, calibration=timeline_calibration(timeline))
     return OfflineResult(rendered=rendered, schedule=schedule, snapshots=kept, sidecar=sidecar)

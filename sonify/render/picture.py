@@ -114,12 +114,18 @@ def draw_snapshots(snapshots: Sequence[tuple[DepthGrid, Cues]], row_freqs: Seque
     return np.concatenate(parts + bands + [legend], axis=0)
 
 
+def encode_png(image: np.ndarray) -> bytes:
+    """The PNG file's bytes of ``image``."""
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise ValueError("PNG encoding failed")
+    return buf.tobytes()
+
+
 def write_png(path, image: np.ndarray) -> None:
     """Encode and write atomically (the PNG appears whole or not at all)."""
     from sonify.files import atomic_paths
 
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:
-        raise ValueError("PNG encoding failed")
+    data = encode_png(image)
     with atomic_paths(path) as (tmp,):
-        tmp.write_bytes(buf.tobytes())
+        tmp.write_bytes(data)

@@ -22,11 +22,13 @@ from sonify.pipeline import Resolved
 class RenderedAudio(Protocol):
     """What the sidecar reads of a render (a :class:`sonify.render.offline.Rendered`)."""
 
-    audio: np.ndarray
+    audio: np.ndarray | None
     sample_rate: int
     events: list[dict]
     frames: int
     limited_blocks: int
+    channels: int
+    levels: tuple[float, float] | None
 
 
 def timeline_calibration(timeline: Timeline) -> dict[str, Any] | None:
@@ -39,23 +41,35 @@ def _finite_or_none(x: float) -> float | None:
     return round(x, 3) if math.isfinite(x) else None
 
 
+def levels_dbfs(rendered: RenderedAudio) -> tuple[float, float]:
+    """(peak, RMS) dBFS: measured on ``rendered.audio`` when it is in memory, else the levels the
+    stream kept as it wrote (the same numbers: the peak exactly, the RMS to float64 rounding)."""
+    if rendered.audio is not None:
+        return peak_dbfs(rendered.audio), rms_dbfs(rendered.audio)
+    if rendered.levels is None:
+        raise ValueError("a streamed render without levels")
+    return rendered.levels
+
+
 def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: RenderedAudio, *, seed: int | None,
                  subtype: str = "FLOAT", calibration: Any = None) -> dict[str, Any]:
     """The sidecar of ``rendered`` (made from ``timeline`` with ``resolved``), as a JSON-ready dict."""
+    peak, rms = levels_dbfs(rendered)
+    channels = int(rendered.audio.shape[1]) if rendered.audio is not None else rendered.channels
     return {
         "software": {"name": "sonify", "version": sonify.__version__},
         "preset": resolved.as_json(),
         "encoder": resolved.preset.encoder,
         "sample_rate": rendered.sample_rate,
-        "channels": int(rendered.audio.shape[1]),
+        "channels": channels,
         "subtype": subtype,
         "duration_s": round(timeline.duration_s, 6),
         "frames": rendered.frames,
         "input": timeline.identity,
         "seed": seed,
         "calibration": calibration,
-        "peak_dbfs": _finite_or_none(peak_dbfs(rendered.audio)),
-        "rms_dbfs": _finite_or_none(rms_dbfs(rendered.audio)),
+        "peak_dbfs": _finite_or_none(peak),
+        "rms_dbfs": _finite_or_none(rms),
         "limited_blocks": rendered.limited_blocks,
         "limiter": getattr(rendered, "limiter", None),
         "events": rendered.events,

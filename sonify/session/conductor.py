@@ -27,8 +27,9 @@ class Conductor:
     """The pipeline side: remote actions at frame boundaries, encoding, prepare, handoff."""
 
     def __init__(self, slots: list[Slot], mixer: Mixer, state: ControlState, control: RemoteControl | None = None,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None, strict: bool = False) -> None:
         self.slots, self.mixer, self.state, self.control = slots, mixer, state, control
+        self.strict = strict  # offline renders: a failing frame is an error, not a gap in the audio
         self.log = log or (lambda line: sys.stderr.write(line + "\n"))
         self.seq = 0
         self.announce = 0
@@ -36,6 +37,7 @@ class Conductor:
         self._last: Handoff | None = None
         self._last_error_log = -math.inf
         self.haptic = None  # the HapticFrame of the last frame encoded (None: no belt, or belt off)
+        self.cues: Cues | None = None  # the Cues of the last frame encoded (before muting)
 
     def grid_params(self):
         """The [grid] of the current preset (the quiet preset: the first real one's)."""
@@ -76,17 +78,20 @@ class Conductor:
             capture_t, grid = frame
             self.counts["frames"] += 1
             self.haptic = None  # the belt's frame: off while quiet, muted or failing
+            self.cues = None
             try:
                 if slot.quiet:
                     prepared = slot.empty
                 else:
-                    cues = slot.resolved.encode(grid, slot.state)
+                    cues = self.cues = slot.resolved.encode(grid, slot.state)
                     events = cues.events
                     self.haptic = None if self.state.muted else cues.haptic
                     if self.state.muted:  # voices off; alerts still sound
                         cues = Cues(cues.t, (), None, cues.events)
                     prepared = slot.engine.prepare(cues)
             except Exception as e:  # a bug or bad frame must not silence the walker: count, log, go on
+                if self.strict:
+                    raise
                 self.counts["errors"] += 1
                 now = time.monotonic()
                 if now - self._last_error_log > 5.0:

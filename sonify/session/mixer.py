@@ -218,6 +218,14 @@ class Mixer:
                 out.append({"name": what[0], "t": t, **({"repeat": True} if what[1] == "repeat" else {})})
         return out
 
+    def take_events(self) -> list[dict]:
+        """The events logged so far (as :meth:`events`), emptying the log: a long offline render
+        drains it as it goes, so nothing is lost to the log's fixed size. Not callback-safe."""
+        n, out = self.log_n, self.events()
+        self.log_n = 0
+        self.log_obj[:n] = [None] * n
+        return out
+
     def latencies(self) -> np.ndarray:
         return self.latency[: self.latency_n].copy()
 

@@ -106,14 +106,20 @@ def build_slots(names: list[str], overrides: list[str], block: int, rmap: Remote
                     log("sonify: espeak-ng is not installed (apt-get install espeak-ng); announcing presets as beeps")
             else:
                 engine.set_earcon_waveform("preset", number, spoken)
-        slot = Slot(number=number, name=r.preset.name if r is not None else QUIET, resolved=r, engine=engine,
-                    state=r.new_encoder_state() if r is not None else None)
-        slot.empty = engine.prepare(Cues(0.0, ()))
-        for kind, data in (("preset", {"index": number}), ("sensor_lost", {}), ("sensor_resumed", {}),
-                           ("heartbeat", {})):
-            slot.waves[kind] = engine.earcon(Event(kind, 0.0, data))
-        slots.append(slot)
+        slots.append(make_slot(number, r, engine))
     return slots
+
+
+def make_slot(number: int, resolved: Resolved | None, engine: AudioEngine) -> Slot:
+    """Slot ``number`` (1-based) for ``resolved`` (None: the quiet preset) on ``engine`` (as it
+    stands: a caller may have pre-rolled it), its earcons made in advance."""
+    slot = Slot(number=number, name=resolved.preset.name if resolved is not None else QUIET, resolved=resolved,
+                engine=engine, state=resolved.new_encoder_state() if resolved is not None else None)
+    slot.empty = engine.prepare(Cues(0.0, ()))
+    for kind, data in (("preset", {"index": number}), ("sensor_lost", {}), ("sensor_resumed", {}),
+                       ("heartbeat", {})):
+        slot.waves[kind] = engine.earcon(Event(kind, 0.0, data))
+    return slot
 
 
 def session_presets(start: str, rmap: RemoteMap | None) -> tuple[list[str], int]:

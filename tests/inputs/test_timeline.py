@@ -80,4 +80,4 @@ def test_a_grid_file_timeline_records_the_file_sha256_and_frame_count(tmp_path):
     tl = grid_file_timeline(path, 15.0, None)
     assert tl.identity == {"kind": "grid", "path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                            "frames": 3}
-    assert len(tl.frames) == 3 and tl.fps == pytest.approx(10.0)
+    assert tl.frames is None and len(list(tl.grids())) == 3 and tl.fps == pytest.approx(10.0)  # streamed

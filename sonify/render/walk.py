@@ -1,0 +1,159 @@
+"""The one offline render loop: a timeline's grids through a session (slots, mixer, conductor, as
+``sonify live`` runs them) into a sample sink, with the belt and the snapshots alongside.
+
+Every offline render goes through here, with or without a remote script, so the safety timeline
+is the live one: the mixer's clock is the audio clock and each frame arrives at its own time
+(``grid.t - t0``, the input's timestamps), so a gap longer than the sensor timeout
+(:data:`sonify.session.mixer.DEFAULT_TIMEOUT_S`, the live default) fades the voices and sounds
+``sensor_lost`` (repeated every ``LOST_REPEAT_S``) until the next frame (``sensor_resumed``),
+exactly as live decides it. A frame takes effect at sample ``round(t · sample_rate)``.
+
+Samples go to a sink block by block (:class:`ArraySink` in memory, :class:`StreamSink` to a WAV
+on disk with running peak and RMS), the mixer's event log is drained as it goes, and the belt
+keeps its rows compactly: memory does not grow with the duration (but for the events).
+
+Dependency direction: -> ``sonify.session``, ``sonify.haptics.renderer``, ``sonify.audio``,
+``sonify.inputs.timeline`` (Timeline, frame_times), the contracts. Imported by
+:mod:`sonify.render.offline` and :mod:`sonify.render.scripted`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+import numpy as np
+
+from sonify.cues import Cues
+from sonify.errors import ParameterError
+from sonify.grid import DepthGrid
+from sonify.haptics.renderer import BeltRenderer
+from sonify.haptics.schedule import BeltSchedule
+from sonify.inputs.timeline import Timeline, frame_times
+from sonify.remote.control import ControlState, RemoteControl
+from sonify.session.conductor import Conductor
+from sonify.session.mixer import DEFAULT_TIMEOUT_S, Mixer
+from sonify.session.slots import Slot
+
+
+class ArraySink:
+    """Samples kept in memory: ``audio`` (total, channels) float32."""
+
+    def __init__(self, total: int, channels: int = 2) -> None:
+        self.audio = np.zeros((total, channels), dtype=np.float32)
+        self.pos = 0
+
+    def buffer(self, n: int) -> np.ndarray:
+        return self.audio[self.pos:self.pos + n]
+
+    def push(self, block: np.ndarray) -> None:
+        self.pos += len(block)
+
+    def levels(self) -> tuple[float, float] | None:
+        return None  # the sidecar measures the array
+
+
+class StreamSink:
+    """Samples written to a WAV as they come (a :class:`sonify.audio.wav.WavBlocks`: running peak
+    and RMS, PCM clipping refused); one block of scratch memory."""
+
+    def __init__(self, writer: Any, block: int) -> None:
+        self.writer = writer
+        self._scratch = np.zeros((block, writer.channels), dtype=np.float32)
+
+    def buffer(self, n: int) -> np.ndarray:
+        return self._scratch[:n]
+
+    def push(self, block: np.ndarray) -> None:
+        self.writer.write(block)
+
+    def levels(self) -> tuple[float, float]:
+        return self.writer.peak_dbfs(), self.writer.rms_dbfs()
+
+
+@dataclass
+class Walked:
+    """What the loop made: counts, events (sidecar entries), belt, snapshots, the session parts."""
+
+    frames: int
+    events: list[dict]
+    schedule: BeltSchedule
+    snapshots: list[tuple[DepthGrid, Cues]]
+    limited_blocks: int
+    conductor: Conductor
+    belt_tables: list[dict] = field(default_factory=list)
+
+
+def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, control: RemoteControl | None = None,
+         state: ControlState | None = None, script: Any = None, snapshots: int = 0,
+         timeout_s: float = DEFAULT_TIMEOUT_S) -> Walked:
+    """Render ``timeline`` through ``slots`` (starting at ``start``) into ``sink``.
+
+    ``script`` (a :class:`sonify.remote.control.MidiScript`, with ``control``/``state``) feeds its
+    messages up to each frame's time; a switch applies the target preset's whole table: encoder,
+    [grid] (a scene is gridded with the current preset's), [audio] (its engine) and [belt] (the
+    belt renderer is retuned to its kick, minimum on-time and update limit from that frame on).
+    """
+    if not timeline.duration_s > 0:
+        raise ParameterError(f"duration must be > 0 s, got {timeline.duration_s}")
+    mixer = Mixer(slots, start, timeout_s=timeout_s)
+    state = state or ControlState(n_presets=len(slots), index=start)
+    conductor = Conductor(slots, mixer, state, control, strict=True)
+    sr, block = mixer.sr, mixer.block
+    total = int(round(timeline.duration_s * sr))
+    pos = 0
+    events: list[dict] = []
+    kept: list[tuple[DepthGrid, Cues]] = []
+    wanted = [(i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
+
+    def advance(until: int) -> None:
+        nonlocal pos
+        while pos < until:
+            n = min(block, until - pos)
+            buf = sink.buffer(n)
+            mixer.render(n, buf, pos / sr)
+            sink.push(buf)
+            pos += n
+        if mixer.log_n > 256:
+            events.extend(mixer.take_events())
+
+    if timeline.scene is not None:  # a scene is gridded with whichever preset is current
+        def frames() -> Iterator[DepthGrid]:
+            for t in frame_times(timeline.duration_s, timeline.fps):
+                g = conductor.grid_params()
+                yield timeline.scene.grid(g.rows, g.cols, float(t), supersample=g.supersample,
+                                          min_height_m=g.min_height_m)
+    else:
+        frames = timeline.grids
+    first = slots[start].resolved
+    belt = BeltRenderer(first.belt if first is not None else None)
+    belt_tables: list[dict] = []
+    belt_from = first
+    last_t = -math.inf
+    for grid in frames():
+        t = grid.t - timeline.t0
+        if t < last_t:
+            raise ParameterError(f"frames out of time order: frame at {grid.t} s after {last_t + timeline.t0} s")
+        last_t = t
+        at = max(0, int(round(t * sr)))
+        if at >= total:
+            break
+        advance(at)
+        if script is not None:
+            script.feed_until(t, control)
+        conductor.step((t, grid), force=True)
+        current = slots[state.index].resolved
+        if current is not None and current is not belt_from:  # the preset of the moment's [belt]
+            belt_from = current
+            if current.belt != belt.params:
+                belt.retune(current.belt)
+                belt_tables.append({"t": round(t, 6), "preset": current.preset.name})
+        belt.feed(t, conductor.haptic)  # the belt follows the preset of the moment, like the audio
+        if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
+            kept.append((grid, conductor.cues if conductor.cues is not None else Cues(t, ())))
+    advance(total)
+    events.extend(mixer.take_events())
+    return Walked(frames=mixer.frames, events=events, schedule=belt.finish(end_t=timeline.duration_s),
+                  snapshots=kept, limited_blocks=sum(s.engine.limited_blocks for s in slots),
+                  conductor=conductor, belt_tables=belt_tables)
