@@ -235,3 +235,79 @@ def stimuli_options(args, out: str):
     return Options(out_dir=Path(out), calibration=cal, ceiling_spl=check_ceiling(args.ceiling_spl),
                    subtype=getattr(args, "subtype", "FLOAT"), png=getattr(args, "png", False),
                    force=getattr(args, "force", False))
+
+
+def check_trial_inputs(trials) -> None:
+    """Open every file a batch will read, as rendering would (scenes parsed, grid files loaded
+    after their header's budget, stereo pairs and calibrations read), so one bad row fails the
+    whole batch before anything is written; errors name the row. Each file is checked once."""
+    import cv2
+
+    from sonify import stereo
+    from sonify.files import regular_file
+    from sonify.grid import load_grids
+    from sonify.limits import check_grid_file, check_scene_objects
+    from sonify.scene import Scene
+
+    seen: set[tuple[str, str]] = set()
+    for t in trials:
+        for col in ("scene", "grid", "left", "right", "calib"):
+            path = getattr(t, col, None)
+            if not path or (col, path) in seen:
+                continue
+            try:
+                regular_file(path, f"{col} file")
+                if col == "scene":
+                    check_scene_objects(len(Scene.load(path).objects), path)
+                elif col == "grid":
+                    check_grid_file(path)
+                    load_grids(path)
+                elif col == "calib":
+                    stereo.load_calibration(path)
+                elif cv2.imread(path, cv2.IMREAD_UNCHANGED) is None:
+                    raise SonifyError(f"{path}: not a readable image")
+            except SonifyError as e:
+                raise type(e)(f"{t.where()}: {e}") from None
+            seen.add((col, path))
+
+
+def plan_stimuli(trials, out: Path, *, png: bool, sheet: str | None, args=None):
+    """Declare every file a batch may write in ``out`` (per trial ID.wav/.json/.png and the belt's
+    ID.belt.csv/.wav/.json, the manifest, the sheet) against the batch's inputs (the table, the
+    calibration, every trial's files): e.g. a trial ``x.belt`` beside a trial ``x``, or a table
+    named manifest.csv inside ``out``, is a one-line error before anything is rendered."""
+    from sonify.files import OutputSet
+
+    outs = OutputSet()
+    if args is not None:
+        declare_inputs(outs, args)
+    for t in trials:
+        for col in ("scene", "grid", "left", "right", "calib"):
+            if getattr(t, col, None):
+                outs.input(getattr(t, col), f"the {col} of {t.where()}")
+    names: dict[str, str] = {}
+    for t in trials:
+        s = t.trial_id
+        for n in [f"{s}.wav", f"{s}.json", f"{s}.belt.csv", f"{s}.belt.wav", f"{s}.belt.json"] + (
+                [f"{s}.png"] if png else []):
+            if n in names:
+                raise SonifyError(f"{out / n}: {n} of {t.where()} would be the same file as {names[n]}")
+            names[n] = f"{n} of {t.where()}"
+    if "manifest.csv" in names:
+        raise SonifyError(f"{out / 'manifest.csv'}: {names['manifest.csv']} would be the manifest")
+    if out.is_dir():
+        for n, role in names.items():
+            outs.output(out / n, role)
+        outs.output(out / "manifest.csv", "the manifest")
+    if sheet and Path(sheet).parent.is_dir():
+        outs.output(sheet, "--sheet", suffix=".png")
+    return outs
+    for t in trials:
+        s = t.trial_id
+        names = [f"{s}.wav", f"{s}.json", f"{s}.belt.csv", f"{s}.belt.wav", f"{s}.belt.json"] + ([f"{s}.png"] if png else [])
+        for n in names:
+            outs.output(out / n, f"{n} of {t.where()}")
+    outs.output(out / "manifest.csv", "the manifest")
+    if sheet:
+        outs.output(sheet, "--sheet", suffix=".png")
+    return outs

@@ -51,6 +51,27 @@ def summary(st: dict) -> str:
             f"sensor lost {st['sensor_lost']} times, preset {st['preset']['end']}")
 
 
+def check_live_outputs(args) -> None:
+    """--record (and its sidecar) and --stats declared against each other and every input (the
+    source's file, --calib, --remote-script, --remote-map, a preset file): a clash is one line
+    before the device opens; stale temporaries of a killed recording in those folders are removed."""
+    from sonify.cli._common import declare_inputs
+    from sonify.files import OutputSet, clean_stale, sidecar_path
+
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    src = args.source.partition(":")[2] if ":" in args.source else args.source
+    if src and Path(src).exists():
+        outs.input(src, "--source")
+    if args.record:
+        rec = outs.output(args.record, "--record", suffix=".wav")
+        outs.output(sidecar_path(rec), f"the sidecar of --record {rec}")
+    if args.stats:
+        outs.output(args.stats, "--stats", suffix=".json")
+    for folder in {p.parent for p in outs.outputs}:
+        clean_stale(folder)
+
+
 def run(args) -> int:
     from sonify.live.devices import list_devices
     from sonify.live.options import LiveOptions
@@ -68,6 +89,7 @@ def run(args) -> int:
         return 0
     if not args.source:
         raise SonifyError("sonify live needs --source SRC (camera:0, video:FILE, pairs:DIR, scene:FILE, recording:FILE)")
+    check_live_outputs(args)
     opts = LiveOptions(source=args.source, preset=args.preset, overrides=args.overrides, midi=args.midi,
                        remote_map=args.remote_map, remote_script=args.remote_script, device=device_arg(args.device),
                        block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,

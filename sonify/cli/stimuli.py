@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sonify.cli._common import check_out, stimuli_options
+from sonify.cli._common import check_out, check_trial_inputs, plan_stimuli, stimuli_options
 from sonify.errors import SonifyError
 
 NAME = "stimuli"
@@ -52,6 +52,8 @@ def run(args) -> int:
     check_args(args)
     opts = stimuli_options(args, args.out)
     trials, name = load_trials(args.table, args.battery, args.limit)
+    plan_stimuli(trials, Path(args.out), png=args.png, sheet=args.sheet, args=args)
+    check_trial_inputs(trials)
     res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
                     sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
     cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling {opts.ceiling_spl:g} dB SPL"

@@ -3,7 +3,7 @@ table against its presets without rendering."""
 
 from __future__ import annotations
 
-from sonify.cli._common import Parser, check_out, stimuli_options
+from sonify.cli._common import Parser, check_trial_inputs, declare_inputs, stimuli_options
 from sonify.errors import SonifyError
 
 NAME = "trials"
@@ -46,16 +46,18 @@ def order_of(args) -> str:
 
 def run_make(args) -> int:
     from sonify.experiments.trials import make_trials, parse_factor, rows_to_csv
-    from sonify.files import atomic_paths
+    from sonify.files import OutputSet
 
-    out = check_out(args.out, ".csv", "the trial table")
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    out = outs.output(args.out, "the trial table", suffix=".csv")
     factors = [parse_factor(f) for f in args.factor]
     consts = [parse_const(text) for text in args.const]
     order = order_of(args)
     header, rows = make_trials(factors, reps=args.reps, seed=args.seed, order=order, constants=consts,
                                preset=args.preset, prefix=args.prefix)
-    with atomic_paths(out) as (tmp,):
-        tmp.write_text(rows_to_csv(header, rows), encoding="utf-8")
+    with outs:
+        outs.write_text(out, rows_to_csv(header, rows))
     print(f"wrote {out} ({len(rows)} trials: {' x '.join(str(len(v)) for _, v in factors)} x {args.reps} reps, "
           f"{order}, seed {args.seed})")
     return 0
@@ -69,6 +71,7 @@ def run_check(args) -> int:
     trials = parse_table(args.table)
     for t in trials:
         prepare(t, opts)
+    check_trial_inputs(trials)  # every scene, grid, pair and calibration stimuli will open
     print(f"ok: {args.table} ({len(trials)} trials)")
     return 0
 
