@@ -34,6 +34,10 @@ _clip = getattr(_clip, "clip", np.clip)
 #: Width of a gain-reduction histogram bin, dB; the last of :data:`GR_BINS` bins holds all beyond.
 GR_BIN_DB = 0.25
 GR_BINS = 241
+#: A block counts as limited when its gain reduction reaches this (dB). Below it the reduction is
+#: inaudible, and float32 rounding can keep the released gain a hair under 1 for good (the samples
+#: are not touched by this threshold: it only decides what is counted).
+GR_FLOOR_DB = 0.01
 
 
 class Limiter:
@@ -42,7 +46,7 @@ class Limiter:
 
     ``ceiling_dbfs``: the peak nothing exceeds, dBFS. ``release_db_s``: how fast the gain recovers
     once the peaks fall, dB per second. Public state: ``gain`` (linear, after the last sample;
-    1 = not limiting), ``limited_blocks`` (how many blocks needed any gain reduction; setting it
+    1 = not limiting), ``limited_blocks`` (how many blocks the gain was reduced by at least :data:`GR_FLOOR_DB`; setting it
     to 0 restarts the whole measurement, for a caller counting per take), ``blocks`` (every block
     processed), ``gr_hist`` (limited blocks per ``GR_BIN_DB`` bin of their largest gain
     reduction), ``max_gr_db`` (the largest gain reduction so far, dB).
@@ -116,7 +120,6 @@ class Limiter:
         self.blocks += 1
         if self.gain >= 1.0 and float(mag.max()) <= ceiling:
             return  # nothing to do: the common case for a single voice
-        self._limited += 1
         # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
         # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
         # Exact, and several times faster than a reduction over rows of 2c samples.
@@ -146,12 +149,11 @@ class Limiter:
         self.gain = float(last)
         low = float(h.min())
         gr = -20.0 * math.log10(low) if low > 0.0 else 999.0
-        if gr > 0.0:
+        if gr >= GR_FLOOR_DB:
+            self._limited += 1
             if gr > self.max_gr_db:
                 self.max_gr_db = gr
             self.gr_hist[min(int(gr / GR_BIN_DB), GR_BINS - 1)] += 1
-        else:
-            self.gr_hist[0] += 1
         np.subtract(h[1:], h[:-1], out=d)
         np.matmul(steps, ramp, out=g_chunks)
         out *= g

@@ -116,3 +116,49 @@ def test_a_flagged_hole_raises_a_hole_event_at_its_side():
         assert len(cues.voices) == 2  # the hole also sounds, as an obstacle at its distance
     assert names == [("hole", 0.0, True), ("hole", 2.0, True)]
     assert not enc.encode(grid_with({}), state).events
+
+
+# --- per-object loudness (measured on the engine's output) ------------------------------------------
+def _rms_db(cues, block=4800, blocks=10, unlimited=True):
+    from sonify.audio.engine import AudioEngine, AudioParams
+
+    eng = AudioEngine(AudioParams(), block=block)
+    eng.set_cues(cues)
+    eng.render(block)                          # past the 20 ms onset ramp
+    out = np.concatenate([eng.render(block).copy() for _ in range(blocks)])
+    assert eng.limited_blocks == 0 or not unlimited
+    return 10 * np.log10(np.mean(out.astype(np.float64) ** 2))
+
+
+@pytest.mark.parametrize("timbre", ["sine", "harmonic"])
+def test_a_40_cell_wall_and_a_1_cell_pole_at_the_same_distance_sound_within_3_db(timbre):
+    enc = TonalEncoder(TonalParams(timbre=timbre))
+    wall = grid_with({(r, c): 2.0 for r in range(4, 9) for c in range(4, 12)})
+    pole = grid_with({(6, 8): 2.0})
+    lw, lp = _rms_db(enc.encode(wall, {})), _rms_db(enc.encode(pole, {}))
+    assert abs(lw - lp) <= 3.0, (lw, lp)
+    cell = TonalEncoder(TonalParams(timbre=timbre, loudness="cell"))
+    assert _rms_db(cell.encode(wall, {}), unlimited=False) - _rms_db(cell.encode(pole, {})) > 10   # per cell: size = loudness
+
+
+def test_an_objects_level_follows_the_law_for_its_nearest_distance():
+    enc = TonalEncoder()
+    levels = []
+    for z in (1.0, 2.0, 3.0, 4.0):
+        g = grid_with({(r, c): z + 0.02 * c for r in range(3, 12) for c in range(5, 11)})
+        levels.append(_rms_db(enc.encode(g, {})))
+    law = [float(level_db(enc.params, np.array([z]))[0]) for z in (1.0, 2.0, 3.0, 4.0)]
+    assert np.allclose(np.diff(levels), np.diff(law), atol=1.0), (levels, law)
+
+
+def test_two_objects_keep_their_own_levels_and_near_cells_stay_louder_inside_one():
+    enc = TonalEncoder()
+    g = grid_with({**{(r, 2): 1.0 for r in range(5, 10)}, **{(r, c): 3.0 for r in range(5, 10) for c in range(10, 15)}})
+    v = enc.encode(g, {}).voices
+    gains = {k[1:]: gain for k, gain in zip(v.keys, v.gains)} if hasattr(v, "keys") else {x.key[1:]: x.gain for x in v}
+    near = sum(gains[(r, 2)] for r in range(5, 10))
+    assert near > 3 * max(gains[(r, c)] for r in range(5, 10) for c in range(10, 15))
+    ramp = grid_with({(7, c): 1.0 + 0.1 * c for c in range(16)})           # one object, nearer on the left
+    v = enc.encode(ramp, {}).voices
+    seq = [x.gain for x in sorted(v, key=lambda x: x.key[2])]
+    assert all(a > b for a, b in zip(seq, seq[1:]))
