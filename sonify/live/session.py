@@ -297,10 +297,12 @@ class LiveSession:
         }
 
     def _write(self, stats: dict[str, Any]) -> None:
-        if self.recorder is not None:
-            self.recorder.finish(self._sidecar(stats))
-        if self.opts.stats is not None:
-            write_json(self.opts.stats, stats)
+        try:
+            if self.recorder is not None:
+                self.recorder.finish(self._sidecar(stats))
+        finally:  # a recording that cannot be written (a full disk) must not lose the stats too
+            if self.opts.stats is not None:
+                write_json(self.opts.stats, stats)
 
     def _sidecar(self, stats: dict[str, Any]) -> dict[str, Any]:
         """The recording's sidecar: an offline render's for the starting preset (the next one
