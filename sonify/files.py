@@ -137,7 +137,7 @@ class OutputSet:
         if suffix is not None and p.suffix.lower() != suffix:
             raise OutputError(f"{p}: {role} must end in {suffix}")
         if not p.parent.is_dir():
-            raise OutputError(f"{p}: {role}: output folder {p.parent} does not exist")
+            raise OutputError(f"{p}: output folder {p.parent} does not exist")
         if p.is_dir():
             raise OutputError(f"{p}: {role} is a folder, not a file")
         for other, orole in self.outputs.items():
@@ -234,14 +234,15 @@ class OutputSet:
                         raise
                     done.append((p, backup))
             except OSError as e:
-                for p, backup in reversed(done):  # roll back: the set appears whole or not at all
+                failed = p
+                for q, backup in reversed(done):  # roll back: the set appears whole or not at all
                     with contextlib.suppress(OSError):
                         if backup is not None:
-                            os.replace(backup, p)
+                            os.replace(backup, q)
                         else:
-                            p.unlink()
+                            q.unlink()
                 self._remove_temps()
-                raise OutputError(f"{p}: cannot publish ({e.strerror or e}); nothing was replaced") from None
+                raise OutputError(f"{failed}: cannot publish ({e.strerror or e}); nothing was replaced") from None
             finally:
                 for _, backup in done:
                     if backup is not None:
@@ -419,7 +420,7 @@ _saved: dict[int, Any] = {}
 
 def _on_signal(signum, frame):
     old = _saved.get(signum)
-    if callable(old) and old is not _on_signal:
+    if callable(old) and old not in (_on_signal, signal.default_int_handler):
         return old(signum, frame)  # e.g. live's SIGTERM-as-Ctrl-C: it writes its files itself
     if old == signal.SIG_IGN:
         return None
