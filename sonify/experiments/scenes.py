@@ -59,26 +59,40 @@ def object_scene(trial: Trial, resolved, duration_s: float):
     return scene, identity
 
 
+def pattern_thirds(cols: int) -> tuple[range, range, range]:
+    """The grid columns of the view's left, centre and right thirds: a column belongs to the third
+    its centre lies in (16 columns: 0-4, 5-10, 11-15; 12 columns: 0-3, 4-7, 8-11)."""
+    k = math.ceil(cols / 3 - 0.5)
+    return range(0, k), range(k, cols - k), range(cols - k, cols)
+
+
 def pattern_scene(trial: Trial, resolved, duration_s: float):
-    """A belt training pattern as obstacles: the camera's view in thirds (left, centre, right); every
-    third but the free one (none for ``blocked``) is filled by a wall at depth ``distance_m`` that
-    reaches from below the view up to 0.15 m under the camera (clear of the head-height band)."""
-    cam = resolved.camera
+    """A belt training pattern as obstacles on the ground: the camera's view in thirds of the grid's
+    columns (:func:`pattern_thirds`); every third but the free one (none for ``blocked``) is filled
+    by a wall whose front face stands ``distance_m`` ahead. The walls stand on the ground, in the
+    walker's path, and reach up to 0.15 m under the camera (so no ray rising above the horizon meets
+    them: clear of the head-height band). The ground is in the scene: the cells below and in front
+    of a wall read as ground seen clear, as a camera at the preset's height and pitch would see it."""
+    cam, cols = resolved.camera, resolved.grid.cols
     th, _ = view_tangents(cam)
-    z = trial.distance_m
-    lift = 20.0  # no ground: camera and walls lifted clear of min_height_m (see object_scene)
-    cam_used = dataclasses.replace(cam, height_m=cam.height_m + lift)
-    base = resolved.grid.min_height_m + 0.01
-    top = cam_used.height_m - 0.15
-    thirds = {"left": (-th, -th / 3), "centre": (-th / 3, th / 3), "right": (th / 3, th)}
-    walls = []
-    for name, (lo, hi) in thirds.items():
-        if name == trial.belt_pattern:
-            continue
-        x0, x1 = lo * z * 1.3 if lo == -th else lo * z, hi * z * 1.3 if hi == th else hi * z
-        walls.append(SceneObject(kind="box", name=f"block {name}", x_m=(x0 + x1) / 2, y_m=z + 0.05,
-                                 width_m=abs(x1 - x0) - 0.01, length_m=0.1, height_m=top - base, base_m=base))
-    scene = Scene(camera=cam_used, objects=tuple(walls), ground=False, name=f"trial {trial.trial_id}",
+    z, thick = trial.distance_m, 0.1
+    top = max(cam.height_m - 0.15, 0.5 * cam.height_m)
+    k = len(pattern_thirds(cols)[0])
+    b = th * (1 - 2 * k / cols)  # the thirds' boundaries on the image plane, x / depth = +-b
+    # A point x_m to the side appears at x_m / depth, its depth along the (pitched) optical axis.
+    # A wall's edge next to a free third is placed so that none of the wall's points, from its
+    # shallowest (front top) to its deepest (back bottom), appears across the boundary.
+    p = math.radians(cam.pitch_deg)
+    depths = [y * math.cos(p) + (cam.height_m - h) * math.sin(p) for y in (z, z + thick) for h in (0.0, top)]
+    outside, inside, outer = b * max(depths) * 1.01, b * min(depths) * 0.99, th * max(depths) * 1.3
+    free = trial.belt_pattern
+    spans = {"left": (-outer, -(outside if free == "centre" else inside)),
+             "centre": (-(inside if free == "left" else outside), inside if free == "right" else outside),
+             "right": (outside if free == "centre" else inside, outer)}
+    walls = [SceneObject(kind="box", name=f"block {name}", x_m=(x0 + x1) / 2, y_m=z + thick / 2, width_m=x1 - x0,
+                         length_m=thick, height_m=top, base_m=0.0)
+             for name, (x0, x1) in spans.items() if name != free]
+    scene = Scene(camera=cam, objects=tuple(walls), ground=True, name=f"trial {trial.trial_id}",
                   duration_s=duration_s)
     return scene, {"kind": "pattern", "belt_pattern": trial.belt_pattern, "distance_m": z}
 

@@ -36,10 +36,17 @@ def test_onset_and_offset_are_raised_cosine_ramps(tmp_path):
     assert np.abs(flat[:SR // 100]).max() == pytest.approx(np.abs(flat).max(), rel=1e-3)
 
 
-def test_peaks_stay_within_the_ceiling_even_for_a_wall_of_voices(tmp_path):
-    d = np.full((15, 16), 0.3, np.float32)
-    DepthGrid(d, np.ones_like(d), 60.0, 45.0).save(tmp_path / "wall.npz")
-    trials = table(tmp_path, "trial_id,preset,grid,duration_s\nw,visual-system,wall.npz,0.5\n")
+def crowd(tmp_path, distance_m=0.3):
+    """A grid file of 64 separate near objects (every other row and column; free between them):
+    each sounds at the level law's full level, so together they add up far over the ceiling."""
+    d = np.full((15, 16), np.inf, np.float32)
+    d[::2, ::2] = distance_m
+    DepthGrid(d, np.ones_like(d), 60.0, 45.0).save(tmp_path / "crowd.npz")
+
+
+def test_peaks_stay_within_the_ceiling_even_for_a_crowd_of_voices(tmp_path):
+    crowd(tmp_path)
+    trials = table(tmp_path, "trial_id,preset,grid,duration_s\nw,visual-system,crowd.npz,0.5\n")
     run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
     (row,) = manifest(tmp_path / "o")
     x = read(tmp_path / "o", row)
@@ -77,12 +84,11 @@ def test_calibrated_level_spl_reaches_the_ears_at_that_level(tmp_path):
 
 
 def test_a_stimulus_that_renders_over_the_ceiling_is_refused_by_measurement(tmp_path):
-    """Nominal level fine, but 240 voices add up to the limiter ceiling: 94 dB SPL here."""
+    """Nominal level fine, but 64 voices add up to the limiter ceiling: 94 dB SPL here."""
     cal = cal_file(tmp_path, 100.0, 100.0)
-    d = np.full((15, 16), 0.3, np.float32)
-    DepthGrid(d, np.ones_like(d), 60.0, 45.0).save(tmp_path / "wall.npz")
+    crowd(tmp_path)
     trials = table(tmp_path, "trial_id,preset,grid,duration_s,level_spl\n"
-                             "ok,visual-system,wall.npz,0.5,40\nloud,visual-system,wall.npz,0.5,75\n")
+                             "ok,visual-system,crowd.npz,0.5,40\nloud,visual-system,crowd.npz,0.5,75\n")
     res = run_batch(trials, Options(out_dir=tmp_path / "o", calibration=cal), progress="none")
     assert len(res.failures) == 1 and "row 2 (trial loud)" in res.failures[0] and "over the ceiling" in res.failures[0]
     assert [r["trial_id"] for r in manifest(tmp_path / "o")] == ["ok"]

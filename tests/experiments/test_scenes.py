@@ -12,7 +12,7 @@ import soundfile as sf
 from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.experiments.batch import run_batch
 from sonify.experiments.prepare import Options, prepare
-from sonify.experiments.scenes import timeline_for
+from sonify.experiments.scenes import pattern_thirds, timeline_for
 from sonify.grid import DepthGrid
 
 from experiments.stimtools import SR, manifest, read, steady, table
@@ -31,20 +31,45 @@ def test_every_object_sounds_as_exactly_its_cell(tmp_path):
         assert float(g.distance[p.cell]) == pytest.approx(t.distance_m, rel=0.004)
 
 
-def test_belt_pattern_blocks_the_thirds_of_the_view(tmp_path):
-    trials = table(tmp_path, "trial_id,preset,belt_pattern,distance_m\nl,visual-system,left,2\n"
-                             "b,visual-system,blocked,1.2\nc,visual-system,centre,3\n")
+@pytest.mark.parametrize("preset, cols, thirds", [
+    ("visual-system", 16, ([0, 1, 2, 3, 4], [5, 6, 7, 8, 9, 10], [11, 12, 13, 14, 15])),
+    ("varde-belt", 16, ([0, 1, 2, 3, 4], [5, 6, 7, 8, 9, 10], [11, 12, 13, 14, 15])),
+])
+def test_belt_pattern_blocks_the_thirds_of_the_view(tmp_path, preset, cols, thirds):
+    """Each blocked third: every one of its columns sees the wall, nearest at the pattern's distance,
+    standing in the walker's path and under the camera (clear of the head-height band);
+    the free third: not one cell of its columns sees anything, in any row."""
+    trials = table(tmp_path, "trial_id,preset,belt_pattern,distance_m\n"
+                             f"l,{preset},left,2\nb,{preset},blocked,1.2\nc,{preset},centre,3\nr,{preset},right,4.5\n")
+    assert [list(x) for x in pattern_thirds(cols)] == [list(x) for x in thirds]
     for t in trials:
-        g = next(iter(timeline_for(prepare(t, Options(out_dir=tmp_path))).grids()))
-        lower = g.distance[8:]  # below the horizon
-        thirds = [lower[:, :5], lower[:, 6:10], lower[:, 11:]]
-        blocked = [bool(np.isfinite(x).all()) for x in thirds]
-        free = [bool(np.isposinf(x).all()) for x in thirds]
-        want = {"left": (0,), "centre": (1,), "right": (2,), "blocked": ()}[t.belt_pattern]
-        for i in range(3):
-            assert (free[i] if i in want else blocked[i]), (t.belt_pattern, i)
-        finite = g.distance[np.isfinite(g.distance)]
-        assert finite.min() == pytest.approx(t.distance_m, rel=0.05)
+        p = prepare(t, Options(out_dir=tmp_path))
+        g = next(iter(timeline_for(p).grids()))
+        assert g.shape[1] == cols
+        want_free = {"left": 0, "centre": 1, "right": 2, "blocked": None}[t.belt_pattern]
+        for i, third in enumerate(thirds):
+            d = g.distance[:, third]
+            if i == want_free:
+                assert np.isposinf(d).all(), (t.belt_pattern, i)
+            else:
+                assert np.isfinite(d).any(axis=0).all(), (t.belt_pattern, i)
+                assert np.nanmin(np.where(np.isfinite(d), d, np.nan), axis=0) == \
+                    pytest.approx(np.full(len(third), t.distance_m), rel=0.05)
+        lo, hi = g.height_span_m()
+        wall = np.isfinite(g.distance)
+        # in every column that sees a wall, some of it stands in a belt's path band (0.15..2 m
+        # above the ground); every cell that sees a wall looks at it at or below its top, 0.15 m
+        # under the camera (so nothing at head height)
+        in_path = wall & (hi > 0.15) & (lo < 2.0)
+        assert (in_path.any(axis=0) == wall.any(axis=0)).all() and wall.any()
+        assert (lo[wall] <= p.resolved.camera.height_m - 0.15 + 1e-6).all()
+        assert not np.isnan(g.distance).any()
+
+
+def test_thirds_of_other_grid_widths():
+    assert [list(x) for x in pattern_thirds(12)] == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9, 10, 11]]
+    assert [list(x) for x in pattern_thirds(9)] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
+    assert [len(x) for x in pattern_thirds(10)] == [3, 4, 3]
 
 
 def test_moving_object_approaches_and_gets_louder(tmp_path):
