@@ -191,7 +191,8 @@ class OutputSet:
             if not self._open:
                 raise RuntimeError("OutputSet.temp() outside `with outs:`")
             try:
-                fd, name = tempfile.mkstemp(prefix=f".{p.name}.~{os.getpid()}.", suffix=".tmp", dir=p.parent)
+                safe = p.name.encode("ascii", "replace").decode().replace("?", "_")  # libraries need encodable names
+                fd, name = tempfile.mkstemp(prefix=f".{safe}.~{os.getpid()}.", suffix=".tmp", dir=p.parent)
             except OSError as e:
                 raise OutputError(f"{p}: cannot write in {p.parent} ({e.strerror or e})") from None
             os.close(fd)
@@ -256,9 +257,10 @@ class OutputSet:
             if exc is None:
                 self.publish()
                 return
-            self._remove_temps()
-            if _is_env_error(exc) and not isinstance(exc, SonifyError):
-                raise self._as_output_error(exc) from None
+            err = self._as_output_error(exc) if _is_env_error(exc) and not isinstance(exc, SonifyError) else None
+            self._remove_temps()  # (after: the free space it would release tells a full disk apart)
+            if err is not None:
+                raise err from None
         except BaseException:
             self._remove_temps()
             raise

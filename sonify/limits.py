@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import zipfile
+import zlib
 
 from sonify.errors import InputError, ParameterError
 
@@ -94,7 +95,9 @@ def check_grid_file(path: str | os.PathLike) -> None:
             version = np.lib.format.read_magic(f)
             read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
             shape = read(f)[0]
-    except Exception:  # unreadable or damaged (zlib.error too): the loader names what is wrong
+    except zlib.error as e:  # a damaged deflate stream
+        raise InputError(f"{path}: not a readable .npz grid file (damaged: {e})") from None
+    except Exception:  # unreadable, or not an npz at all: the loader names what is wrong
         return
     if len(shape) in (2, 3):
         check_grid_cells(shape[-2:], f"{path}: a grid")
