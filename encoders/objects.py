@@ -25,7 +25,9 @@ Each voiced object is one voice, keyed by its track id (it keeps its voice as it
 - azimuth -> position: panned to the object's centroid direction (ground frame);
 - elevation -> pitch: the object's mean elevation above the horizontal, from
   -``elevation_span_deg``/2 (lowest step) to +``elevation_span_deg``/2 (highest), on the tonal
-  encoder's pitch ladder (``scale``, ``octave_low``..``octave_high``);
+  encoder's pitch ladder (``scale``, ``octave_low``..``octave_high``); an object keeps its step
+  until its elevation moves three quarters of a step past it (no warbling between two steps as
+  it moves);
 - distance -> loudness: the tonal level law on its nearest distance (``level_near_db`` at
   ``min_distance_m``, linear in dB to ``level_far_db`` at ``max_distance_m``);
 - size -> timbre: S below ``small_m2`` a sine (thin), up to ``large_m2`` a triangle, above a
@@ -43,7 +45,7 @@ import numpy as np
 
 from sonify.cues import Cues, Voice
 from sonify.encoders._haptic import Alert
-from sonify.encoders._pulses import HoleAlert, ladder_pick, level_gain
+from sonify.encoders._pulses import HoleAlert, level_gain
 from sonify.encoders.base import Encoder
 from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder
 from sonify.errors import ParameterError
@@ -120,7 +122,7 @@ class ObjectsEncoder(Encoder):
 
     def new_state(self) -> dict:
         p = self.params
-        return {"tracker": Tracker(self._tracking), "voiced": (), "objects": [],
+        return {"tracker": Tracker(self._tracking), "voiced": (), "objects": [], "steps": {},
                 "hole": HoleAlert(p.hole_repeat_s), "no_depth": Alert("no_depth", p.no_depth_repeat_s)}
 
     def ranked(self, grid: DepthGrid, state: dict) -> list[tuple[GridObject, float]]:
@@ -136,20 +138,30 @@ class ObjectsEncoder(Encoder):
         order = sorted(range(len(cand)), key=lambda i: (-c[i], cand[i].nearest_m, cand[i].id))
         return [(cand[i], float(c[i])) for i in order]
 
-    def voice_for(self, o: GridObject) -> Voice:
+    def voice_for(self, o: GridObject, steps: dict | None = None) -> Voice:
+        """The object's voice; ``steps`` (id -> ladder step, updated) holds each object's step."""
         p = self.params
         frac = (o.elevation_deg + 0.5 * p.elevation_span_deg) / p.elevation_span_deg
+        n = len(self._ladder) - 1
+        pos = min(max(frac if math.isfinite(frac) else 0.5, 0.0), 1.0) * n
+        step = int(round(pos))
+        if steps is not None:
+            prev = steps.get(o.id)
+            if prev is not None and abs(pos - prev) < 0.75:
+                step = prev
+            steps[o.id] = step
         s = o.size_m2
         timbre = "sine" if s < p.small_m2 else ("triangle" if s <= p.large_m2 else "harmonic")
         gain = level_gain(o.nearest_m, p.min_distance_m, p.max_distance_m, p.level_near_db, p.level_far_db)
         az = max(-180.0, min(180.0, o.azimuth_deg))
         el = max(-90.0, min(90.0, o.elevation_deg)) if math.isfinite(o.elevation_deg) else 0.0
-        return Voice(("object", o.id), ladder_pick(self._ladder, frac), gain, az, el, timbre)
+        return Voice(("object", o.id), float(self._ladder[step]), gain, az, el, timbre)
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         ranked = self.ranked(grid, state)[: p.voices]
-        voices = [self.voice_for(o) for o, _ in ranked]
+        voices = [self.voice_for(o, state["steps"]) for o, _ in ranked]
+        state["steps"] = {i: s for i, s in state["steps"].items() if i in {o.id for o, _ in ranked}}
         state["voiced"] = tuple(o.id for o, _ in ranked)
         state["objects"] = [{**o.as_json(), "importance": round(c, 4)} for o, c in ranked]
         events: list = []
