@@ -63,3 +63,32 @@ def test_the_same_script_renders_the_same_samples(tmp_path):
     assert np.abs(a.rendered.audio[:20000]).max() > 0.01
     with pytest.raises(AssertionError):  # and a different time renders different samples
         np.testing.assert_array_equal(a.rendered.audio, _render(tmp_path, ["visual-system", "quiet"], 1.0, 1)[0].rendered.audio)
+
+
+def test_a_switch_applies_the_target_presets_belt_table_its_kick_and_update_limit(tmp_path):
+    """varde-belt -> quiet at 0.5 s -> "kicky" (varde-belt with a 100 ms kick below 0.9 and a 4 Hz
+    update limit) at 1.0 s: the left motors restart from rest with kicky's kick, as live would."""
+    text = (Path(__file__).resolve().parents[2] / "presets" / "varde-belt.toml").read_text()
+    for a, b in (('name = "varde-belt"', 'name = "kicky"'), ("kick_ms = 20.0", "kick_ms = 100.0"),
+                 ("kick_below = 0.5", "kick_below = 0.9"), ("max_update_hz = 0.0", "max_update_hz = 4.0")):
+        assert a in text
+        text = text.replace(a, b)
+    kicky = tmp_path / "kicky.toml"
+    kicky.write_text(text)
+    r = resolve(load_preset("varde-belt"))
+    rmap = RemoteMap.from_table({"remote": {"presets": ["varde-belt", "quiet", str(kicky)]}}, "test map")
+    path = tmp_path / "s.mid"
+    write_midi_script(path, [(0.5, mido.Message("program_change", program=1)),
+                             (1.0, mido.Message("program_change", program=2))])
+    res = render_offline_remote(open_input(str(FREE_LEFT), r, fps=15.0, duration_s=2.0), r, MidiScript(path), rmap)
+    s = res.schedule
+    assert s.duty_at(0.4)[0] == 0.75  # varde-belt: 0.75 >= its kick_below, no kick
+    assert not np.any(s.duty_at(0.9))
+    t_on = float(s.motor_rows(0)[0][s.motor_rows(0)[0] > 0.95][0])
+    assert 1.0 <= t_on <= 1.0 + 1 / 15 + 1e-6
+    assert s.duty_at(t_on + 0.05)[0] == 1.0  # kicky's kick
+    times, duties = s.motor_rows(0)
+    after = times[times >= t_on]
+    assert np.all(np.diff(np.unique(after)) >= 0.25 - 1e-9)  # kicky's 4 Hz update limit
+    assert duties[times > t_on][0] == 0.75
+    assert res.sidecar["remote"]["belt_tables"][-1]["preset"] == "kicky"
