@@ -1,0 +1,114 @@
+"""End-to-end render benchmark (the ``[render]`` section of ``sonify bench``): ``sonify render`` of
+a grid sequence file to a WAV on disk, each run a child process, against the engine alone and a
+naive per-cell numpy synthesiser measured in the same run.
+
+The input: 15x16 grids at 15 fps (:func:`sonify.bench.gridseq.write_grid_sequence`, every frame
+different), rendered with the default preset at 48 kHz stereo float. Reported:
+
+- ``end_to_end_marginal_x_realtime``: (long - short) audio seconds / (long - short) wall seconds
+  of the two ``sonify render`` children, so start-up (imports, opening the file) cancels out;
+- ``engine_x_realtime`` / ``naive_x_realtime``: the same cues (the short sequence's) through the
+  AudioEngine alone, in memory, and through the naive synthesiser (one np.sin per sounding cell per
+  frame, its first 10 s); ``encode_ms_per_frame``: the encoder alone;
+- ``peak_rss_mib``: each child's peak RSS (``resource.getrusage(RUSAGE_CHILDREN)`` of a wrapper
+  process that ran only that child), for the short, long and ``memory_s`` (an hour) renders: a
+  streamed render's memory does not grow with the duration.
+
+Children run without the BLAS-slowing variables (:func:`sonify.bench.env.clean_env`), one thread.
+Nothing here asserts a wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+from typing import Any
+
+#: The wrapper: runs one ``sonify render`` and prints its wall time and the child's peak RSS (KiB).
+_WRAPPER = textwrap.dedent("""
+    import resource, subprocess, sys, time
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "sonify", "render", *sys.argv[1:]], capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if p.returncode:
+        sys.exit(p.stderr.strip() or f"sonify render exited {p.returncode}")
+    print(wall, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+""")
+
+
+def run_render(npz: Path, wav: Path, extra: tuple[str, ...] = ()) -> tuple[float, float]:
+    """(wall seconds, peak RSS MiB) of ``sonify render NPZ -o WAV`` in a clean child."""
+    from sonify.bench.env import clean_env
+
+    env, _ = clean_env(pythonpath=True, OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", _WRAPPER, str(npz), "-o", str(wav), *extra], env=env,
+                         capture_output=True, text=True)
+    if out.returncode:
+        raise RuntimeError(f"sonify render failed: {out.stderr.strip()}")
+    wall, kib = out.stdout.split()
+    return float(wall), int(kib) / 1024.0
+
+
+def _engine_and_naive(npz: Path, seconds: float) -> dict[str, float]:
+    from sonify.audio.engine import AudioEngine
+    from sonify.bench.audio import _best_of, naive_render
+    from sonify.inputs.open import open_input
+    from sonify.pipeline import resolve
+    from sonify.preset import load_preset
+    from sonify.render.offline import offline_block, render_timeline
+
+    r = resolve(load_preset("visual-system"))
+    tl = open_input(str(npz), r)
+    grids = list(tl.grids())
+    state = r.new_encoder_state()
+    t = time.perf_counter()
+    cues = [r.encoder.encode(g, state) for g in grids]
+    t_encode = time.perf_counter() - t
+    sr = r.audio.sample_rate
+    t_engine = _best_of(lambda: render_timeline(cues, AudioEngine(r.audio, block=offline_block(sr, tl.fps)),
+                                                seconds), 3)
+    naive_s = min(seconds, 10.0)
+    t_naive = _best_of(lambda: naive_render([c for c in cues if c.t < naive_s], r.audio, naive_s, sr), 1)
+    return {"engine_x_realtime": round(seconds / t_engine, 1), "naive_x_realtime": round(naive_s / t_naive, 1),
+            "encode_ms_per_frame": round(1000 * t_encode / len(grids), 3)}
+
+
+def bench_render(short_s: float = 60.0, long_s: float = 600.0, memory_s: float | None = 3600.0) -> dict[str, Any]:
+    """The ``[render]`` section: see the module docstring. ``memory_s`` None skips the hour."""
+    from sonify.bench.gridseq import write_grid_sequence
+
+    with tempfile.TemporaryDirectory(prefix="sonify-bench-render-") as tmp:
+        d = Path(tmp)
+        runs: dict[float, tuple[float, float]] = {}
+        for s in [short_s, long_s] + ([memory_s] if memory_s else []):
+            npz = write_grid_sequence(d / f"walk{s:g}.npz", s)
+            runs[s] = run_render(npz, d / "out.wav")
+            side = json.loads((d / "out.json").read_text())
+            if side["frames"] != round(s * 15):
+                raise RuntimeError(f"sonify render played {side['frames']} frames of {round(s * 15)}")
+            (d / "out.wav").unlink()
+            if s != short_s:
+                npz.unlink()
+        baseline = _engine_and_naive(d / f"walk{short_s:g}.npz", short_s)
+    (t_short, rss_short), (t_long, rss_long) = runs[short_s], runs[long_s]
+    marginal = (long_s - short_s) / max(t_long - t_short, 1e-9)
+    out: dict[str, Any] = {
+        "input": f"{short_s:g} s and {long_s:g} s grid sequences, 15x16 at 15 fps, visual-system, 48000 Hz float WAV",
+        "end_to_end_marginal_x_realtime": round(marginal, 1),
+        f"end_to_end_{short_s:g}s_x_realtime": round(short_s / t_short, 1),
+        f"end_to_end_{long_s:g}s_x_realtime": round(long_s / t_long, 1),
+        **baseline,
+        "end_to_end_vs_engine": round(marginal / baseline["engine_x_realtime"], 3),
+        "end_to_end_vs_naive": round(marginal / baseline["naive_x_realtime"], 1),
+        f"peak_rss_mib_{short_s:g}s": round(rss_short, 1),
+        f"peak_rss_mib_{long_s:g}s": round(rss_long, 1),
+    }
+    if memory_s:
+        out[f"peak_rss_mib_{memory_s:g}s"] = round(runs[memory_s][1], 1)
+        out[f"peak_rss_growth_mib_{long_s:g}s_to_{memory_s:g}s"] = round(runs[memory_s][1] - rss_long, 1)
+    return out

@@ -1,0 +1,30 @@
+"""The [render] benchmark: real ``sonify render`` children on generated sequences, their peak RSS
+measured, the engine and naive baselines from the same cues."""
+
+import numpy as np
+
+from sonify.bench.gridseq import write_grid_sequence
+from sonify.bench.render import bench_render, run_render
+from sonify.grid import load_grids
+
+
+def test_the_generated_sequence_is_an_ordinary_grid_file_whose_frames_all_differ(tmp_path):
+    grids = load_grids(write_grid_sequence(tmp_path / "w.npz", 10.0))
+    assert len(grids) == 150 and grids[0].shape == (15, 16)
+    assert np.allclose(np.diff([g.t for g in grids]), 1 / 15)
+    assert all(not np.array_equal(a.distance, b.distance, equal_nan=True) for a, b in zip(grids, grids[1:]))
+    d = grids[40].distance
+    assert np.isnan(d).any() and np.isinf(d).any() and (np.nanmin(d) < 3)  # unknown, free and near cells
+
+
+def test_a_render_child_reports_its_wall_time_and_peak_rss(tmp_path):
+    wall, rss = run_render(write_grid_sequence(tmp_path / "w.npz", 3.0), tmp_path / "o.wav")
+    assert wall > 0 and 20 < rss < 2000 and (tmp_path / "o.wav").is_file()
+
+
+def test_the_section_reports_marginal_speed_baselines_and_rss_for_both_durations():
+    r = bench_render(short_s=2.0, long_s=6.0, memory_s=None)
+    assert r["end_to_end_marginal_x_realtime"] > 0
+    assert r["engine_x_realtime"] > r["naive_x_realtime"] > 0
+    assert r["end_to_end_vs_engine"] == round(r["end_to_end_marginal_x_realtime"] / r["engine_x_realtime"], 3)
+    assert r["peak_rss_mib_2s"] > 20 and r["peak_rss_mib_6s"] > 20
