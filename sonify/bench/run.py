@@ -14,8 +14,10 @@ from typing import Any
 
 from sonify.bench.audio import bench_audio
 from sonify.bench.belt import bench_belt
+from sonify.bench.encoders import bench_encoders
 from sonify.bench.env import UNSET_NOTE
 from sonify.bench.live import bench_live
+from sonify.bench.render import bench_render
 from sonify.bench.stimuli import bench_stimuli
 
 
@@ -29,7 +31,9 @@ def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
     }}
     results["audio"] = bench_audio(seconds)
     results["belt"] = flatten(bench_belt())
+    results["encoders"] = flatten(bench_encoders())
     results["stimuli"] = bench_stimuli()
+    results["render"] = bench_render()
     results["frontend"] = bench_frontend(frames=10)
     if live:
         results["live"] = flatten(bench_live(seconds=seconds))
