@@ -204,7 +204,7 @@ def test_random_output_flags_never_overwrite_an_input_nor_leave_unreported_files
                                           "doffs": 0.0, "image_size": [320, 240]}))
     (d / "L.png").write_bytes(b"left image")
     (d / "o.json").write_text("{}")  # an earlier render's sidecar: an output, may be replaced
-    inputs = {"s.toml", "c.json", "L.png"}
+    inputs = {"s.toml"} | ({"c.json"} if calib else set())  # what this command reads (L.png: a bystander)
     before = _snapshot(d)
     argv = ["render", str(d / "s.toml"), "-o", str(d / out), "--preset", "varde-belt"]
     for flag, v in (("--png", png), ("--belt", belt), ("--belt-wav", belt_wav)):
