@@ -244,6 +244,7 @@ class FrontEnd:
                                     else params.subpixel_iterations)
         self.refiner = SubpixelRefiner(mw, mh, iterations=self.subpixel_iterations)
         self.last: FrontEndResult | None = None
+        self.ambiguous: np.ndarray | None = None     # set per frame by process_full before the grid
 
     def reset(self) -> None:
         """Forget the tracked ground plane (a new, unrelated stream of frames)."""
@@ -290,6 +291,9 @@ class FrontEnd:
         if self.periodic is not None:      # ambiguous along the epipolar line: unknown, never a guess
             ambiguous = self.periodic(el)
             valid &= ~ambiguous
+        # this frame's ambiguous pixels (match-size bool, or None with the check off), for the grid:
+        # something textured is there at an unknown distance, so a cell full of them is not free
+        self.ambiguous = ambiguous
         # px, 0 where not valid: one pass (int16 × mask × 1/16 → float32)
         dz = cv2.multiply(raw, valid.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
         # near the left border a surface outside the right view (d > u) still gets a (far, wrong)
