@@ -4,9 +4,10 @@
 size it times, on the same synthetic frames in the same run with cv2.setNumThreads(1):
 
 - ``matcher_ms``: the bare ``cv2.StereoBM/StereoSGBM.compute`` on grey images already at the
-  matching size (same settings as the front end uses);
-- ``frontend_ms``: ``FrontEnd.process`` (check, rectify, grey, resize, preprocess, match, texture
-  mask, ground RANSAC, grid);
+  matching size (same settings as the front end uses, without its padding: OpenCV's own output,
+  which leaves the first numDisparities columns blind);
+- ``frontend_ms``: ``FrontEnd.process`` (check, rectify, grey, resize, preprocess, full-width match
+  of the left-padded pair, periodic-texture check, texture mask, sub-pixel step, ground RANSAC, grid);
 - ``ratio`` = frontend / matcher, and ``fps`` = 1000 / frontend_ms.
 
 Times are medians over the frames (after one warm-up); the machine's noise makes single runs vary.
@@ -42,7 +43,10 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
     With ``rectify`` the front end gets the full-form calibration of the same ideal rig, so the
     per-frame cost includes the two cv2.remap calls a real calibrated camera needs."""
     from sonify.params import build
+    from dataclasses import replace
+
     from sonify.stereo.frontend import FrontEnd, FrontEndParams
+    from sonify.stereo.matching import make_matcher
     from sonify.stereo.sources import SyntheticSource
     from sonify.stereo.preprocess import resize, to_grey
 
@@ -62,12 +66,13 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
                                                       "max_range_m": 8.0, **(overrides or {})}, "bench"),
                               calibration, 12, 16, scene.camera.height_m, scene.camera.pitch_deg)
                 grey = [(resize(to_grey(f.left), mw, mh), resize(to_grey(f.right), mw, mh)) for f in data]
+                bare = make_matcher(name, replace(fe.matcher.settings, full_width=False))
                 fe.process(data[0])
-                fe.matcher.compute(*grey[0])
+                bare.compute(*grey[0])
                 t_fe, t_m, stages = [], [], []
                 for f, (gl, gr) in zip(data, grey):   # interleaved, so both see the same machine load
                     a = time.perf_counter()
-                    fe.matcher.compute(gl, gr)
+                    bare.compute(gl, gr)
                     b = time.perf_counter()
                     fe.process(f)
                     c = time.perf_counter()
