@@ -15,6 +15,7 @@ def fakes(monkeypatch):
     monkeypatch.setattr(run, "bench_belt", lambda: {"per_frame": {"tonal": {"encode_us": 12.5}}, "frames": 200})
     monkeypatch.setattr(run, "bench_encoders", lambda: {"15x16": {"tonal_us": 80.0}})
     monkeypatch.setattr(run, "bench_stimuli", lambda: {"sonify_stimuli_per_s_1_job": 9.0})
+    monkeypatch.setattr(run, "bench_render", lambda: {"end_to_end_marginal_x_realtime": 20.0})
     monkeypatch.setattr(run, "bench_live", lambda seconds: calls.append(("live", seconds)) or {"alsa_null": {"underruns": 0}})
     monkeypatch.setattr(frontend_bench, "bench_frontend", lambda frames: {"frames": frames})
     monkeypatch.setattr(frontend_bench, "format_report", lambda r: f"frames {r['frames']}\nrow two")
@@ -24,7 +25,7 @@ def fakes(monkeypatch):
 def test_run_all_sections(fakes, monkeypatch):
     monkeypatch.setenv("SONIFY_BENCH_UNSET", "OPENBLAS_CORETYPE")
     r = run.run_all(seconds=3.0)
-    assert list(r) == ["environment", "audio", "belt", "encoders", "stimuli", "frontend"]
+    assert list(r) == ["environment", "audio", "belt", "encoders", "stimuli", "render", "frontend"]
     assert r["environment"]["unset_for_this_run"] == "OPENBLAS_CORETYPE"
     assert r["belt"] == {"per_frame.tonal.encode_us": 12.5, "frames": 200}
     assert fakes == [("audio", 3.0)]
@@ -38,7 +39,8 @@ def test_format_results_text(fakes, monkeypatch):
     lines = text.splitlines()
     assert lines[0] == "note: OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset for this benchmark run (they slow numpy's BLAS here)"
     assert lines[1:] == ["[audio]", "  engine_x_realtime: 50", "[belt]", "  per_frame.tonal.encode_us: 12.5",
-                         "  frames: 200", "[encoders]", "  15x16.tonal_us: 80", "[stimuli]", "  sonify_stimuli_per_s_1_job: 9", "[frontend]",
+                         "  frames: 200", "[encoders]", "  15x16.tonal_us: 80", "[stimuli]", "  sonify_stimuli_per_s_1_job: 9",
+                         "[render]", "  end_to_end_marginal_x_realtime: 20", "[frontend]",
                          "  frames 10", "  row two"]
 
 
