@@ -2,34 +2,133 @@
 
 The built-ins register themselves the same way (in our pyproject), so there is one mechanism and
 a third-party encoder is found without touching sonify.
+
+Entry points load one by one, so one broken plug-in cannot stop the others (nor the built-ins):
+an entry point that fails to import, is not an :class:`Encoder` subclass, or claims a name that
+sonify's own encoders or another plug-in also claim, is skipped with one warning line on stderr
+naming its distribution and what went wrong. Only asking for that name (a preset that needs it)
+fails: a :class:`ParameterError` of one line naming the encoder and the distribution.
 """
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
+import sys
+from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
 
 from sonify.encoders.base import Encoder
 from sonify.errors import ParameterError
 
 GROUP = "sonify.encoders"
+#: the distribution whose entry points are the built-ins: it wins a name a plug-in also claims
+BUILTIN_DIST = "sonify"
+
+_warned: set[str] = set()   # warning lines already written by this process (each is written once)
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a registered name comes from: the installed distribution providing the entry point
+    (its project name and version, as importlib.metadata reads them) and the entry point's value."""
+
+    distribution: str
+    version: str
+    value: str
+
+    def label(self) -> str:
+        return f"{self.distribution} {self.version}"
+
+
+def _origin(ep: EntryPoint) -> Origin:
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return Origin("unknown distribution", "?", ep.value)
+    return Origin(dist.name or "unknown distribution", dist.version or "?", ep.value)
+
+
+def _claims() -> dict[str, list[tuple[EntryPoint, Origin]]]:
+    """Name -> the entry points claiming it (without loading any)."""
+    claims: dict[str, list[tuple[EntryPoint, Origin]]] = {}
+    for ep in entry_points(group=GROUP):
+        claims.setdefault(ep.name, []).append((ep, _origin(ep)))
+    return claims
+
+
+def _winner(name: str, eps: list[tuple[EntryPoint, Origin]]) -> tuple[EntryPoint | None, Origin | None, list[str]]:
+    """The entry point that owns ``name`` and the problems of the ones skipped: a built-in name
+    stays the built-in's; two plug-ins claiming one name are both skipped (neither is the obvious one)."""
+    if len(eps) == 1:
+        return eps[0][0], eps[0][1], []
+    builtin = [(ep, o) for ep, o in eps if o.distribution == BUILTIN_DIST]
+    others = [o for _, o in eps if o.distribution != BUILTIN_DIST]
+    if builtin:
+        problems = [f"plug-in encoder {name!r} from distribution {o.label()} skipped: the name is one of "
+                    f"sonify's built-in encoders" for o in others]
+        return builtin[0][0], builtin[0][1], problems
+    labels = ", ".join(o.label() for o in others)
+    return None, None, [f"plug-in encoder {name!r} skipped: distributions {labels} all register that name"]
+
+
+def _load(name: str, ep: EntryPoint, origin: Origin) -> tuple[type[Encoder] | None, str | None]:
+    """The class behind ``ep``, or None and the problem (one line) when it cannot be used."""
+    try:
+        cls = ep.load()
+    except Exception as e:   # any failure of a plug-in's import is the plug-in's, not ours
+        text = " ".join(str(e).split())
+        return None, (f"plug-in encoder {name!r} ({origin.value}) from distribution {origin.label()} skipped: "
+                      f"it failed to load: {type(e).__name__}{': ' + text if text else ''}")
+    if not (isinstance(cls, type) and issubclass(cls, Encoder)):
+        return None, (f"plug-in encoder {name!r} ({origin.value}) from distribution {origin.label()} skipped: "
+                      "it is not a sonify.encoders.Encoder subclass")
+    return cls, None
+
+
+def _warn(problem: str) -> None:
+    if problem not in _warned:
+        _warned.add(problem)
+        sys.stderr.write(f"sonify: warning: {problem}\n")
+
+
+def _lookup(name: str, eps: list[tuple[EntryPoint, Origin]]) -> tuple[type[Encoder] | None, Origin | None, list[str]]:
+    ep, origin, problems = _winner(name, eps)
+    if ep is None:
+        return None, None, problems
+    cls, problem = _load(name, ep, origin)
+    return cls, origin, problems + ([problem] if problem else [])
 
 
 def available() -> dict[str, type[Encoder]]:
-    """Name -> encoder class, for every registered encoder that loads and is an Encoder."""
+    """Name -> encoder class, for every registered encoder that loads and is an Encoder; the
+    others are skipped with a warning line each (see the module docstring)."""
     found: dict[str, type[Encoder]] = {}
-    for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
-        cls = ep.load()
-        if not (isinstance(cls, type) and issubclass(cls, Encoder)):
-            raise TypeError(f"entry point {ep.name} = {ep.value} is not an encoders.base.Encoder subclass")
-        found[ep.name] = cls
+    for name, eps in sorted(_claims().items()):
+        cls, _, problems = _lookup(name, eps)
+        for p in problems:
+            _warn(p)
+        if cls is not None:
+            found[name] = cls
     return found
 
 
 def get(name: str) -> type[Encoder]:
-    """The encoder class registered as ``name``; a clear ParameterError listing the choices if none."""
-    encs = available()
-    if not encs:
+    """The encoder class registered as ``name``; a clear ParameterError (one line) listing the
+    choices if none, or naming the distribution if its entry point cannot be used. Only the entry
+    points claiming ``name`` are loaded."""
+    claims = _claims()
+    if not claims:
         raise ParameterError("no encoders are registered: install sonify (pip install -e .) so its entry points exist")
-    if name not in encs:
-        raise ParameterError(f"unknown encoder {name!r}; registered encoders: {', '.join(sorted(encs))}")
-    return encs[name]
+    if name not in claims:
+        raise ParameterError(f"unknown encoder {name!r}; registered encoders: {', '.join(sorted(claims))}")
+    cls, _, problems = _lookup(name, claims[name])
+    if cls is None:
+        raise ParameterError(problems[-1].replace(" skipped: ", " cannot be used: ", 1))
+    for p in problems:
+        _warn(p)
+    return cls
+
+
+def origin(name: str) -> Origin:
+    """The distribution (name, version) providing encoder ``name``: what a sidecar and a stimulus
+    spec hash record, so a plug-in upgrade is seen. Raises ParameterError like :func:`get`."""
+    get(name)
+    return _winner(name, _claims()[name])[1]
