@@ -46,39 +46,42 @@ def _origin(ep: EntryPoint) -> Origin:
     return Origin(dist.name or "unknown distribution", dist.version or "?", ep.value)
 
 
-def _claims() -> dict[str, list[tuple[EntryPoint, Origin]]]:
-    """Name -> the entry points claiming it (without loading any)."""
-    claims: dict[str, list[tuple[EntryPoint, Origin]]] = {}
+def _claims() -> dict[str, list[EntryPoint]]:
+    """Name -> the entry points claiming it (none loaded; distributions read only when needed)."""
+    claims: dict[str, list[EntryPoint]] = {}
     for ep in entry_points(group=GROUP):
-        claims.setdefault(ep.name, []).append((ep, _origin(ep)))
+        claims.setdefault(ep.name, []).append(ep)
     return claims
 
 
-def _winner(name: str, eps: list[tuple[EntryPoint, Origin]]) -> tuple[EntryPoint | None, Origin | None, list[str]]:
+def _winner(name: str, eps: list[EntryPoint]) -> tuple[EntryPoint | None, list[str]]:
     """The entry point that owns ``name`` and the problems of the ones skipped: a built-in name
     stays the built-in's; two plug-ins claiming one name are both skipped (neither is the obvious one)."""
     if len(eps) == 1:
-        return eps[0][0], eps[0][1], []
-    builtin = [(ep, o) for ep, o in eps if o.distribution == BUILTIN_DIST]
-    others = [o for _, o in eps if o.distribution != BUILTIN_DIST]
+        return eps[0], []
+    origins = [_origin(ep) for ep in eps]
+    builtin = [ep for ep, o in zip(eps, origins) if o.distribution == BUILTIN_DIST]
+    others = [o for o in origins if o.distribution != BUILTIN_DIST]
     if builtin:
         problems = [f"plug-in encoder {name!r} from distribution {o.label()} skipped: the name is one of "
                     f"sonify's built-in encoders" for o in others]
-        return builtin[0][0], builtin[0][1], problems
+        return builtin[0], problems
     labels = ", ".join(o.label() for o in others)
-    return None, None, [f"plug-in encoder {name!r} skipped: distributions {labels} all register that name"]
+    return None, [f"plug-in encoder {name!r} skipped: distributions {labels} all register that name"]
 
 
-def _load(name: str, ep: EntryPoint, origin: Origin) -> tuple[type[Encoder] | None, str | None]:
+def _load(name: str, ep: EntryPoint) -> tuple[type[Encoder] | None, str | None]:
     """The class behind ``ep``, or None and the problem (one line) when it cannot be used."""
     try:
         cls = ep.load()
     except Exception as e:   # any failure of a plug-in's import is the plug-in's, not ours
         text = " ".join(str(e).split())
-        return None, (f"plug-in encoder {name!r} ({origin.value}) from distribution {origin.label()} skipped: "
+        o = _origin(ep)
+        return None, (f"plug-in encoder {name!r} ({o.value}) from distribution {o.label()} skipped: "
                       f"it failed to load: {type(e).__name__}{': ' + text if text else ''}")
     if not (isinstance(cls, type) and issubclass(cls, Encoder)):
-        return None, (f"plug-in encoder {name!r} ({origin.value}) from distribution {origin.label()} skipped: "
+        o = _origin(ep)
+        return None, (f"plug-in encoder {name!r} ({o.value}) from distribution {o.label()} skipped: "
                       "it is not a sonify.encoders.Encoder subclass")
     return cls, None
 
@@ -89,12 +92,12 @@ def _warn(problem: str) -> None:
         sys.stderr.write(f"sonify: warning: {problem}\n")
 
 
-def _lookup(name: str, eps: list[tuple[EntryPoint, Origin]]) -> tuple[type[Encoder] | None, Origin | None, list[str]]:
-    ep, origin, problems = _winner(name, eps)
+def _lookup(name: str, eps: list[EntryPoint]) -> tuple[type[Encoder] | None, list[str]]:
+    ep, problems = _winner(name, eps)
     if ep is None:
-        return None, None, problems
-    cls, problem = _load(name, ep, origin)
-    return cls, origin, problems + ([problem] if problem else [])
+        return None, problems
+    cls, problem = _load(name, ep)
+    return cls, problems + ([problem] if problem else [])
 
 
 def available() -> dict[str, type[Encoder]]:
@@ -102,7 +105,7 @@ def available() -> dict[str, type[Encoder]]:
     others are skipped with a warning line each (see the module docstring)."""
     found: dict[str, type[Encoder]] = {}
     for name, eps in sorted(_claims().items()):
-        cls, _, problems = _lookup(name, eps)
+        cls, problems = _lookup(name, eps)
         for p in problems:
             _warn(p)
         if cls is not None:
@@ -119,7 +122,7 @@ def get(name: str) -> type[Encoder]:
         raise ParameterError("no encoders are registered: install sonify (pip install -e .) so its entry points exist")
     if name not in claims:
         raise ParameterError(f"unknown encoder {name!r}; registered encoders: {', '.join(sorted(claims))}")
-    cls, _, problems = _lookup(name, claims[name])
+    cls, problems = _lookup(name, claims[name])
     if cls is None:
         raise ParameterError(problems[-1].replace(" skipped: ", " cannot be used: ", 1))
     for p in problems:
@@ -131,4 +134,4 @@ def origin(name: str) -> Origin:
     """The distribution (name, version) providing encoder ``name``: what a sidecar and a stimulus
     spec hash record, so a plug-in upgrade is seen. Raises ParameterError like :func:`get`."""
     get(name)
-    return _winner(name, _claims()[name])[1]
+    return _origin(_winner(name, _claims()[name])[0])

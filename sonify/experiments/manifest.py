@@ -36,7 +36,8 @@ def manifest_row(prep: Prepared, wav: Path, side: dict[str, Any]) -> dict[str, A
     spl = side.get("spl")
     outputs = side.get("outputs", {})
     return {
-        "trial_id": t.trial_id, "row": t.row, "file": wav.name, "sha256": sha256_file(wav),
+        "trial_id": t.trial_id, "row": t.row, "file": wav.name,
+        "sha256": side.get("files", {}).get(wav.name, {}).get("sha256") or sha256_file(wav),
         "duration_s": side["duration_s"], "sample_rate": side["sample_rate"], "peak_dbfs": side["peak_dbfs"],
         "rms_dbfs": side["rms_dbfs"], "left_rms_dbfs": side.get("left_rms_dbfs"),
         "right_rms_dbfs": side.get("right_rms_dbfs"),
@@ -64,8 +65,42 @@ def write_manifest(path: Path, rows: Sequence[dict[str, Any]]) -> None:
         tmp.write_text(buf.getvalue(), encoding="utf-8")
 
 
+def _file_record(path: Path) -> dict[str, Any]:
+    """What :func:`seal` records of a file: its length in bytes and its sha256."""
+    return {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
+
+
+def seal(wav: Path, side: dict[str, Any]) -> None:
+    """Record in ``side`` (as ``files``: name -> bytes, sha256) the WAV and each side file just
+    written next to it, and publish the sidecar again (atomically): a re-run calls the trial
+    unchanged only when every file still has that length and hash (:func:`done_row`). A sidecar
+    without ``files`` (a kill between the two writes, or an older sonify) means "render again"."""
+    names = [wav.name] + [n for n in side.get("outputs", {}).values()]
+    side["files"] = {n: _file_record(wav.parent / n) for n in names}
+    path = sidecar_path(wav)
+    written = json.loads(path.read_text(encoding="utf-8"))  # as write_wav made it JSON, numbers and all
+    written["files"] = side["files"]
+    with atomic_paths(path) as (tmp,):
+        tmp.write_text(json.dumps(written, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def _files_match(out: Path, files: dict[str, Any]) -> bool:
+    """Every recorded file is there with its recorded length (checked first: cheap) and sha256."""
+    for name, rec in files.items():
+        path = out / name
+        try:
+            if not path.is_file() or path.stat().st_size != rec.get("bytes"):
+                return False
+            if sha256_file(path) != rec.get("sha256"):
+                return False
+        except (OSError, AttributeError):
+            return False
+    return True
+
+
 def done_row(prep: Prepared, opts: Options) -> dict[str, Any] | None:
-    """The manifest row of a trial already rendered with the same spec (all its files present), else None."""
+    """The manifest row of a trial already rendered with the same spec, its WAV and side files
+    all present with the length and sha256 its sidecar records (:func:`seal`), else None."""
     if opts.force:
         return None
     wav = opts.out_dir / f"{prep.stem}.wav"
@@ -82,5 +117,10 @@ def done_row(prep: Prepared, opts: Options) -> dict[str, Any] | None:
     if opts.png and not outputs.get("png"):
         return None
     if any(not (opts.out_dir / name).is_file() for name in outputs.values()):
+        return None
+    files = side.get("files")
+    if not isinstance(files, dict) or wav.name not in files or not set(outputs.values()) <= set(files):
+        return None
+    if not _files_match(opts.out_dir, files):
         return None
     return manifest_row(prep, wav, side)

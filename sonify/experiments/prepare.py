@@ -9,9 +9,10 @@
 - a level above full scale, below the engine's -80 dBFS floor, above the limiter ceiling or (with
   a calibration) above the SPL ceiling is refused, the trial named, before any file is written;
 - an object trial's angles are mapped to the grid cell they fall in (:func:`target_cell`);
-- everything that defines the stimulus (software version, trial, resolved preset, level, input
-  file hashes, WAV subtype, ceiling, calibration) is hashed into ``spec_sha256``: the key by which
-  a re-run recognises a trial already rendered.
+- everything that defines the stimulus (software version, the encoder's package and version,
+  trial, resolved preset, level, input file hashes, WAV subtype, ceiling, calibration) is hashed
+  into ``spec_sha256``: the key by which a re-run recognises a trial already rendered (with the
+  WAV's length and sha256 recorded in its sidecar, sonify.experiments.manifest.done_row).
 """
 
 from __future__ import annotations
@@ -96,6 +97,21 @@ def _resolve(trial: Trial, extra: Sequence[str]):
     return _RESOLVED_CACHE[key]
 
 
+_PACKAGES: dict[str, dict[str, str]] = {}
+
+
+def encoder_packages(name: str) -> dict[str, str]:
+    """``{encoder: "distribution version"}`` of the installed package providing encoder ``name``
+    (its entry point's distribution, read by importlib.metadata), cached per process (~40 ms a
+    read): hashed into the spec so upgrading a plug-in re-renders its stimuli."""
+    from sonify.encoders import registry
+
+    if name not in _PACKAGES:
+        o = registry.origin(name)
+        _PACKAGES[name] = {name: o.label()}
+    return _PACKAGES[name]
+
+
 def _reference_dbfs(trial: Trial, base, opts: Options) -> float:
     """The trial's reference level in dBFS, checked against full scale, the engine floor, the
     limiter ceiling and (calibrated) the SPL ceiling."""
@@ -136,7 +152,8 @@ def prepare(trial: Trial, opts: Options) -> Prepared:
     cell = target_cell(trial, resolved) if trial.kind == "object" else None
     inputs = {k: sha256_file(getattr(trial, k)) for k in ("scene", "grid", "left", "right", "calib")
               if getattr(trial, k)}
-    spec = {"software": sonify.__version__, "trial": trial.spec(), "preset": resolved.as_json(),
+    spec = {"software": sonify.__version__, "encoder_packages": encoder_packages(resolved.preset.encoder),
+            "trial": trial.spec(), "preset": resolved.as_json(),
             "reference_dbfs": ref, "inputs": inputs, "subtype": opts.subtype, "ceiling_spl": opts.ceiling_spl,
             "calibration": None if cal is None else {"left": cal.left, "right": cal.right}}
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()

@@ -9,6 +9,8 @@
 3. calibrated, the loudest 125 ms (dB SPL) is measured and a stimulus over the ceiling refused;
 4. the WAV (FLOAT or PCM_24) and its sidecar appear together, atomically, with the belt files
    and the PNG when there are any. The sidecar records ``spec_sha256`` (sonify.experiments.prepare).
+   Then the sidecar is rewritten with the length and sha256 of the WAV and of each side file
+   (sonify.experiments.manifest.seal), which a re-run checks before calling a trial unchanged.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from sonify.errors import ParameterError
 from sonify.experiments.levels import loudest_spl, spl_report
-from sonify.experiments.manifest import manifest_row
+from sonify.experiments.manifest import manifest_row, seal
 from sonify.experiments.pictures import write_trial_png
 from sonify.experiments.prepare import Options, Prepared
 from sonify.experiments.scenes import timeline_for
@@ -114,6 +116,7 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
         extra["png"] = png.name
     side["outputs"] = extra
     write_wav(wav, audio, sr, subtype=opts.subtype, sidecar=side)
+    seal(wav, side)
     return manifest_row(prep, wav, side)
 
 

@@ -51,6 +51,14 @@ def levels_dbfs(rendered: RenderedAudio) -> tuple[float, float]:
     return rendered.levels
 
 
+def _encoder_package(name: str) -> dict[str, str]:
+    """The installed distribution providing encoder ``name`` and its version (importlib.metadata)."""
+    from sonify.encoders.registry import origin
+
+    o = origin(name)
+    return {"name": o.distribution, "version": o.version}
+
+
 def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: RenderedAudio, *, seed: int | None,
                  subtype: str = "FLOAT", calibration: Any = None) -> dict[str, Any]:
     """The sidecar of ``rendered`` (made from ``timeline`` with ``resolved``), as a JSON-ready dict."""
@@ -60,6 +68,7 @@ def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: RenderedAudio
         "software": {"name": "sonify", "version": sonify.__version__},
         "preset": resolved.as_json(),
         "encoder": resolved.preset.encoder,
+        "encoder_package": _encoder_package(resolved.preset.encoder),
         "sample_rate": rendered.sample_rate,
         "channels": channels,
         "subtype": subtype,

@@ -106,7 +106,7 @@ def test_render_with_a_builtin_preset_still_works(plugged, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr and len(warnings(r.stderr)) <= 1  # the claim on 'tonal', at most
     side = json.loads((tmp_path / "o.json").read_text())
-    assert side["encoder"] == "tonal"
+    assert side["encoder"] == "tonal" and side["encoder_package"]["name"] == "sonify"
     x, _ = sf.read(str(tmp_path / "o.wav"))
     assert np.abs(x).max() > 1e-3
 
@@ -118,7 +118,9 @@ def test_the_good_plugin_still_renders(plugged, tmp_path):
     x, sr = sf.read(str(tmp_path / "g.wav"))
     steady = x[int(0.3 * sr):int(0.9 * sr)]
     assert dominant_freq(steady[:, 0] + steady[:, 1], sr) == pytest.approx(660.0, rel=0.005)
-    assert json.loads((tmp_path / "g.json").read_text())["encoder"] == "good-tone"
+    side = json.loads((tmp_path / "g.json").read_text())
+    assert side["encoder"] == "good-tone"
+    assert side["encoder_package"] == {"name": "good-plug", "version": "0.1.0"}
 
 
 def test_only_a_preset_needing_the_broken_plugin_fails_with_one_line(plugged, tmp_path):
