@@ -267,7 +267,7 @@ class SubpixelRefiner:
         if x0 >= dd.shape[1] - 1:
             return dd, valid
         L = left.astype(np.float32) if max_misalignment_px > 0 else np.ascontiguousarray(left[:, x0:])
-        R = _matched_to(right, left)
+        R = right.astype(np.float32)
         vm = np.ascontiguousarray(valid[:, x0:]).view(np.uint8) if valid.dtype == np.bool_ \
             else valid[:, x0:].astype(np.uint8)
         xs, ys = self._maps(x0)
@@ -276,7 +276,7 @@ class SubpixelRefiner:
         box = np.ones(self.window, np.float32)       # un-normalised box sums as a separable filter (faster)
         for _ in range(self.iterations):
             np.subtract(xs, ddc, out=mapx)
-            rw = cv2.remap(R, mapx, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            rw = _matched_to(cv2.remap(R, mapx, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE), L, vm)
             gm = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
             cv2.multiply(gm, vm, dst=gm, dtype=cv2.CV_32F)                 # gradient on valid pixels only
             e = cv2.subtract(L, rw, dtype=cv2.CV_32F)
@@ -383,32 +383,46 @@ class PeriodicDetector:
         return hit
 
 
-def _matched_to(right: np.ndarray, left: np.ndarray, step: int = 8, window: int = 5) -> np.ndarray:
-    """float32 right image with its local mean and standard deviation matched to the left's (gain
-    a and offset b per ``step``² block, from ``window``² blocks around it, interpolated): the
-    refinement solves I_L ≈ I_R on raw intensities, and a gain, offset or vignetting difference
-    between the cameras biases it. Measured on textured boxes at 1-7 m: right camera +20 % gain
-    −10 levels moved the box at 7 m 10 % nearer (SGBM's own output did not change); 35 % corner
-    vignetting on one camera 2.5 %; with this fit both stay within 3 %. The images differ by the
-    disparity (tens of px), far less than the scale at which gain and vignetting vary."""
+def _matched_to(warped: np.ndarray, left: np.ndarray, mask: np.ndarray, step: int = 16, window: int = 3) -> np.ndarray:
+    """The warped right view (float32, at x − d: it shows what the left pixel shows) with its local
+    mean and standard deviation over the valid pixels (``mask`` uint8 0/1) matched to the left's:
+    gain a and offset b per ``step``² block from the valid pixels of ``window``² blocks around it
+    (blocks with too few valid pixels take the global fit), interpolated. The refinement solves
+    I_L ≈ I_R on raw intensities, and a gain, offset or vignetting difference between the cameras
+    biases it. Measured on textured boxes at 1-7 m: right camera +20 % gain −10 levels moved the
+    box at 7 m 10 % nearer (SGBM's own output did not change); with this fit within 3 %, and 35 %
+    corner vignetting on one camera plus noise within 3 % too (a global fit: 10 %). Fitting the
+    unwarped images, or counting unmatched pixels, made the near ground worse."""
     h, w = left.shape
+    if cv2.countNonZero(mask) < 64:
+        return warped
     sw, sh = max(1, w // step), max(1, h // step)
+    m = mask.astype(np.float32)
+    L = left.astype(np.float32) if left.dtype != np.float32 else left
     k = (window, window)
 
-    def stats(img):
-        small = cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA).astype(np.float32)
-        m = cv2.blur(small, k, borderType=cv2.BORDER_REFLECT)
-        v = cv2.blur(small * small, k, borderType=cv2.BORDER_REFLECT) - m * m
-        return m, v
+    def block_sum(img):
+        return cv2.blur(cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA), k, borderType=cv2.BORDER_REFLECT)
 
-    ml, vl = stats(left)
-    mr, vr = stats(right)
-    a = np.sqrt(np.maximum(vl, 1.0) / np.maximum(vr, 1.0))
+    n = block_sum(m)
+    lm, rm = L * m, warped * m
+    sl, sr = block_sum(lm), block_sum(rm)
+    sll, srr = block_sum(lm * L), block_sum(rm * warped)
+    nz = np.maximum(n, 1e-6)
+    mu_l, mu_r = sl / nz, sr / nz
+    var_l, var_r = sll / nz - mu_l * mu_l, srr / nz - mu_r * mu_r
+    ml, gl = cv2.meanStdDev(left, mask=mask)
+    mr, gr = cv2.meanStdDev(warped, mask=mask)
+    a0 = min(max(float(gl[0, 0]) / max(float(gr[0, 0]), 1e-3), 0.5), 2.0)
+    b0 = float(ml[0, 0]) - a0 * float(mr[0, 0])
+    a = np.sqrt(np.maximum(var_l, 1.0) / np.maximum(var_r, 1.0))
     np.clip(a, 0.5, 2.0, out=a)
-    b = ml - a * mr
+    b = mu_l - a * mu_r
+    few = n < 0.2                                   # under a fifth of the window's pixels matched
+    a[few], b[few] = a0, b0
     a = cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR)
     b = cv2.resize(b, (w, h), interpolation=cv2.INTER_LINEAR)
-    out = cv2.multiply(right, a, dtype=cv2.CV_32F)
+    out = cv2.multiply(warped, a)
     return cv2.add(out, b, dst=out)
 
 
