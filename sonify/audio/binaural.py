@@ -8,8 +8,12 @@
   is used (the delay is Woodworth's), normalised so a source straight ahead has 1/√2 in each ear
   (the same centre level as the equal-power law).
 
-For a tone of frequency f, a delay τ is the phase factor exp(-i·2π·f·τ): the audio engine carries
-per-channel *complex* gains, so ITD costs nothing per sample.
+The ear's delay is a true delay of the whole signal, in two parts that agree to the sample:
+the fine structure, a tone of frequency f delayed by τ being the phase factor exp(-i·2π·f·τ) (the
+audio engine carries per-channel *complex* gains, so this costs nothing per sample), and the
+envelope: every gain glide of that ear starts τ later (:func:`ear_delays_s`, fractional samples,
+linearly interpolated, in the engine's ramp). The pan law ``itd_ild_phase`` keeps the phase only
+(the ongoing cue without the onset cue) for comparison with older renders.
 """
 
 from __future__ import annotations
@@ -61,3 +65,14 @@ def itd_ild_gains(azimuth_deg: np.ndarray, freq_hz: np.ndarray, radius_m: float 
     left = left * np.exp(phase * np.maximum(itd, 0.0))
     right = right * np.exp(phase * np.maximum(-itd, 0.0))
     return left, right
+
+
+def ear_delays_s(azimuth_deg: np.ndarray, radius_m: float = HEAD_RADIUS_M,
+                 c_mps: float = SPEED_OF_SOUND_MPS) -> tuple[np.ndarray, np.ndarray]:
+    """(left, right) delay in seconds of a source at ``azimuth_deg``: the far ear is late by
+    Woodworth's ITD, the near ear is not delayed (as the phases of :func:`itd_ild_gains`)."""
+    itd = woodworth_itd_s(azimuth_deg, radius_m, c_mps)
+    return np.maximum(itd, 0.0), np.maximum(-itd, 0.0)
+
+
+MAX_ITD_S = float(woodworth_itd_s(90.0))  # the largest delay of either ear, s (~0.656 ms)

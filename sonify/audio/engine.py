@@ -9,7 +9,9 @@ Per-channel gains come from the pan law (:mod:`sonify.audio.pan`); when new Cues
 oscillator's gains ramp linearly to their new targets over ``ramp_ms``, so one block is two small
 matrix products: ``Im(E @ (p·g))`` and, during a ramp, ``Im(E @ (p·Δg))`` scaled by the ramp. A
 voice that moves to a new pitch fades out of its old oscillator and into the new one over the
-same ramp.
+same ramp. Under the binaural pan law ``itd_ild`` each oscillator's glide in each ear starts that
+ear's delay later (fractional samples, linear interpolation: ``_synth_delayed``), so onsets and
+level changes reach the far ear late by the same Woodworth delay as its fine structure.
 
 Levels: a voice's ``gain`` is a linear factor on the reference level, ``master_gain_db`` dBFS
 (peak of a 0 dB sine panned hard to one side). The default reference (−12 dBFS) leaves 6 dB of
@@ -38,6 +40,7 @@ import numpy as np
 
 from sonify.audio.earcons import EarconBank
 from sonify.audio.fader import Fader
+from sonify.audio.binaural import MAX_ITD_S
 from sonify.audio.limiter import Limiter
 from sonify.audio.pan import PAN_LAWS
 from sonify.audio.prepare import Prepared, Preparer
@@ -102,6 +105,8 @@ class AudioEngine:
         # apply's memo: the keys it last mapped to oscillators cols[:m], under _ids_version
         self._applied = (None, -1, 0, False)
         self._all_live = False           # every oscillator got a non-zero target at the last apply
+        # pitches dropped at max_oscillators (oscillator_limit): applies, pitches, most in one
+        self.dropped_applies = self.dropped_pitches = self.dropped_max = 0
         self._k = 0
         self._ramp_left = 0
         self._ramp_len = max(1, int(round(p.ramp_ms * 1e-3 * self.sr)))
@@ -125,6 +130,13 @@ class AudioEngine:
         self._view_cache: dict[tuple, tuple] = {}  # (k, n, m) -> the block's views (_views)
         self._fader = Fader(self.sr, self.block)  # output (volume/fade) gain
         self._playing: list[list] = []  # earcons sounding: [waveform (m, 2) float32, position]
+        # itd_ild: per oscillator and ear the glide's delay (samples), the gains the glide started
+        # from, samples into the glide and its length (the glide lasts ramp + the largest delay)
+        self._delayed = p.pan_law == "itd_ild"
+        self._dly = np.zeros((kmax, 2))
+        self._start = np.zeros((kmax, 2), dtype=np.complex128)
+        self._rpos, self._rspan = 0, 1
+        self._dmax = int(np.ceil(MAX_ITD_S * self.sr)) + 1
 
     # --- cues -------------------------------------------------------------------------------------
     def set_cues(self, cues: Cues) -> None:
@@ -161,6 +173,12 @@ class AudioEngine:
                 tgt[self._cols[:m]] = prepared.gains[:m]
         self._all_live = prepared.all_sound and m == self._k
         self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
+        if self._delayed:
+            if m and prepared.delays is not None:
+                self._dly[self._cols[:m]] = prepared.delays[:m]
+            self._start[: self._k] = self._cur[: self._k]
+            self._rpos, self._rspan = 0, self._ramp_left
+            self._ramp_left += self._dmax
         for wave in prepared.waves:
             self._playing.append([wave, 0])
 
@@ -175,10 +193,14 @@ class AudioEngine:
                 col = self._new_oscillator(key, prepared.columns[i])
                 if col < 0:
                     self._tgt[cols[:m]] = prepared.gains[:m]
+                    dropped = 1
                     for j in range(i + 1, len(prepared.keys)):
                         col = ids.get(prepared.keys[j])
                         if col is not None:
                             self._tgt[col] = prepared.gains[j]
+                        else:
+                            dropped += 1
+                    self._count_dropped(dropped)
                     self._applied = (None, -1, 0, False)
                     return 0
             cols[m] = col
@@ -244,7 +266,7 @@ class AudioEngine:
             if hole >= last:
                 break
             del ids[int(self._qkey[hole])]   # hole is dead, last is live: move last into hole
-            for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt):
+            for arr in (self._freq, self._qkey, self._phase, self._advance, self._cur, self._tgt, self._dly):
                 arr[hole] = arr[last]
             self._e[:, 2 * hole:2 * hole + 2] = self._e[:, 2 * last:2 * last + 2]
             self._f[:, 2 * hole:2 * hole + 2] = self._f[:, 2 * last:2 * last + 2]
@@ -293,7 +315,9 @@ class AudioEngine:
         if out is None:
             out = self._out[:n]
         k = self._k
-        if k:
+        if k and self._delayed and self._ramp_left > 0:
+            self._synth_delayed(n, k, out)
+        elif k:
             self._synth(n, k, out)
         else:
             out.fill(0.0)
@@ -367,6 +391,35 @@ class AudioEngine:
             ph *= row
         np.divide(ph, np.abs(ph, out=absbuf), out=ph)
 
+    def _synth_delayed(self, n: int, k: int, out: np.ndarray) -> None:
+        """A block during an ``itd_ild`` glide: ear c of oscillator j has the gain
+        g(i) = start + (tgt - start)·clip((i + 1 - d_jc) / R, 0, 1) at sample i of the glide (R its
+        length, d_jc that ear's delay in samples), i.e. the glide of the near ear delayed by d_jc,
+        linearly interpolated between samples. Per-sample weights (k·n multiplies per ear): only
+        while gliding; once every ear has arrived the plain ``_synth`` takes over."""
+        ph = self._phase[:k]
+        z = (self._e[:n, 0: 2 * k:2] + 1j * self._e[:n, 1: 2 * k:2]) * ph[None, :]
+        i = np.arange(self._rpos + 1, self._rpos + n + 1, dtype=np.float64)[:, None]
+        start, tgt = self._start[:k], self._tgt[:k]
+        delta = tgt - start
+        for c in (0, 1):
+            frac = np.clip((i - self._dly[None, :k, c]) / self._rspan, 0.0, 1.0)
+            y = (z @ start[:, c]).imag + np.einsum("nk,nk->n", (z * delta[None, :, c]).imag, frac)
+            out[:n, c] = y
+        self._rpos += n
+        self._ramp_left -= n
+        if self._ramp_left <= 0:
+            self._ramp_left = 0
+            self._cur[:k] = tgt
+        else:
+            frac = np.clip((self._rpos - self._dly[:k]) / self._rspan, 0.0, 1.0)
+            self._cur[:k] = start + delta * frac
+        if n == self.block:
+            ph *= self._advance[:k]
+        else:
+            ph *= self._e[n, 0: 2 * k:2] + 1j * self._e[n, 1: 2 * k:2]
+        ph /= np.abs(ph)
+
     def _mix_earcons(self, n: int, out: np.ndarray) -> None:
         done = False
         for item in self._playing:
@@ -381,6 +434,21 @@ class AudioEngine:
     @property
     def active_oscillators(self) -> int:
         return self._k
+
+    def _count_dropped(self, dropped: int) -> None:
+        """Note one apply that left ``dropped`` pitches unsounded for want of an oscillator
+        (``max_oscillators`` reached). Integer counters only: safe in an audio callback."""
+        self.dropped_applies += 1
+        self.dropped_pitches += dropped
+        if dropped > self.dropped_max:
+            self.dropped_max = dropped
+
+    def oscillator_limit(self) -> dict[str, int]:
+        """What ``max_oscillators`` cost so far: applies (frames) over the limit, pitches left
+        unsounded summed over them, and the most in one apply (a pitch pools every voice of it).
+        Not reset by :meth:`reset`: a session's totals."""
+        return {"max_oscillators": self.params.max_oscillators, "frames_over_limit": self.dropped_applies,
+                "dropped_pitches": self.dropped_pitches, "dropped_max": self.dropped_max}
 
     @property
     def limited_blocks(self) -> int:

@@ -15,7 +15,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from sonify.audio.pan import PanSettings, pan_gains
+from sonify.audio.binaural import ear_delays_s
+from sonify.audio.pan import BINAURAL_LAWS, PanSettings, pan_gains
 from sonify.audio.timbres import TIMBRE_PARTIALS, TIMBRES
 from sonify.cues import Cues, Event
 from sonify.errors import ParameterError
@@ -25,13 +26,17 @@ class Prepared(NamedTuple):  # immutable like a frozen dataclass, and built in a
     """New Cues made ready for :meth:`AudioEngine.apply`: per distinct pitch (quantised to 1 mHz)
     its key, complex (left, right) target gain and exponential-table columns; earcon waveforms.
     ``all_sound``: every pitch has a non-zero gain (then, once applied, no oscillator is silent and
-    the next :meth:`AudioEngine.apply` need not look for ones to free)."""
+    the next :meth:`AudioEngine.apply` need not look for ones to free). ``delays``: pan law
+    ``itd_ild`` only, per pitch the (left, right) delay in samples of its gain glides: the
+    Woodworth delay of its voices (their amplitude-weighted mean when voices at different azimuths
+    share the pitch), else None."""
 
     keys: list
     gains: np.ndarray
     columns: list
     waves: list
     all_sound: bool = False
+    delays: np.ndarray | None = None
 
 
 class Preparer:
@@ -60,13 +65,14 @@ class Preparer:
         (cached per pitch), earcon waveforms."""
         p = self.pan
         bank = cues.bank
-        if len(bank) and bank.layout is not None and p.pan_law != "itd_ild":
+        if len(bank) and bank.layout is not None and p.pan_law not in BINAURAL_LAWS:
             keys, gains = self._pool_layout(bank)
             keys, columns = self._columns_of(keys)
             return Prepared(keys, gains, columns, [self._earcon(ev) for ev in cues.events], all_sound=True)
-        qs, ls, rs = [], [], []
+        qs, ls, rs, ws, azs = [], [], [], [], []
+        delayed = p.pan_law == "itd_ild"
         if len(bank):
-            per_partial = p.pan_law == "itd_ild"
+            per_partial = p.pan_law in BINAURAL_LAWS
             if not per_partial:
                 gl, gr = pan_gains(p, bank.azimuth_deg)
             amp = bank.gain * self._ref
@@ -90,6 +96,9 @@ class Preparer:
                     qs.append(np.rint(f[ok] * 1000.0).astype(np.int64))
                     ls.append(np.asarray(w * l0)[ok])
                     rs.append(np.asarray(w * r0)[ok])
+                    if delayed:
+                        ws.append(np.broadcast_to(np.abs(w), f.shape)[ok])
+                        azs.append(np.broadcast_to(az0, f.shape)[ok])
         if qs:
             q = np.concatenate(qs)
             keys, inv = np.unique(q, return_inverse=True)
@@ -100,9 +109,25 @@ class Preparer:
                 gains[:, ch] += 1j * np.bincount(inv, weights=w.imag, minlength=len(keys))
         else:
             keys, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2), dtype=np.complex128)
+        delays = None
+        if delayed:
+            delays = np.zeros((len(keys), 2))
+            if qs:
+                delays = self._delays(np.concatenate(azs), np.concatenate(ws), inv, len(keys))
         key_list, columns = self._columns_of(keys.tolist())
         waves = [self._earcon(ev) for ev in cues.events]
-        return Prepared(key_list, gains, columns, waves, all_sound=bool(np.all(np.any(gains != 0, axis=1))))
+        return Prepared(key_list, gains, columns, waves, all_sound=bool(np.all(np.any(gains != 0, axis=1))),
+                        delays=delays)
+
+    def _delays(self, az: np.ndarray, w: np.ndarray, inv: np.ndarray, n: int) -> np.ndarray:
+        """(n, 2): per pooled pitch, the mean (left, right) Woodworth delay of the partials pooled
+        into it (azimuths ``az``, weighted by their amplitudes ``w``), in samples (fractional)."""
+        total = np.bincount(inv, weights=w, minlength=n)
+        out = np.zeros((n, 2))
+        for ch, d in enumerate(ear_delays_s(az)):
+            s = np.bincount(inv, weights=w * d, minlength=n)
+            out[:, ch] = np.divide(s, total, out=np.zeros(n), where=total > 0) * self.sr
+        return out
 
     def _pool_layout(self, bank) -> tuple[list, np.ndarray]:
         """Voices drawn from a fixed layout (one per cell): the pan gains and every cell's partial

@@ -25,6 +25,7 @@ import numpy as np
 from sonify.errors import ParameterError
 from sonify.experiments.levels import loudest_spl, spl_report
 from sonify.experiments.manifest import manifest_row, seal
+from sonify.experiments.onsets import delayed_raised_cosine, stimulus_ear_delays
 from sonify.experiments.pictures import write_trial_png
 from sonify.experiments.prepare import Options, Prepared
 from sonify.experiments.scenes import timeline_for
@@ -81,8 +82,11 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     audio = rendered.audio.astype(np.float64)
     if cal is not None:
         audio *= 10 ** (np.array(cal.channel_trim_db) / 20)
-    env = raised_cosine(len(audio), int(round(t.ramp_ms * 1e-3 * sr)))
-    if env is not None:
+    n_ramp, delays = int(round(t.ramp_ms * 1e-3 * sr)), stimulus_ear_delays(r, timeline)
+    env = raised_cosine(len(audio), n_ramp)
+    if env is not None and delays is not None:  # itd_ild: the far ear's onset is late (onsets.py)
+        audio *= delayed_raised_cosine(len(audio), n_ramp, delays)
+    elif env is not None:
         audio *= env[:, None]
     audio = audio.astype(np.float32)
     spl = None
@@ -101,6 +105,8 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
         "reference_dbfs": prep.reference_dbfs,
         "reference_spl": None if cal is None else round(prep.reference_dbfs + cal.effective, 3),
         "ramp_ms": t.ramp_ms, "ramp": "raised-cosine onset and offset",
+        "onset_delay_us": None if delays is None else {"left": round(delays[0] / sr * 1e6, 2),
+                                                       "right": round(delays[1] / sr * 1e6, 2)},
         "ceiling_spl": opts.ceiling_spl if cal is not None else None,
         "spl": spl,
         "left_rms_dbfs": _round(rms_dbfs(audio[:, 0])), "right_rms_dbfs": _round(rms_dbfs(audio[:, 1])),

@@ -76,3 +76,50 @@ def test_front_and_back_mirror_images_have_the_same_level_difference(az):
         bl, br = itd_ild_gains(np.full(3, back), f)
         np.testing.assert_allclose(np.abs(gl), np.abs(bl), rtol=1e-12)
         np.testing.assert_allclose(np.abs(gr), np.abs(br), rtol=1e-12)
+
+
+AZIMUTHS = [-85.0, -60.0, -30.0, -10.0, -3.0, 3.0, 10.0, 30.0, 60.0, 85.0]
+
+
+def render_from_silence(az, law="itd_ild", freq=300.0, seconds=0.3):
+    """The engine's own onset: a voice starting from silence glides in over ramp_ms (20 ms)."""
+    e = AudioEngine(AudioParams(pan_law=law), block=480)
+    e.set_cues(Cues(0, [Voice("a", freq, 1.0, az, timbre="sine")]))
+    return np.concatenate([e.render(480).copy() for _ in range(int(seconds * SR / 480))])
+
+
+@pytest.mark.parametrize("az", AZIMUTHS)
+def test_onset_is_delayed_like_the_fine_structure(az):
+    from itd_measure import fine_structure_itd_s, onset_itd_s
+
+    x = render_from_silence(az)
+    onset, fine = onset_itd_s(x, SR, 0.05, SR // 300), fine_structure_itd_s(x[SR // 10:], SR)
+    assert onset == pytest.approx(float(woodworth_itd_s(az)), abs=20e-6)
+    assert fine == pytest.approx(float(woodworth_itd_s(az)), abs=20e-6)
+    assert onset == pytest.approx(fine, abs=10e-6)
+
+
+def test_phase_only_law_keeps_both_onsets_together():
+    from itd_measure import fine_structure_itd_s, onset_itd_s
+
+    x = render_from_silence(45.0, law="itd_ild_phase")
+    assert abs(onset_itd_s(x, SR, 0.05, SR // 300)) < 20e-6
+    assert fine_structure_itd_s(x[SR // 10:], SR) == pytest.approx(float(woodworth_itd_s(45.0)), abs=20e-6)
+
+
+def test_a_level_change_reaches_the_far_ear_late():
+    """Not only the onset: a gain step mid-stream glides in the far ear the delay later."""
+    from itd_measure import xcorr_lag
+
+
+    e = AudioEngine(AudioParams(pan_law="itd_ild", ramp_ms=5.0), block=480)
+    e.set_cues(Cues(0, [Voice("a", 1000.0, 0.2, 60.0, timbre="sine")]))
+    pre = [e.render(480).copy() for _ in range(20)]
+    e.set_cues(Cues(0, [Voice("a", 1000.0, 1.0, 60.0, timbre="sine")]))
+    x = np.concatenate(pre + [e.render(480).copy() for _ in range(20)])[len(pre) * 480 - 2400:]
+    w = np.full(48, 1 / 48)  # one period of 1 kHz, three times
+    w = np.convolve(np.convolve(w, w), w)
+    env = np.sqrt(np.stack([np.convolve(x[:, c].astype(np.float64) ** 2, w, mode="same") for c in (0, 1)], 1))
+    env = (env - env[:1000].mean(axis=0)) / (env[-1000:].mean(axis=0) - env[:1000].mean(axis=0))
+    rise = np.diff(env[200:4800], axis=0)  # (the first samples are the smoothing's edge)
+    assert xcorr_lag(rise[:, 0], rise[:, 1], SR) == pytest.approx(float(woodworth_itd_s(60.0)), abs=20e-6)
