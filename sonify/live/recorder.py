@@ -35,6 +35,7 @@ class Recorder:
         self.written = 0   # samples the callback has put in the ring (a position that never wraps)
         self.drained = 0   # samples gone to the WAV (or lost, as zeros)
         self.overflow = 0  # samples lost because the ring was full
+        self.overflows = 0  # drains that found the ring overrun (each lost some samples)
         self.writer: WavStream | None = None
 
     def open(self) -> None:
@@ -58,6 +59,7 @@ class Recorder:
         size = len(self.ring)
         w, r = self.written, self.drained
         if w - r > size:
+            self.overflows += 1
             self.overflow += w - r - size
             self.writer.write(np.zeros((w - r - size, 2), np.float32))
             r = w - size

@@ -39,6 +39,7 @@ from sonify.live.devices import import_sounddevice, open_output
 from sonify.live.options import LiveOptions
 from sonify.live.realtime import realtime_main_thread
 from sonify.live.recorder import Recorder
+from sonify.live.remote_log import LoggedState
 from sonify.live.sources import open_source
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.remote.map import QUIET, RemoteMap
@@ -50,6 +51,11 @@ from sonify.session.slots import build_slots, session_presets
 
 #: Callback loads kept for the stats (the last 2^18 callbacks: 23 minutes of 256-sample blocks).
 _LOADS = 1 << 18
+#: A device is called unpaced once its audio clock runs this many times ahead of the wall clock
+#: (plus UNPACED_SLACK_S, s, for the output buffer filling at the start): the ALSA null device
+#: consumes ~250 s of audio per second; a paced device stays within its latency of 1x.
+UNPACED_RATIO = 2.0
+UNPACED_SLACK_S = 0.5
 
 
 class LiveSession:
@@ -88,6 +94,8 @@ class LiveSession:
         quiet = names.index(QUIET) if QUIET in names else None
         self.state = (ControlState.for_map(self.rmap, len(names), start, quiet) if self.rmap is not None
                       else ControlState(n_presets=len(names), index=start))
+        if self.rmap is not None:  # every remote action said on stderr, one line each
+            self.state = LoggedState.of(self.state, [s.name for s in self.slots], self.log)
         self.t0 = time.perf_counter()
         self.mixer = Mixer(self.slots, start, timeout_s=o.timeout_s, start_time=self.t0)
         self.conductor = Conductor(self.slots, self.mixer, self.state, self.control, self.log)
@@ -110,6 +118,8 @@ class LiveSession:
         self._latest: tuple[float, DepthGrid] | None = None
         self._last_frame_wall = 0.0
         self.counts = {"source_frames": 0, "dropped_at_source": 0, "source_errors": 0, "pipeline_errors": 0}
+        self.warnings = {"unpaced": 0, "record_behind": 0}  # warning lines written, by kind
+        self._overflow_warned = 0  # recorder.overflow when the last record_behind line was written
         self.source_ended = False
         self._threads: list[threading.Thread] = []
 
@@ -118,6 +128,7 @@ class LiveSession:
         t = time.perf_counter()
         if self.t_start is None:
             self.t_start = t
+            self.mixer.wall_origin = t  # events get t_wall, wall seconds since this first callback
         if status.output_underflow:
             self.underruns += 1
         delay = time_info.outputBufferDacTime - time_info.currentTime
@@ -229,6 +240,7 @@ class LiveSession:
             self._reader.stop()
         for th in self._threads:
             th.join(timeout=2.0)
+        self._check_pace(self._clock(), final=True)
         stats = self.stats(interrupted)
         self._write(stats)
         return stats
@@ -251,6 +263,7 @@ class LiveSession:
                         e = self.last_callback_error
                         self.log(f"sonify: audio callback error ({type(e).__name__}: {e}); {logged} so far")
                     elapsed = self._clock()
+                    self._check_pace(elapsed)
                     if o.duration_s is not None:
                         if elapsed >= o.duration_s:
                             break
@@ -270,14 +283,37 @@ class LiveSession:
             except KeyboardInterrupt:
                 self._interrupted = True
 
+    def _check_pace(self, wall: float, final: bool = False) -> None:
+        """Say (once) when the device is not paced, and when the recording falls behind (at the
+        first loss, and at the end if more was lost since): the console must not just say "wrote"
+        of a WAV that is mostly zero-fill. Main thread; reads counters the others write."""
+        audio = self.mixer.pos / self.sr
+        if not self.warnings["unpaced"] and wall > 0 and audio > UNPACED_RATIO * wall + UNPACED_SLACK_S:
+            self.warnings["unpaced"] += 1
+            self.log(f"sonify: warning: the audio device {getattr(self, 'device_name', '')!r} is not paced: "
+                     f"{audio:.1f} s of audio played in {wall:.2f} s of wall time ({audio / wall:.0f}x real "
+                     "time); it is not heard live, frames cannot keep up and a recording runs long")
+        rec = self.recorder
+        lost = rec.overflow if rec is not None else 0
+        if lost > self._overflow_warned and (not self.warnings["record_behind"] or final):
+            self.warnings["record_behind"] += 1
+            self._overflow_warned = lost
+            self.log(f"sonify: warning: the recording fell behind the audio: {lost / self.sr:.1f} s lost "
+                     f"{'in all' if final else 'so far'} "
+                     f"({lost} samples written as zeros in {rec.path.name})")
+
     def stats(self, interrupted: bool = False) -> dict[str, Any]:
         n = min(self.callbacks, _LOADS)
         lat = self.mixer.latencies()
+        wall = self._clock() if self.t_start is not None else 0.0
         return {
             "sample_rate": self.sr, "block": self.opts.block, "block_period_ms": round(1000 * self.opts.block / self.sr, 3),
             "device": getattr(self, "device_name", None), "output_latency_s": round(self._out_delay, 6),
             "audio_s": round(self.mixer.pos / self.sr, 3),
             "wall_s": round(self._clock(), 3) if self.t_start is not None else 0.0,
+            "pace": round(self.mixer.pos / self.sr / wall, 3) if wall > 0 else None,  # audio s per wall s
+            "unpaced": bool(self.warnings["unpaced"]),
+            "warnings": dict(self.warnings),
             "callbacks": self.callbacks, "underruns": self.underruns, "callback_errors": self.callback_errors,
             "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
@@ -293,6 +329,9 @@ class LiveSession:
             "remote": dict(self.control.counts) if self.control is not None else None,
             "remote_port": dict(self._reader.counts) if getattr(self, "_reader", None) is not None else None,
             "record_overflow_samples": self.recorder.overflow if self.recorder is not None else 0,
+            "record_overflows": self.recorder.overflows if self.recorder is not None else 0,
+            "oscillator_limit": oscillator_limit(self.slots),
+            "events": self.mixer.events(),
             "interrupted": interrupted,
         }
 
@@ -320,11 +359,24 @@ class LiveSession:
         timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=self.recorder.duration_s,
                             identity=getattr(self.source, "identity", {"kind": "given"}))
         sidecar = make_sidecar(resolved, timeline, rendered, seed=None) if resolved is not None else {}
+        sidecar["oscillator_limit"] = stats["oscillator_limit"]
         sidecar["live"] = {"source": self.opts.source,
                            "presets": [{"index": s.number, "name": s.name} for s in self.slots],
                            "remote_map": self.rmap.origin if self.rmap is not None else None,
-                           "remote_script": self.opts.remote_script, "midi": self.opts.midi, "stats": stats}
+                           "remote_script": self.opts.remote_script, "midi": self.opts.midi,
+                           "stats": {k: v for k, v in stats.items() if k != "events"}}  # events: above
         return sidecar
+
+def oscillator_limit(slots) -> dict[str, Any]:
+    """Pitches the presets' engines left unsounded at ``max_oscillators``, summed over the
+    session (frames over the limit, pitches dropped summed over those frames, the most in one),
+    and each preset's limit."""
+    per = [(s.name, s.engine.oscillator_limit()) for s in slots]
+    return {"frames_over_limit": sum(d["frames_over_limit"] for _, d in per),
+            "dropped_pitches": sum(d["dropped_pitches"] for _, d in per),
+            "dropped_max": max((d["dropped_max"] for _, d in per), default=0),
+            "max_oscillators": {name: d["max_oscillators"] for name, d in per}}
+
 
 def run_live(opts: LiveOptions, **kwargs) -> dict[str, Any]:
     """One live run with ``opts`` (``kwargs``: :class:`LiveSession`'s); returns its stats."""

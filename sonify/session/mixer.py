@@ -82,6 +82,9 @@ class Mixer:
         self._w2 = np.zeros(self.block, dtype=np.float32)
         self.log_pos = np.zeros(_LOG, dtype=np.int64)
         self.log_obj: list[Any] = [None] * _LOG
+        self.log_wall = np.zeros(_LOG)     # the render's ``now`` (s) at each logged event
+        self.wall_origin: float | None = None  # live: the first callback's wall time -> events' t_wall
+        self._now = 0.0
         self.log_n = 0
         self.latency = np.zeros(_LAT)
         self.latency_n = 0
@@ -109,6 +112,7 @@ class Mixer:
         if i < _LOG:
             self.log_pos[i] = self.pos
             self.log_obj[i] = what
+            self.log_wall[i] = self._now
             self.log_n = i + 1
 
     def _take(self, h: Handoff, now: float, out_delay: float) -> None:
@@ -168,6 +172,7 @@ class Mixer:
     def render(self, n: int, out: np.ndarray, now: float, out_delay: float = 0.0) -> None:
         """Render the next ``n`` (<= block) samples into ``out`` ((n, 2) float32) at wall time
         ``now`` (offline: the audio time); ``out_delay``: seconds until they are heard."""
+        self._now = now
         h = self.handoff
         if h is not None and h.seq != self.consumed:
             self._take(h, now, out_delay)
@@ -203,11 +208,14 @@ class Mixer:
 
     # --- after the session ---------------------------------------------------------------------
     def events(self) -> list[dict]:
-        """The event log as sidecar entries (time = sample position / rate)."""
+        """The event log as sidecar entries (``t`` = sample position / rate, s; live, with a
+        ``wall_origin``, also ``t_wall``: wall seconds since it, which part ways with ``t`` when the
+        device is not paced)."""
         out = []
         for i in range(self.log_n):
             t = round(int(self.log_pos[i]) / self.sr, 6)
             what = self.log_obj[i]
+            n0 = len(out)
             if isinstance(what, Handoff):
                 out.extend({**e.as_json(), "t": t} for e in what.events)
             elif what[0] in ("preset", "announce"):
@@ -216,6 +224,9 @@ class Mixer:
                             **({"repeat": True} if what[0] == "announce" else {})})
             else:
                 out.append({"name": what[0], "t": t, **({"repeat": True} if what[1] == "repeat" else {})})
+            if self.wall_origin is not None:
+                for e in out[n0:]:
+                    e["t_wall"] = round(float(self.log_wall[i]) - self.wall_origin, 6)
         return out
 
     def take_events(self) -> list[dict]:
