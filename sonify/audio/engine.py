@@ -458,3 +458,13 @@ class AudioEngine:
     @limited_blocks.setter
     def limited_blocks(self, value: int) -> None:
         self.limiter.limited_blocks = int(value)
+
+
+def oscillator_limits(engines) -> dict[str, int]:
+    """:meth:`AudioEngine.oscillator_limit` over several engines (a session's presets): frames
+    over the limit and dropped pitches summed, the most in one apply, the smallest limit."""
+    per = [e.oscillator_limit() for e in engines]
+    return {"max_oscillators": min((d["max_oscillators"] for d in per), default=0),
+            "frames_over_limit": sum(d["frames_over_limit"] for d in per),
+            "dropped_pitches": sum(d["dropped_pitches"] for d in per),
+            "dropped_max": max((d["dropped_max"] for d in per), default=0)}

@@ -32,6 +32,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from sonify.audio.engine import oscillator_limits
 from sonify.audio.limiter import limiter_stats
 from sonify.files import write_json
 from sonify.grid import DepthGrid
@@ -369,13 +370,9 @@ class LiveSession:
 
 def oscillator_limit(slots) -> dict[str, Any]:
     """Pitches the presets' engines left unsounded at ``max_oscillators``, summed over the
-    session (frames over the limit, pitches dropped summed over those frames, the most in one),
-    and each preset's limit."""
-    per = [(s.name, s.engine.oscillator_limit()) for s in slots]
-    return {"frames_over_limit": sum(d["frames_over_limit"] for _, d in per),
-            "dropped_pitches": sum(d["dropped_pitches"] for _, d in per),
-            "dropped_max": max((d["dropped_max"] for _, d in per), default=0),
-            "max_oscillators": {name: d["max_oscillators"] for name, d in per}}
+    session (:func:`sonify.audio.engine.oscillator_limits`), with each preset's limit."""
+    return {**oscillator_limits(s.engine for s in slots),
+            "max_oscillators": {s.name: s.engine.params.max_oscillators for s in slots}}
 
 
 def run_live(opts: LiveOptions, **kwargs) -> dict[str, Any]:

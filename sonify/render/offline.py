@@ -46,6 +46,7 @@ class Rendered:
     frames: int = 0
     limited_blocks: int = 0
     limiter: dict | None = None  # the limiter's gain reduction (sonify.audio.limiter.limiter_stats)
+    oscillator_limit: dict | None = None  # pitches dropped at max_oscillators (AudioEngine.oscillator_limit)
     channels: int = 2
     levels: tuple[float, float] | None = None
 
@@ -96,7 +97,8 @@ def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float
         events.extend({**e.as_json(), "t": round(pos / sr, 6)} for e in c.events)
     advance(total)
     return Rendered(audio=audio, sample_rate=sr, events=events, frames=frames,
-                    limited_blocks=engine.limited_blocks, limiter=engine.limiter.stats())
+                    limited_blocks=engine.limited_blocks, limiter=engine.limiter.stats(),
+                    oscillator_limit=engine.oscillator_limit())
 
 
 def offline_block(sample_rate: int, fps: float) -> int:
@@ -120,7 +122,7 @@ def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, sna
     done = walk(timeline, [make_slot(1, resolved, engine)], 0, sink, snapshots=snapshots)
     rendered = Rendered(audio=sink.audio if wav is None else None, sample_rate=engine.sr, events=done.events,
                         frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
-                        limiter=engine.limiter.stats())
+                        limiter=engine.limiter.stats(), oscillator_limit=engine.oscillator_limit())
     return rendered, done.schedule, done.snapshots
 
 

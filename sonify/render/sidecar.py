@@ -81,5 +81,6 @@ def make_sidecar(resolved: Resolved, timeline: Timeline, rendered: RenderedAudio
         "rms_dbfs": _finite_or_none(rms),
         "limited_blocks": rendered.limited_blocks,
         "limiter": getattr(rendered, "limiter", None),
+        "oscillator_limit": getattr(rendered, "oscillator_limit", None),
         "events": rendered.events,
     }
