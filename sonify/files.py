@@ -200,9 +200,6 @@ class OutputSet:
         self._last = p
         return self._temps[p]
 
-    def write_bytes(self, path: str | os.PathLike, data: bytes) -> None:
-        self.temp(path).write_bytes(data)
-
     def write_text(self, path: str | os.PathLike, text: str) -> None:
         """UTF-8 text (lone surrogates from undecodable file names are escaped, not fatal)."""
         self.temp(path).write_bytes(text.encode("utf-8", "backslashreplace"))
@@ -335,8 +332,8 @@ def pid_alive(pid: int) -> bool:
         os.kill(pid, 0)
     except (ProcessLookupError, OverflowError):
         return False
-    except PermissionError:
-        return True  # exists, another user's
+    except PermissionError:  # exists, another user's
+        pass
     return True
 
 
