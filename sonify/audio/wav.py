@@ -152,7 +152,7 @@ class WavStream(WavBlocks):
         final = Path(path)
         if not final.parent.is_dir():
             raise InputError(f"{final}: output folder {final.parent} does not exist")
-        fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+        fd, name = tempfile.mkstemp(prefix=f".{final.name}.~{os.getpid()}.", suffix=".tmp", dir=final.parent)  # pid: sonify.files.clean_stale
         os.close(fd)
         self._tmp = Path(name)
         super().__init__(name, sample_rate, channels, subtype, refuse_clip=False)
