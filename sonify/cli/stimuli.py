@@ -19,7 +19,7 @@ def register(sub) -> None:
     p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default 1)")
     p.add_argument("--calibration", help="headphone calibration JSON (dB SPL at 0 dBFS per channel)")
     p.add_argument("--ceiling-spl", type=float, default=80.0,
-                   help="refuse stimuli louder than this, dB SPL (default 80: ITU-T H.870, 40 h/week)")
+                   help="refuse stimuli whose LAFmax in either ear exceeds this, dB(A) (default 80: ITU-T H.870, 40 h/week)")
     p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format")
     p.add_argument("--png", action="store_true", help="also draw each trial's grid and cue map to ID.png")
     p.add_argument("--sheet", help="one contact sheet PNG of the whole batch")
@@ -56,7 +56,7 @@ def run(args) -> int:
     check_trial_inputs(trials)
     res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
                     sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
-    cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling {opts.ceiling_spl:g} dB SPL"
+    cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling LAFmax {opts.ceiling_spl:g} dB(A) per ear"
     limited = sum(1 for r in res.rows if r["limited_blocks"])
     print(f"{res.total} trials from {name}: {res.rendered} rendered, {res.unchanged} unchanged, "
           f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "

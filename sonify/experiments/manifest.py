@@ -3,7 +3,7 @@
 Each row joins what the table asked for (trial id and row, kind, preset, angles in degrees,
 distance in metres, belt pattern, input, seed, overrides, ``meta.*`` as JSON) with what was
 written and measured (the WAV's name, sha256, duration in s, sample rate in Hz, peak and RMS in
-dBFS, loudest 125 ms in dB SPL when calibrated, limited blocks, the side files) and the spec hash
+dBFS, LZFmax and LAFmax in dB SPL per ear and binaural when calibrated (sonify.experiments.levels), limited blocks, the side files) and the spec hash
 a re-run compares (:func:`done_row`).
 """
 
@@ -15,14 +15,14 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
-from sonify.experiments.levels import loudest_spl
+from sonify.experiments.levels import LEVEL_COLUMNS
 from sonify.experiments.prepare import Options, Prepared
 from sonify.files import atomic_paths, sha256_file, sidecar_path
 
 MANIFEST = "manifest.csv"
 MANIFEST_COLUMNS = (
     "trial_id", "row", "file", "sha256", "duration_s", "sample_rate", "peak_dbfs", "rms_dbfs",
-    "left_rms_dbfs", "right_rms_dbfs", "spl_max_db", "reference_dbfs", "ramp_ms", "limited_blocks",
+    "left_rms_dbfs", "right_rms_dbfs", *LEVEL_COLUMNS, "reference_dbfs", "ramp_ms", "limited_blocks",
     "kind", "preset", "encoder", "azimuth_deg", "elevation_deg", "distance_m", "cell_row", "cell_col",
     "belt_pattern", "input", "seed", "overrides", "belt_csv", "belt_wav", "png", "spec_sha256", "meta",
     "parameters",
@@ -33,7 +33,7 @@ MANIFEST_COLUMNS = (
 def manifest_row(prep: Prepared, wav: Path, side: dict[str, Any]) -> dict[str, Any]:
     """The manifest row of a trial from its table row, the WAV on disk (hashed here) and its sidecar."""
     t = prep.trial
-    spl = side.get("spl")
+    spl = side.get("levels") or {}
     outputs = side.get("outputs", {})
     return {
         "trial_id": t.trial_id, "row": t.row, "file": wav.name,
@@ -41,7 +41,7 @@ def manifest_row(prep: Prepared, wav: Path, side: dict[str, Any]) -> dict[str, A
         "duration_s": side["duration_s"], "sample_rate": side["sample_rate"], "peak_dbfs": side["peak_dbfs"],
         "rms_dbfs": side["rms_dbfs"], "left_rms_dbfs": side.get("left_rms_dbfs"),
         "right_rms_dbfs": side.get("right_rms_dbfs"),
-        "spl_max_db": None if not spl else loudest_spl(spl), "reference_dbfs": prep.reference_dbfs,
+        **{k: spl.get(k) for k in LEVEL_COLUMNS}, "reference_dbfs": prep.reference_dbfs,
         "ramp_ms": t.ramp_ms, "limited_blocks": side["limited_blocks"], "kind": t.kind, "preset": t.preset,
         "encoder": side["encoder"], "azimuth_deg": t.azimuth_deg, "elevation_deg": t.elevation_deg,
         "distance_m": t.distance_m, "cell_row": None if prep.cell is None else prep.cell[0],

@@ -20,7 +20,9 @@ from sonify.experiments.scenes import timeline_for
 def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
     """The cue map as text: the belt's duties and the events, then for the ``limit`` loudest
     voices their cell, note name and frequency (Hz), azimuth (deg) with the pan law's left and
-    right gains, and level (dBFS: the voice's gain relative to the trial's reference level)."""
+    right gains, and its level per ear as in the sidecar's vocabulary: the peak, in dBFS, of that
+    voice's sine in the left and right channel (reference level + the voice's gain + the pan
+    gain), before the onset ramp."""
     from sonify.audio.pan import pan_gains
     from sonify.render.picture import note_name
 
@@ -40,9 +42,10 @@ def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
         key = bank.keys[i]
         where = f"cell {key[1]},{key[2]}" if isinstance(key, tuple) and len(key) == 3 else str(key)
         lv = 20 * math.log10(max(bank.gain[i], 1e-9)) + prep.reference_dbfs
+        el, er = (lv + 20 * math.log10(max(abs(g[j]), 1e-9)) for g in (gl, gr))
         lines.append(f"{where}: {note_name(bank.freq_hz[i])} {bank.freq_hz[i]:.1f} Hz, "
                      f"azimuth {bank.azimuth_deg[i]:+.1f} deg (L {abs(gl[j]):.2f} R {abs(gr[j]):.2f}), "
-                     f"{lv:.1f} dBFS")
+                     f"peak L {el:.1f} R {er:.1f} dBFS")
     if len(bank) > limit:
         lines.append(f"... and {len(bank) - limit} more voices")
     return head + lines

@@ -6,8 +6,10 @@
   reference level as ``audio.master_gain_db`` (dBFS: ``level_db``, or ``level_spl`` minus the
   headphone calibration's dB SPL at 0 dBFS). The encoder's level law works below that level, so a
   far object stays quieter than a near one; nothing is normalised;
-- a level above full scale, below the engine's -80 dBFS floor, above the limiter ceiling or (with
-  a calibration) above the SPL ceiling is refused, the trial named, before any file is written;
+- a level above full scale, below the engine's -80 dBFS floor or above the limiter ceiling is
+  refused, the trial named, before any file is written (the hearing-safety ceiling is checked on
+  the rendered signal's LAFmax per ear, sonify.experiments.rendering: a far object at a high
+  reference level is not refused for a level it never reaches);
 - an object trial's angles are mapped to the grid cell they fall in (:func:`target_cell`);
 - everything that defines the stimulus (software version, the encoder's package and version,
   trial, resolved preset, level, input file hashes, WAV subtype, ceiling, calibration) is hashed
@@ -113,8 +115,8 @@ def encoder_packages(name: str) -> dict[str, str]:
 
 
 def _reference_dbfs(trial: Trial, base, opts: Options) -> float:
-    """The trial's reference level in dBFS, checked against full scale, the engine floor, the
-    limiter ceiling and (calibrated) the SPL ceiling."""
+    """The trial's reference level in dBFS, checked against full scale, the engine floor and the
+    limiter ceiling."""
     where = trial.where()
     cal = opts.calibration
     if trial.level_spl is not None:
@@ -137,9 +139,6 @@ def _reference_dbfs(trial: Trial, base, opts: Options) -> float:
         raise ParameterError(f"{where}: reference level {ref:.1f} dBFS is above the limiter ceiling "
                              f"audio.ceiling_dbfs = {base.audio.ceiling_dbfs:g} dBFS: the nearest voice would be "
                              "limited (not normalised silently); lower the level or raise set.audio.ceiling_dbfs")
-    if cal is not None and ref + cal.effective > opts.ceiling_spl + 1e-9:
-        raise ParameterError(f"{where}: level {ref + cal.effective:.1f} dB SPL exceeds the ceiling "
-                             f"{opts.ceiling_spl:g} dB SPL (ITU-T H.870 80 dB(A) for 40 h/week); refused")
     return ref
 
 

@@ -6,7 +6,9 @@
    renderer as ``sonify render`` (sonify.render.offline);
 2. with a headphone calibration the louder channel is trimmed to the quieter one; then a
    raised-cosine onset and offset of ``ramp_ms``;
-3. calibrated, the loudest 125 ms (dB SPL) is measured and a stimulus over the ceiling refused;
+3. calibrated, LZFmax and LAFmax (dB SPL, per ear and binaural: sonify.experiments.levels) are
+   measured on the signal as it goes to the headphone, and a stimulus whose LAFmax in either ear
+   exceeds the ceiling (dB(A)) refused; the sidecar states the level law (reference, distance law);
 4. the WAV (FLOAT or PCM_24) and its sidecar appear together, atomically, with the belt files
    and the PNG when there are any. The sidecar records ``spec_sha256`` (sonify.experiments.prepare).
    Then the sidecar is rewritten with the length and sha256 of the WAV and of each side file
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.experiments.levels import loudest_spl, spl_report
+from sonify.experiments.levels import LEVEL_DEFINITION, level_law, level_report, loudest_lafmax
 from sonify.experiments.manifest import manifest_row, seal
 from sonify.experiments.onsets import delayed_raised_cosine, stimulus_ear_delays
 from sonify.experiments.pictures import write_trial_png
@@ -91,11 +93,11 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     audio = audio.astype(np.float32)
     spl = None
     if cal is not None:
-        spl = spl_report(audio, sr, cal)
-        loud = loudest_spl(spl)
+        spl = level_report(audio, sr, cal)
+        loud, ear = loudest_lafmax(spl)
         if loud > opts.ceiling_spl + 1e-9:
-            raise ParameterError(f"{t.where()}: the rendered stimulus reaches {loud:.1f} dB SPL (loudest 125 ms), "
-                                 f"over the ceiling {opts.ceiling_spl:g} dB SPL; refused, nothing written")
+            raise ParameterError(f"{t.where()}: the rendered stimulus reaches LAFmax {loud:.1f} dB(A) in the {ear} ear, "
+                                 f"over the ceiling {opts.ceiling_spl:g} dB(A); refused, nothing written")
     final = dataclasses.replace(rendered, audio=audio)
     side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
                         calibration=None if cal is None else cal.as_json())
@@ -108,7 +110,8 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
         "onset_delay_us": None if delays is None else {"left": round(delays[0] / sr * 1e6, 2),
                                                        "right": round(delays[1] / sr * 1e6, 2)},
         "ceiling_spl": opts.ceiling_spl if cal is not None else None,
-        "spl": spl,
+        "levels": spl, "level_definition": LEVEL_DEFINITION if spl else None,
+        "level_law": level_law(r, t.distance_m, prep.reference_dbfs, cal),
         "left_rms_dbfs": _round(rms_dbfs(audio[:, 0])), "right_rms_dbfs": _round(rms_dbfs(audio[:, 1])),
     })
     out = opts.out_dir

@@ -54,7 +54,7 @@ def test_manifest_rows_are_the_tables_conditions_and_the_files_on_disk(tmp_path)
         assert (int(r["cell_row"]), int(r["cell_col"])) == cell
         assert json.loads(r["meta"]) == meta and r["overrides"] == "" and r["input"] == ""
         assert float(r["reference_dbfs"]) == -12.0 and float(r["ramp_ms"]) == 10.0
-        assert r["belt_csv"] == r["belt_wav"] == r["png"] == "" and r["spl_max_db"] == ""
+        assert r["belt_csv"] == r["belt_wav"] == r["png"] == "" and r["lafmax_left_db"] == r["lzfmax_db"] == ""
         wav = out / r["file"]
         assert r["file"] == f"{tid}.wav"
         assert r["sha256"] == hashlib.sha256(wav.read_bytes()).hexdigest()
@@ -87,6 +87,6 @@ def test_write_manifest_writes_empty_cells_for_missing_values_and_the_header_onc
     assert len(lines) == 3 and lines[0].startswith("trial_id,") and lines[1] == lines[2]
     with open(tmp_path / "m.csv") as f:
         got = next(csv.DictReader(f))
-    assert got["peak_dbfs"] == "" and got["rms_dbfs"] == "" and got["spl_max_db"] == ""
+    assert got["peak_dbfs"] == "" and got["rms_dbfs"] == "" and got["lafmax_db"] == ""
     assert got["sha256"] == hashlib.sha256(wav.read_bytes()).hexdigest() and got["cell_col"] == "8"
     assert json.loads(got["parameters"]) == {"grid": {"rows": 15}}

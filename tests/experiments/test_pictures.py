@@ -3,6 +3,7 @@
 import re
 
 import cv2
+import numpy as np
 import pytest
 
 from sonify.experiments.batch import load_trials, run_batch
@@ -37,13 +38,20 @@ def test_voice_lines_say_cell_pitch_side_and_level(tmp_path):
     (_, cues), = middle_snapshot(near)
     (line,) = voice_lines(near, cues)
     # row 7 of 15 plays E4 (329.6 Hz); column 8 is right of centre; the nearest voice at the reference
-    assert line.startswith("cell 7,8: E4 329.6 Hz, azimuth +2.1 deg (L ") and line.endswith(", -12.0 dBFS")
+    assert line.startswith("cell 7,8: E4 329.6 Hz, azimuth +2.1 deg (L ")
     left, right = map(float, re.search(r"\(L ([0-9.]+) R ([0-9.]+)\)", line).groups())
     assert 0.5 < left < right < 0.8  # a little right of centre, the constant-power law's gains
+    # per ear, the peak of the voice's sine: the reference (-12 dBFS) times the pan gain
+    peak_l, peak_r = map(float, re.search(r"peak L (-[0-9.]+) R (-[0-9.]+) dBFS$", line).groups())
+    assert peak_l == pytest.approx(-12 + 20 * np.log10(left), abs=0.06)
+    assert peak_r == pytest.approx(-12 + 20 * np.log10(right), abs=0.06)
     (_, cues), = middle_snapshot(far)
     (line,) = voice_lines(far, cues)
     # top-left cell: row 0 plays G6 (1568.0 Hz); 3 m is 17.2 dB under the reference (the level law)
-    assert line.startswith("cell 0,0: G6 1568.0 Hz, azimuth -28.4 deg") and line.endswith(", -29.2 dBFS")
+    assert line.startswith("cell 0,0: G6 1568.0 Hz, azimuth -28.4 deg")
+    left, right = map(float, re.search(r"\(L ([0-9.]+) R ([0-9.]+)\)", line).groups())
+    peak_l, peak_r = map(float, re.search(r"peak L (-[0-9.]+) R (-[0-9.]+) dBFS$", line).groups())
+    assert peak_l == pytest.approx(-29.2 + 20 * np.log10(left), abs=0.06) and peak_l > peak_r
 
 
 def test_voice_lines_of_a_belt_pattern_give_each_motors_duty(tmp_path):

@@ -18,13 +18,17 @@ def test_level_above_the_limiter_ceiling_is_refused_not_normalised(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_level_over_the_spl_ceiling_is_refused_before_anything_is_written(tmp_path):
+def test_the_ceiling_is_on_the_rendered_level_not_the_reference_level(tmp_path):
+    """A 3 m object at level_spl 90 (the reference: a 0 dB voice hard to one ear) plays ~20 dB
+    under it and renders; the same object at 0.3 m (E4, 329.6 Hz: A-weighting -6.5 dB) reaches
+    LAFmax ~81 dB(A) and is refused."""
     cal = cal_file(tmp_path)
     trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m,level_spl\n"
-                             "a,visual-system,2,0,1,70\nb,visual-system,2,0,1,85\n")
-    with pytest.raises(ParameterError, match=r"row 2 \(trial b\): level 85.0 dB SPL exceeds the ceiling 80 dB SPL"):
-        run_batch(trials, Options(out_dir=tmp_path / "o", calibration=cal), progress="none")
-    assert not (tmp_path / "o").exists()
+                             "far,visual-system,2,0,3,90\nnear,visual-system,2,0,0.3,90\n")
+    res = run_batch(trials, Options(out_dir=tmp_path / "o", calibration=cal), progress="none")
+    assert len(res.failures) == 1 and "trial near" in res.failures[0] and "over the ceiling 80 dB(A)" in res.failures[0]
+    (row,) = manifest(tmp_path / "o")
+    assert row["trial_id"] == "far" and float(row["lafmax_right_db"]) < 70.0
     # a higher ceiling is a deliberate choice
     run_batch(trials, Options(out_dir=tmp_path / "o", calibration=cal, ceiling_spl=90), progress="none")
     assert len(manifest(tmp_path / "o")) == 2

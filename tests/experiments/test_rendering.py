@@ -79,8 +79,9 @@ def test_calibrated_level_spl_reaches_the_ears_at_that_level(tmp_path):
     assert right_spl == pytest.approx(70 + 20 * np.log10(gr[0]), abs=0.03)
     side = json.loads((tmp_path / "o" / "a.json").read_text())
     assert side["reference_spl"] == 70.0 and side["calibration"]["channel_trim_db"] == [0.0, -2.0]
-    assert side["spl"]["right_spl_z_max"] == pytest.approx(right_spl, abs=0.05)
-    assert float(row["spl_max_db"]) <= 80.0
+    assert side["levels"]["lzfmax_right_db"] == pytest.approx(right_spl, abs=0.05)
+    assert float(row["lzfmax_right_db"]) == side["levels"]["lzfmax_right_db"]
+    assert float(row["lafmax_left_db"]) <= 80.0 and float(row["lafmax_right_db"]) <= 80.0
 
 
 def test_a_stimulus_that_renders_over_the_ceiling_is_refused_by_measurement(tmp_path):
