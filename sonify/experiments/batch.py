@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -21,6 +21,7 @@ from sonify.errors import InputError, ParameterError, SonifyError
 from sonify.experiments.batteries import battery_table
 from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
 from sonify.experiments.pictures import write_sheet
+from sonify.experiments.placement import moved_levels
 from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
 from sonify.experiments.rendering import render_trial
 from sonify.experiments.trials import Trial, parse_table
@@ -112,6 +113,7 @@ class BatchResult:
     rows: list[dict[str, Any]]
     seconds: float
     manifest: Path
+    warnings: list[str] = field(default_factory=list)
 
 
 def load_trials(table: str | Path | None, battery: str | None, limit: int | None) -> tuple[list[Trial], str]:
@@ -186,13 +188,17 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
             for f in as_completed(futures):
                 record(*f.result())
     ordered = [rows[i] for i in sorted(rows)]
+    warnings = moved_levels(ordered)
+    for line in warnings:
+        print(line, file=stream or sys.stderr)
     manifest = out / MANIFEST
     write_manifest(manifest, ordered)
     if sheet is not None and ordered:
         done = {r["trial_id"] for r in ordered}
         write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")
     return BatchResult(total=len(preps), rendered=len(todo) - len(failures), unchanged=len(preps) - len(todo),
-                       failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest)
+                       failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest,
+                       warnings=warnings)
 
 
 def _fmt(x) -> str:

@@ -3,7 +3,9 @@
 Each row joins what the table asked for (trial id and row, kind, preset, angles in degrees,
 distance in metres, belt pattern, input, seed, overrides, ``meta.*`` as JSON) with what was
 written and measured (the WAV's name, sha256, duration in s, sample rate in Hz, peak and RMS in
-dBFS, LZFmax and LAFmax in dB SPL per ear and binaural when calibrated (sonify.experiments.levels), limited blocks, the side files) and the spec hash
+dBFS, LZFmax and LAFmax in dB SPL per ear and binaural when calibrated (sonify.experiments.levels),
+where an object actually plays (``placed_*``, sonify.experiments.placement), limited blocks, the
+side files) and the spec hash
 a re-run compares (:func:`done_row`).
 """
 
@@ -23,7 +25,8 @@ MANIFEST = "manifest.csv"
 MANIFEST_COLUMNS = (
     "trial_id", "row", "file", "sha256", "duration_s", "sample_rate", "peak_dbfs", "rms_dbfs",
     "left_rms_dbfs", "right_rms_dbfs", *LEVEL_COLUMNS, "reference_dbfs", "ramp_ms", "limited_blocks",
-    "kind", "preset", "encoder", "azimuth_deg", "elevation_deg", "distance_m", "cell_row", "cell_col",
+    "kind", "preset", "encoder", "azimuth_deg", "elevation_deg", "placed_azimuth_deg", "placed_elevation_deg",
+    "distance_m", "cell_row", "cell_col",
     "belt_pattern", "input", "seed", "overrides", "belt_csv", "belt_wav", "png", "spec_sha256", "meta",
     "parameters",
 )
@@ -44,6 +47,7 @@ def manifest_row(prep: Prepared, wav: Path, side: dict[str, Any]) -> dict[str, A
         **{k: spl.get(k) for k in LEVEL_COLUMNS}, "reference_dbfs": prep.reference_dbfs,
         "ramp_ms": t.ramp_ms, "limited_blocks": side["limited_blocks"], "kind": t.kind, "preset": t.preset,
         "encoder": side["encoder"], "azimuth_deg": t.azimuth_deg, "elevation_deg": t.elevation_deg,
+        "placed_azimuth_deg": side.get("placed_azimuth_deg"), "placed_elevation_deg": side.get("placed_elevation_deg"),
         "distance_m": t.distance_m, "cell_row": None if prep.cell is None else prep.cell[0],
         "cell_col": None if prep.cell is None else prep.cell[1], "belt_pattern": t.belt_pattern,
         "input": next((getattr(t, k) for k in ("scene", "grid", "left") if getattr(t, k)), ""),

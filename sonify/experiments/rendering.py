@@ -29,6 +29,7 @@ from sonify.experiments.levels import LEVEL_DEFINITION, level_law, level_report,
 from sonify.experiments.manifest import manifest_row, seal
 from sonify.experiments.onsets import delayed_raised_cosine, stimulus_ear_delays
 from sonify.experiments.pictures import write_trial_png
+from sonify.experiments.placement import place
 from sonify.experiments.prepare import Options, Prepared
 from sonify.experiments.scenes import timeline_for
 
@@ -79,6 +80,9 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
 
     t, r, cal = prep.trial, prep.resolved, opts.calibration
     timeline = timeline_for(prep)
+    resolved, placed = place(prep, timeline)  # object trials: at the requested azimuth exactly
+    prep = dataclasses.replace(prep, resolved=resolved)
+    r = resolved
     rendered, schedule, kept = _render_audio(prep, timeline, 2 if opts.png else 0)
     sr = rendered.sample_rate
     audio = rendered.audio.astype(np.float64)
@@ -102,7 +106,7 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
                         calibration=None if cal is None else cal.as_json())
     side.update({
-        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)},
+        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)}, **placed,
         "spec_sha256": prep.spec_sha256,
         "reference_dbfs": prep.reference_dbfs,
         "reference_spl": None if cal is None else round(prep.reference_dbfs + cal.effective, 3),

@@ -58,8 +58,9 @@ def test_horizontal_battery_with_the_linear_law(tmp_path):
     run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
     for r in manifest(tmp_path / "o"):
         x = steady(read(tmp_path / "o", r))
-        col = int(r["cell_col"])
-        gl, gr = pan_gains(AudioParams(pan_law="linear"), cell_angles_deg(16, 60.0)[col:col + 1])
+        # played at the requested azimuth, not the cell's centre (sonify.experiments.placement)
+        assert float(r["placed_azimuth_deg"]) == float(r["azimuth_deg"])
+        gl, gr = pan_gains(AudioParams(pan_law="linear"), np.array([float(r["azimuth_deg"])]))
         assert rms_db(x[:, 0]) - rms_db(x[:, 1]) == pytest.approx(20 * np.log10(gl[0] / gr[0]), abs=0.05)
 
 
