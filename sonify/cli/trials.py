@@ -1,7 +1,9 @@
-"""``sonify trials``: make a full-factorial trial table (blocked or shuffled, seeded), or check a
-table against its presets without rendering."""
+"""``sonify trials``: make a full-factorial trial table (blocked or shuffled, seeded; one order per
+participant), or check a table against its presets without rendering."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from sonify.cli._common import Parser, check_trial_inputs, declare_inputs, stimuli_options
 from sonify.errors import SonifyError
@@ -19,10 +21,17 @@ def register(sub) -> None:
                    help="a column with the same value in every trial, e.g. elevation_deg=0 (repeatable)")
     m.add_argument("--preset", default="visual-system", help="preset column unless a factor/const sets it")
     m.add_argument("--reps", type=int, default=1, help="repetitions of the factorial (default 1)")
-    m.add_argument("--seed", type=int, default=0, help="seed for the shuffle and the per-trial seeds")
+    m.add_argument("--seed", type=int, default=None,
+                   help="seed for the shuffle and the per-trial seeds (required with --shuffle/--shuffle-blocks; "
+                        "blocked lists default to 0)")
     order = m.add_mutually_exclusive_group()
     order.add_argument("--shuffle", action="store_true", help="shuffle all trials")
     order.add_argument("--shuffle-blocks", action="store_true", help="keep repetitions as blocks, shuffle within each")
+    who = m.add_mutually_exclusive_group()
+    who.add_argument("--participants", type=int, metavar="N",
+                     help="one table per participant P01..PN, OUT_P01.csv ...: each shuffled by the seed "
+                          "rule (first 8 bytes of sha256('SEED:ID'), top bit cleared), the same stimuli for all")
+    who.add_argument("--participant", metavar="ID", help="the table of one participant ID (same seed rule)")
     m.add_argument("--prefix", default="t", help="trial_id prefix (default t)")
     m.add_argument("-o", "--out", required=True, help="output table (.csv)")
     c = tsub.add_parser("check", help="check a trial table against its presets without rendering")
@@ -45,21 +54,39 @@ def order_of(args) -> str:
 
 
 def run_make(args) -> int:
-    from sonify.experiments.trials import make_trials, parse_factor, rows_to_csv
+    from sonify.experiments.trials import make_trials, parse_factor, participant_ids, rows_to_csv
     from sonify.files import OutputSet
 
     outs = OutputSet()
     declare_inputs(outs, args)
-    out = outs.output(args.out, "the trial table", suffix=".csv")
+    if args.participants is None:
+        out = outs.output(args.out, "the trial table", suffix=".csv")
+    else:  # only the participants' tables are written, named after it
+        out = Path(args.out)
     factors = [parse_factor(f) for f in args.factor]
     consts = [parse_const(text) for text in args.const]
     order = order_of(args)
-    header, rows = make_trials(factors, reps=args.reps, seed=args.seed, order=order, constants=consts,
-                               preset=args.preset, prefix=args.prefix)
+    if args.seed is None and order != "blocked":
+        raise SonifyError(f"--{'shuffle' if order == 'shuffled' else 'shuffle-blocks'} needs --seed N "
+                          "(an unseeded shuffle would give every participant the same order)")
+    seed = 0 if args.seed is None else args.seed
+    if args.participants is not None:
+        ids = participant_ids(args.participants)
+        stem = out.name[: -len(out.suffix)] if out.suffix else out.name
+        targets = [(pid, outs.output(out.with_name(f"{stem}_{pid}{out.suffix}"), f"the table of {pid}", suffix=".csv"))
+                   for pid in ids]
+    else:
+        targets = [(args.participant, out)]
+    tables = [(path, make_trials(factors, reps=args.reps, seed=seed, order=order, constants=consts,
+                                 preset=args.preset, prefix=args.prefix, participant=pid)) for pid, path in targets]
     with outs:
-        outs.write_text(out, rows_to_csv(header, rows))
-    print(f"wrote {out} ({len(rows)} trials: {' x '.join(str(len(v)) for _, v in factors)} x {args.reps} reps, "
-          f"{order}, seed {args.seed})")
+        for path, (header, rows) in tables:
+            outs.write_text(path, rows_to_csv(header, rows))
+    n = len(tables[0][1][1])
+    who = "" if targets[0][0] is None else f", {len(targets)} participant{'s' * (len(targets) > 1)}"
+    where = out if args.participants is None else f"{len(tables)} tables {tables[0][0].name} .. {tables[-1][0].name}"
+    print(f"wrote {where} ({n} trials: {' x '.join(str(len(v)) for _, v in factors)} x {args.reps} reps, "
+          f"{order}, seed {seed}{who})")
     return 0
 
 

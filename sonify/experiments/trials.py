@@ -39,6 +39,7 @@ trial, the column and what is allowed, in one line.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import itertools
 import math
@@ -332,16 +333,42 @@ def _check_column(name: str, what: str) -> None:
                          "set.<section>.<key>, meta.<name>")
 
 
+PARTICIPANT_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,40}")
+
+
+def participant_seed(seed: int, participant: str) -> int:
+    """The order seed of a participant: the first 8 bytes of SHA-256 of ``"<seed>:<participant>"``
+    (UTF-8), as a big-endian integer, top bit cleared (so 0 <= value < 2**63). Any tool can
+    reproduce it; different participants get unrelated orders, the same one always the same."""
+    digest = hashlib.sha256(f"{int(seed)}:{participant}".encode("utf-8")).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+def participant_ids(n: int) -> list[str]:
+    """``P01`` .. ``Pnn`` (at least two digits) for ``--participants n``."""
+    if not 1 <= n <= 1000:
+        raise ParameterError(f"--participants {n} is not allowed: must be within 1..1000")
+    width = max(2, len(str(n)))
+    return [f"P{i:0{width}d}" for i in range(1, n + 1)]
+
+
 def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: int = 0,
                 order: str = "blocked", constants: Sequence[tuple[str, str]] = (),
-                preset: str = "visual-system", prefix: str = "t") -> tuple[list[str], list[dict[str, str]]]:
+                preset: str = "visual-system", prefix: str = "t",
+                participant: str | None = None) -> tuple[list[str], list[dict[str, str]]]:
     """A full factorial of ``factors`` repeated ``reps`` times, as (header, rows).
 
     ``order``: ``blocked`` (each repetition is one block, the factorial in the order given),
     ``shuffled-blocks`` (blocks kept, trials shuffled within each) or ``shuffled`` (all trials
     shuffled). Shuffling uses ``numpy.random.default_rng(seed)``: the same arguments give the same
     list. Each trial gets its own ``seed`` (derived from ``seed``) and ``meta.rep``.
+
+    With ``participant`` (an id), the shuffle uses ``default_rng(participant_seed(seed, id))``
+    instead, the rows get ``meta.participant``, and each trial's ``seed`` belongs to its condition
+    and repetition (not its position), so every participant hears the same stimuli in their own order.
     """
+    if participant is not None and not PARTICIPANT_ID.fullmatch(participant):
+        raise ParameterError(f"--participant {participant!r} is not allowed: letters, digits, '.', '-', '_'")
     if not factors:
         raise ParameterError("trials make needs at least one --factor NAME=V1,V2,...")
     if not 1 <= reps <= 10000:
@@ -364,10 +391,10 @@ def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: i
     cells = list(itertools.product(*[v for _, v in factors]))
     if len(cells) * reps > 100000:
         raise ParameterError(f"{len(cells) * reps} trials is too many (at most 100000)")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed if participant is None else participant_seed(seed, participant))
     blocks = []
     for rep in range(1, reps + 1):
-        block = [(rep, c) for c in cells]
+        block = [(rep, c, (rep - 1) * len(cells) + k) for k, c in enumerate(cells)]
         if order == "shuffled-blocks":
             block = [block[i] for i in rng.permutation(len(block))]
         blocks.append(block)
@@ -377,10 +404,14 @@ def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: i
     seeds = np.random.SeedSequence(seed).generate_state(len(trials), dtype=np.uint32)
     width = max(3, len(str(len(trials))))
     header = ["trial_id"] + list(const) + names + ["seed", "meta.rep"]
+    if participant is not None:
+        header.append("meta.participant")
     rows = []
-    for i, (rep, values) in enumerate(trials, start=1):
+    for i, (rep, values, canon) in enumerate(trials, start=1):
         row = {"trial_id": f"{prefix}{i:0{width}d}", **const, **dict(zip(names, values)),
-               "seed": str(int(seeds[i - 1])), "meta.rep": str(rep)}
+               "seed": str(int(seeds[i - 1 if participant is None else canon])), "meta.rep": str(rep)}
+        if participant is not None:
+            row["meta.participant"] = participant
         rows.append(row)
     return header, rows
 

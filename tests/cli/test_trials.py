@@ -71,3 +71,23 @@ def test_make_writes_the_table(run_cli, tmp_path):
     assert code == 0 and err == ""
     assert out == f"wrote {tmp_path / 't.csv'} (6 trials: 3 x 2 reps, shuffled, seed 4)\n"
     assert len((tmp_path / "t.csv").read_text().splitlines()) == 7
+
+
+@pytest.mark.parametrize("flag", ["--shuffle", "--shuffle-blocks"])
+def test_a_shuffle_without_a_seed_is_an_error(run_cli, tmp_path, flag):
+    code, out, err = run_cli("trials", "make", "--factor", "distance_m=1,2,3", flag, "-o", tmp_path / "t.csv")
+    assert code == 2 and out == "" and len(err.splitlines()) == 1 and f"{flag} needs --seed" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_participants_get_one_table_each(run_cli, tmp_path):
+    argv = ["trials", "make", "--factor", "distance_m=1,2,3,4", "--factor", "azimuth_deg=-30,0,30", "--shuffle",
+            "--seed", "4"]
+    code, out, err = run_cli(*argv, "--participants", "3", "-o", tmp_path / "order.csv")
+    assert code == 0 and err == ""
+    assert out == "wrote 3 tables order_P01.csv .. order_P03.csv (12 trials: 4 x 3 x 1 reps, shuffled, seed 4, 3 participants)\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["order_P01.csv", "order_P02.csv", "order_P03.csv"]
+    tables = [(tmp_path / f"order_P0{i}.csv").read_text() for i in (1, 2, 3)]
+    assert len(set(tables)) == 3
+    code, _, _ = run_cli(*argv, "--participant", "P02", "-o", tmp_path / "again.csv")
+    assert code == 0 and (tmp_path / "again.csv").read_text() == tables[1]

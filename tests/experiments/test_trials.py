@@ -128,3 +128,28 @@ def test_bad_factors(text):
 def test_bad_maker_arguments(kw):
     with pytest.raises(ParameterError):
         make_trials([("distance_m", ["1", "2"])], **kw)
+
+
+def test_participants_get_their_own_order_and_the_same_one_twice():
+    from sonify.experiments.trials import participant_seed
+
+    f = [("distance_m", ["0.3", "1", "2", "3"]), ("azimuth_deg", ["-30", "0", "30"])]
+    key = lambda rows: [(r["distance_m"], r["azimuth_deg"], r["meta.rep"]) for r in rows]
+    make = lambda pid, order="shuffled": make_trials(f, reps=2, seed=7, order=order, participant=pid)[1]
+    p1, p2, p1_again = make("P01"), make("P02"), make("P01")
+    assert key(p1) != key(p2) and key(p1) == key(p1_again)
+    assert sorted(key(p1)) == sorted(key(p2))  # the same trials, another order
+    assert {r["meta.participant"] for r in p1} == {"P01"}
+    # the stimuli are the same for everyone: a condition and repetition keep their seed
+    seeds = lambda rows: {(r["distance_m"], r["azimuth_deg"], r["meta.rep"]): r["seed"] for r in rows}
+    assert seeds(p1) == seeds(p2)
+    # the documented seed rule, reproducible without sonify
+    import hashlib
+    assert participant_seed(7, "P01") == int.from_bytes(hashlib.sha256(b"7:P01").digest()[:8], "big") >> 1
+    b1, b2 = make("P01", "shuffled-blocks"), make("P02", "shuffled-blocks")
+    assert key(b1) != key(b2) and [r["meta.rep"] for r in b1] == ["1"] * 12 + ["2"] * 12
+
+
+def test_a_bad_participant_id_is_refused():
+    with pytest.raises(ParameterError, match="--participant 'a b' is not allowed"):
+        make_trials([("distance_m", ["1", "2"])], participant="a b")
