@@ -1,6 +1,7 @@
 """The shipped batteries: ready-made trial tables (``sonify stimuli --battery NAME``).
 
 ``sonify/data/batteries/index.toml`` lists each battery's CSV file, a one-line description and,
+the title of the published study it follows (``source``, listed by ``--battery list``) and,
 optionally, a module the battery needs (``needs_module``: refused with ``needs_text`` when absent).
 """
 
@@ -52,4 +53,6 @@ def describe_batteries() -> list[str]:
         text = (_battery_root() / info["file"]).read_text(encoding="utf-8")
         n = max(0, len([ln for ln in text.splitlines() if ln.strip()]) - 1)
         lines.append(f"{name}: {n} trials; {info['description']}")
+        if info.get("source"):
+            lines.append(f"  source: {info['source']}")
     return lines

@@ -132,10 +132,17 @@ def test_belt_training_battery_feels_and_sounds_like_its_patterns(tmp_path):
 def test_the_index_names_and_describes_every_shipped_battery():
     assert battery_names() == ["varde-belt-training", "visual-system-combined", "visual-system-distance",
                                "visual-system-horizontal", "visual-system-vertical"]
-    counts = {line.split(":")[0]: int(line.split(": ")[1].split(" ")[0]) for line in describe_batteries()}
+    lines = describe_batteries()
+    counts = {line.split(":")[0]: int(line.split(": ")[1].split(" ")[0]) for line in lines if not line.startswith(" ")}
     # 3 reps of 4 patterns x 3 distances; 3 x 5 x 5; 8 distances; 16 columns; 15 rows
     assert counts == {"varde-belt-training": 36, "visual-system-combined": 75, "visual-system-distance": 8,
                       "visual-system-horizontal": 16, "visual-system-vertical": 15}
+    # each battery names the published study it follows by its title, not an internal reference
+    sources = [line.strip() for line in lines if line.startswith("  source: ")]
+    assert len(sources) == 5 and "source: Novel Method of Obstacle Detection and Avoidance for Visually Impaired People" \
+        in sources[0]
+    assert all("Development of a visual information to auditory information transformation system" in s for s in sources[1:])
+    assert not any("study's" in line and "visual-system study" in line for line in lines)
     text, name = battery_table("visual-system-distance")
     assert name == "battery visual-system-distance" and text.startswith("trial_id,preset,")
 
