@@ -234,7 +234,7 @@ def stimuli_options(args, out: str):
     cal = load_calibration(args.calibration) if args.calibration else None
     return Options(out_dir=Path(out), calibration=cal, ceiling_spl=check_ceiling(args.ceiling_spl),
                    subtype=getattr(args, "subtype", "FLOAT"), png=getattr(args, "png", False),
-                   force=getattr(args, "force", False))
+                   force=getattr(args, "force", False), prune=getattr(args, "prune", False))
 
 
 def check_trial_inputs(trials) -> None:

@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none")
     p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
     p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
+    p.add_argument("--prune", action="store_true",
+                   help="remove the files of trials no longer in the table (else they are listed at the end)")
 
 
 def check_args(args) -> None:

@@ -29,19 +29,55 @@ from sonify.experiments.trials import Trial, parse_table
 LOCK_NAME = ".sonify-stimuli.lock"
 
 
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (signal 0 checks without sending anything)."""
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    return True
+
+
 @contextlib.contextmanager
-def folder_lock(out: Path) -> Iterator[None]:
-    """One batch at a time per output folder (an advisory flock on ``DIR/.sonify-stimuli.lock``,
-    released by the kernel if the process dies): a second run into the same folder is refused."""
+def folder_lock(out: Path, stream=None) -> Iterator[int | None]:
+    """One batch at a time per output folder: an advisory flock on ``DIR/.sonify-stimuli.lock``
+    (released by the kernel if the process dies), so a second run into the same folder is refused.
+    The holder writes its process id into the file and empties it when done; a file that still
+    names a process that no longer exists is a stale lock of a killed run: it is taken over, with
+    one line on ``stream`` (stderr) saying so. Yields that dead process's id, or None. (The file
+    itself is kept: removing it would let a run that opened it just before lock a deleted file.)"""
     import fcntl
+    import os
 
     f = open(out / LOCK_NAME, "a+")
     try:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise InputError(f"{out}: another sonify stimuli run is writing to this folder") from None
-        yield
+            f.seek(0)
+            who = f.read().strip()
+            raise InputError(f"{out}: another sonify stimuli run{' (process ' + who + ')' if who.isdigit() else ''} "
+                             "is writing to this folder") from None
+        f.seek(0)
+        old = f.read().strip()
+        stale = int(old) if old.isdigit() and int(old) != os.getpid() and not _pid_alive(int(old)) else None
+        if stale is not None:
+            print(f"{out}: took over the stale lock of process {stale}, which no longer runs "
+                  "(an interrupted batch; its temporary files are removed)", file=stream or sys.stderr)
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        try:
+            yield stale
+        finally:
+            f.seek(0)
+            f.truncate()
+            f.flush()
     finally:
         f.close()
 
@@ -56,6 +92,28 @@ def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
             p.unlink(missing_ok=True)
             n += 1
     return n
+
+
+def orphans(out: Path, stems: set[str]) -> list[tuple[str, list[str]]]:
+    """(trial id, its files) of every trial rendered into ``out`` earlier whose row is no longer in
+    the table: a stimulus sidecar (``ID.json`` with ``trial`` and ``spec_sha256``) whose stem is not
+    one of ``stems``, with its WAV and side files (belt, PNG) that exist."""
+    import json
+
+    found = []
+    for side in sorted(out.glob("*.json")):
+        stem = side.name[: -len(".json")]
+        if stem in stems:
+            continue
+        try:
+            data = json.loads(side.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            continue
+        if not (isinstance(data, dict) and isinstance(data.get("trial"), dict) and "spec_sha256" in data):
+            continue
+        names = [f"{stem}.wav", side.name] + [n for n in (data.get("outputs") or {}).values() if isinstance(n, str)]
+        found.append((str(data["trial"].get("trial_id", stem)), [n for n in names if (out / n).is_file()]))
+    return found
 
 
 # --- progress ------------------------------------------------------------------------------------------
@@ -146,7 +204,7 @@ def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    with folder_lock(out):
+    with folder_lock(out, stream):
         return _run_locked(preps, opts, jobs, progress, sheet, title, stream, start)
 
 
@@ -189,6 +247,14 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
                 record(*f.result())
     ordered = [rows[i] for i in sorted(rows)]
     warnings = moved_levels(ordered)
+    for tid, names in orphans(out, {p.stem for p in preps}):
+        if opts.prune:
+            for n in names:
+                (out / n).unlink(missing_ok=True)
+            warnings.append(f"removed trial {tid}, no longer in the table: {', '.join(names)}")
+        else:
+            warnings.append(f"warning: trial {tid} is no longer in the table; its files are left: {', '.join(names)} "
+                            "(--prune removes them)")
     for line in warnings:
         print(line, file=stream or sys.stderr)
     manifest = out / MANIFEST

@@ -39,8 +39,9 @@ ENGINE_FLOOR_DBFS = -80.0
 @dataclass
 class Options:
     """How a batch renders: the output folder, the headphone calibration (None: dBFS only), the
-    SPL ceiling in dB SPL, the WAV subtype, whether each trial also gets a PNG, and whether
-    trials already rendered with the same spec are rendered again (``force``)."""
+    ceiling (LAFmax per ear, dB(A)), the WAV subtype, whether each trial also gets a PNG, whether
+    trials already rendered with the same spec are rendered again (``force``), and whether the files
+    of trials no longer in the table are removed at the end (``prune``; else they are listed)."""
 
     out_dir: Path
     calibration: Calibration | None = None
@@ -48,6 +49,7 @@ class Options:
     subtype: str = "FLOAT"
     png: bool = False
     force: bool = False
+    prune: bool = False
 
 
 @dataclass

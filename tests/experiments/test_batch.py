@@ -22,7 +22,9 @@ def test_rerunning_a_finished_batch_renders_nothing(tmp_path):
     again = run_batch(trials, opts, progress="none")
     assert (again.rendered, again.unchanged) == (0, 4)
     after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (tmp_path / "o").iterdir() if p.name != "manifest.csv"}
-    assert set(after) == set(before) - {"manifest.csv"} and all(before[k] == v for k, v in after.items())
+    # every stimulus file untouched (the lock file names the running process, then is emptied again)
+    assert set(after) == set(before) - {"manifest.csv"}
+    assert all(before[k] == v for k, v in after.items() if k != LOCK_NAME) and after[LOCK_NAME][1] == b""
     # the re-run's manifest is rebuilt from the sidecars and files on disk: the same text as the
     # one written while rendering, the same four trials in table order
     assert (tmp_path / "o" / "manifest.csv").read_text() == first_manifest
@@ -93,3 +95,57 @@ def test_moving_rows_renders_nothing_and_the_manifest_follows_the_table(tmp_path
     res = run_batch(table(tmp_path, head + b + a), opts, progress="none")
     assert res.rendered == 0
     assert [(r["trial_id"], r["row"]) for r in manifest(tmp_path / "o")] == [("b", "1"), ("a", "2")]
+
+
+def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
+    import io
+    import subprocess
+    import sys
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # its pid now names no process
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / LOCK_NAME).write_text(f"{dead.pid}\n")
+    err = io.StringIO()
+    res = run_batch(trials, Options(out_dir=out), progress="none", stream=err)
+    assert res.rendered == 1
+    assert err.getvalue().splitlines() == [f"{out}: took over the stale lock of process {dead.pid}, which no longer "
+                                           "runs (an interrupted batch; its temporary files are removed)"]
+    assert (out / LOCK_NAME).read_text() == ""  # released: no process named any more
+    err = io.StringIO()
+    run_batch(trials, Options(out_dir=out), progress="none", stream=err)
+    assert err.getvalue() == ""
+
+
+def test_a_live_lock_names_its_process(tmp_path):
+    import os
+
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
+    out = tmp_path / "o"
+    out.mkdir()
+    with open(out / LOCK_NAME, "a+") as f:
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(InputError, match=f"another sonify stimuli run \\(process {os.getpid()}\\) is writing"):
+            run_batch(trials, Options(out_dir=out), progress="none")
+
+
+def test_rows_removed_from_the_table_have_their_files_listed_or_pruned(tmp_path):
+    import io
+
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    a, b = "a,visual-system,2,0,1\n", "b,visual-system,2,0,2\n"
+    out = tmp_path / "o"
+    run_batch(table(tmp_path, head + a + b), Options(out_dir=out, png=True), progress="none")
+    err = io.StringIO()
+    res = run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True), progress="none", stream=err)
+    want = "warning: trial b is no longer in the table; its files are left: b.wav, b.json, b.png (--prune removes them)"
+    assert err.getvalue().splitlines() == [want] and res.warnings == [want]
+    assert (out / "b.wav").exists() and [r["trial_id"] for r in manifest(out)] == ["a"]
+    err = io.StringIO()
+    run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True, prune=True), progress="none", stream=err)
+    assert err.getvalue().splitlines() == ["removed trial b, no longer in the table: b.wav, b.json, b.png"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["a.json", "a.png", "a.wav", "manifest.csv"]
