@@ -288,8 +288,12 @@ class FrontEnd:
         if p.texture_threshold > 0:
             valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold,
                                   skip_columns=self.matcher.blind_columns)
+        lost = None
         if self.periodic is not None:      # ambiguous along the epipolar line: unknown, never a guess
             ambiguous = self.periodic(el)
+            lost = ambiguous & valid       # pixels that had a (possibly phantom) match
+            if not lost.any():
+                lost = None
             valid &= ~ambiguous
         # this frame's ambiguous pixels (match-size bool, or None with the check off), for the grid:
         # something textured is there at an unknown distance, so a cell full of them is not free
@@ -319,7 +323,7 @@ class FrontEnd:
         near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
         obstacle = np.greater(near, g.ground.view(np.uint8))
         grid = self._reduce(dz, valid, obstacle, g.hole, frame.t,   # a hole pixel is never far (ground.classify)
-                            evidence=(g, near.view(np.bool_)))
+                            evidence=(g, near.view(np.bool_)), lost=None if lost is None else (lost, raw))
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -329,9 +333,20 @@ class FrontEnd:
         return self.last
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float,
-                evidence: tuple[GroundResult, np.ndarray] | None = None) -> DepthGrid:
+                evidence: tuple[GroundResult, np.ndarray] | None = None,
+                lost: tuple[np.ndarray, np.ndarray] | None = None) -> DepthGrid:
         """The DepthGrid of one frame; with ``evidence`` = (ground result, near-pixel mask) also the
-        pose and the ground evidence (:meth:`_evidence`)."""
+        pose and the ground evidence (:meth:`_evidence`).
+
+        ``lost`` = (mask, raw int16×16 disparity): pixels whose match the periodic check discarded
+        (ambiguous: something textured is there, at an unknown distance). When a cell lost at least
+        the support a surface needs (max(nearest_min_pixels, nearest_support × its matched and lost
+        pixels)) and the nearest supported cluster of the lost pixels' own matches lies nearer than
+        what the cell reports (by > 5 % in depth; for a free cell, within max_range_m), the cell may
+        have lost its nearest surface: it becomes unknown, never the farther surface. Lost pixels
+        whose matches lie at or behind the reported surface leave the answer alone. Measured on
+        Motorcycle (0.9 % of the pixels ambiguous): one top-row cell reported 4.25 m (truth 3.7 m),
+        now unknown."""
         p = self.params
         st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic,
                                       self.nearest)   # d >= 0
@@ -348,6 +363,8 @@ class FrontEnd:
         dist = np.where(is_obstacle & np.isfinite(z), z, np.inf)
         dist = np.where(dist > p.max_range_m, np.inf, dist)
         unknown = (conf < p.confidence_floor) | (np.isposinf(dist) & (conf < max(p.free_confidence, p.confidence_floor)))
+        if lost is not None:
+            unknown |= self._lost_nearer(lost[0], lost[1], st.valid, dist)
         dist = np.where(unknown, np.nan, dist).astype(np.float32)
         hole_cell &= ~unknown & np.isfinite(dist)
         masks, extra = {"hole": hole_cell}, {}
@@ -357,6 +374,22 @@ class FrontEnd:
         return DepthGrid(distance=dist, confidence=conf, hfov_deg=self.calibration.hfov_deg,
                          vfov_deg=self.calibration.vfov_deg, t=float(t), max_range_m=p.max_range_m,
                          masks=masks, **extra)
+
+    def _lost_nearer(self, lost: np.ndarray, raw: np.ndarray, n_valid: np.ndarray, dist: np.ndarray) -> np.ndarray:
+        """(rows, cols) bool: cells whose lost (ambiguous) pixels hold enough support for a surface
+        and whose matches put that surface nearer than ``dist`` (see :meth:`_reduce`)."""
+        n_lost = gridmod.cell_any_fraction(lost, self.rows, self.cols)
+        enough = n_lost >= np.maximum(self.nearest.min_pixels, self.nearest.support * (n_valid + n_lost))
+        if not enough.any():
+            return enough
+        dl = cv2.multiply(raw, lost.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
+        np.maximum(dl, 0, out=dl)
+        st = gridmod.reduce_disparity(dl, lost, lost, self.rows, self.cols, self.nbins, "nearest", self.nearest)
+        D = st.value / gridmod.SUBPIX + self.geometry.doffs
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = np.where(D > 0, self.geometry.fb / D, np.inf)
+            nearer = np.where(np.isposinf(dist), z <= self.params.max_range_m, z < 0.95 * dist)
+        return enough & nearer
 
     def _evidence(self, dist: np.ndarray, conf: np.ndarray, g: GroundResult, d: np.ndarray, valid: np.ndarray,
                   near: np.ndarray, obstacle: np.ndarray) -> tuple[dict, dict]:

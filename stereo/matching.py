@@ -27,7 +27,7 @@ pair), i.e. the built-in check does next to nothing for SGBM; :func:`right_dispa
 a depth edge gives the foreground disparity in both views).
 
 Periodic texture (fences, railings, blinds) matches equally well one period away, and OpenCV's
-uniqueness ratio does not catch it: :mod:`sonify.stereo.ambiguity` finds those pixels.
+uniqueness ratio does not catch it: :class:`PeriodicDetector` finds those pixels.
 """
 
 from __future__ import annotations
@@ -364,7 +364,7 @@ class PeriodicDetector:
             scale, level = scale * 2, level + 1
         if self.grow is not None:       # the edges of a periodic patch, where the window only partly sees it
             out = cv2.dilate(out, self.grow)
-        return out.view(bool)
+        return np.bitwise_and(out, 1, out=out).view(bool)    # cv2's 255 → a proper 0/1 bool
 
     def _level(self, img: np.ndarray, first: int, lo: int, hi: int, kh: int) -> np.ndarray:
         hh, ww = img.shape

@@ -105,8 +105,13 @@ def moto(rows: int, cols: int):
     g = fe.process(StereoFrame(left, right, 0.0, "motorcycle"))
     ok = np.isfinite(disp)
     has = gridmod.cell_any_fraction(ok, rows, cols) >= 0.5 * gridmod.cell_index(h, w, rows, cols)[1].reshape(rows, cols)
-    # the truth: the same statistic on the exact disparity at the matching scale
-    st = gridmod.disparity_grid(np.where(ok, disp * 0.5, 0), ok, ok, rows, cols, "nearest",
+    # the truth: the same statistic on the exact disparity at the matching scale, over the pixels
+    # each match column can observe (a surface nearer than that is blind, not a matcher error)
+    mw = fe.match_size[0]
+    top = (fe.matcher.max_disparity(mw) + np.float32(0.5))[np.minimum(np.arange(w) * mw // w, mw - 1)]
+    with np.errstate(invalid="ignore"):
+        seen = ok & (disp * (mw / w) <= top[None, :])
+    st = gridmod.disparity_grid(np.where(seen, disp * 0.5, 0), seen, seen, rows, cols, "nearest",
                                 d_max=float(disp[ok].max() * 0.5), nearest=fe.nearest)
     zt = MOTO_F * 0.5 * MOTO_B / (st.value + MOTO_DOFFS * 0.5)
     return g, has, zt
@@ -121,7 +126,7 @@ def test_motorcycle_answered(rows, cols):
 
 @pytest.mark.xfail(strict=True, reason="matcher errors, not the statistic: ~10 mixed cells where SGBM loses a thin "
                                        "structure the truth has (5-10 % of the cell) or puts a phantom cluster; "
-                                       "measured p95 11.1 % (12x16) and 7.2 % (16x15)")
+                                       "measured p95 11.5 % (12x16) and 5.1 % (16x15) against the observable truth")
 @pytest.mark.parametrize("rows, cols", [(12, 16), (16, 15)])
 def test_motorcycle_p95_cell_error(rows, cols, record_property):
     g, has, zt = moto(rows, cols)
