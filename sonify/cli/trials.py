@@ -91,15 +91,30 @@ def run_make(args) -> int:
 
 
 def run_check(args) -> int:
+    """Every bad row on its own line (stderr), then one summary line and exit 2; else ``ok:``."""
+    import re
+    import sys
+
     from sonify.experiments.prepare import prepare
-    from sonify.experiments.trials import parse_table
+    from sonify.experiments.trials import check_table
 
     opts = stimuli_options(args, ".")
-    trials = parse_table(args.table)
-    for t in trials:
-        prepare(t, opts)
-    check_trial_inputs(trials)  # every scene, grid, pair and calibration stimuli will open
-    print(f"ok: {args.table} ({len(trials)} trials)")
+    parsed, errors = check_table(args.table)
+    total, good = len(parsed) + len(errors), []
+    for t in parsed:
+        try:
+            prepare(t, opts)
+            check_trial_inputs([t])  # every scene, grid, pair and calibration stimuli will open
+        except SonifyError as e:
+            errors.append(str(e))
+            continue
+        good.append(t)
+    if errors:
+        row = lambda line: int(m.group(1)) if (m := re.search(r" row (\d+)", line)) else 0
+        for line in sorted(errors, key=row):
+            print(line, file=sys.stderr)
+        raise SonifyError(f"{args.table}: {len(errors)} bad row{'s' * (len(errors) > 1)} of {total}")
+    print(f"ok: {args.table} ({len(good)} trials)")
     return 0
 
 

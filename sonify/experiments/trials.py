@@ -284,6 +284,31 @@ def parse_row(cells: dict[str, str], row: int, name: str, base: Path) -> Trial:
                  **files)
 
 
+def check_table(path: str | Path) -> tuple[list[Trial], list[str]]:
+    """(the good rows' trials, one line per bad row) of a trial table, for ``sonify trials check``:
+    every row is checked, not only up to the first bad one. A missing file, a bad header or a table
+    without rows still raises at once (there are no rows to list)."""
+    path = Path(path)
+    header, rows = read_rows(path)
+    name = str(path)
+    check_header(header, name)
+    if not rows:
+        raise InputError(f"{name}: the table has a header but no trials")
+    trials, errors, seen = [], [], {}
+    for i, cells in enumerate(rows, start=1):
+        try:
+            t = parse_row(cells, i, name, path.parent)
+        except (InputError, ParameterError) as e:
+            errors.append(str(e))
+            continue
+        if t.trial_id in seen:
+            errors.append(f"{name} row {t.row}: trial_id {t.trial_id!r} already used in row {seen[t.trial_id]}")
+            continue
+        seen[t.trial_id] = t.row
+        trials.append(t)
+    return trials, errors
+
+
 def parse_table(path: str | Path, text: str | None = None, name: str | None = None) -> list[Trial]:
     """Every row of a trial table, checked; the first bad row raises a one-line InputError."""
     path = Path(path)

@@ -91,3 +91,20 @@ def test_participants_get_one_table_each(run_cli, tmp_path):
     assert len(set(tables)) == 3
     code, _, _ = run_cli(*argv, "--participant", "P02", "-o", tmp_path / "again.csv")
     assert code == 0 and (tmp_path / "again.csv").read_text() == tables[1]
+
+
+def test_check_lists_every_bad_row(run_cli, tmp_path):
+    table = tmp_path / "bad.csv"
+    table.write_text("trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n"
+                     "b,visual-system,200,0,1\nc,nope,2,0,1\na,visual-system,2,0,1\nd,visual-system,2,0,-1\n"
+                     "e,visual-system,2,0,2\n")
+    code, out, err = run_cli("trials", "check", table)
+    lines = err.splitlines()
+    assert code == 2 and out == "" and len(lines) == 5
+    assert [ln.split(":")[0] for ln in lines[:4]] == [f"{table} row {n}" + s for n, s in
+                                                       ((2, " (trial b)"), (3, " (trial c)"), (4, ""), (5, " (trial d)"))]
+    assert "azimuth_deg = '200'" in lines[0] and "unknown preset 'nope'" in lines[1]
+    assert "trial_id 'a' already used in row 1" in lines[2] and "distance_m = '-1'" in lines[3]
+    assert lines[4] == f"sonify: error: {table}: 4 bad rows of 6"
+    table.write_text("trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
+    assert run_cli("trials", "check", table) == (0, f"ok: {table} (1 trials)\n", "")

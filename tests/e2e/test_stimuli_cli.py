@@ -56,13 +56,15 @@ def test_bad_tables_exit_2_with_the_row_and_write_nothing(tmp_path, run_cli, tex
 def test_level_over_the_ceiling_exits_2_with_the_row(tmp_path, run_cli):
     cal = tmp_path / "cal.json"
     cal.write_text(json.dumps({"db_spl_at_0dbfs": {"left": 100, "right": 100}}))
-    table = write(tmp_path, HEAD + ",level_spl\na,visual-system,1,0,1,65\nb,visual-system,1,0,1,82\n")
-    code, out, err = run_cli("stimuli", table, "-o", tmp_path / "out", "--calibration", cal)
-    assert code == 2 and "row 2 (trial b): level 82.0 dB SPL exceeds the ceiling 80 dB SPL" in err
-    assert not (tmp_path / "out").exists()
+    # the ceiling is the rendered LAFmax per ear: b (0.3 m, reference 92 dB SPL, E4) reaches ~83 dB(A)
+    table = write(tmp_path, HEAD + ",level_spl\na,visual-system,1,0,1,65\nb,visual-system,1,0,0.3,92\n")
+    code, out, err = run_cli("stimuli", table, "-o", tmp_path / "out", "--calibration", cal, "--progress", "none")
+    assert code == 2 and "row 2 (trial b): the rendered stimulus reaches LAFmax 82.9 dB(A) in the right ear, " \
+                         "over the ceiling 80 dB(A)" in err
+    assert (tmp_path / "out" / "a.wav").exists() and not (tmp_path / "out" / "b.wav").exists()
     code, out, err = run_cli("stimuli", table, "-o", tmp_path / "out", "--calibration", cal, "--ceiling-spl", "85",
                              "--progress", "none")
-    assert code == 0 and "2 rendered" in out and "calibrated, ceiling 85 dB SPL" in out
+    assert code == 0 and "2 rendered" in out and "calibrated, ceiling LAFmax 85 dB(A) per ear" in out  # (the ceiling is in the spec)
 
 
 def test_bad_options_exit_2(tmp_path, run_cli):
@@ -77,7 +79,7 @@ def test_bad_options_exit_2(tmp_path, run_cli):
 
 def test_battery_list_and_a_battery_run(tmp_path, run_cli):
     code, out, _ = run_cli("stimuli", "--battery", "list")
-    names = [ln.split(":")[0] for ln in out.splitlines()]
+    names = [ln.split(":")[0] for ln in out.splitlines() if not ln.startswith("  source: ")]
     assert code == 0 and names == ["varde-belt-training", "visual-system-combined", "visual-system-distance",
                                    "visual-system-horizontal", "visual-system-vertical"]
     code, out, err = run_cli("stimuli", "--battery", "visual-system-distance", "-o", tmp_path / "o", "--progress", "plain")
