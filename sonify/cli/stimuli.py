@@ -22,7 +22,7 @@ def register(sub) -> None:
                    help="refuse stimuli whose LAFmax in either ear exceeds this, dB(A) (default 80: ITU-T H.870, 40 h/week)")
     p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format")
     p.add_argument("--png", action="store_true", help="also draw each trial's grid and cue map to ID.png")
-    p.add_argument("--sheet", help="one contact sheet PNG of the whole batch")
+    p.add_argument("--sheet", help="contact sheet PNG of the batch (over 25 trials: pages NAME-p01.png, NAME-p02.png, ...)")
     p.add_argument("--progress", default="auto", choices=("auto", "bar", "plain", "none"),
                    help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none")
     p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
@@ -58,7 +58,8 @@ def run(args) -> int:
     check_trial_inputs(trials)
     res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
                     sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
-    cal = "uncalibrated (dBFS only)" if opts.calibration is None else f"calibrated, ceiling LAFmax {opts.ceiling_spl:g} dB(A) per ear"
+    cal = "uncalibrated (dBFS only)" if opts.calibration is None else \
+        f"calibrated, ceiling LAFmax {opts.ceiling_spl:g} dB(A) per ear"
     limited = sum(1 for r in res.rows if r["limited_blocks"])
     print(f"{res.total} trials from {name}: {res.rendered} rendered, {res.unchanged} unchanged, "
           f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "

@@ -20,7 +20,7 @@ from typing import Any, Iterator, Sequence
 from sonify.errors import InputError, ParameterError, SonifyError
 from sonify.experiments.batteries import battery_table
 from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
-from sonify.experiments.pictures import write_sheet
+from sonify.experiments.pictures import SHEET_PAGE, write_sheet
 from sonify.experiments.placement import moved_levels
 from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
 from sonify.experiments.rendering import render_trial
@@ -261,7 +261,10 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
     write_manifest(manifest, ordered)
     if sheet is not None and ordered:
         done = {r["trial_id"] for r in ordered}
-        write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")
+        pages = write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")
+        if len(pages) > 1:
+            print(f"contact sheet: {len(pages)} pages {pages[0].name} .. {pages[-1].name} "
+                  f"({SHEET_PAGE} trials a page)", file=stream or sys.stderr)
     return BatchResult(total=len(preps), rendered=len(todo) - len(failures), unchanged=len(preps) - len(todo),
                        failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest,
                        warnings=warnings)

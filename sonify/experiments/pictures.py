@@ -95,9 +95,35 @@ def middle_snapshot(prep: Prepared) -> list:
     return [last] if last else []
 
 
-def write_sheet(preps: Sequence[Prepared], path: Path, title: str, columns: int = 4) -> None:
-    """One contact sheet: a tile per trial (its grid and cue map at the middle, the loudest voices
-    as text), ``columns`` tiles a row, in table order."""
+SHEET_PAGE = 25  # trials per contact-sheet page: a 4-column page stays a few thousand pixels tall
+
+
+def sheet_pages(path: Path, n_trials: int, per_page: int = SHEET_PAGE) -> list[Path]:
+    """The files of a contact sheet of ``n_trials``: ``path`` itself when one page holds them all,
+    else ``STEM-p01.png``, ``STEM-p02.png``, ... next to it (``per_page`` trials each)."""
+    pages = max(1, -(-n_trials // per_page))
+    if pages == 1:
+        return [path]
+    width = max(2, len(str(pages)))
+    return [path.with_name(f"{path.stem}-p{k:0{width}d}{path.suffix}") for k in range(1, pages + 1)]
+
+
+def write_sheet(preps: Sequence[Prepared], path: Path, title: str, columns: int = 4,
+                per_page: int = SHEET_PAGE) -> list[Path]:
+    """The contact sheet: a tile per trial (its grid and cue map at the middle, the loudest voices
+    as text), ``columns`` tiles a row, in table order, at most ``per_page`` trials a page
+    (:func:`sheet_pages` names the pages). Returns the pages written."""
+    pages = sheet_pages(path, len(preps), per_page)
+    if len(pages) == 1:
+        _write_sheet_page(preps, path, title, columns)
+        return pages
+    for k, page in enumerate(pages):
+        chunk = preps[k * per_page:(k + 1) * per_page]
+        _write_sheet_page(chunk, page, f"{title} - page {k + 1} of {len(pages)}", columns)
+    return pages
+
+
+def _write_sheet_page(preps: Sequence[Prepared], path: Path, title: str, columns: int) -> None:
     import cv2
 
     from sonify.render.picture import write_png

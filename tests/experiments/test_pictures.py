@@ -25,6 +25,31 @@ def test_png_and_contact_sheet(tmp_path):
     assert manifest(tmp_path / "o")[0]["png"] == "horiz-001.png"
 
 
+def test_contact_sheets_paginate(tmp_path):
+    from sonify.experiments.pictures import SHEET_PAGE, sheet_pages, write_sheet
+
+    assert SHEET_PAGE == 25
+    p = tmp_path / "s.png"
+    assert sheet_pages(p, 25) == [p] and [q.name for q in sheet_pages(p, 200)][::7] == ["s-p01.png", "s-p08.png"]
+    assert len(sheet_pages(p, 200)) == 8 and len(sheet_pages(p, 26)) == 2
+    trials, _ = load_trials(None, "visual-system-horizontal", 5)
+    preps = [prepare(t, Options(out_dir=tmp_path)) for t in trials]
+    pages = write_sheet(preps, p, "five", per_page=2)
+    assert [q.name for q in pages] == ["s-p01.png", "s-p02.png", "s-p03.png"] and not p.exists()
+    imgs = [cv2.imread(str(q)) for q in pages]
+    one = cv2.imread(str(write_sheet(preps[:1], tmp_path / "one.png", "one")[0]))
+    assert all(im is not None and im.shape == imgs[0].shape for im in imgs)  # a page: one row of 4 tiles
+    assert imgs[0].shape[0] == one.shape[0]
+    # a batch of 26 trials: 2 pages, announced in one line
+    import io
+
+    trials, _ = load_trials(None, "visual-system-combined", 26)
+    err = io.StringIO()
+    run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none", sheet=tmp_path / "b.png", stream=err)
+    assert err.getvalue().splitlines()[-1] == "contact sheet: 2 pages b-p01.png .. b-p02.png (25 trials a page)"
+    assert cv2.imread(str(tmp_path / "b-p02.png")).shape[0] < cv2.imread(str(tmp_path / "b-p01.png")).shape[0]
+
+
 @pytest.mark.parametrize("freq, name", [(440.0, "A4"), (261.6256, "C4"), (27.5, "A0"), (4186.0, "C8"),
                                         (466.16, "A#4"), (452.0, "A4"), (453.5, "A#4"), (65.406, "C2")])
 def test_note_names_of_frequencies(freq, name):
