@@ -91,7 +91,8 @@ def run_make(args) -> int:
 
 
 def run_check(args) -> int:
-    """Every bad row on its own line (stderr), then one summary line and exit 2; else ``ok:``."""
+    """Every bad row on its own line (stderr), then one summary line and exit 2 (a single bad row:
+    just its one-line error); else ``ok:``."""
     import re
     import sys
 
@@ -109,6 +110,8 @@ def run_check(args) -> int:
             errors.append(str(e))
             continue
         good.append(t)
+    if len(errors) == 1:  # one bad row: the usual one-line error
+        raise SonifyError(errors[0])
     if errors:
         row = lambda line: int(m.group(1)) if (m := re.search(r" row (\d+)", line)) else 0
         for line in sorted(errors, key=row):
