@@ -12,6 +12,10 @@ Two kinds of second source:
 measured free) it wins; elsewhere the other source's valid reading is used; a cell unknown to both
 stays unknown (NaN). ``rule="nearest"`` instead takes the nearer of two valid readings (the cautious
 choice when neither source is trusted more). Hole masks are OR-ed.
+
+A depth camera also sees the ground, which is walkable, not an obstacle: :func:`drop_ground` turns
+the readings of the ground (and of what lies below it) into "measured free" before the reduction,
+from the camera's mounting (height, pitch) and the image's intrinsics.
 """
 
 from __future__ import annotations
@@ -53,6 +57,28 @@ def grid_from_depth_image(depth_m: np.ndarray, like: DepthGrid, *, confidence_fl
     dist = np.where(conf < confidence_floor, np.nan, dist)
     return like.replace(distance=dist.reshape(rows, cols).astype(np.float32), confidence=conf.reshape(rows, cols),
                         masks={})
+
+
+def drop_ground(depth_m: np.ndarray, focal_px: float, cy: float, height_m: float, pitch_deg: float,
+                tolerance_m: float = 0.1) -> np.ndarray:
+    """A copy of ``depth_m`` (metres along the optical axis, pixel rows measured with ``focal_px``
+    and principal row ``cy`` at this image's size) where every reading whose point lies less than
+    ``tolerance_m`` above the ground plane (the ground, a kerb lower than that, the floor of a pit)
+    is +inf = measured free. The ground plane is the one ``height_m`` below a camera pitched down by
+    ``pitch_deg`` (roll 0); a point's height above it is height_m - (Z sin p + y cos p) with
+    y = (v - cy) Z / f the image-down offset. Pits are left to the stereo front end's hole check."""
+    z = np.array(depth_m, dtype=np.float32, copy=True)
+    if z.ndim != 2:
+        raise ParameterError(f"depth image must be 2-D (height, width), got shape {z.shape}")
+    if not (focal_px > 0 and math.isfinite(focal_px)):
+        raise ParameterError(f"focal_px = {focal_px} is not allowed: must be > 0")
+    p = math.radians(pitch_deg)
+    v = np.arange(z.shape[0], dtype=np.float32)[:, None]
+    with np.errstate(invalid="ignore"):
+        down = z * np.float32(math.sin(p)) + (v - np.float32(cy)) * z / np.float32(focal_px) * np.float32(math.cos(p))
+        ground = np.isfinite(z) & (z > 0) & (height_m - down < tolerance_m)
+    z[ground] = np.inf
+    return z
 
 
 def beam_cells(like: DepthGrid, azimuth_deg: float = 0.0, elevation_deg: float = 0.0,

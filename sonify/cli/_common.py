@@ -36,6 +36,38 @@ def add_stereo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calib", default=None, metavar="CALIB.json", help="stereo calibration for stereo inputs")
 
 
+FUSION_HELP = {
+    "depth": "a depth camera's frames beside the stereo input, fused into each grid: a directory of <stem>.png "
+             "(16-bit, millimetres, 0 = no reading) or <stem>.npy (float32, metres) registered to the left camera "
+             "(same view; another size is scaled, same aspect ratio), times from its timestamps.csv (stem,t_s) "
+             "or index/fps; where it has a reading it wins, its ground readings count as free",
+    "range": "single-beam range readings beside the stereo input (a sonar), fused into each grid: a CSV with the "
+             "header t_s,range_m,azimuth_deg,elevation_deg,beam_deg (range empty = no echo); the nearer of the echo "
+             "and stereo wins in the beam's cells",
+    "tolerance": "a stereo frame at t uses the latest depth frame/range reading timed in [t - S, t], else none "
+                 "(stereo alone; never a stale reading); default 0.2 s",
+}
+
+
+def add_fusion_options(p: argparse.ArgumentParser) -> None:
+    """--depth DIR, --range FILE.csv and --fusion-tolerance S: a second depth source fused into the
+    grids of a stereo input (any preset; see sonify.inputs.fusion_input for the formats)."""
+    p.add_argument("--depth", default=None, metavar="DIR", help=FUSION_HELP["depth"])
+    p.add_argument("--range", dest="range_csv", default=None, metavar="FILE.csv", help=FUSION_HELP["range"])
+    p.add_argument("--fusion-tolerance", type=float, default=None, metavar="S", help=FUSION_HELP["tolerance"])
+
+
+def fusion_arg(args, fps: float):
+    """The Fusion of --depth/--range (None when neither is given), its files checked now."""
+    if getattr(args, "depth", None) is None and getattr(args, "range_csv", None) is None:
+        if getattr(args, "fusion_tolerance", None) is not None:
+            raise SonifyError("--fusion-tolerance needs --depth DIR or --range FILE.csv")
+        return None
+    from sonify.inputs.fusion_input import open_fusion
+
+    return open_fusion(args.depth, args.range_csv, fps, args.fusion_tolerance)
+
+
 def input_args(args) -> tuple[str, dict]:
     """(INPUT, keyword arguments for open_input) from INPUT or --left/--right, and --calib."""
     if (args.left is None) != (args.right is None):
@@ -67,12 +99,14 @@ def check_out(path: str, suffix: str, what: str) -> Path:
 #: The flags naming something a command reads: no output may replace one of them.
 INPUT_FLAGS = (("input", "INPUT"), ("table", "the trial table"), ("left", "--left"), ("right", "--right"),
                ("calib", "--calib"), ("calibration", "--calibration"), ("remote_script", "--remote-script"),
-               ("remote_map", "--remote-map"), ("preset", "--preset"))
+               ("remote_map", "--remote-map"), ("preset", "--preset"), ("depth", "--depth"),
+               ("range_csv", "--range"))
 
 
 def declare_inputs(outs, args) -> None:
     """Every input flag of ``args`` (and ``pairs:DIR``-style specs) declared on the OutputSet;
-    an existing one must be a regular file (INPUT may be a folder of pairs): a FIFO or a device
+    an existing one must be a regular file (INPUT may be a folder of pairs, --depth is a folder of
+    depth frames): a FIFO or a device
     would block the read forever."""
     from sonify.files import regular_file
 
@@ -86,7 +120,9 @@ def declare_inputs(outs, args) -> None:
                 p = Path(v.partition(":")[2])
             if attr == "preset" and not p.exists():
                 continue  # a shipped preset's name
-            if p.exists() and not (attr == "input" and p.is_dir()):
+            if attr == "depth" and p.exists() and not p.is_dir():
+                raise SonifyError(f"{p}: --depth must be a directory of depth frames")
+            if p.exists() and not (attr in ("input", "depth") and p.is_dir()):
                 regular_file(p, role)
             outs.input(p, role)
 

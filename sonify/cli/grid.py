@@ -3,7 +3,8 @@ when there are frames) and, on request, a picture of the input, disparity, groun
 
 from __future__ import annotations
 
-from sonify.cli._common import add_stereo_options, check_budgets, check_input, declare_inputs, input_args, resolve_preset
+from sonify.cli._common import (add_fusion_options, add_stereo_options, check_budgets, check_input, declare_inputs,
+                                fusion_arg, input_args, resolve_preset)
 
 NAME = "grid"
 
@@ -18,6 +19,7 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene inputs and pair directories")
     p.add_argument("--duration", type=float, default=None, help="seconds of input to process")
     add_stereo_options(p)
+    add_fusion_options(p)
 
 
 def summary(grids) -> str:
@@ -43,7 +45,8 @@ def run(args) -> int:
     resolved = resolve_preset(args.preset, args.overrides)
     spec, kw = input_args(args)
     check_input(spec)
-    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration,
+                          fusion=fusion_arg(args, args.fps), **kw)
     check_budgets(timeline, resolved, png=False)
     if png is not None:
         check_picture(timeline.frames[0].shape if timeline.frames else (resolved.grid.rows, resolved.grid.cols), 1)

@@ -30,6 +30,9 @@ def register(sub) -> None:
     p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
     p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
+    from sonify.cli._common import add_fusion_options
+
+    add_fusion_options(p)
     p.add_argument("--list-devices", action="store_true", help="list the audio output devices and exit")
     p.add_argument("--list-midi", action="store_true", help="list the MIDI input ports and exit")
 
@@ -72,6 +75,26 @@ def check_live_outputs(args) -> None:
         clean_stale(folder)
 
 
+def fused_source(args, opts) -> dict:
+    """With --depth/--range: the stereo --source opened here with its fusion (``source=`` for the
+    session), after the options' own checks; without: nothing (the session opens the source)."""
+    from sonify.cli._common import fusion_arg
+
+    fusion = fusion_arg(args, args.fps)
+    if fusion is None:
+        return {}
+    from sonify.inputs.live_source import StereoLiveSource
+    from sonify.live.sources import parse_source
+
+    opts.check()
+    kind, target = parse_source(args.source)
+    if kind == "scene" or (kind == "recording" and not Path(target).is_dir()):
+        raise SonifyError(f"--source {args.source}: --depth/--range fuse with a stereo source only "
+                          "(camera:, video:, pairs:, recording:DIR)")
+    return {"source": StereoLiveSource(args.source, args.preset, list(args.overrides), args.calib, args.fps,
+                                       args.duration, fusion=fusion)}
+
+
 def run(args) -> int:
     from sonify.live.devices import list_devices
     from sonify.live.options import LiveOptions
@@ -100,7 +123,7 @@ def run(args) -> int:
         print(f"live: source {args.source}, device {session.device_name}, {session.sr} Hz, block {args.block}; "
               f"presets {presets}; starting with {session.slots[session.start].number}; Ctrl-C stops", flush=True)
 
-    st = run_live(opts, on_start=started)
+    st = run_live(opts, on_start=started, **fused_source(args, opts))
     print(summary(st))
     if args.record:
         print(f"wrote {args.record}")

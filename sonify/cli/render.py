@@ -5,7 +5,8 @@ presets as a scripted remote would."""
 from __future__ import annotations
 
 import argparse
-from sonify.cli._common import (add_stereo_options, check_budgets, check_input, input_args, plan_render, report,
+from sonify.cli._common import (add_fusion_options, add_stereo_options, check_budgets, check_input, fusion_arg,
+                                input_args, plan_render, report,
                                 resolve_preset, write_outputs)
 from sonify.errors import SonifyError
 
@@ -34,6 +35,7 @@ def register(sub) -> None:
                                             "a recording, a side-by-side video; or use --left/--right")
     p.add_argument("-o", "--out", required=True, help="output WAV path; the JSON sidecar goes beside it")
     add_stereo_options(p)
+    add_fusion_options(p)
     add_render_options(p)
     p.add_argument("--remote-script", default=None, metavar="FILE.mid",
                    help="switch presets at the times of this MIDI file's messages (as the remote would)")
@@ -57,7 +59,8 @@ def run(args) -> int:
     resolved = resolve_preset(args.preset, args.overrides)
     spec, kw = input_args(args)
     check_input(spec)
-    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration, **kw)
+    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration,
+                          fusion=fusion_arg(args, args.fps), **kw)
     check_budgets(timeline, resolved, png=bool(args.png))
     if args.remote_script:
         from sonify.render.scripted import render_offline_remote

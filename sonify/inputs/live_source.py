@@ -10,7 +10,8 @@ import time
 from typing import Iterator
 
 from sonify.grid import DepthGrid
-from sonify.inputs.stereo_input import open_stereo
+from sonify.inputs.fusion_input import Fusion
+from sonify.inputs.stereo_input import open_stereo, process
 from sonify.pipeline import resolve
 from sonify.preset import load_preset
 
@@ -18,17 +19,26 @@ from sonify.preset import load_preset
 class StereoLiveSource:
     """A live stereo source for ``sonify live``: (capture time on ``time.perf_counter``, DepthGrid)
     pairs. Cameras run as fast as frames arrive; files (video, pairs, recordings) are paced at
-    their own timestamps. The front end is the starting preset's ([frontend], [grid], [camera])."""
+    their own timestamps. The front end is the starting preset's ([frontend], [grid], [camera]);
+    ``fusion`` (``--depth``/``--range``) is merged into each frame's grid, matched by frame time."""
 
     def __init__(self, spec: str, preset: str, overrides: list[str], calib: str | None, fps: float,
-                 duration_s: float | None = None) -> None:
+                 duration_s: float | None = None, fusion: Fusion | None = None) -> None:
         resolved = resolve(load_preset(preset).with_overrides(overrides))
-        self.source, self.frontend, self.identity = open_stereo(spec, resolved, fps, calib=calib)
+        self.fusion = fusion
+        self.source, self.frontend, self._identity = open_stereo(spec, resolved, fps, calib=calib, fusion=fusion)
         self.live = spec.startswith("camera:")
         if self.live:
             self.source.open()  # a missing camera is reported before the audio starts
         self.duration_s = duration_s
         self._stop = threading.Event()
+
+    @property
+    def identity(self) -> dict:
+        """What the sidecar records; with fusion, the frames each source was merged into so far."""
+        if self.fusion is not None:
+            self._identity["fusion"] = self.fusion.identity()
+        return self._identity
 
     def close(self) -> None:
         self._stop.set()
@@ -51,4 +61,4 @@ class StereoLiveSource:
                 wait = captured - time.perf_counter()
                 if wait > 0 and self._stop.wait(wait):
                     return
-            yield captured, self.frontend.process(frame)
+            yield captured, process(self.frontend, frame, self.fusion)
