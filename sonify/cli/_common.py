@@ -40,7 +40,8 @@ FUSION_HELP = {
     "depth": "a depth camera's frames beside the stereo input, fused into each grid: a directory of <stem>.png "
              "(16-bit, millimetres, 0 = no reading) or <stem>.npy (float32, metres) registered to the left camera "
              "(same view; another size is scaled, same aspect ratio), times from its timestamps.csv (stem,t_s) "
-             "or index/fps; where it has a reading it wins, its ground readings count as free",
+             "or index/fps; it fills the cells stereo could not measure, the nearer reading wins where both did, "
+             "its ground readings count as free",
     "range": "single-beam range readings beside the stereo input (a sonar), fused into each grid: a CSV with the "
              "header t_s,range_m,azimuth_deg,elevation_deg,beam_deg (range empty = no echo); the nearer of the echo "
              "and stereo wins in the beam's cells",

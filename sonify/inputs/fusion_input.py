@@ -22,10 +22,11 @@ Time matching: the times share the stereo input's clock (its frame times, from i
 time in [t - tolerance, t] (default tolerance 0.2 s); when there is none, that frame's grid is the
 stereo grid alone, never merged with a stale or future reading.
 
-Merge rules: a depth frame wins wherever it has a valid reading (Sound of Vision's rule, the depth
-camera is the trusted source indoors); stereo keeps the cells the depth camera could not measure.
-A range reading is merged with ``rule="nearest"``: an echo nearer than what stereo reports in the
-beam's cells is believed, a farther echo or no echo never clears an obstacle stereo sees.
+Merge rule, for both (``rule="nearest"`` of :func:`sonify.stereo.fusion.fuse`): a cell one source
+could not measure takes the other's reading (the depth camera fills what texture-less surfaces hide
+from stereo); where both measured, the nearer wins, so an echo or a depth reading nearer than what
+stereo reports is believed, and "free" from the second source never clears an obstacle stereo sees
+(a depth frame's cell is free when under 10 % of its readings are near, e.g. the low edge of a box).
 
 Dependency direction: -> ``sonify.stereo`` (fusion, imported when used), the contracts.
 """
@@ -254,7 +255,7 @@ class Fusion:
                 k = zh / cal.image_size[1]   # the calibration's intrinsics at the depth frame's size
                 z = fusion.drop_ground(z, cal.focal_px * k, (cal.cy + 0.5) * k - 0.5,
                                        self.mounting[0], self.mounting[1], self.ground_tolerance_m)
-                grid = fusion.fuse_depth_image(grid, z, prefer="depth")
+                grid = fusion.fuse_depth_image(grid, z, prefer="depth", rule="nearest")
                 self.used["depth"] += 1
         if self.ranges is not None:
             i = self.ranges.index_at(t, self.tolerance_s)
