@@ -30,7 +30,7 @@ from sonify.cues import Cues, Voice
 from sonify.encoders._haptic import Alert, judge_cells
 from sonify.encoders._pulses import Bleeper, HoleAlert, ladder_pick, level_gain, rate_for
 from sonify.encoders.base import Encoder
-from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder
+from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder, check_ladder_and_law
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
@@ -57,14 +57,9 @@ class NearestParams:
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
 
     def validate(self) -> None:
-        if self.max_distance_m <= self.min_distance_m:
-            raise ParameterError(f"max_distance_m = {self.max_distance_m} is not allowed: must be > min_distance_m = {self.min_distance_m}")
-        if self.level_far_db > self.level_near_db:
-            raise ParameterError(f"level_far_db = {self.level_far_db} is not allowed: must be <= level_near_db = {self.level_near_db}")
+        check_ladder_and_law(self)
         if self.rate_far_hz > self.rate_near_hz:
             raise ParameterError(f"rate_far_hz = {self.rate_far_hz} is not allowed: must be <= rate_near_hz = {self.rate_near_hz}")
-        if self.octave_high < self.octave_low:
-            raise ParameterError(f"octave_high = {self.octave_high} is not allowed: must be >= octave_low = {self.octave_low}")
         if self.head_height_m <= self.min_height_m:
             raise ParameterError(f"head_height_m = {self.head_height_m} is not allowed: must be > min_height_m = {self.min_height_m}")
 

@@ -47,7 +47,7 @@ from sonify.cues import Cues, Voice
 from sonify.encoders._haptic import Alert
 from sonify.encoders._pulses import HoleAlert, level_gain
 from sonify.encoders.base import Encoder
-from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder
+from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder, check_ladder_and_law
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import GridObject, ObjectParams, Tracker, TrackerParams, find_objects, label_objects
@@ -82,12 +82,7 @@ class ObjectsParams:
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
 
     def validate(self) -> None:
-        if self.max_distance_m <= self.min_distance_m:
-            raise ParameterError(f"max_distance_m = {self.max_distance_m} is not allowed: must be > min_distance_m = {self.min_distance_m}")
-        if self.level_far_db > self.level_near_db:
-            raise ParameterError(f"level_far_db = {self.level_far_db} is not allowed: must be <= level_near_db = {self.level_near_db}")
-        if self.octave_high < self.octave_low:
-            raise ParameterError(f"octave_high = {self.octave_high} is not allowed: must be >= octave_low = {self.octave_low}")
+        check_ladder_and_law(self)
         if self.large_m2 < self.small_m2:
             raise ParameterError(f"large_m2 = {self.large_m2} is not allowed: must be >= small_m2 = {self.small_m2}")
 

@@ -32,7 +32,7 @@ from sonify.cues import Cues, VoiceArrays, VoiceLayout
 from sonify.encoders._haptic import Alert
 from sonify.encoders._pulses import HoleAlert
 from sonify.encoders.base import Encoder
-from sonify.encoders.tonal import NAMED_SCALES, TonalParams, level_db, row_frequencies
+from sonify.encoders.tonal import NAMED_SCALES, TonalParams, level_db, row_frequencies, check_ladder_and_law
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
@@ -65,12 +65,7 @@ class ScanParams:
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
 
     def validate(self) -> None:
-        if self.octave_high < self.octave_low:
-            raise ParameterError(f"octave_high = {self.octave_high} is not allowed: must be >= octave_low = {self.octave_low}")
-        if self.max_distance_m <= self.min_distance_m:
-            raise ParameterError(f"max_distance_m = {self.max_distance_m} is not allowed: must be > min_distance_m = {self.min_distance_m}")
-        if self.level_far_db > self.level_near_db:
-            raise ParameterError(f"level_far_db = {self.level_far_db} is not allowed: must be <= level_near_db = {self.level_near_db}")
+        check_ladder_and_law(self)
 
 
 class ScanEncoder(Encoder):

@@ -52,6 +52,17 @@ SEED_FREQUENCIES_HZ = (440.0, 494.0, 523.0, 587.0, 659.0, 698.0, 784.0)
 _JUST_RATIOS = {0: 1.0, 2: 9 / 8, 4: 5 / 4, 5: 4 / 3, 7: 3 / 2, 9: 5 / 3, 11: 15 / 8}
 
 
+
+def check_ladder_and_law(p) -> None:
+    """The checks every encoder with a pitch ladder and a distance -> level law shares: the octave
+    range, the distance range (m) and the level range (dB) must each run the right way round."""
+    if p.octave_high < p.octave_low:
+        raise ParameterError(f"octave_high = {p.octave_high} is not allowed: must be >= octave_low = {p.octave_low}")
+    if p.max_distance_m <= p.min_distance_m:
+        raise ParameterError(f"max_distance_m = {p.max_distance_m} is not allowed: must be > min_distance_m = {p.min_distance_m}")
+    if p.level_far_db > p.level_near_db:
+        raise ParameterError(f"level_far_db = {p.level_far_db} is not allowed: must be <= level_near_db = {p.level_near_db}")
+
 @dataclass(frozen=True)
 class TonalParams:
     scale: str = param("do-mi-sol", choices=tuple(NAMED_SCALES) + ("seed-list", "custom"),
@@ -78,12 +89,7 @@ class TonalParams:
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while it lasts")
 
     def validate(self) -> None:
-        if self.octave_high < self.octave_low:
-            raise ParameterError(f"octave_high = {self.octave_high} is not allowed: must be >= octave_low = {self.octave_low}")
-        if self.max_distance_m <= self.min_distance_m:
-            raise ParameterError(f"max_distance_m = {self.max_distance_m} is not allowed: must be > min_distance_m = {self.min_distance_m}")
-        if self.level_far_db > self.level_near_db:
-            raise ParameterError(f"level_far_db = {self.level_far_db} is not allowed: must be <= level_near_db = {self.level_near_db}")
+        check_ladder_and_law(self)
         if self.scale == "custom" and len(self.frequencies_hz) < 1:
             raise ParameterError("scale = 'custom' needs frequencies_hz = [..] (low to high)")
         if self.frequencies_hz and list(self.frequencies_hz) != sorted(set(self.frequencies_hz)):
