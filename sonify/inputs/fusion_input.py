@@ -34,6 +34,7 @@ Dependency direction: -> ``sonify.stereo`` (fusion, imported when used), the con
 from __future__ import annotations
 
 import bisect
+import hashlib
 import csv
 import math
 import re
@@ -164,7 +165,7 @@ class DepthFrames(_Timed):
         return z
 
     def identity(self) -> dict[str, Any]:
-        h = __import__("hashlib").sha256()
+        h = hashlib.sha256()  # over the frames' own sha256 digests in stem order, then timestamps.csv
         for p in self.files + ([self.directory / "timestamps.csv"] if (self.directory / "timestamps.csv").is_file() else []):
             h.update(sha256_file(p).encode())
         return {"kind": "depth", "path": str(self.directory), "sha256": h.hexdigest(), "frames": len(self.files)}
