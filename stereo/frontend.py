@@ -312,7 +312,7 @@ class FrontEnd:
         if self.subpixel_iterations or p.max_misalignment_px > 0:
             dz, valid = self.refiner(el, er, dz, valid, p.max_misalignment_px, zeroed=True,
                                      skip_columns=self.matcher.blind_columns)   # 0 where invalid
-            np.clip(dz, 0, self.num_disparities - 1 / 16, out=dz)
+            cv2.max(cv2.min(dz, self.num_disparities - 1 / 16, dst=dz), 0.0, dst=dz)   # np.clip, faster
             strip = dz[:, : self.num_disparities]     # column u: d <= u + 0.5 (its match inside the right view)
             np.minimum(strip, self._strip_max, out=strip)
         D = dz + np.float32(self.geometry.doffs)
@@ -382,9 +382,12 @@ class FrontEnd:
         enough = n_lost >= np.maximum(self.nearest.min_pixels, self.nearest.support * (n_valid + n_lost))
         if not enough.any():
             return enough
-        dl = cv2.multiply(raw, lost.view(np.uint8), dtype=cv2.CV_32F, scale=1 / 16)
-        np.maximum(dl, 0, out=dl)
-        st = gridmod.reduce_disparity(dl, lost, lost, self.rows, self.cols, self.nbins, "nearest", self.nearest)
+        # the lost pixels of those cells only, quantised straight from the matcher's sixteenths
+        h, w = lost.shape
+        sel = np.flatnonzero(lost)
+        sel = sel[enough.ravel()[gridmod.cell_index(h, w, self.rows, self.cols)[0][sel]]]
+        q = np.clip(raw.ravel()[sel], 0, self.nbins - 1).astype(np.int32)
+        st = gridmod.reduce_selected(q, sel, lost, self.rows, self.cols, self.nbins, "nearest", self.nearest)
         D = st.value / gridmod.SUBPIX + self.geometry.doffs
         with np.errstate(invalid="ignore", divide="ignore"):
             z = np.where(D > 0, self.geometry.fb / D, np.inf)

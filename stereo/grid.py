@@ -140,6 +140,15 @@ def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, row
     return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
 
 
+def reduce_selected(q: np.ndarray, sel: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
+                    statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
+    """:func:`reduce` of already selected pixels: ``sel`` = their flat indices in ``valid``'s
+    (H, W) image, ``q`` = their bin indices (sixteenths, in [0, nbins))."""
+    _check_statistic(statistic)
+    h, w = valid.shape
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
+
+
 def _check_statistic(statistic: str) -> None:
     if statistic not in STATISTICS:
         raise ParameterError(f"statistic = {statistic!r} is not allowed: must be one of {', '.join(STATISTICS)}")

@@ -362,9 +362,11 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     width = np.diff(cedge).astype(np.float32)[None, :]
     ground = g.ground & near
     far = valid & ~near
-    # per image row and grid column: pixel counts of ground, obstacle, far in one reduceat
-    stack = np.stack([ground, obstacle, far]).view(np.uint8)
-    counts = np.add.reduceat(stack, starts, axis=2, dtype=np.int32)          # (3, H, cols)
+    # per image row and grid column: pixel counts of ground, obstacle, far
+    # (uint16 sums of each 0/1 mask separately: ~2x faster than one int32 reduceat of the stack)
+    acc = np.uint16 if width.max() < 65536 else np.int64
+    counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
+                       for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
     frac = counts / width
     if plane is not None:
         uc = (cedge[:-1] + cedge[1:] - 1) / 2.0 - geo.cx

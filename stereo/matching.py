@@ -32,6 +32,7 @@ uniqueness ratio does not catch it: :class:`PeriodicDetector` finds those pixels
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -285,7 +286,7 @@ class SubpixelRefiner:
             # enough gradient to align (den >= min_den), else keep the matcher's value
             upd = cv2.bitwise_and(cv2.compare(den, float(self.min_den), cv2.CMP_GE), vm)
             delta = cv2.divide(num, cv2.max(den, float(self.min_den), dst=den), dst=num, scale=-1.0)
-            np.clip(delta, -0.5, 0.5, out=delta)
+            cv2.max(cv2.min(delta, 0.5, dst=delta), -0.5, dst=delta)     # |δ| <= 0.5 px (cv2: ~5x np.clip)
             cv2.add(ddc, delta, dst=ddc, mask=upd)
         if x0:
             dd[:, x0:] = ddc
@@ -349,9 +350,9 @@ class PeriodicDetector:
     def __call__(self, grey: np.ndarray) -> np.ndarray:
         """bool (h, w): True where the left image is periodic within the search range."""
         h, w = grey.shape
-        out = np.zeros((h, w), np.uint8)
         img = grey if self.vertical == 1 else cv2.resize(grey, (w, max(1, h // self.vertical)),
                                                            interpolation=cv2.INTER_AREA)
+        out = np.zeros(img.shape, np.uint8)     # the hits of every octave at the first level's size
         scale, level, kh = 1, 0, 3
         while img.shape[1] >= 16:
             lo, hi = (2, 10) if level == 0 else (5, 10)
@@ -359,9 +360,11 @@ class PeriodicDetector:
             if hi < lo:
                 break
             hit = self._level(img, 1 if level == 0 else 3, lo, hi, kh)
-            out |= cv2.resize(hit, (w, h), interpolation=cv2.INTER_NEAREST)
+            out |= hit if level == 0 else cv2.resize(hit, out.shape[::-1], interpolation=cv2.INTER_NEAREST)
             img = cv2.resize(img, (img.shape[1] // 2, max(1, img.shape[0] // 2)), interpolation=cv2.INTER_AREA)
             scale, level = scale * 2, level + 1
+        if out.shape != (h, w):
+            out = cv2.resize(out, (w, h), interpolation=cv2.INTER_NEAREST)
         if self.grow is not None:       # the edges of a periodic patch, where the window only partly sees it
             out = cv2.dilate(out, self.grow)
         return np.bitwise_and(out, 1, out=out).view(bool)    # cv2's 255 → a proper 0/1 bool
@@ -401,20 +404,23 @@ def _matched_to(warped: np.ndarray, left: np.ndarray, mask: np.ndarray, step: in
     L = left.astype(np.float32) if left.dtype != np.float32 else left
     k = (window, window)
 
-    def block_sum(img):
-        return cv2.blur(cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA), k, borderType=cv2.BORDER_REFLECT)
+    def block_mean(img):
+        return cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA)
 
-    n = block_sum(m)
     lm, rm = L * m, warped * m
-    sl, sr = block_sum(lm), block_sum(rm)
-    sll, srr = block_sum(lm * L), block_sum(rm * warped)
+    small = [block_mean(x) for x in (m, lm, rm, lm * L, rm * warped)]     # per-block means
+    # the global fit from the same block means (blocks of equal size: exactly the masked moments;
+    # measured ~3x cheaper than cv2.meanStdDev with a mask on float32)
+    tot = [float(x.sum(dtype=np.float64)) for x in small]
+    ml, mr = tot[1] / tot[0], tot[2] / tot[0]
+    gl = math.sqrt(max(tot[3] / tot[0] - ml * ml, 0.0))
+    gr = math.sqrt(max(tot[4] / tot[0] - mr * mr, 0.0))
+    a0 = min(max(gl / max(gr, 1e-3), 0.5), 2.0)
+    b0 = ml - a0 * mr
+    n, sl, sr, sll, srr = (cv2.blur(x, k, borderType=cv2.BORDER_REFLECT) for x in small)
     nz = np.maximum(n, 1e-6)
     mu_l, mu_r = sl / nz, sr / nz
     var_l, var_r = sll / nz - mu_l * mu_l, srr / nz - mu_r * mu_r
-    ml, gl = cv2.meanStdDev(left, mask=mask)
-    mr, gr = cv2.meanStdDev(warped, mask=mask)
-    a0 = min(max(float(gl[0, 0]) / max(float(gr[0, 0]), 1e-3), 0.5), 2.0)
-    b0 = float(ml[0, 0]) - a0 * float(mr[0, 0])
     a = np.sqrt(np.maximum(var_l, 1.0) / np.maximum(var_r, 1.0))
     np.clip(a, 0.5, 2.0, out=a)
     b = mu_l - a * mu_r
