@@ -37,6 +37,7 @@ import bisect
 import hashlib
 import csv
 import math
+import sys
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,6 +231,11 @@ class Fusion:
         self.mounting = (0.0, 0.0)
         self.ground_tolerance_m = 0.0
         self.used = {"depth": 0, "range": 0}
+        #: offline (True): a bad depth frame is an InputError, one line, exit 2. Live (False): the
+        #: frame is merged without it and counted in ``skipped`` (one warning line the first time),
+        #: so one unreadable depth frame never stops the walker's sound.
+        self.strict = True
+        self.skipped = 0
 
     def bind(self, frontend: Any, mounting: tuple[float, float]) -> "Fusion":
         """Use ``frontend``'s calibration and ground tolerance, and the camera ``mounting``."""
@@ -244,20 +250,14 @@ class Fusion:
         from sonify.stereo import fusion
 
         if self.depth is not None:
-            i = self.depth.index_at(t, self.tolerance_s)
-            if i is not None:
-                z = self.depth.frame(i)
-                h, w = left_shape
-                zh, zw = z.shape
-                if abs(zw / zh - w / h) > 0.01 * (w / h):
-                    raise InputError(f"{self.depth.files[i]}: depth frame is {zw}x{zh} but the left image is {w}x{h} "
-                                     "(a registered depth frame must have the left image's aspect ratio)")
-                cal = self.calibration
-                k = zh / cal.image_size[1]   # the calibration's intrinsics at the depth frame's size
-                z = fusion.drop_ground(z, cal.focal_px * k, (cal.cy + 0.5) * k - 0.5,
-                                       self.mounting[0], self.mounting[1], self.ground_tolerance_m)
-                grid = fusion.fuse_depth_image(grid, z, prefer="depth", rule="nearest")
-                self.used["depth"] += 1
+            try:
+                grid = self._apply_depth(grid, t, left_shape)
+            except InputError as e:
+                if self.strict:
+                    raise
+                if not self.skipped:
+                    print(f"sonify: warning: {e}; this frame plays without the depth camera", file=sys.stderr)
+                self.skipped += 1
         if self.ranges is not None:
             i = self.ranges.index_at(t, self.tolerance_s)
             if i is not None:
@@ -267,12 +267,35 @@ class Fusion:
                 self.used["range"] += 1
         return grid
 
+    def _apply_depth(self, grid: DepthGrid, t: float, left_shape: tuple[int, int]) -> DepthGrid:
+        """``grid`` merged with the depth frame matched to ``t`` (unchanged when none is)."""
+        from sonify.stereo import fusion
+
+        i = self.depth.index_at(t, self.tolerance_s)
+        if i is None:
+            return grid
+        z = self.depth.frame(i)
+        h, w = left_shape
+        zh, zw = z.shape
+        if abs(zw / zh - w / h) > 0.01 * (w / h):
+            raise InputError(f"{self.depth.files[i]}: depth frame is {zw}x{zh} but the left image is {w}x{h} "
+                             "(a registered depth frame must have the left image's aspect ratio)")
+        cal = self.calibration
+        k = zh / cal.image_size[1]   # the calibration's intrinsics at the depth frame's size
+        z = fusion.drop_ground(z, cal.focal_px * k, (cal.cy + 0.5) * k - 0.5,
+                               self.mounting[0], self.mounting[1], self.ground_tolerance_m)
+        grid = fusion.fuse_depth_image(grid, z, prefer="depth", rule="nearest")
+        self.used["depth"] += 1
+        return grid
+
     def identity(self) -> list[dict[str, Any]]:
         """What the sidecar records: each source's kind, path, sha256, and the frames it was used for."""
         out = []
         for src, key in ((self.depth, "depth"), (self.ranges, "range")):
             if src is not None:
                 out.append(dict(src.identity(), tolerance_s=self.tolerance_s, frames_fused=self.used[key]))
+        if self.depth is not None and self.skipped:
+            out[0]["frames_skipped"] = self.skipped
         return out
 
 

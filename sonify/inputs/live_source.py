@@ -26,6 +26,8 @@ class StereoLiveSource:
                  duration_s: float | None = None, fusion: Fusion | None = None) -> None:
         resolved = resolve(load_preset(preset).with_overrides(overrides))
         self.fusion = fusion
+        if fusion is not None:
+            fusion.strict = False      # live: a bad depth frame is skipped and counted, the sound goes on
         self.source, self.frontend, self._identity = open_stereo(spec, resolved, fps, calib=calib, fusion=fusion)
         self.live = spec.startswith("camera:")
         if self.live:

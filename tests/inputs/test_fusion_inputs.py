@@ -155,3 +155,19 @@ def test_drop_ground_keeps_obstacles_and_frees_the_ground():
     assert np.all(np.isposinf(out[:, 100:][np.isfinite(ground[:, 100:])]))
     wall_rows = (ground[:, 0] > 2.3)                  # wall pixels well above the ground line
     assert np.all(out[wall_rows, :100] == pytest.approx(2.0))
+
+
+def test_live_fusion_skips_a_bad_depth_frame_and_the_stereo_grid_plays_on(wall, tmp_path, capsys):
+    """Offline a bad depth frame is an error; live (strict off) the frame plays with stereo alone,
+    the skip is counted and warned about once: one bad frame never stops the walker's sound."""
+    d = write_depth_dir(tmp_path / "d", {"a": np.full((100, 100), 2.0, np.float32)})
+    alone, _, _ = grid_of(wall)
+    fusion = open_fusion(str(d), None, 15.0)
+    fusion.strict = False
+    fused, _, _ = grid_of(wall, fusion)
+    assert np.array_equal(np.isnan(fused.distance), np.isnan(alone.distance))
+    assert np.allclose(fused.distance[np.isfinite(alone.distance)], alone.distance[np.isfinite(alone.distance)])
+    assert fusion.skipped == 1 and fusion.used["depth"] == 0
+    assert fusion.identity()[0]["frames_skipped"] == 1
+    err = capsys.readouterr().err
+    assert err.count("warning") == 1 and "aspect ratio" in err
