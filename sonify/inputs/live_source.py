@@ -5,6 +5,7 @@ Dependency direction: -> ``sonify.inputs.stereo_input``, ``sonify.pipeline`` (re
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from typing import Iterator
@@ -34,12 +35,15 @@ class StereoLiveSource:
             self.source.open()  # a missing camera is reported before the audio starts
         self.duration_s = duration_s
         self._stop = threading.Event()
+        self.frame_errors = 0   # frames the front end could not process (skipped, counted, in the identity)
 
     @property
     def identity(self) -> dict:
         """What the sidecar records; with fusion, the frames each source was merged into so far."""
         if self.fusion is not None:
             self._identity["fusion"] = self.fusion.identity()
+        if self.frame_errors:
+            self._identity["frames_skipped"] = self.frame_errors
         return self._identity
 
     def close(self) -> None:
@@ -63,4 +67,12 @@ class StereoLiveSource:
                 wait = captured - time.perf_counter()
                 if wait > 0 and self._stop.wait(wait):
                     return
-            yield captured, process(self.frontend, frame, self.fusion)
+            try:
+                grid = process(self.frontend, frame, self.fusion)
+            except Exception as e:   # one bad frame must not end the walker's guidance: skip it
+                self.frame_errors += 1
+                if self.frame_errors == 1:
+                    print(f"sonify: warning: frame {frame.identity or frame.t} skipped "
+                          f"({type(e).__name__}: {e}); later frames still play", file=sys.stderr)
+                continue
+            yield captured, grid

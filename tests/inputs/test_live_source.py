@@ -43,3 +43,28 @@ def test_close_ends_the_iteration(tmp_path):
     src.close()
     with pytest.raises(StopIteration):
         next(it)
+
+
+def test_a_frame_the_front_end_cannot_process_is_skipped_and_later_frames_still_play(tmp_path, monkeypatch, capsys):
+    """One bad frame must not end the walker's guidance: it is skipped, counted and warned about
+    once, and the frames after it are delivered."""
+    import sonify.inputs.live_source as live_source
+
+    real = live_source.process
+    calls = {"n": 0}
+
+    def flaky(fe, frame, fusion):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise ValueError("corrupt frame")
+        return real(fe, frame, fusion)
+
+    monkeypatch.setattr(live_source, "process", flaky)
+    src = StereoLiveSource(_pairs(tmp_path / "p", 4), "visual-system", [], str(STEREO / "street_calib.json"),
+                           fps=20.0)
+    got = list(src)
+    src.close()
+    assert len(got) == 3 and src.frame_errors == 1
+    assert src.identity["frames_skipped"] == 1
+    err = capsys.readouterr().err
+    assert err.count("warning") == 1 and "corrupt frame" in err and "later frames still play" in err
