@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Iterator
+
+import numpy as np
 
 from sonify.errors import InputError
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid
 from sonify.inputs.frontend import calibration_for, stereo_frontend
 from sonify.inputs.fusion_input import Fusion
-from sonify.inputs.timeline import Timeline, grids_timeline
+from sonify.inputs.timeline import Timeline, _timed, grids_timeline
 from sonify.pipeline import Resolved
 
 STEREO_VIDEO = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm")
@@ -67,11 +70,53 @@ def process(fe, frame, fusion: Fusion | None) -> DepthGrid:
     return grid
 
 
+def source_times(source) -> np.ndarray | None:
+    """The frame times (s) of a stereo source, known without running the front end: a directory's
+    stems/timestamps, a pair's one time, a video's frames counted by grabbing them (no decoding
+    into images, no front end) at its fps. None for a source that cannot tell (a camera)."""
+    import math
+
+    from sonify import stereo
+
+    if isinstance(source, stereo.PairSource):
+        return np.array([source.t])
+    if isinstance(source, stereo.DirectorySource):
+        return np.asarray(source.times, dtype=np.float64)
+    if isinstance(source, stereo.VideoSource):
+        import cv2
+
+        cap = cv2.VideoCapture(str(source.path))
+        try:
+            fps = source.fps_override or cap.get(cv2.CAP_PROP_FPS) or 0.0
+            if not (fps and math.isfinite(fps) and fps > 0):
+                fps = 30.0   # as VideoSource.__iter__
+            n = 0
+            while (source.max_frames is None or n < source.max_frames) and cap.grab():
+                n += 1
+        finally:
+            cap.release()
+        return np.arange(n) / fps
+    return None
+
+
 def stereo_timeline(spec: str, resolved: Resolved, fps: float, duration_s: float | None, *,
                     right: str | None = None, calib: str | None = None, fusion: Fusion | None = None) -> Timeline:
-    """Run the front end over every frame of a stereo input (each grid merged with ``fusion``'s
-    matched reading); the grids then play at their times."""
+    """The grids of a stereo input (each merged with ``fusion``'s matched reading), at their times.
+
+    When the source tells its frame times up front (:func:`source_times`), the timeline streams:
+    t0 and the duration come from those times and the front end runs frame by frame as the render
+    pulls the grids (a fresh front end per pass), so memory does not grow with the input's length.
+    A single frame, or a source that cannot tell its times, is run through the front end at once."""
     source, fe, identity = open_stereo(spec, resolved, fps, right=right, calib=calib, fusion=fusion)
+    try:
+        times = source_times(source)
+    except BaseException:
+        source.close()
+        raise
+    if times is not None and len(times) > 1:
+        if duration_s is not None:   # the frames whose time from the first is within the duration
+            times = times[:max(1, int(np.count_nonzero(times - times[0] < duration_s)))]
+        return _streamed(source, fe, identity, times, resolved, calib, spec, fusion, duration_s)
     grids: list[DepthGrid] = []
     with source:
         for frame in source:
@@ -84,5 +129,48 @@ def stereo_timeline(spec: str, resolved: Resolved, fps: float, duration_s: float
     if fusion is not None:
         identity["fusion"] = fusion.identity()   # with the frames each source was merged into
     timeline = grids_timeline(grids, identity, fps, duration_s)
+    timeline.frontend = fe
+    return timeline
+
+
+def _streamed(source, fe, identity: dict, times: np.ndarray, resolved: Resolved, calib: str | None, spec: str,
+              fusion: Fusion | None, duration_s: float | None) -> Timeline:
+    """A timeline whose ``grids()`` runs the front end over the first ``len(times)`` frames of
+    ``source`` lazily. The identity's ``frames`` is known up front; its ``fusion`` entry (the frames
+    each source was merged into) is refreshed as frames are processed, so it is complete when the
+    pass ends (the sidecar is made after the render)."""
+    n = len(times)
+    identity["frames"] = n
+    passes = [0]
+    timeline: Timeline
+
+    def grids() -> Iterator[DepthGrid]:
+        front = fe
+        if passes[0]:   # a later pass starts as the first did: a fresh front end, fresh fusion counts
+            front = stereo_frontend(resolved, calibration_for(source, calib, spec),
+                                    mounting=getattr(source, "mounting", None))
+            if fusion is not None:
+                fusion.used = {k: 0 for k in fusion.used}
+                fusion.skipped = 0
+                fusion.bind(front, getattr(source, "mounting", None)
+                            or (resolved.camera.height_m, resolved.camera.pitch_deg))
+        passes[0] += 1
+        timeline.frontend = front
+        k = 0
+        try:
+            for frame in source:
+                if k >= n:
+                    break
+                grid = process(front, frame, fusion)
+                k += 1
+                if fusion is not None:
+                    identity["fusion"] = fusion.identity()
+                yield grid
+        finally:
+            source.close()
+        if k < n:
+            raise InputError(f"{spec}: the stereo input ended after {k} of its {n} frames")
+
+    timeline = _timed(grids, times, identity, duration_s)
     timeline.frontend = fe
     return timeline
