@@ -23,7 +23,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from sonify.audio.engine import AudioEngine
+from sonify.audio.engine import AudioEngine, oscillator_limits
+from sonify.audio.limiter import limiter_stats
 from sonify.cues import Cues
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
@@ -120,10 +121,15 @@ def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, sna
     total = int(round(timeline.duration_s * engine.sr))
     sink = ArraySink(total) if wav is None else StreamSink(wav, engine.block)
     done = walk(timeline, [make_slot(1, resolved, engine)], 0, sink, snapshots=snapshots)
-    rendered = Rendered(audio=sink.audio if wav is None else None, sample_rate=engine.sr, events=done.events,
-                        frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
-                        limiter=engine.limiter.stats(), oscillator_limit=engine.oscillator_limit())
-    return rendered, done.schedule, done.snapshots
+    return walked(done, sink, [engine], streamed=wav is not None), done.schedule, done.snapshots
+
+
+def walked(done: Any, sink: Any, engines: list[AudioEngine], *, streamed: bool) -> Rendered:
+    """The :class:`Rendered` of a finished :func:`sonify.render.walk.walk` into ``sink``, with the
+    limiter and oscillator-limit totals of every engine that played (one, or a session's)."""
+    return Rendered(audio=None if streamed else sink.audio, sample_rate=engines[0].sr, events=done.events,
+                    frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
+                    limiter=limiter_stats(e.limiter for e in engines), oscillator_limit=oscillator_limits(engines))
 
 
 def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,

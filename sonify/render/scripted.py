@@ -16,9 +16,7 @@ from sonify.inputs.timeline import Timeline
 from sonify.pipeline import Resolved
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.remote.map import QUIET
-from sonify.render.offline import OfflineResult, Rendered, offline_block
-from sonify.audio.engine import oscillator_limits
-from sonify.audio.limiter import limiter_stats
+from sonify.render.offline import OfflineResult, offline_block, walked
 from sonify.render.sidecar import make_sidecar, timeline_calibration
 from sonify.render.walk import ArraySink, StreamSink, walk
 from sonify.session.slots import build_slots, session_presets
@@ -43,10 +41,7 @@ def render_offline_remote(timeline: Timeline, resolved: Resolved, script: Any, r
     sr = slots[0].engine.sr
     sink = ArraySink(int(round(timeline.duration_s * sr))) if wav is None else StreamSink(wav, block)
     done = walk(timeline, slots, start, sink, control=control, state=state, script=script, snapshots=snapshots)
-    rendered = Rendered(audio=sink.audio if wav is None else None, sample_rate=sr, events=done.events,
-                        frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
-                        limiter=limiter_stats(s.engine.limiter for s in slots),
-                        oscillator_limit=oscillator_limits(s.engine for s in slots))
+    rendered = walked(done, sink, [s.engine for s in slots], streamed=wav is not None)
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed, calibration=timeline_calibration(timeline))
     sidecar["remote"] = {"script": str(script.path), "sha256": sha256_file(script.path), "map": rmap.origin,
                          "presets": [{"index": s.number, "name": s.name} for s in slots],
