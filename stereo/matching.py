@@ -32,7 +32,6 @@ uniqueness ratio does not catch it: :class:`PeriodicDetector` finds those pixels
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -40,6 +39,7 @@ import cv2
 import numpy as np
 
 from sonify.errors import ParameterError
+from sonify.stereo.refine import SubpixelRefiner  # noqa: F401  (re-exported: its old home)
 
 
 @dataclass(frozen=True)
@@ -226,83 +226,6 @@ def round_up16(n: float) -> int:
     return int(max(16, 16 * int(np.ceil(n / 16.0))))
 
 
-class SubpixelRefiner:
-    """Gauss–Newton refinement of a disparity map against the images (removes pixel locking).
-
-    OpenCV's SGBM interpolates the sub-pixel disparity with a parabola through penalised costs and
-    locks towards integers (measured here: ±0.17 px biases on synthetic boxes, 7 % of depth at
-    8 m when matching 320 px wide). One step solves I_L(x) ≈ I_R(x − d − δ) for δ in a window:
-    δ = −Σ e·g / Σ g² with e = I_L − I_R(x − d) and g = ∂I_R/∂x at x − d, over valid pixels;
-    |δ| is clipped to 0.5 px per step. Two steps take the bias under 0.02 px.
-    """
-
-    def __init__(self, width: int, height: int, window: int = 7, iterations: int = 2) -> None:
-        self.xs = np.tile(np.arange(width, dtype=np.float32), (height, 1))
-        self.ys = np.tile(np.arange(height, dtype=np.float32)[:, None], (1, width))
-        self.window, self.iterations = window, iterations
-        self.min_den = window * window * 1.0       # mean |∂I/∂x| of at least 1 grey level per pixel
-        self._cropped: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _maps(self, x0: int) -> tuple[np.ndarray, np.ndarray]:
-        """The pixel coordinate maps of columns x0.. (contiguous, cached)."""
-        if x0 == 0:
-            return self.xs, self.ys
-        if x0 not in self._cropped:
-            self._cropped[x0] = (np.ascontiguousarray(self.xs[:, x0:]), np.ascontiguousarray(self.ys[:, x0:]))
-        return self._cropped[x0]
-
-    def __call__(self, left: np.ndarray, right: np.ndarray, d: np.ndarray, valid: np.ndarray,
-                 max_misalignment_px: float = 0.0, zeroed: bool = False,
-                 skip_columns: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(refined float32 disparity, 0 where not valid; valid mask). With ``max_misalignment_px``
-        > 0, pixels whose window still disagrees after the refinement by more than that (the RMS
-        zero-mean residual over the RMS gradient: a misalignment in pixels) become invalid: SGBM's
-        smear into blank areas beside a strong edge misplaces the edge and fails this test.
-        ``zeroed``: ``d`` is already float32 and 0 where not valid; it is then refined in place.
-        ``skip_columns``: the first columns are known not valid (the blind strip) and are not
-        processed (a margin keeps the result exactly as without it)."""
-        dd = d if zeroed else np.where(valid, d, np.float32(0)).astype(np.float32, copy=False)
-        if self.iterations <= 0 and max_misalignment_px <= 0:
-            return dd, valid
-        x0 = max(0, skip_columns - 8) if max_misalignment_px <= 0 else 0   # > Sobel + box radius
-        if x0 >= dd.shape[1] - 1:
-            return dd, valid
-        L = left.astype(np.float32) if max_misalignment_px > 0 else np.ascontiguousarray(left[:, x0:])
-        R = right.astype(np.float32)
-        vm = np.ascontiguousarray(valid[:, x0:]).view(np.uint8) if valid.dtype == np.bool_ \
-            else valid[:, x0:].astype(np.uint8)
-        xs, ys = self._maps(x0)
-        ddc = dd[:, x0:] if x0 == 0 else np.ascontiguousarray(dd[:, x0:])
-        mapx = np.empty_like(xs)
-        box = np.ones(self.window, np.float32)       # un-normalised box sums as a separable filter (faster)
-        for _ in range(self.iterations):
-            np.subtract(xs, ddc, out=mapx)
-            rw = _matched_to(cv2.remap(R, mapx, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE), L, vm)
-            gm = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-            cv2.multiply(gm, vm, dst=gm, dtype=cv2.CV_32F)                 # gradient on valid pixels only
-            e = cv2.subtract(L, rw, dtype=cv2.CV_32F)
-            num = cv2.sepFilter2D(cv2.multiply(e, gm, dst=e), cv2.CV_32F, box, box)
-            den = cv2.sepFilter2D(cv2.multiply(gm, gm, dst=gm), cv2.CV_32F, box, box)   # Σ m·g² (m is 0/1)
-            # enough gradient to align (den >= min_den), else keep the matcher's value
-            upd = cv2.bitwise_and(cv2.compare(den, float(self.min_den), cv2.CMP_GE), vm)
-            delta = cv2.divide(num, cv2.max(den, float(self.min_den), dst=den), dst=num, scale=-1.0)
-            cv2.max(cv2.min(delta, 0.5, dst=delta), -0.5, dst=delta)     # |δ| <= 0.5 px (cv2: ~5x np.clip)
-            cv2.add(ddc, delta, dst=ddc, mask=upd)
-        if x0:
-            dd[:, x0:] = ddc
-        if max_misalignment_px > 0:
-            rw = cv2.remap(R, self.xs - dd, self.ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-            g = cv2.Sobel(rw, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-            e = L - rw
-            ke = (5, 5)
-            e_mean = cv2.boxFilter(e, -1, ke)
-            e_var = cv2.boxFilter(e * e, -1, ke) - e_mean * e_mean
-            g_var = cv2.boxFilter(g * g, -1, ke)
-            ok = e_var <= np.float32(max_misalignment_px ** 2) * g_var + np.float32(4.0)   # + sensor noise (2 grey levels)
-            valid = valid & ok
-        return dd, valid
-
-
 def claimed_by_nearer(d: np.ndarray, valid: np.ndarray, columns: int) -> np.ndarray:
     """Mask (h, columns) of valid pixels among the first ``columns`` whose match in the right view
     is claimed by a nearer pixel to their right: u' > u with u' − d(u') <= u − d(u). Only one
@@ -384,52 +307,6 @@ class PeriodicDetector:
             cv2.max(running, S, dst=running)
         hit &= cv2.compare(running, self.min_contrast, cv2.CMP_GE)
         return hit
-
-
-def _matched_to(warped: np.ndarray, left: np.ndarray, mask: np.ndarray, step: int = 16, window: int = 3) -> np.ndarray:
-    """The warped right view (float32, at x − d: it shows what the left pixel shows) with its local
-    mean and standard deviation over the valid pixels (``mask`` uint8 0/1) matched to the left's:
-    gain a and offset b per ``step``² block from the valid pixels of ``window``² blocks around it
-    (blocks with too few valid pixels take the global fit), interpolated. The refinement solves
-    I_L ≈ I_R on raw intensities, and a gain, offset or vignetting difference between the cameras
-    biases it. Measured on textured boxes at 1-7 m: right camera +20 % gain −10 levels moved the
-    box at 7 m 10 % nearer (SGBM's own output did not change); with this fit within 3 %, and 35 %
-    corner vignetting on one camera plus noise within 3 % too (a global fit: 10 %). Fitting the
-    unwarped images, or counting unmatched pixels, made the near ground worse."""
-    h, w = left.shape
-    if cv2.countNonZero(mask) < 64:
-        return warped
-    sw, sh = max(1, w // step), max(1, h // step)
-    m = mask.astype(np.float32)
-    L = left.astype(np.float32) if left.dtype != np.float32 else left
-    k = (window, window)
-
-    def block_mean(img):
-        return cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA)
-
-    lm, rm = L * m, warped * m
-    small = [block_mean(x) for x in (m, lm, rm, lm * L, rm * warped)]     # per-block means
-    # the global fit from the same block means (blocks of equal size: exactly the masked moments;
-    # measured ~3x cheaper than cv2.meanStdDev with a mask on float32)
-    tot = [float(x.sum(dtype=np.float64)) for x in small]
-    ml, mr = tot[1] / tot[0], tot[2] / tot[0]
-    gl = math.sqrt(max(tot[3] / tot[0] - ml * ml, 0.0))
-    gr = math.sqrt(max(tot[4] / tot[0] - mr * mr, 0.0))
-    a0 = min(max(gl / max(gr, 1e-3), 0.5), 2.0)
-    b0 = ml - a0 * mr
-    n, sl, sr, sll, srr = (cv2.blur(x, k, borderType=cv2.BORDER_REFLECT) for x in small)
-    nz = np.maximum(n, 1e-6)
-    mu_l, mu_r = sl / nz, sr / nz
-    var_l, var_r = sll / nz - mu_l * mu_l, srr / nz - mu_r * mu_r
-    a = np.sqrt(np.maximum(var_l, 1.0) / np.maximum(var_r, 1.0))
-    np.clip(a, 0.5, 2.0, out=a)
-    b = mu_l - a * mu_r
-    few = n < 0.2                                   # under a fifth of the window's pixels matched
-    a[few], b[few] = a0, b0
-    a = cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR)
-    b = cv2.resize(b, (w, h), interpolation=cv2.INTER_LINEAR)
-    out = cv2.multiply(warped, a)
-    return cv2.add(out, b, dst=out)
 
 
 def right_disparity(matcher: Matcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:
