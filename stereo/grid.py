@@ -166,8 +166,10 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
        near edge of the nearest real surface (a handful of noisy-tail or mismatched pixels never
        reach it).
     3. A flat-kernel mean shift from there (``iterations`` steps of "the mean of the pixels within
-       ±``centre_px``"): it walks into the cluster and stops at its centre, which is unbiased where
-       the near edge (and any fixed quantile) is biased toward the camera by the noise.
+       ±``centre_px``", the first step within ±max(``centre_px``, ``window_px``) so that it always
+       reaches the pixels that made the support): it walks into the cluster and stops at its
+       centre, which is unbiased where the near edge (and any fixed quantile) is biased toward the
+       camera by the noise.
 
     All cells at once: cumulative sums and gathers, no per-cell loop.
     """
@@ -195,10 +197,13 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     start = nb - 1 - np.argmax((S >= need[:, None])[:, ::-1], axis=1)
     c = start.astype(np.float64)
     r = np.arange(n)
-    for _ in range(max(0, settings.iterations)):
+    for i in range(max(0, settings.iterations)):
+        # the first step spans at least the support window: the start bin can lie up to window_px
+        # beyond the cluster's near edge, where a narrower centre window would hold no pixel
+        kk = max(kc, k) if i == 0 else kc
         ci = np.clip(np.rint(c).astype(np.int64), 0, nb - 1) + pad
-        m = cum[r, ci + kc + 1] - cum[r, ci - kc]
-        c = np.where(m > 0, (mom[r, ci + kc + 1] - mom[r, ci - kc]) / np.maximum(m, 1), c)
+        m = cum[r, ci + kk + 1] - cum[r, ci - kk]
+        c = np.where(m > 0, (mom[r, ci + kk + 1] - mom[r, ci - kk]) / np.maximum(m, 1), c)
     out[filled] = origin + c * step
     return out
 

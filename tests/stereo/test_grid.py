@@ -21,9 +21,10 @@ def nearest_reference(vals, n_valid, s=gridmod.NearestSettings()):
     b = max(i for i in range(nb) if mass[i] >= need)
     c = float(b)
     kc = max(1, int(round(s.centre_px / 0.25)))
-    for _ in range(s.iterations):
+    for i in range(s.iterations):
         ci = int(np.rint(c))
-        sel = (q >= ci - kc) & (q <= ci + kc)
+        kk = max(kc, k) if i == 0 else kc                      # the first step spans the support window
+        sel = (q >= ci - kk) & (q <= ci + kk)
         if sel.any():
             c = q[sel].mean()
     return 1.5 / 16 + c * 0.25
@@ -102,3 +103,21 @@ def test_cell_counts(shape):
     _, conf = reference(np.zeros(shape), m, m, 12, 16, "p90")
     _, total = gridmod.cell_index(*shape, 12, 16)
     assert np.allclose(got / total.reshape(12, 16), conf)
+
+
+@pytest.mark.parametrize("window_px", [0.5, 1.0, 2.0])
+def test_nearest_wide_support_window_finds_the_centre(window_px):
+    """A support window wider than the centre window: the first bin whose ±window_px holds the
+    support lies up to window_px beyond a tight cluster's near edge, outside a ±centre_px window
+    around it. The cell must still report the cluster's centre (it used to report the empty start
+    bin, 1 px too near at window_px = 1, whenever a few pixels nearer than the cluster made the
+    histogram reach past it)."""
+    rng = np.random.default_rng(5)
+    d = np.full((20, 20), 6.0, np.float32)                          # a far wall
+    d[:, :8] = (10.0 + rng.normal(0, 0.05, (20, 8))).astype(np.float32)   # a near surface, 40 %
+    d[0, 10:13] = 13.0                                              # 3 mismatched pixels nearer still
+    ok = np.ones_like(d, bool)
+    s = gridmod.NearestSettings(window_px=window_px, centre_px=0.75)
+    v = gridmod.disparity_grid(d, ok, ok, 1, 1, "nearest", d_max=16.0, nearest=s).value[0, 0]
+    assert abs(v - 10.0) < 0.1, v
+    assert abs(nearest_reference(d.ravel(), d.size, s) - v) < 1e-9
