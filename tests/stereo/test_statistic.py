@@ -34,9 +34,10 @@ def box_grid(y_front: float, width: float, seed: int = 0):
     return g, sc.grid(12, 16, min_height_m=0.15), cover
 
 
-EDGE = pytest.mark.xfail(strict=True, reason="matcher artefact at the box's right edge at 1 m (a 4-px streak of "
-                                             "disparities ~1.5 px too large beside the edge, SGBM + sub-pixel step): "
-                                             "one edge cell -8 %; the statistic reports what the pixels say")
+EDGE = pytest.mark.xfail(strict=True, reason="matcher artefact at the box's right edge at 1 m: SGBM's raw output (before "
+                                             "the sub-pixel step) has a 4-px streak up to 2.8 px too large just inside "
+                                             "the edge, where the box's texture is nearly flat along the row; one edge "
+                                             "cell -6.9 %. SGBM uniqueness_ratio 25 removes it (front-end proposal)")
 
 
 @pytest.mark.parametrize("y, width", [pytest.param(y, w, marks=EDGE) if (y, w) == (1.0, 0.6) else (y, w)
@@ -124,9 +125,11 @@ def test_motorcycle_answered(rows, cols):
     assert answered.sum() >= 0.9 * has.sum()
 
 
-@pytest.mark.xfail(strict=True, reason="matcher errors, not the statistic: ~10 mixed cells where SGBM loses a thin "
-                                       "structure the truth has (5-10 % of the cell) or puts a phantom cluster; "
-                                       "measured p95 11.5 % (12x16) and 5.1 % (16x15) against the observable truth")
+@pytest.mark.xfail(strict=True, reason="SGBM's values at half resolution, not the masks or the statistic (the exact "
+                                       "disparity at the front end's own valid pixels gives p95 0.5 %): ~15 mixed "
+                                       "cells where a 2-3 px thin structure gets the background's disparity or the "
+                                       "foreground is fattened 2-6 px into the cell; measured p95 11.5 % (12x16) "
+                                       "and 5.1 % (16x15); full-resolution matching 2.5 % / 3.4 %")
 @pytest.mark.parametrize("rows, cols", [(12, 16), (16, 15)])
 def test_motorcycle_p95_cell_error(rows, cols, record_property):
     g, has, zt = moto(rows, cols)
