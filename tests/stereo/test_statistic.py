@@ -37,7 +37,7 @@ def box_grid(y_front: float, width: float, seed: int = 0):
 EDGE = pytest.mark.xfail(strict=True, reason="matcher artefact at the box's right edge at 1 m: SGBM's raw output (before "
                                              "the sub-pixel step) has a 4-px streak up to 2.8 px too large just inside "
                                              "the edge, where the box's texture is nearly flat along the row; one edge "
-                                             "cell -6.9 %. SGBM uniqueness_ratio 25 removes it (front-end proposal)")
+                                             "cell -6.9 %. lr_check = \"full\" removes it (+72 % front-end time)")
 
 
 @pytest.mark.parametrize("y, width", [pytest.param(y, w, marks=EDGE) if (y, w) == (1.0, 0.6) else (y, w)
