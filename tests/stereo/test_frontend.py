@@ -32,18 +32,23 @@ def moto_frontend(scale: float, matcher: str = "sgbm") -> FrontEnd:
 
 
 def moto_truth_grid(fe: FrontEnd | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The same statistic on the ground truth: p90 disparity of the valid (finite) GT pixels per
-    cell, (over all of them, over only those the front end ``fe`` can observe). A pixel is
-    observable when its disparity at the matching scale is within its match column's largest
-    disparity (``Matcher.max_disparity`` + 1/2 px): a surface nearer than the column's observable
-    depth is not a matcher error but blind (``masks["blind"]``)."""
+    """The grid's own statistic on the ground truth, per cell (over all valid GT pixels, over only
+    those the front end ``fe`` can observe): the exact disparity scaled to the matching size, so the
+    statistic's windows (match px) mean the same as in the front end; "nearest" with the default
+    settings when ``fe`` is None. A pixel is observable when its disparity at the matching scale is
+    within its match column's largest disparity (``Matcher.max_disparity`` + 1/2 px): a surface
+    nearer than the column's observable depth is not a matcher error but blind (``masks["blind"]``)."""
     _, _, disp = motorcycle()
     h, w = disp.shape
     ok = np.isfinite(disp)
+    s = 1.0 if fe is None else fe.match_size[0] / w
+    statistic = "nearest" if fe is None else fe.params.statistic
+    nearest = None if fe is None else fe.nearest
     out = []
     for m in (ok, ok if fe is None else ok & observable_truth(fe, disp)):
-        st = gridmod.disparity_grid(np.where(m, disp, 0), m, m, ROWS, COLS, "p90", d_max=float(disp[ok].max()))
-        out.append(MOTO_F * MOTO_B / (st.value + MOTO_DOFFS))
+        st = gridmod.disparity_grid(np.where(m, disp * s, 0), m, m, ROWS, COLS, statistic,
+                                    d_max=float(disp[ok].max() * s), nearest=nearest)
+        out.append(MOTO_F * s * MOTO_B / (st.value + MOTO_DOFFS * s))
     return out[0], out[1]
 
 
@@ -72,11 +77,14 @@ def moto_p95(scale: float, matcher: str = "sgbm") -> tuple[float, int, np.ndarra
     return float(np.percentile(err, 95)), int(both.sum()), hidden, g.masks["blind"]
 
 
-# Measured with the observable truth (half resolution, SGBM, 12x16): p95 5.3 % (8.2 % against the
-# unrestricted truth); the remaining errors are matcher errors in mixed cells (thin structures lost,
-# SGBM's smear across depth edges), not the statistic or the blind columns.
-P95_SGBM_HALF = pytest.mark.xfail(strict=True, reason="measured p95 5.3 % > 3 % (Motorcycle 12x16, half resolution, "
-                                                      "SGBM, against the observable truth): matcher errors in mixed cells")
+# Measured against the observable truth with the grid's own statistic (nearest), 12x16: SGBM p95
+# 2.5 % at full resolution, 11.1 % at half, 29 % at quarter; SAD 3.9 / 13.5 / 37 %. At half
+# resolution the error is in SGBM's values in about ten mixed cells (2-3 px structures smoothed to
+# the background, foreground disparity bled 2-6 px across depth edges): the same statistic on the
+# exact disparity over the front end's own valid pixels gives 0.5 %.
+P95_SGBM_HALF = pytest.mark.xfail(strict=True, reason="measured p95 11.1 % > 3 % (Motorcycle 12x16, half resolution, "
+                                                      "SGBM, nearest, against the observable truth): SGBM's values in "
+                                                      "mixed cells; full resolution gives 2.5 %")
 
 
 @pytest.mark.parametrize("scale, matcher", [pytest.param(s, m, marks=P95_SGBM_HALF, id=f"{s}-{m}")
