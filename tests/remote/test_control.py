@@ -3,7 +3,7 @@ channels; garbage never raises and never changes state wrongly."""
 
 import mido
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.remote.map import QUIET, Action
@@ -147,6 +147,7 @@ def test_random_byte_streams_through_a_port_only_do_what_their_messages_say(data
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from(["program_change", "control_change", "note_on", "pitchwheel", "sysex"]),
        st.integers(-1000, 1000), st.integers(-1000, 1000), st.integers(-5, 20))
+@example("sysex", 0, 247, 0)       # found by hypothesis: F0 00 F7 is a whole sysex, not a bad byte
 def test_out_of_range_values_are_ignored_without_a_state_change(kind, a, b, channel):
     """Messages with values mido refuses (it raises ValueError/TypeError) never reach the state;
     given as bytes, out-of-range data bytes are counted as ignored."""
@@ -165,7 +166,9 @@ def test_out_of_range_values_are_ignored_without_a_state_change(kind, a, b, chan
         raw = [status | (channel & 0x0F), a, b][: 2 if kind == "program_change" else 3]
         before = dict(rc.counts)
         assert rc.feed(raw) is None or all(0 <= x <= 127 for x in raw[1:])
-        if any(not 0 <= x <= 127 for x in raw[1:]):
+        # F0 … F7 is a whole sysex message: 0xF7 (247) there ends it, it is no bad data byte
+        ends_sysex = kind == "sysex" and raw[-1] == 0xF7 and all(0 <= x <= 127 for x in raw[1:-1])
+        if any(not 0 <= x <= 127 for x in raw[1:]) and not ends_sysex:
             assert rc.counts["ignored"] == before["ignored"] + 1
         return
     before = (s.index, s.volume_db, s.muted)
