@@ -15,6 +15,16 @@ nothing is found. Between full searches (every ``search_every`` frames, or soone
 plane explains less than 80 % of what it did at the last search) the previous plane is only
 refined on its inliers: that is what "tracked between frames" costs, ≈ 0.2 ms instead of ≈ 0.8.
 
+A plausible plane can still cross other surfaces: where a near wall hides most of the ground, a
+plane through the wall's base and a strip of far ground won with twice the inliers of the real
+ground (measured: 24 cm too low, and the wall's bottom row of cells, up to 32 cm high at 1.5 m,
+called ground and free; 30 random street scenes: height off by up to 0.36 m, pitch by up to 9.8°,
+up to 99 % of the "ground" pixels on objects). So a sample counts as a plane's inlier only where
+the surface's own ∂D/∂v (measured over ±2 sample rows) agrees with the plane's within half its
+rate: after that, over the same scenes, height within 2 cm, pitch within 0.25°, and under 1 % of
+ground pixels on objects; a scene whose ground is hidden gets no plane (nothing is ground), not a
+wrong one.
+
 A pixel is ground when its 3-D point lies within ``tolerance_m`` (the seed's 15 cm) of the plane:
 a point at depth Z on a ray that meets the plane at depth Z_g is h·(1 − Z/Z_g) = h·(1 − D_g/D)
 above it, so |D − D_g| ≤ (tol/h)·D, widened to ``noise_px`` where the disparity's own noise is
@@ -85,6 +95,7 @@ class GroundTracker:
         self._v_samples = self.vp[self.sample_rc[0], 0].astype(np.float64)
         self.previous: np.ndarray | None = None
         self.missed = 0
+        self._gv: np.ndarray | None = None     # this frame's samples' ∂D/∂v (see _vertical_gradient)
         self._ref_pose = None
         self.since_search = 0
         self.search_score = 0.0
@@ -115,6 +126,14 @@ class GroundTracker:
         tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
         r = np.abs(D[None] - Dg) / tol
         inl = (Dg > 0) & (r <= 1.0)
+        gv = self._gv
+        if gv is not None and gv.shape == D.shape:
+            # the surface at the sample must rise in disparity down the image as the plane does
+            # (within half its rate): a frontal wall (∂D/∂v ≈ 0) the plane merely crosses lends no
+            # inliers. NaN (no gradient measured) is no evidence either way.
+            b = planes[:, 1:2]
+            with np.errstate(invalid="ignore"):
+                inl &= ~(np.abs(gv[None] - b) > 0.5 * np.abs(b))
         if not with_score:
             return inl
         return inl, np.where(inl, 1.0 - r * r, 0.0).sum(axis=1)
@@ -133,6 +152,7 @@ class GroundTracker:
         u = self._u_samples[ok]
         v = self._v_samples[ok]
         Ds = Dsub[ok].astype(np.float64)
+        self._gv = self._vertical_gradient(D, valid, s0, st)[ok]
         n = Ds.size
         plane = None
         source = "none"
@@ -187,6 +207,23 @@ class GroundTracker:
         self.previous = plane
         floor = self._noise_floor(plane, D, valid) if self.s.adaptive_noise else None
         return self.classify(plane, D, valid, d_far, source, floor)
+
+    def _vertical_gradient(self, D: np.ndarray, valid: np.ndarray, s0: int, st: int) -> np.ndarray:
+        """Per sample of the strided grid (flattened like ``D[s0::st, s0::st]``): ∂D/∂v in px per
+        row, from the samples ``2·st`` rows above and below (one-sided at the image's top and
+        bottom); NaN where either end is not valid. The ground's rate is about B/h whatever the
+        focal length (≈ 0.05 px/row for 63 mm at 1.2 m): over 4·st rows that is > 1 px, several
+        times the refined disparity's noise, while a frontal surface gives ≈ 0."""
+        H = D.shape[0]
+        k = 2 * st
+        rows = np.arange(s0, H, st)
+        lo, hi = np.clip(rows - k, 0, H - 1), np.clip(rows + k, 0, H - 1)
+        cols = slice(s0, None, st)
+        a, b = D[lo, cols], D[hi, cols]
+        ok = valid[lo, cols] & valid[hi, cols] & (hi > lo)[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = np.where(ok, (b - a) / np.maximum(hi - lo, 1)[:, None], np.nan)
+        return g.ravel().astype(np.float64)
 
     def _track(self, u: np.ndarray, v: np.ndarray, Ds: np.ndarray, min_inliers: int) -> np.ndarray | None:
         """The cheap path between full searches: the previous plane, refined once on its inliers,
