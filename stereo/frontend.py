@@ -36,12 +36,16 @@ from sonify.stereo.calibration import Calibration
 from sonify.stereo.geometry import MatchGeometry
 from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker, ground_evidence
 from sonify.stereo.matching import (MATCHERS, MatcherSettings, PeriodicDetector, SubpixelRefiner, claimed_by_nearer,
-                             lr_consistent, make_matcher, right_disparity, round_up16, texture_mask)
+                             lr_consistent, make_matcher, right_disparity, round_up16, steep_ramps,
+                             texture_mask)
 from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
 from sonify.stereo.sources import StereoFrame
 
 DEFAULT_BLOCK = {"sad": 9, "sgbm": 5}
 DEFAULT_SUBPIXEL = {"sad": 1, "sgbm": 1}
+#: the ramp test's allowance for the noise of a difference of two refined disparities (px): on
+#: textured flat surfaces the median |d(u + 3) − d(u)| is 0.05 px at 320 px wide, 0.11 at 640
+RAMP_NOISE_PX = 0.3
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,12 @@ class FrontEndParams:
     texture_local_threshold: float = param(2.0, min=0.0, max=255.0,
                                            doc="the same test over 5x5 px around the pixel; 0 = off")
     texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
+    censor_px: float = param(1.0, min=0.0, max=8.0,
+                             doc="full-width matching: a match within this many px of its column's reach is "
+                                 "unknown (its surface may lie beyond the reach, matched wrong)")
+    ramp_plane_m: float = param(0.5, min=0.0, max=100.0,
+                                doc="disparity ramps along a row steeper than a plane this near (m) could make "
+                                    "(SGBM's fill beside an occlusion) are unknown; 0 = off")
     periodic_ratio: float = param(0.35, min=0.0, max=1.0,
                                   doc="periodic texture (fences, railings) -> unknown: the left image matching "
                                       "itself one period away within the disparity range to this fraction of its "
@@ -217,7 +227,7 @@ class FrontEnd:
         self.matcher = make_matcher(params.matcher, MatcherSettings(
             num_disparities=nd, block_size=block, min_disparity=0, uniqueness_ratio=params.uniqueness_ratio,
             speckle_window=params.speckle_window, speckle_range=params.speckle_range,
-            lr_max_diff=params.lr_max_diff, full_width=True))
+            lr_max_diff=params.lr_max_diff, full_width=True, censor_px=params.censor_px))
         # per match column u: the nearest depth (m) it can observe, f·B/(matcher.max_disparity + doffs);
         # +inf where the column observes nothing. A surface nearer than that is invisible there.
         top = self.matcher.max_disparity(mw)
@@ -283,6 +293,12 @@ class FrontEnd:
         t3 = time.perf_counter()
         ambiguous = None
         valid = raw >= 0
+        if p.ramp_plane_m > 0:
+            # SGBM's fill beside occlusions: no surface rises that fast. Judged on the matcher's own
+            # output (not on the masks below), so that every later mask only ever removes pixels
+            step = max(2, self.block // 2 + 1)
+            valid &= ~steep_ramps(cv2.multiply(raw, 1, dtype=cv2.CV_32F, scale=1 / 16), valid, step,
+                                  step * self.geometry.baseline_m / p.ramp_plane_m + RAMP_NOISE_PX)
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:

@@ -399,19 +399,27 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     width = np.diff(cedge).astype(np.float32)[None, :]
     ground = g.ground & near
     far = valid & ~near
-    # per image row and grid column: pixel counts of ground, obstacle, far
-    # (uint16 sums of each 0/1 mask separately: ~2x faster than one int32 reduceat of the stack)
-    acc = np.uint16 if width.max() < 65536 else np.int64
-    counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
-                       for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
-    frac = counts / width
     if plane is not None:
         uc = (cedge[:-1] + cedge[1:] - 1) / 2.0 - geo.cx
         Dg = plane[0] * uc[None, :] + plane[1] * (np.arange(H)[:, None] - geo.cy) + plane[2]
         with np.errstate(divide="ignore"):
             depth = np.where(Dg > 0, geo.fb / np.maximum(Dg, 1e-12), np.inf)
     else:
+        Dg = None
         depth = np.full((H, cols), np.inf)
+    seeing, n_seeing = _seeing(geo, observable_m, cedge, Dg, H)
+    if seeing is not None:        # the border's first pixels, where they cannot see the row's ground
+        n = seeing.shape[1]
+        ground, obstacle, far = (m.copy() for m in (ground, obstacle, far))
+        for m in (ground, obstacle, far):
+            m[:, :n] &= seeing
+    # per image row and grid column: pixel counts of ground, obstacle, far
+    # (uint16 sums of each 0/1 mask separately: ~2x faster than one int32 reduceat of the stack)
+    acc = np.uint16 if width.max() < 65536 else np.int64
+    counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
+                       for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
+    frac = np.minimum(counts / np.maximum(n_seeing, np.float32(0.5) * width), 1.0) if seeing is not None \
+        else counts / width
     beyond = frac[2] * (depth >= max_range_m)
     # where a row holds ground pixels, their measured depth (the foot of an obstacle lies within the
     # ground tolerance: the plane's depth there would be the ground's behind it)
@@ -432,3 +440,38 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
         else np.zeros(cols, np.float32)
     blind = np.broadcast_to(obs > np.float32(min_range_m * 1.001), (rows, cols)).copy()
     return {"ground": seen, "blind": blind}, {"ground_clear_m": clear, "observable_m": obs.astype(np.float32)}
+
+
+
+#: a pixel speaks for the ground of its row only if its reach exceeds the ground's disparity there
+#: by this much (px): a match just under a column's reach may be a surface beyond it, matched wrong
+SEEING_MARGIN_PX = 1.0
+
+
+def _seeing(geo: MatchGeometry, observable_m: np.ndarray | None, cedge: np.ndarray, Dg: np.ndarray | None,
+            H: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(bool (H, n) over the first n match columns whose reach is short, (H, cols) count per row and
+    grid column of the pixels that see), or (None, None) when every pixel sees every row. A pixel
+    sees a row's ground when its column's largest observable disparity (from ``observable_m``)
+    exceeds the plane's disparity there (``Dg``, effective, at the cell's centre) by
+    ``SEEING_MARGIN_PX``. The ground, obstacle and beyond-range fractions of a row are of those
+    pixels: near the left border the first pixels of a column cannot see the ground 4-8 m away, and
+    counting them as unseen (or their wrong, too-far matches as holes) made the column's clear
+    ground end early: the left path of every belt looked blocked at about 4 m."""
+    if observable_m is None or Dg is None:
+        return None, None
+    obs = np.asarray(observable_m, np.float64)
+    with np.errstate(divide="ignore"):
+        top = np.where(np.isfinite(obs), geo.fb / obs, -np.inf)          # effective disparity of the reach
+    short = np.flatnonzero(top < top.max() - 1e-6)
+    if short.size == 0:
+        return None, None
+    n = int(short[-1]) + 1
+    cell = np.searchsorted(cedge, np.arange(n), side="right") - 1
+    seeing = (Dg[:, cell] <= 0) | (top[None, :n] >= Dg[:, cell] + SEEING_MARGIN_PX)
+    width = np.diff(cedge).astype(np.float32)
+    counts = np.broadcast_to(width, (H, width.size)).copy()
+    ncell = int(cell[-1]) + 1
+    missing = np.add.reduceat((~seeing).view(np.uint8), cedge[:ncell], axis=1)[:, :ncell]
+    counts[:, :ncell] -= missing
+    return seeing, counts

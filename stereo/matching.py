@@ -9,9 +9,10 @@ the first minDisparity + numDisparities columns of the left image unmatched (its
 although most of that strip is observable: a pixel at column u sees every disparity d ≤ u (its
 match u − d is inside the right image). With ``MatcherSettings.full_width`` the matcher pads both
 images on the left by that strip (edge pixels replicated), matches, crops, and keeps a pixel only
-where d ≤ u − block_size // 2 (a match whose window reaches into the padding compares against
-invented pixels). Only what is truly unobservable stays invalid: a surface nearer than
-f·B/(u − block_size // 2 + doffs) at column u
+where d ≤ u − block_size // 2 − censor_px (a match whose window reaches into the padding
+compares against invented pixels; one just under that reach may be a surface beyond it, matched
+wrong). Only what is truly unobservable stays invalid: a surface nearer than
+f·B/(u − block_size // 2 − censor_px + doffs) at column u
 (:meth:`Matcher.max_disparity`, the front end's ``observable_depth_m``). Measured on Motorcycle at
 half resolution (SGBM, 64 disparities): valid pixels 78 % → 93 % of those with ground truth, left
 half 63 % → 91 %, at the same rate of pixels off by > 2 px (6.6 %).
@@ -55,6 +56,10 @@ class MatcherSettings:
     lr_max_diff: int = 1            # left-right consistency tolerance (px); -1 disables the check
     texture_threshold: int = 10     # StereoBM's own texture threshold
     full_width: bool = False        # pad the left border: every column u is matched for d <= u
+    #: with full_width: a match within this many px of its column's reach (u − block_size // 2) is
+    #: censored (its surface may lie beyond the reach: the best match inside it is then a wrong,
+    #: far one) and set invalid; the column's observable range (max_disparity) shrinks by as much
+    censor_px: float = 1.0
 
     def check(self) -> None:
         if self.num_disparities < 16 or self.num_disparities % 16:
@@ -86,9 +91,13 @@ class Matcher:
     def compute_full_width(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Raw disparity (int16 ×16) of every column: both images padded on the left by OpenCV's
         blind strip (edge replicated), matched, cropped; a pixel at column u whose disparity
-        exceeds u − block_size // 2 (its match window reached into the padding, which holds no real
-        pixels: measured, such matches at the border come out too far) is set invalid
-        ((minDisparity − 1)·16); half a pixel of sub-pixel slack is kept."""
+        exceeds :meth:`max_disparity` (u − block_size // 2 − censor_px; beyond u − block_size // 2
+        its match window reached into the padding, which holds no real pixels: measured, such
+        matches at the border come out too far) is set invalid ((minDisparity − 1)·16); half a
+        pixel of sub-pixel slack is kept. The ``censor_px`` margin: where the true disparity lies
+        beyond a column's reach, the best match inside it comes out just under the reach (the
+        ground 4-8 m away in the first 10 columns at 320 px: 0.3-0.5 px too far, below the ground
+        plane, so the column's ground looked blocked by holes at 4 m)."""
         pad = self.settings.min_disparity + self.settings.num_disparities
         pl = cv2.copyMakeBorder(left, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
         pr = cv2.copyMakeBorder(right, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
@@ -101,7 +110,8 @@ class Matcher:
     def _strip_limit(self, n: int) -> np.ndarray:
         lim = getattr(self, "_limit", None)
         if lim is None or lim.shape[1] != n:
-            lim = self._limit = (16 * (np.arange(n, dtype=np.int16) - self.settings.block_size // 2) + 8)[None, :]
+            reach = np.arange(n) - self.settings.block_size // 2 - self.settings.censor_px
+            lim = self._limit = (np.floor(16 * reach) + 8).astype(np.int16)[None, :]
         return lim
 
     @property
@@ -111,12 +121,14 @@ class Matcher:
 
     def max_disparity(self, width: int) -> np.ndarray:
         """The largest disparity (px, float32) a pixel of each of ``width`` columns can report:
-        u − block_size // 2 (its match window must lie inside the right image), capped by the range
-        min_disparity + num_disparities − 1; −1 where a column gets no disparity at all (without
-        ``full_width``, OpenCV's blind strip). Depth nearer than f·B/(max + doffs) is unobservable."""
+        u − block_size // 2 (its match window must lie inside the right image) less ``censor_px``
+        with ``full_width`` (see :meth:`compute_full_width`), capped by the range min_disparity +
+        num_disparities − 1; −1 where a column gets no disparity at all (without ``full_width``,
+        OpenCV's blind strip). Depth nearer than f·B/(max + doffs) is unobservable."""
         s = self.settings
         u = np.arange(width, dtype=np.float32)
-        top = np.minimum(u - np.float32(s.block_size // 2), np.float32(s.min_disparity + s.num_disparities - 1))
+        censor = np.float32(s.censor_px if s.full_width else 0.0)
+        top = np.minimum(u - np.float32(s.block_size // 2) - censor, np.float32(s.min_disparity + s.num_disparities - 1))
         top[: self.blind_columns] = -1.0
         top[top < s.min_disparity] = -1.0
         return top
@@ -244,6 +256,32 @@ def claimed_by_nearer(d: np.ndarray, valid: np.ndarray, columns: int) -> np.ndar
     out = np.zeros((h, n), bool)
     np.less_equal(after[:, 1:k + 1], r[:, :k], out=out[:, :k])
     return out & valid[:, :n]
+
+
+def steep_ramps(d: np.ndarray, valid: np.ndarray, step: int, max_rise_px: float) -> np.ndarray:
+    """Mask of valid pixels on a disparity ramp along the row steeper than any surface can make:
+    the disparity rises (or falls) by more than ``max_rise_px`` over ``step`` px on *both* sides,
+    in the same direction, or on one side with no valid pixel on the other. A plane at distance ρ
+    from the camera centre has |∂d/∂u| = B·|n_x|/ρ ≤ B/ρ px per px (B the baseline, m; whatever
+    the focal length), so ``max_rise_px`` = step·B/ρ_min + the noise of a difference. What rises
+    faster is SGBM's fill between two surfaces beside an occlusion (left of a near object the left
+    view sees background the right view does not; the matcher ramps across it), reported as an
+    obstacle at an intermediate depth a cell to the object's left. A step edge is steep on one side
+    only, so a thin pole keeps its pixels; a lone outlier rises and falls (opposite directions)."""
+    h, w = d.shape
+    out = np.zeros((h, w), bool)
+    k = int(step)
+    if w <= 2 * k:
+        return out
+    c, lft, rgt = d[:, k:w - k], d[:, : w - 2 * k], d[:, 2 * k:]
+    vc, vl, vr = valid[:, k:w - k], valid[:, : w - 2 * k], valid[:, 2 * k:]
+    dl, dr = c - lft, rgt - c
+    thr = np.float32(max_rise_px)
+    up_l, dn_l = vl & (dl > thr), vl & (dl < -thr)
+    up_r, dn_r = vr & (dr > thr), vr & (dr < -thr)
+    ramp = (up_l & up_r) | (dn_l & dn_r) | ((up_l | dn_l) & ~vr) | ((up_r | dn_r) & ~vl)
+    out[:, k:w - k] = vc & ramp
+    return out
 
 
 class PeriodicDetector:

@@ -32,9 +32,12 @@ def test_left_strip_matched_where_observable(name):
 
 
 def test_max_disparity_per_column():
-    m = make_matcher("sgbm", MatcherSettings(num_disparities=32, block_size=5, full_width=True))
+    m = make_matcher("sgbm", MatcherSettings(num_disparities=32, block_size=5, full_width=True, censor_px=0.0))
     top = m.max_disparity(50)
     assert top[0] == -1 and top[2] == 0 and top[10] == 8 and top[33] == 31 and top[49] == 31   # u - block // 2
+    m = make_matcher("sgbm", MatcherSettings(num_disparities=32, block_size=5, full_width=True))   # censor 1 px
+    top = m.max_disparity(50)
+    assert top[2] == -1 and top[3] == 0 and top[10] == 7 and top[34] == 31 and top[49] == 31
     bare = make_matcher("sgbm", MatcherSettings(num_disparities=32, block_size=5))
     assert np.all(bare.max_disparity(50)[:32] == -1) and bare.max_disparity(50)[40] == 31
 
@@ -66,14 +69,14 @@ def test_motorcycle_full_width(matcher):
     left_half[:, : mw // 2] = True
     strip = np.zeros_like(gt_ok)
     strip[:, : fe.num_disparities] = True
-    observable = gt_ok & (gt <= u)
+    observable = gt_ok & (gt <= fe.matcher.max_disparity(mw)[None, :] + 0.5)   # what the front end claims to see
     bad = v & (np.abs(res.disparity_or_zero - gt) > 2)
     frac, frac_left = v.sum() / gt_ok.sum(), (v & left_half).sum() / (gt_ok & left_half).sum()
     frac_strip = (v & strip & observable).sum() / (strip & observable).sum()
     bad_strip = (bad & strip).sum() / (v & strip).sum()
     print(f"{matcher}: valid {frac:.1%} of ground-truth pixels, left half {frac_left:.1%}, "
           f"observable strip {frac_strip:.1%}; > 2 px off {bad.sum() / v.sum():.1%} (strip {bad_strip:.1%})")
-    want = 0.86 if matcher == "sgbm" else 0.75                  # measured 89.2 % and 78.8 %
+    want = 0.86 if matcher == "sgbm" else 0.75                  # measured 89.0 % and 78.5 %
     assert frac >= want and frac_left >= want - 0.03 and frac_strip >= want - 0.05   # 86.0 / 83.9 %
     assert bad.sum() / v.sum() <= 0.08 and bad_strip <= 0.10      # measured 6.8 / 7.9 % (sgbm)
     unobservable = gt_ok & strip & ~observable
@@ -87,8 +90,9 @@ def test_observable_depth_per_column():
     assert z is fe.observable_depth_m and z.shape == (mw,)
     g = fe.geometry
     u = np.arange(mw)
-    want = g.fb / (np.minimum(u - fe.block // 2, fe.num_disparities - 1) + g.doffs)
-    want[u - fe.block // 2 < 0] = np.inf
+    reach = u - fe.block // 2 - fe.matcher.settings.censor_px
+    want = g.fb / (np.minimum(reach, fe.num_disparities - 1) + g.doffs)
+    want[reach < 0] = np.inf
     assert np.allclose(z, want, rtol=1e-5)
     fin = z[np.isfinite(z)]
     assert np.isinf(z[: fe.block // 2]).all() and np.all(np.diff(fin) <= 0) and z[-1] == pytest.approx(g.fb / (fe.num_disparities - 1 + g.doffs))

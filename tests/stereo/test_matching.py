@@ -8,7 +8,7 @@ import pytest
 
 from sonify.errors import ParameterError
 from sonify.stereo.matching import (MATCHERS, MatcherSettings, SubpixelRefiner, disparity_from_raw, lr_consistent,
-                             make_matcher, right_disparity, round_up16, texture_mask)
+                             make_matcher, right_disparity, round_up16, steep_ramps, texture_mask)
 
 
 def shifted_pair(d: int = 12, h: int = 120, w: int = 160, seed: int = 0):
@@ -101,3 +101,27 @@ def test_full_left_right_check_removes_occlusions():
 
 def test_round_up16():
     assert [round_up16(x) for x in (0, 1, 16, 16.5, 47)] == [16, 16, 16, 32, 48]
+
+
+def ramp_row(values):
+    d = np.array([values], np.float32)
+    return steep_ramps(d, np.isfinite(d), 2, 0.5)[0], np.nan_to_num(d)
+
+
+def test_steep_ramps_flags_the_fill_not_edges_poles_or_slopes():
+    """steep_ramps(d, valid, step=2, max_rise=0.5 px): a ramp rising on both sides is flagged, its
+    last pixel before an invalid band too; a step edge, a 2-px pole, a lone outlier, a slanted
+    surface under the bound and a flat surface are kept."""
+    nan = np.nan
+    flags, _ = ramp_row([4, 4, 4, 4, 4.8, 5.6, 6.4, 7.2, nan, nan, nan, 14, 14, 14, 14, 14])
+    assert list(np.flatnonzero(flags)) == [4, 5, 6, 7]            # the fill; not the flat ends
+    flags, _ = ramp_row([4] * 6 + [14] * 8)                         # a step edge
+    assert not flags.any()
+    flags, _ = ramp_row([4] * 6 + [14, 14] + [4] * 6)               # a 2-px pole in front of a wall
+    assert not flags.any()
+    flags, _ = ramp_row([4] * 6 + [9] + [4] * 6)                    # a lone outlier: up, then down
+    assert not flags.any()
+    flags, _ = ramp_row([4 + 0.2 * k for k in range(14)])           # a slope of 0.2 px/px: 0.4 per step
+    assert not flags.any()
+    flags, _ = ramp_row([nan, nan, 4, 4, nan, nan])                 # isolated valid pixels stay
+    assert not flags.any()
