@@ -124,7 +124,7 @@ def test_motorcycle_answered(rows, cols):
 @pytest.mark.xfail(strict=True, reason="SGBM's values at half resolution, not the masks or the statistic (the exact "
                                        "disparity at the front end's own valid pixels gives p95 0.5 %): ~15 mixed "
                                        "cells where a 2-3 px thin structure gets the background's disparity or the "
-                                       "foreground is fattened 2-6 px into the cell; measured p95 11.5 % (12x16) "
+                                       "foreground is fattened 2-6 px into the cell; measured p95 11.2 % (12x16) "
                                        "and 5.1 % (16x15); full-resolution matching 2.5 % / 3.4 %")
 @pytest.mark.parametrize("rows, cols", [(12, 16), (16, 15)])
 def test_motorcycle_p95_cell_error(rows, cols, record_property):
