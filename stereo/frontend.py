@@ -73,7 +73,7 @@ class FrontEndParams:
     texture_threshold: float = param(3.0, min=0.0, max=255.0,
                                      doc="RMS horizontal gradient (grey levels) below which a pixel is unknown; 0 = off")
     texture_local_threshold: float = param(2.0, min=0.0, max=255.0,
-                                           doc="the same test over 5x5 px around the pixel; 0 = off")
+                                           doc="the same test over 5 px wide x 3 rows around the pixel; 0 = off")
     texture_window: int = param(0, min=0, max=101, doc="texture window (odd); 0 = 2·block + 1")
     censor_px: float = param(1.0, min=0.0, max=8.0,
                              doc="full-width matching: a match within this many px of its column's reach is "

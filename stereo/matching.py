@@ -194,13 +194,17 @@ def disparity_from_raw(raw: np.ndarray, min_disparity: int, num_disparities: int
 
 
 def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshold: float = 0.0,
-                 local_window: int = 5, skip_columns: int = 0) -> np.ndarray:
+                 local_window: int = 5, skip_columns: int = 0, local_height: int = 3) -> np.ndarray:
     """True where the RMS horizontal Sobel response of the slightly blurred image (Gaussian σ = 1 px)
     over ``window``² pixels reaches ``threshold`` (grey levels): enough texture for a disparity to
     mean something. The blur keeps white sensor noise (σ ≈ 1–2 grey levels gives ≈ 1–2.5) under a
     threshold of a few grey levels. ``local_threshold`` applies the same test over a small
-    ``local_window`` as well, so blank pixels beside a textured edge (where SGBM smears the edge's
-    disparity) fail even though the large window sees the edge. threshold <= 0 → all True.
+    ``local_window`` wide and ``local_height`` tall as well, so blank pixels beside a textured edge
+    (where SGBM smears the edge's disparity) fail even though the large window sees the edge. It is
+    only 3 rows tall because the blur already reaches 3 rows up and down: with 5 rows, blank sky 4-5
+    rows above a box's textured top edge passed, and SGBM put a 3 m phantom there (a box at 7 m;
+    30 random street scenes: phantom cells 5 -> 2, varde-belt decisions equal to the truth's
+    26 -> 27 of 30). threshold <= 0 → all True.
     ``skip_columns``: the first columns come back False and only the rest is filtered (with enough
     margin that the rest is exactly as without it): the matcher's blind strip is never valid."""
     if threshold <= 0:
@@ -210,7 +214,8 @@ def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshol
         out = np.zeros(grey.shape, dtype=bool)
         if x0 >= grey.shape[1] - 1:
             return out
-        sub = texture_mask(np.ascontiguousarray(grey[:, x0:]), window, threshold, local_threshold, local_window)
+        sub = texture_mask(np.ascontiguousarray(grey[:, x0:]), window, threshold, local_threshold, local_window,
+                           local_height=local_height)
         out[:, skip_columns:] = sub[:, skip_columns - x0:]
         return out
     # the blur and the Sobel in one separable 7-tap pass straight from uint8 (the same filter away
@@ -223,9 +228,9 @@ def texture_mask(grey: np.ndarray, window: int, threshold: float, local_threshol
     energy = cv2.sepFilter2D(g2, cv2.CV_32F, kw, kw, borderType=cv2.BORDER_REFLECT)
     ok = energy >= np.float32(threshold * threshold * window * window)
     if local_threshold > 0:   # the pixel's own neighbourhood too: a blank pixel next to an edge is not textured
-        kl = np.ones(local_window, np.float32)
-        local = cv2.sepFilter2D(g2, cv2.CV_32F, kl, kl, borderType=cv2.BORDER_REFLECT)
-        ok &= local >= np.float32(local_threshold * local_threshold * local_window * local_window)
+        kx, ky = np.ones(local_window, np.float32), np.ones(local_height, np.float32)
+        local = cv2.sepFilter2D(g2, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_REFLECT)
+        ok &= local >= np.float32(local_threshold * local_threshold * local_window * local_height)
     return ok
 
 
