@@ -1,9 +1,9 @@
 """varde-belt on the random street scenes of tests/stereo/test_street_scenes.py: the decision it
 makes from the measured grid (stereo pair -> front end) against the one it makes from the exact
-grid of the same scene. Measured over 30 scenes: the same motor duties in 26 (21 before the
-border and occlusion fixes: the left path looked blocked at 2-5 m in 7 of them); the others are a
-phantom at a box's top edge against the sky, far-ground noise in the first column, and centre
-distances on either side of a duty step."""
+grid of the same scene. Measured over 30 scenes: the same motor duties in 27 (21 before the
+border, occlusion and texture-mask fixes: the left path looked blocked at 2-5 m in 7 of them); the
+others are far-ground noise in the first column and centre distances on either side of a duty
+step (3.70 and 3.86 m measured where the truth's nearest ray is at 3.55 and 3.69 m).""""""
 
 from __future__ import annotations
 
@@ -37,5 +37,5 @@ def test_measured_grid_steers_like_the_truth():
         # no-free-path is never raised in an open scene, nor missed in a blocked one
         assert all(d < 1.0 for d in (m[2]["left"], m[2]["centre"], m[2]["right"])) == \
             all(d < 1.0 for d in (t[2]["left"], t[2]["centre"], t[2]["right"])), (i, m, t)
-    assert same >= math.ceil(0.75 * N_SCENES), same            # measured: 13 of 16
+    assert same >= math.ceil(0.75 * N_SCENES), same            # measured: 14 of 16
     assert not worse
