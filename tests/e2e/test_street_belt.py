@@ -3,7 +3,7 @@ makes from the measured grid (stereo pair -> front end) against the one it makes
 grid of the same scene. Measured over 30 scenes: the same motor duties in 27 (21 before the
 border, occlusion and texture-mask fixes: the left path looked blocked at 2-5 m in 7 of them); the
 others are far-ground noise in the first column and centre distances on either side of a duty
-step (3.70 and 3.86 m measured where the truth's nearest ray is at 3.55 and 3.69 m).""""""
+step (3.70 and 3.86 m measured where the truth's nearest ray is at 3.55 and 3.69 m)."""
 
 from __future__ import annotations
 
