@@ -136,3 +136,19 @@ def onset(t, db, threshold_db, after=0.0):
     """First time >= ``after`` at which the envelope reaches ``threshold_db``."""
     idx = np.flatnonzero((db >= threshold_db) & (t >= after))
     return float(t[idx[0]]) if len(idx) else None
+
+
+def alsa_null_home(tmp_path):
+    """A HOME folder (``tmp_path / "home"``) whose ``~/.asoundrc`` makes ALSA's default device the
+    null device, for running ``sonify live`` through PortAudio without a sound card (it plays far
+    faster than real time). Skips the calling test when the PortAudio library is missing."""
+    import pytest
+
+    try:
+        import sounddevice  # noqa: F401
+    except OSError as e:
+        pytest.skip(f"no PortAudio library (apt-get install libportaudio2): {e}")
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    return home

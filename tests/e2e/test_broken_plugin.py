@@ -18,7 +18,7 @@ import pytest
 import soundfile as sf
 
 from measure import dominant_freq
-from livetools import write_scene
+from livetools import alsa_null_home, write_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 GOOD_PY = """from sonify.encoders import Cues, Encoder, Voice
@@ -142,14 +142,8 @@ def test_stimuli_still_work(plugged, tmp_path):
 
 
 def test_live_on_the_alsa_null_device_still_works(plugged, tmp_path):
-    try:
-        import sounddevice  # noqa: F401
-    except OSError as e:
-        pytest.skip(f"no PortAudio library (apt-get install libportaudio2): {e}")
     work, env = plugged
-    home = tmp_path / "home"
-    home.mkdir()
-    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    home = alsa_null_home(tmp_path)      # skips without PortAudio
     r = run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{work / 'scene.toml'}", "--device", "default",
              "--duration", "0.5", "--stats", tmp_path / "st.json"], dict(env, HOME=str(home)), work, timeout=60)
     if r.returncode == 2 and "audio device" in r.stderr:

@@ -15,6 +15,7 @@ import pytest
 from sonify.grid import load_grids
 
 from fusiontools import write_blank_wall, write_depth_dir, write_range_csv
+from livetools import alsa_null_home
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -108,10 +109,6 @@ def test_fusion_needs_a_stereo_input_and_no_output_replaces_it(wall, tmp_path, r
 
 
 def test_live_accepts_depth_and_range_and_records_them(wall, tmp_path):
-    try:
-        import sounddevice  # noqa: F401
-    except OSError as e:
-        pytest.skip(f"no PortAudio library (apt-get install libportaudio2): {e}")
     pairs = tmp_path / "pairs"
     pairs.mkdir()
     for i in range(3):
@@ -119,9 +116,7 @@ def test_live_accepts_depth_and_range_and_records_them(wall, tmp_path):
         shutil.copy(wall["right"], pairs / f"{i}_right.png")
     (pairs / "timestamps.csv").write_text("stem,t_s\n0,0.0\n1,0.1\n2,0.2\n")
     csv = write_range_csv(tmp_path / "r.csv", [(0.05, 1.2, 0, 0, 15)])
-    home = tmp_path / "home"
-    home.mkdir()
-    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    home = alsa_null_home(tmp_path)      # skips without PortAudio
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                HOME=str(home), JACK_NO_START_SERVER="1")
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"pairs:{pairs}", "--calib",

@@ -18,7 +18,7 @@ import soundfile as sf
 
 from sonify.remote.script import write_midi_script
 
-from livetools import band_envelope, expected_voices, onset, tone_levels_db, write_scene
+from livetools import alsa_null_home, band_envelope, expected_voices, onset, tone_levels_db, write_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -124,13 +124,7 @@ def test_list_devices_shows_the_jack_output(run_cli, jack_server):
 
 
 def test_alsa_null_device_runs_unpaced(tmp_path):
-    try:
-        import sounddevice  # noqa: F401
-    except OSError as e:
-        pytest.skip(f"no PortAudio library (apt-get install libportaudio2): {e}")
-    home = tmp_path / "home"
-    home.mkdir()
-    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    home = alsa_null_home(tmp_path)      # skips without PortAudio
     scene = write_scene(tmp_path / "scene.toml", duration=1.0)
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default",
                         "--duration", "0.5", "--stats", str(tmp_path / "st.json")],

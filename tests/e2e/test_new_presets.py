@@ -14,6 +14,7 @@ import pytest
 import soundfile as sf
 
 from sonify.remote.script import write_midi_script
+from livetools import alsa_null_home
 
 ROOT = Path(__file__).resolve().parents[2]
 NEW = ["sound-of-vision", "flashlight", "scan", "nearest", "freespace"]
@@ -74,13 +75,7 @@ def test_flashlight_silences_obstacles_outside_its_cone(tmp_path, run_cli):
 
 @pytest.mark.parametrize("preset", NEW)
 def test_each_new_preset_plays_live_on_the_alsa_null_device(tmp_path, preset):
-    try:
-        import sounddevice  # noqa: F401
-    except OSError as e:
-        pytest.skip(f"no PortAudio library (apt-get install libportaudio2): {e}")
-    home = tmp_path / "home"
-    home.mkdir()
-    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    home = alsa_null_home(tmp_path)      # skips without PortAudio
     import os
     env = dict(os.environ, HOME=str(home), JACK_NO_START_SERVER="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))

@@ -20,7 +20,7 @@ from sonify.remote.control import ControlState
 from sonify.remote.map import Action
 from sonify.remote.script import write_midi_script
 
-from livetools import write_scene
+from livetools import alsa_null_home, write_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,13 +29,7 @@ def test_an_unpaced_device_and_a_lagging_recording_are_said_and_counted(tmp_path
     """The ALSA null device (as a user's ~/.asoundrc can make the default) runs far faster than
     real time: the console says so, the recording's zero-fill is said and counted, and events
     carry wall times that fall far behind their audio times."""
-    try:
-        import sounddevice  # noqa: F401
-    except OSError as e:
-        pytest.skip(f"no PortAudio library: {e}")
-    home = tmp_path / "home"
-    home.mkdir()
-    (home / ".asoundrc").write_text("pcm.!default {\n  type null\n}\nctl.!default {\n  type hw\n  card 0\n}\n")
+    home = alsa_null_home(tmp_path)      # skips without PortAudio
     scene = write_scene(tmp_path / "scene.toml", duration=3.0)
     script = tmp_path / "switch.mid"
     write_midi_script(script, [(0.5, mido.Message("program_change", program=1))])  # at 0.5 s of wall time
