@@ -37,6 +37,9 @@ from sonify.stereo.calibration import from_dict
 from sonify.stereo.frontend import frontend_from_preset
 from sonify.stereo.sources import StereoFrame
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "stereo"))
+from _stereo_data import observable_truth  # noqa: E402
+
 DATA = "/tmp/ocvdoc/usr/share/doc/opencv-doc/examples/data"
 FOCAL_PX, BASELINE_M, DOFFS = 3740.0, 0.160, 0.0     # full size; doffs unknown here (see above)
 SCALE = 0.5
@@ -69,11 +72,8 @@ def evaluate(left, right, disp, rows: int, cols: int, statistic: str) -> dict:
     g = fe.process(StereoFrame(left, right, 0.0, "aloe"))
     ok = np.isfinite(disp)
     has = gridmod.cell_any_fraction(ok, rows, cols) >= 0.5 * gridmod.cell_index(h, w, rows, cols)[1].reshape(rows, cols)
-    mw = fe.match_size[0]
-    top = (fe.matcher.max_disparity(mw) + np.float32(0.5))[np.minimum(np.arange(w) * mw // w, mw - 1)]
-    with np.errstate(invalid="ignore"):
-        seen = ok & (disp * (mw / w) <= top[None, :])
-    s = mw / w
+    seen = observable_truth(fe, disp)
+    s = fe.match_size[0] / w
     d_max = float(disp[ok].max() * s)
     fb = FOCAL_PX * s * BASELINE_M
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import numpy as np
 import pytest
 
 from sonify.scene import Camera, Hole, Scene, SceneObject
@@ -52,3 +53,14 @@ def rendered(name: str, width: int = 640, height: int = 480, seed: int = 0, text
 WALL = Scene(camera=camera(8.0),     # a frontal wall 3 m ahead filling the view above the ground
              objects=(SceneObject(kind="wall", start_m=(-5.0, 3.0), end_m=(5.0, 3.0), height_m=4.0, thickness_m=0.2),),
              ground=True, name="wall")
+
+
+def observable_truth(fe, disp: np.ndarray) -> np.ndarray:
+    """Full-resolution mask: ground-truth pixels whose disparity the front end's matcher can report
+    at their column (d·mw/w <= max_disparity(u) + 0.5 px at the matching scale)."""
+    w = disp.shape[1]
+    mw = fe.match_size[0]
+    top = fe.matcher.max_disparity(mw) + np.float32(0.5)
+    top_full = top[np.minimum(np.arange(w) * mw // w, mw - 1)]
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(disp) & (disp * (mw / w) <= top_full[None, :])

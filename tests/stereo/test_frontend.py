@@ -16,7 +16,7 @@ from sonify.stereo.calibration import short_calibration
 from sonify.stereo.frontend import FrontEnd, FrontEndParams, frontend_from_preset
 from sonify.stereo.sources import StereoFrame
 
-from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, SCENES, WALL, motorcycle, rendered
+from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, SCENES, WALL, motorcycle, observable_truth, rendered
 
 ROWS, COLS = 12, 16
 REPORT: dict = {}
@@ -50,17 +50,6 @@ def moto_truth_grid(fe: FrontEnd | None = None) -> tuple[np.ndarray, np.ndarray]
                                     d_max=float(disp[ok].max() * s), nearest=nearest)
         out.append(MOTO_F * s * MOTO_B / (st.value + MOTO_DOFFS * s))
     return out[0], out[1]
-
-
-def observable_truth(fe: FrontEnd, disp: np.ndarray) -> np.ndarray:
-    """Full-resolution mask: ground-truth pixels whose disparity the front end's matcher can report
-    at their column (d·mw/w <= max_disparity(u) + 0.5 px at the matching scale)."""
-    w = disp.shape[1]
-    mw = fe.match_size[0]
-    top = fe.matcher.max_disparity(mw) + np.float32(0.5)
-    top_full = top[np.minimum(np.arange(w) * mw // w, mw - 1)]
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(disp) & (disp * (mw / w) <= top_full[None, :])
 
 
 def moto_p95(scale: float, matcher: str = "sgbm") -> tuple[float, int, np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ from sonify.stereo.frontend import FrontEnd, FrontEndParams
 from sonify.stereo.sources import StereoFrame
 from sonify.stereo.synthetic import render_stereo
 
-from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, motorcycle
+from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, motorcycle, observable_truth
 
 # 63 mm baseline, f = 500 px at 640x480, camera 1.2 m high pitched 10 deg, matching at 320x240
 CAM = Camera(height_m=1.2, pitch_deg=10.0, hfov_deg=math.degrees(2 * math.atan(320 / 500)),
@@ -104,10 +104,7 @@ def moto(rows: int, cols: int):
     has = gridmod.cell_any_fraction(ok, rows, cols) >= 0.5 * gridmod.cell_index(h, w, rows, cols)[1].reshape(rows, cols)
     # the truth: the same statistic on the exact disparity at the matching scale, over the pixels
     # each match column can observe (a surface nearer than that is blind, not a matcher error)
-    mw = fe.match_size[0]
-    top = (fe.matcher.max_disparity(mw) + np.float32(0.5))[np.minimum(np.arange(w) * mw // w, mw - 1)]
-    with np.errstate(invalid="ignore"):
-        seen = ok & (disp * (mw / w) <= top[None, :])
+    seen = observable_truth(fe, disp)
     st = gridmod.disparity_grid(np.where(seen, disp * 0.5, 0), seen, seen, rows, cols, "nearest",
                                 d_max=float(disp[ok].max() * 0.5), nearest=fe.nearest)
     zt = MOTO_F * 0.5 * MOTO_B / (st.value + MOTO_DOFFS * 0.5)
