@@ -95,7 +95,6 @@ class GroundTracker:
         self._v_samples = self.vp[self.sample_rc[0], 0].astype(np.float64)
         self.previous: np.ndarray | None = None
         self.missed = 0
-        self._gv: np.ndarray | None = None     # this frame's samples' ∂D/∂v (see _vertical_gradient)
         self._ref_pose = None
         self.since_search = 0
         self.search_score = 0.0
@@ -116,7 +115,7 @@ class GroundTracker:
                     & (np.abs(pitch - self.pitch_deg) <= s.pitch_tolerance_deg)
                     & (np.abs(roll) <= s.max_roll_deg))
 
-    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray,
+    def _inliers(self, planes: np.ndarray, u: np.ndarray, v: np.ndarray, D: np.ndarray, gv: np.ndarray,
                  with_score: bool = False, h: np.ndarray | None = None):
         """(K, N) inlier flags of N points for K planes (and the MSAC score per plane: each inlier
         counts 1 − (residual/tolerance)², so a plane that only grazes other surfaces scores low)."""
@@ -126,14 +125,12 @@ class GroundTracker:
         tol = np.maximum((self.s.tolerance_m / h)[:, None] * D[None], self.s.noise_px)
         r = np.abs(D[None] - Dg) / tol
         inl = (Dg > 0) & (r <= 1.0)
-        gv = self._gv
-        if gv is not None and gv.shape == D.shape:
-            # the surface at the sample must rise in disparity down the image as the plane does
-            # (within half its rate): a frontal wall (∂D/∂v ≈ 0) the plane merely crosses lends no
-            # inliers. NaN (no gradient measured) is no evidence either way.
-            b = planes[:, 1:2]
-            with np.errstate(invalid="ignore"):
-                inl &= ~(np.abs(gv[None] - b) > 0.5 * np.abs(b))
+        # ``gv``: each sample's own ∂D/∂v (:meth:`_vertical_gradient`). The surface there must rise
+        # in disparity down the image as the plane does (within half its rate): a frontal wall
+        # (∂D/∂v ≈ 0) the plane merely crosses lends no inliers. NaN (no gradient) is no evidence.
+        b = planes[:, 1:2]
+        with np.errstate(invalid="ignore"):
+            inl &= ~(np.abs(gv[None] - b) > 0.5 * np.abs(b))
         if not with_score:
             return inl
         return inl, np.where(inl, 1.0 - r * r, 0.0).sum(axis=1)
@@ -152,13 +149,13 @@ class GroundTracker:
         u = self._u_samples[ok]
         v = self._v_samples[ok]
         Ds = Dsub[ok].astype(np.float64)
-        self._gv = self._vertical_gradient(D, valid, s0, st)[ok]
+        gv = self._vertical_gradient(D, valid, s0, st)[ok]
         n = Ds.size
         plane = None
         source = "none"
         min_inliers = max(20, int(self.s.min_inlier_fraction * r.size))
         if n >= 20 and self.previous is not None and self.missed == 0 and self.since_search < self.s.search_every:
-            plane = self._track(u, v, Ds, min_inliers)
+            plane = self._track(u, v, Ds, gv, min_inliers)
             if plane is not None:
                 source = "tracked"
                 self.since_search += 1
@@ -182,17 +179,17 @@ class GroundTracker:
             planes = planes[keep]
             pose = tuple(x[keep] for x in pose)
             if planes.shape[0]:
-                inl, score = self._inliers(planes, u, v, Ds, with_score=True, h=pose[0])
+                inl, score = self._inliers(planes, u, v, Ds, gv, with_score=True, h=pose[0])
                 score = score * self._pose_weight(planes, pose=pose)
                 counts = inl.sum(axis=1)
                 best = counts.max()
                 if best >= min_inliers:
                     order = self._ranked(planes, score, pose)
                     for pick in order[:3]:
-                        plane = self._confirm(planes[pick], inl[pick], u, v, Ds)
+                        plane = self._confirm(planes[pick], inl[pick], u, v, Ds, gv)
                         if plane is not None:
                             source = "fit"
-                            self.search_score = float(self._inliers(plane[None], u, v, Ds, with_score=True)[1][0])
+                            self.search_score = float(self._inliers(plane[None], u, v, Ds, gv, with_score=True)[1][0])
                             break
         if plane is None and self.previous is not None and self.missed < self.s.hold_frames:
             plane = self.previous
@@ -225,22 +222,22 @@ class GroundTracker:
             g = np.where(ok, (b - a) / np.maximum(hi - lo, 1)[:, None], np.nan)
         return g.ravel().astype(np.float64)
 
-    def _track(self, u: np.ndarray, v: np.ndarray, Ds: np.ndarray, min_inliers: int) -> np.ndarray | None:
+    def _track(self, u: np.ndarray, v: np.ndarray, Ds: np.ndarray, gv: np.ndarray, min_inliers: int) -> np.ndarray | None:
         """The cheap path between full searches: the previous plane, refined once on its inliers,
         kept while it explains nearly as much as at the last full search (else: search again)."""
         prev = self.previous
-        inl, score = self._inliers(prev[None], u, v, Ds, with_score=True)
+        inl, score = self._inliers(prev[None], u, v, Ds, gv, with_score=True)
         if inl[0].sum() < min_inliers or score[0] < 0.8 * self.search_score:
             return None
         refit = self._refine(u[inl[0]], v[inl[0]], Ds[inl[0]])
         if refit is not None and self.plausible(refit[None])[0]:
-            _, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            _, rscore = self._inliers(refit[None], u, v, Ds, gv, with_score=True)
             if rscore[0] * self._pose_weight(refit[None], ref=prev)[0] > score[0]:
                 return refit
         return prev
 
     def _confirm(self, plane: np.ndarray, sel: np.ndarray, u: np.ndarray, v: np.ndarray,
-                 Ds: np.ndarray) -> np.ndarray | None:
+                 Ds: np.ndarray, gv: np.ndarray) -> np.ndarray | None:
         """Least-squares refinement on the hypothesis' inliers. The refit must itself be a plausible
         ground: the inliers a frontal wall lends to a ground-like plane (a band of rows at constant
         disparity) refit to a vertical plane and are rejected. Further refits are kept while their
@@ -249,10 +246,10 @@ class GroundTracker:
         refit = self._refine(u[sel], v[sel], Ds[sel])
         if refit is None or not self.plausible(refit[None])[0]:
             return None
-        _, base = self._inliers(plane[None], u, v, Ds, with_score=True)
+        _, base = self._inliers(plane[None], u, v, Ds, gv, with_score=True)
         best, best_score = plane, base[0]
         for _ in range(2):
-            rin, rscore = self._inliers(refit[None], u, v, Ds, with_score=True)
+            rin, rscore = self._inliers(refit[None], u, v, Ds, gv, with_score=True)
             if rscore[0] * self._pose_weight(refit[None], ref=plane)[0] <= best_score:
                 break
             best, best_score = refit, rscore[0]
@@ -442,7 +439,6 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     return {"ground": seen, "blind": blind}, {"ground_clear_m": clear, "observable_m": obs.astype(np.float32)}
 
 
-
 #: a pixel speaks for the ground of its row only if its reach exceeds the ground's disparity there
 #: by this much (px): a match just under a column's reach may be a surface beyond it, matched wrong
 SEEING_MARGIN_PX = 1.0
@@ -457,7 +453,7 @@ def _seeing(geo: MatchGeometry, observable_m: np.ndarray | None, cedge: np.ndarr
     ``SEEING_MARGIN_PX``. The ground, obstacle and beyond-range fractions of a row are of those
     pixels: near the left border the first pixels of a column cannot see the ground 4-8 m away, and
     counting them as unseen (or their wrong, too-far matches as holes) made the column's clear
-    ground end early: the left path of every belt looked blocked at about 4 m."""
+    ground end early: the belts' left path often looked blocked at 3-5 m."""
     if observable_m is None or Dg is None:
         return None, None
     obs = np.asarray(observable_m, np.float64)
