@@ -30,7 +30,9 @@ Guarantees and their mechanisms:
 - **One set, published together** (:meth:`OutputSet.publish`): the destination folders are locked
   (``flock`` on the folders themselves: no lock files left around) so two concurrent publishes of
   the same outputs never interleave; signals are held off during the renames; if a rename fails
-  the outputs already renamed are rolled back to their previous contents (kept as hard links).
+  the outputs already renamed are rolled back to their previous contents (each earlier file is
+  kept, as a hard link or where links are refused as a copy, before the first rename; if one
+  cannot be kept nothing is renamed) and the outputs that had no earlier file are removed.
 - **Temporaries removed** on any exception, on SIGTERM/SIGINT/SIGHUP (turned into
   :class:`Interrupted`, a ``KeyboardInterrupt``, so the stack unwinds through the ``with``; a
   handler someone installed before, e.g. live's SIGTERM-as-Ctrl-C, is called instead), and, when a
@@ -51,10 +53,12 @@ A leaf: imports only :mod:`sonify.errors` and the standard library.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
 import re
+import shutil
 import signal
 import stat
 import tempfile
@@ -218,33 +222,46 @@ class OutputSet:
             raise RuntimeError(f"publish: {missing[0]} was never written")
         mode = new_file_mode()
         with _signals_held(), _locked({p.parent for p in finals}):
-            done: list[tuple[Path, Path | None]] = []
+            # Every earlier file is kept (hard link, else a copy) *before* anything is renamed, so a
+            # rollback can always restore it; if one cannot be kept, nothing is renamed at all.
+            backups: dict[Path, Path] = {}
+            try:
+                for p in finals:
+                    if os.path.lexists(p):
+                        backups[p] = _backup(p)
+            except OSError as e:
+                for b in backups.values():
+                    with contextlib.suppress(OSError):
+                        b.unlink()
+                self._remove_temps()
+                raise OutputError(f"{p}: cannot publish (cannot keep the existing file to roll back to: "
+                                  f"{e.strerror or e}); nothing was replaced") from None
+            done: list[Path] = []
             try:
                 for p in finals:
                     tmp = self._temps[p]
                     os.chmod(tmp, mode)  # mkstemp makes 0600 files; give them the usual permissions
-                    backup = _backup(p)
-                    try:
-                        os.replace(tmp, p)
-                    except BaseException:
-                        if backup is not None:
-                            backup.unlink(missing_ok=True)
-                        raise
-                    done.append((p, backup))
+                    os.replace(tmp, p)
+                    done.append(p)
             except OSError as e:
-                failed = p
-                for q, backup in reversed(done):  # roll back: the set appears whole or not at all
-                    with contextlib.suppress(OSError):
-                        if backup is not None:
-                            os.replace(backup, q)
+                failed, lost = p, []
+                for q in reversed(done):  # roll back: the set appears whole or not at all
+                    try:
+                        if q in backups:
+                            os.replace(backups.pop(q), q)  # the user's earlier file, as it was
                         else:
-                            q.unlink()
+                            os.unlink(q)  # ours alone: there was no file here before this publish
+                    except OSError:
+                        lost.append(q)
                 self._remove_temps()
+                if lost:
+                    raise OutputError(f"{failed}: cannot publish ({e.strerror or e}); could not restore "
+                                      f"{', '.join(map(str, lost))}") from None
                 raise OutputError(f"{failed}: cannot publish ({e.strerror or e}); nothing was replaced") from None
             finally:
-                for _, backup in done:
-                    if backup is not None:
-                        backup.unlink(missing_ok=True)
+                for b in backups.values():
+                    with contextlib.suppress(OSError):
+                        b.unlink()
         self._temps.clear()
         self.published = finals
         return finals
@@ -477,20 +494,44 @@ def _locked(folders: set[Path]) -> Iterator[None]:
             os.close(fd)  # closing releases the lock
 
 
-def _backup(final: Path) -> Path | None:
-    """A hard link to the current ``final`` (to roll back to), or None if there is none."""
-    if not os.path.lexists(final):
-        return None
+def _backup(final: Path) -> Path:
+    """A second name for the existing ``final`` in its folder, to roll back to: a hard link, or,
+    where the file system refuses links (EPERM on FAT, some FUSE/network mounts), a copy made
+    under an exclusive new name (a symlink is copied as a symlink, never followed). Raises OSError
+    when neither can be made (e.g. a full disk): the caller then replaces nothing."""
     for _ in range(100):
-        name = final.parent / f".{final.name}.~{os.getpid()}.{os.urandom(6).hex()[:8]}.tmp"
+        name = final.parent / f".{final.name[:60]}.~{os.getpid()}.{os.urandom(6).hex()[:8]}.tmp"
         try:
             os.link(final, name, follow_symlinks=False)
             return name
         except FileExistsError:
             continue
         except OSError:
-            return None  # no hard links here: publish without rollback for this one
-    return None
+            break  # no hard links here: keep a copy instead
+    else:
+        raise OSError(errno.EEXIST, "no free temporary name")
+    while True:
+        name = final.parent / f".{final.name[:60]}.~{os.getpid()}.{os.urandom(6).hex()[:8]}.tmp"
+        if os.path.islink(final):
+            try:
+                os.symlink(os.readlink(final), name)
+            except FileExistsError:
+                continue
+            return name
+        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            fd = os.open(name, flags, 0o600)
+        except FileExistsError:
+            continue
+        try:
+            with open(final, "rb") as src, os.fdopen(fd, "wb") as dst:
+                shutil.copyfileobj(src, dst, 1 << 20)
+            shutil.copystat(final, name)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(name)
+            raise
+        return name
 
 
 def _free_bytes(folder: Path) -> int:

@@ -99,6 +99,113 @@ def test_a_failed_rename_rolls_back_the_renames_already_done(tmp_path, monkeypat
     assert names(tmp_path) == ["o.json", "o.wav"]
 
 
+def _fail_replace_into(monkeypatch, target: Path):
+    """os.replace fails with EIO when it would rename a temporary onto ``target``."""
+    real = os.replace
+
+    def replace(src, dst):
+        if Path(dst) == target and ".tmp" not in Path(dst).name:
+            raise OSError(errno.EIO, "Input/output error", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", replace)
+
+
+def _refuse_links(monkeypatch):
+    def link(*a, **k):
+        raise PermissionError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(files.os, "link", link)
+
+
+def test_without_hard_links_a_failed_rename_still_restores_the_users_file(tmp_path, monkeypatch):
+    # link refused (FAT, some network mounts) and the second rename failing: the earlier o.wav must
+    # come back as it was (a copy is kept instead of a link), and the message must be true
+    (tmp_path / "o.wav").write_bytes(b"old wav \x00\xff")
+    outs = OutputSet()
+    wav, side = outs.output(tmp_path / "o.wav", "the output"), outs.output(tmp_path / "o.json", "the sidecar")
+    _refuse_links(monkeypatch)
+    _fail_replace_into(monkeypatch, side)
+    with pytest.raises(OutputError, match=r"o\.json: cannot publish \(Input/output error\); nothing was replaced"):
+        with outs:
+            outs.write_text(wav, "new wav")
+            outs.write_text(side, "new json")
+    monkeypatch.undo()
+    assert (tmp_path / "o.wav").read_bytes() == b"old wav \x00\xff"
+    assert names(tmp_path) == ["o.wav"]  # the new o.json never appeared; no temporary or copy left
+
+
+def test_rollback_removes_an_output_that_had_no_earlier_file_and_only_that(tmp_path, monkeypatch):
+    (tmp_path / "o.json").write_text("old json")
+    outs = OutputSet()
+    wav, side = outs.output(tmp_path / "o.wav", "the output"), outs.output(tmp_path / "o.json", "the sidecar")
+    _fail_replace_into(monkeypatch, side)
+    with pytest.raises(OutputError, match="nothing was replaced"):
+        with outs:
+            outs.write_text(wav, "new wav")
+            outs.write_text(side, "new json")
+    monkeypatch.undo()
+    assert names(tmp_path) == ["o.json"] and (tmp_path / "o.json").read_text() == "old json"
+
+
+def test_an_earlier_file_that_cannot_be_kept_stops_the_publish_before_any_rename(tmp_path, monkeypatch):
+    (tmp_path / "o.wav").write_text("old wav")
+    (tmp_path / "o.json").write_text("old json")
+    outs = OutputSet()
+    wav, side = outs.output(tmp_path / "o.wav", "the output"), outs.output(tmp_path / "o.json", "the sidecar")
+    _refuse_links(monkeypatch)
+    real_open = os.open
+
+    def full_disk_for_copies(path, flags, *a, **k):
+        if flags & os.O_EXCL and Path(path).name.startswith(".o.json."):
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real_open(path, flags, *a, **k)
+
+    with pytest.raises(OutputError, match=r"o\.json: cannot publish \(cannot keep the existing file .*No space left on "
+                                          r"device\); nothing was replaced"):
+        with outs:
+            outs.write_text(wav, "new wav")
+            outs.write_text(side, "new json")
+            monkeypatch.setattr(files.os, "open", full_disk_for_copies)  # the disk fills before publishing
+    monkeypatch.undo()
+    assert (tmp_path / "o.wav").read_text() == "old wav" and (tmp_path / "o.json").read_text() == "old json"
+    assert names(tmp_path) == ["o.json", "o.wav"]
+
+
+@pytest.mark.parametrize("step", [0, 1, 2])
+def test_a_rename_failing_at_any_step_leaves_the_earlier_set_whole(tmp_path, monkeypatch, step):
+    finals = [tmp_path / n for n in ("s.wav", "s.json", "s.belt.csv")]
+    for f in finals[::2]:  # two of them existed before, one is new
+        f.write_text("old " + f.name)
+    before = {f.name: f.read_text() for f in finals if f.exists()}
+    outs = OutputSet()
+    for f in finals:
+        outs.output(f, "output " + f.name)
+    _fail_replace_into(monkeypatch, finals[step])
+    with pytest.raises(OutputError, match=f"{finals[step].name}: cannot publish.*nothing was replaced"):
+        with outs:
+            for f in finals:
+                outs.write_text(f, "new " + f.name)
+    monkeypatch.undo()
+    assert {f.name: f.read_text() for f in tmp_path.iterdir()} == before
+
+
+def test_a_symlink_output_is_replaced_not_written_through_and_restored_on_rollback(tmp_path, monkeypatch):
+    target = tmp_path / "elsewhere.txt"
+    target.write_text("keep me")
+    os.symlink(target, tmp_path / "o.wav")
+    outs = OutputSet()
+    wav, side = outs.output(tmp_path / "o.wav", "the output"), outs.output(tmp_path / "o.json", "the sidecar")
+    _refuse_links(monkeypatch)
+    _fail_replace_into(monkeypatch, side)
+    with pytest.raises(OutputError, match="nothing was replaced"), outs:
+        outs.write_text(wav, "new wav")
+        outs.write_text(side, "new json")
+    monkeypatch.undo()
+    assert os.path.islink(tmp_path / "o.wav") and os.readlink(tmp_path / "o.wav") == str(target)
+    assert target.read_text() == "keep me" and names(tmp_path) == ["elsewhere.txt", "o.wav"]
+
+
 def test_disk_full_is_one_line_naming_the_final_path(tmp_path, monkeypatch):
     outs = OutputSet()
     wav = outs.output(tmp_path / "o.wav", "the output")
