@@ -11,6 +11,7 @@ calibration) gives byte-identical files with any number of ``jobs`` (forked work
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -31,7 +32,6 @@ LOCK_NAME = ".sonify-stimuli.lock"
 
 def _pid_alive(pid: int) -> bool:
     """Whether process ``pid`` exists (signal 0 checks without sending anything)."""
-    import os
 
     try:
         os.kill(pid, 0)
@@ -49,11 +49,13 @@ def folder_lock(out: Path, stream=None) -> Iterator[int | None]:
     The holder writes its process id into the file and empties it when done; a file that still
     names a process that no longer exists is a stale lock of a killed run: it is taken over, with
     one line on ``stream`` (stderr) saying so. Yields that dead process's id, or None. (The file
-    itself is kept: removing it would let a run that opened it just before lock a deleted file.)"""
+    itself is kept: removing it would let a run that opened it just before lock a deleted file.)
+    The lock is never written through a symlink or into a file with another name (a hard link):
+    such a lock file is refused with one line, so a crafted folder cannot make a batch truncate
+    the trial table or any file outside the folder."""
     import fcntl
-    import os
 
-    f = open(out / LOCK_NAME, "a+")
+    f = _open_lock(out / LOCK_NAME)
     try:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -82,6 +84,26 @@ def folder_lock(out: Path, stream=None) -> Iterator[int | None]:
         f.close()
 
 
+def _open_lock(path: Path):
+    """``path`` opened read-write for the lock, created if missing; never through a symlink
+    (O_NOFOLLOW), and only a regular file with no other name, else one-line InputError."""
+    import errno
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise InputError(f"{path}: is a symbolic link, not sonify's lock file; remove it and run again") from None
+        raise InputError(f"{path}: cannot open the batch lock ({e.strerror or e})") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
+        os.close(fd)
+        what = "is not a regular file" if not stat.S_ISREG(st.st_mode) else "has another name (a hard link)"
+        raise InputError(f"{path}: {what}, not sonify's lock file; remove it and run again")
+    return os.fdopen(fd, "r+", encoding="ascii", errors="replace")
+
+
 def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
     """Remove the temporary files (``.NAME.XXXX.tmp``, sonify.files.atomic_paths) a killed run left
     for this batch's outputs. Called with the folder lock held, so no live writer owns them."""
@@ -94,26 +116,70 @@ def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
     return n
 
 
-def orphans(out: Path, stems: set[str]) -> list[tuple[str, list[str]]]:
-    """(trial id, its files) of every trial rendered into ``out`` earlier whose row is no longer in
-    the table: a stimulus sidecar (``ID.json`` with ``trial`` and ``spec_sha256``) whose stem is not
-    one of ``stems``, with its WAV and side files (belt, PNG) that exist."""
+def orphans(out: Path, stems: set[str]) -> list[tuple[str, list[str], list[str]]]:
+    """(trial id, its files, files left alone) of every trial rendered into ``out`` earlier whose
+    row is no longer in the table: a stimulus sidecar (``ID.json``, a regular file, with ``trial``
+    and ``spec_sha256``) whose stem is not one of ``stems``.
+
+    Names read from a sidecar are not trusted: a file counts as the trial's only when it is a
+    plain name inside ``out`` (no folder part, no ``..``, not absolute) starting with ``ID.``, is a
+    regular file (not a symlink), and still has the length and sha256 its sidecar recorded when
+    the batch wrote it (``files``, sonify.experiments.manifest.seal). Anything else it names is
+    returned in the third list, never removed."""
     import json
 
     found = []
     for side in sorted(out.glob("*.json")):
         stem = side.name[: -len(".json")]
-        if stem in stems:
+        if stem in stems or not _plain_regular(out, side.name):
             continue
         try:
             data = json.loads(side.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError):
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
             continue
         if not (isinstance(data, dict) and isinstance(data.get("trial"), dict) and "spec_sha256" in data):
             continue
-        names = [f"{stem}.wav", side.name] + [n for n in (data.get("outputs") or {}).values() if isinstance(n, str)]
-        found.append((str(data["trial"].get("trial_id", stem)), [n for n in names if (out / n).is_file()]))
+        recorded = data.get("files") if isinstance(data.get("files"), dict) else {}
+        outputs = data.get("outputs") if isinstance(data.get("outputs"), dict) else {}
+        named = [f"{stem}.wav"] + [n for n in outputs.values() if isinstance(n, str)]
+        mine, foreign = [], []
+        for n in dict.fromkeys(named):
+            if n.startswith(f"{stem}.") and _plain_regular(out, n) and _unchanged(out / n, recorded.get(n)):
+                mine.append(n)
+            elif not _plain(n) or os.path.lexists(out / n):
+                foreign.append(n)
+        tid = data["trial"].get("trial_id", stem)
+        found.append((str(tid) if isinstance(tid, (str, int)) else stem, mine[:1] + [side.name] + mine[1:], foreign))
     return found
+
+
+def _plain(name: str) -> bool:
+    """A bare file name: no folder part, not ``.``/``..``, no NUL."""
+    return bool(name) and name not in (".", "..") and "/" not in name and "\\" not in name and "\0" not in name
+
+
+def _plain_regular(out: Path, name: str) -> bool:
+    """``name`` is a bare name of a regular file (not a symlink, lstat) directly inside ``out``."""
+    import stat
+
+    if not _plain(name):
+        return False
+    try:
+        return stat.S_ISREG(os.lstat(out / name).st_mode)
+    except OSError:
+        return False
+
+
+def _unchanged(path: Path, rec: Any) -> bool:
+    """``path`` still has the length and sha256 of its record (as the batch wrote it)."""
+    from sonify.files import sha256_file
+
+    if not isinstance(rec, dict):
+        return False
+    try:
+        return path.stat().st_size == rec.get("bytes") and sha256_file(path) == rec.get("sha256")
+    except OSError:
+        return False
 
 
 # --- progress ------------------------------------------------------------------------------------------
@@ -247,14 +313,18 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
                 record(*f.result())
     ordered = [rows[i] for i in sorted(rows)]
     warnings = moved_levels(ordered)
-    for tid, names in orphans(out, {p.stem for p in preps}):
+    for tid, names, foreign in orphans(out, {p.stem for p in preps}):
         if opts.prune:
             for n in names:
-                (out / n).unlink(missing_ok=True)
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(out / n)
             warnings.append(f"removed trial {tid}, no longer in the table: {', '.join(names)}")
         else:
             warnings.append(f"warning: trial {tid} is no longer in the table; its files are left: {', '.join(names)} "
                             "(--prune removes them)")
+        if foreign:
+            warnings.append(f"warning: trial {tid}'s sidecar also names {', '.join(map(repr, foreign))}: not files "
+                            "this batch wrote in the folder (or changed since), left alone")
     for line in warnings:
         print(line, file=stream or sys.stderr)
     manifest = out / MANIFEST

@@ -2,6 +2,7 @@
 folder lock and a killed run's temporary files, option checks."""
 
 import fcntl
+import os
 
 import pytest
 
@@ -149,3 +150,66 @@ def test_rows_removed_from_the_table_have_their_files_listed_or_pruned(tmp_path)
     run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True, prune=True), progress="none", stream=err)
     assert err.getvalue().splitlines() == ["removed trial b, no longer in the table: b.wav, b.json, b.png"]
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["a.json", "a.png", "a.wav", "manifest.csv"]
+
+
+def _orphan_sidecar(out, stem, outputs, files=None):
+    """A stimulus sidecar (as a batch would have written one) for a trial not in the table."""
+    import json
+
+    side = {"trial": {"trial_id": stem}, "spec_sha256": "0" * 64, "outputs": outputs}
+    if files is not None:
+        side["files"] = files
+    (out / f"{stem}.json").write_text(json.dumps(side))
+
+
+def test_prune_removes_nothing_a_crafted_sidecar_names_outside_its_own_files(tmp_path):
+    import io
+
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    out = tmp_path / "o"
+    trial_table = table(tmp_path, head + "a,visual-system,2,0,1\n")
+    run_batch(trial_table, Options(out_dir=out), progress="none")
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    csv_path = tmp_path / "trials.csv"
+    csv_path.write_text(head)
+    (out / "zz.notes.txt").write_text("the user's own notes")  # named like the trial, but not recorded
+    os.symlink(victim, out / "zz.png")  # a symlink inside the folder, pointing out of it
+    _orphan_sidecar(out, "zz", {"a": "../victim.txt", "b": str(csv_path), "c": "zz.notes.txt", "d": "zz.png",
+                                "e": "a.wav", "f": ".", "g": ""})
+    err = io.StringIO()
+    res = run_batch(trial_table, Options(out_dir=out, prune=True), progress="none", stream=err)
+    assert victim.read_text() == "precious" and csv_path.read_text() == head
+    assert (out / "zz.notes.txt").read_text() == "the user's own notes" and os.path.islink(out / "zz.png")
+    assert (out / "a.wav").is_file()  # another trial's file is not this orphan's to remove
+    assert not (out / "zz.json").exists()  # its own sidecar goes
+    lines = err.getvalue().splitlines()
+    assert lines[0] == "removed trial zz, no longer in the table: zz.json" and res.warnings == lines
+    assert "left alone" in lines[1] and "'../victim.txt'" in lines[1] and repr(str(csv_path)) in lines[1]
+
+
+def test_prune_removes_a_recorded_file_only_while_it_is_as_the_batch_wrote_it(tmp_path):
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    out = tmp_path / "o"
+    run_batch(table(tmp_path, head + "a,visual-system,2,0,1\nb,visual-system,2,0,2\n"), Options(out_dir=out, png=True),
+              progress="none")
+    (out / "b.png").write_bytes(b"edited by the user")
+    res = run_batch(table(tmp_path, head + "a,visual-system,2,0,1\n"), Options(out_dir=out, png=True, prune=True),
+                    progress="none")
+    assert not (out / "b.wav").exists() and (out / "b.png").read_bytes() == b"edited by the user"
+    assert res.warnings[0] == "removed trial b, no longer in the table: b.wav, b.json"
+    assert "'b.png'" in res.warnings[1]
+
+
+@pytest.mark.parametrize("kind", ["symlink", "hardlink"])
+def test_the_lock_is_never_written_through_a_link(tmp_path, kind):
+    trials, _ = load_trials(None, "visual-system-distance", 1)
+    out = tmp_path / "o"
+    out.mkdir()
+    target = tmp_path / "trials.csv"
+    target.write_text("trial_id,preset\nx,visual-system\n")
+    (os.symlink if kind == "symlink" else os.link)(target, out / LOCK_NAME)
+    with pytest.raises(InputError, match=f"{LOCK_NAME}: (is a symbolic link|has another name).*remove it"):
+        run_batch(trials, Options(out_dir=out), progress="none")
+    assert target.read_text() == "trial_id,preset\nx,visual-system\n"
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing rendered
