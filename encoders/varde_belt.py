@@ -1,39 +1,35 @@
 """The Varde obstacle-avoidance belt: left / centre / right path regions and a head-height band.
 
 After the Varde belt (docs/architecture.md, Reference behaviours), with the seed's grey-level thresholds stated
-in metres: every frame, each region gets one distance, a statistic over what stands in the walker's
-path there (:func:`sonify.encoders._haptic.judge_cells`: obstacles whose height span above the
-ground overlaps [``min_height_m``, ``head_height_m``], at their distance). ``nearest`` (the
-default) is the nearest such cell, so a pole or a narrow obstacle in a region is never outvoted;
-``mode`` is the seed's statistic (the most common of its grey levels), which a narrow obstacle
-loses to the ground around it; ``p90`` is the nearest 10 %. The freest region (the farthest
-distance) decides where to go:
+in metres. The seed's three image regions were its stand-in for where to walk; here they are three
+headings judged on the walkable-space model (:mod:`sonify.walkable`) by the corridor the walker's
+body needs (``body_width_m``, obstacles whose height span overlaps [``min_height_m``,
+``head_height_m``]):
 
-- left -> the left half of the motors, centre -> no vibration, right -> the right half;
-- the intensity follows the distance of the obstacle in the current (centre) path, from the
-  preset's table (seed: <= 1.7 m 100 %, 1.7-3.7 m 75 %, 3.7-5.7 m 25 %, beyond 0 %);
-- every region nearer than ``no_free_path_m`` (2.6 m) -> every motor at ``no_free_path_duty`` and
-  the Event ``no_free_path`` (an audio alert);
-- a measured obstacle in the head band nearer than ``head_alert_m`` (3.0 m) -> ``head_height``.
+- **straight**: the corridor straight ahead; its free distance is "the obstacle in the path";
+- **left** / **right**: the freest lane parallel to it whose centre line lies ``side_lanes_m``
+  (0.6-1.2 m) to that side, "veer left/right round it", each limited by how far it is seen clear
+  (a lane hidden behind a wall is not free).
 
-Unknown is never free. A region is free where the ground is seen clear through it: an unknown cell
-is cleared only by the grid's ground evidence (sky, or ground seen clear beyond it); with ground seen
-clear only to G in front of it, it counts as an obstacle at G (a texture-less wall at 1.5 m blocks
-at 1.5 m, so the belt steers round it); an unknown cell without evidence blocks its region (0 m).
-Cells whose column cannot observe nearer than ``blind_near_m`` (the stereo view's left edge) are
-like the edge of the field of view: a region more than ``unknown_block_fraction`` blind is blocked.
-Grids without ground evidence (older files, other producers) keep the earlier rule: a region more
-than ``unknown_block_fraction`` unknown is blocked. ``head_unknown`` (a distinct, softer alert,
-off with ``head_unknown_alerts = false``) is raised only when something unknown could be at head
-height within ``head_alert_m``: an unresolved cell in the head band, or one whose ground is seen
-clear only to less than ``head_alert_m`` and ends there at nothing measured -- never for sky, nor
-for the sky above an obstacle that is seen.
+The freest heading decides where to go: left -> the left half of the motors, straight -> none,
+right -> the right half. Ties and near-ties (within ``switch_margin_m``) keep the current heading,
+then prefer straight, and otherwise go *away* from the nearer obstacle (the one that ends the
+straight corridor: a pole on the left sends the walker right). The intensity follows the straight
+corridor's free distance, from the preset's table (seed: <= 1.7 m 100 %, 1.7-3.7 m 75 %,
+3.7-5.7 m 25 %, beyond 0 %). Every heading nearer than ``no_free_path_m`` (2.6 m) -> every motor
+at ``no_free_path_duty`` and the Event ``no_free_path`` (an audio alert). An obstacle in the
+straight corridor reaching into [``head_band_m``, ``head_height_m``] nearer than ``head_alert_m``
+(3.0 m) -> ``head_height``, also from memory once it has left the top of the view, until it is
+passed; an unknown there (nothing measured, ground seen clear only to it) -> ``head_unknown``.
+Alerts fire after a short hold, repeat every ``alert_repeat_s`` while they last and re-arm only
+after a clear spell (:class:`sonify.walkable.Alert`).
 
-Hysteresis: the side changes only when another region is freer by ``switch_margin_m`` (or at once,
-to any freer region, when the current one is nearer than ``no_free_path_m``); intensity
-and alerts become *more* urgent at once but relax only after the distance has moved
-``distance_hysteresis_m`` past the threshold. Alerts fire on entering the condition and every
-``alert_repeat_s`` while it lasts.
+Unknown is never free; its three meanings (sky or out of view: free; ground seen clear only to G:
+blocks at G; no evidence: blocks) and hidden cells (a modifier's ``masks["hidden"]``: unknown) are
+the model's. ``statistic = "mode"`` (the seed's: the most common grey level of each image region)
+and ``"p90"`` (nearest 10 %) keep the seed's image regions instead of corridors: the seed
+reproduced, one ``--set`` away. Intensity and alerts become *more* urgent at once but relax only
+after the distance has moved ``distance_hysteresis_m`` past the threshold.
 
 Regions are [row_top, row_bottom, col_left, col_right] fractions of the grid (any grid size);
 they may not overlap one another nor fall outside 0..1. Distances are the grid's depth along the
@@ -47,13 +43,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import (Alert, PathCells, check_region, check_table, judge_cells, region_slices,
+from sonify.encoders._haptic import (PathCells, check_region, check_table, judge_cells, region_slices,
                                      regions_overlap, relax, table_duty)
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
+from sonify.walkable import OBSTACLE, REMEMBERED, UNKNOWN, UNSEEN, Alert, Body, Memory, walkable
 
 _T = 1.0 / 3.0
 PATHS = ("left", "centre", "right")
@@ -69,8 +66,17 @@ class VardeBeltParams:
                                              doc="centre (current) path region")
     right_region: tuple[float, ...] = param((0.25, 1.0, 2 * _T, 1.0), min=0, max=1, length=4, doc="right path region")
     statistic: str = param("nearest", choices=("nearest", "mode", "p90"),
-                           doc="per-region distance: nearest path obstacle, mode of the seed's grey levels "
-                               "(the seed's), or p90 = nearest 10 %")
+                           doc="nearest = headings judged by corridors on the walkable-space model; mode (the seed's "
+                               "grey-level mode) or p90 (nearest 10 %) = the seed's image regions")
+    body_width_m: float = param(0.6, min=0.2, max=3, doc="width of the corridor the walker's body needs, m")
+    side_lanes_m: tuple[float, ...] = param((0.6, 1.2), min=0, max=5, length=2,
+                                            doc="left/right: lanes whose centre lies this far to the side, [nearest, "
+                                                "farthest], m")
+    head_band_m: float = param(1.3, min=0, max=5, doc="an obstacle reaching above this height (m) is at head height")
+    memory_s: float = param(3.0, min=0, max=10,
+                            doc="remember an obstacle that left the view while approached for at most this long, s")
+    alert_hold_s: float = param(0.1, min=0, max=5, doc="an alert fires once its condition has held this long, s")
+    alert_rearm_s: float = param(0.5, min=0, max=10, doc="an alert re-arms after its condition was clear this long, s")
     min_height_m: float = param(0.15, min=0, max=3,
                                 doc="lowest height above the ground that stands in the path, m (cells wholly lower are ground)")
     head_height_m: float = param(2.0, gt=0, max=5,
@@ -110,6 +116,11 @@ class VardeBeltParams:
         if self.head_height_m <= self.min_height_m:
             raise ParameterError(f"head_height_m = {self.head_height_m} is not allowed: must be > min_height_m = "
                                  f"{self.min_height_m}")
+        if self.side_lanes_m[1] < self.side_lanes_m[0]:
+            raise ParameterError(f"side_lanes_m = {list(self.side_lanes_m)} is not allowed: needs nearest <= farthest")
+        if not self.min_height_m < self.head_band_m < self.head_height_m:
+            raise ParameterError(f"head_band_m = {self.head_band_m} is not allowed: must lie between min_height_m = "
+                                 f"{self.min_height_m} and head_height_m = {self.head_height_m}")
         if self.mode_far_m <= self.mode_near_m:
             raise ParameterError(f"mode_far_m = {self.mode_far_m} is not allowed: must be > mode_near_m = {self.mode_near_m}")
 
@@ -170,9 +181,13 @@ class VardeBeltEncoder(Encoder):
                                    "alert distance: it may hide an obstacle at head height"}
 
     def new_state(self) -> dict:
-        return {"choice": "centre", "duty": None, "nfp": Alert("no_free_path", self.params.alert_repeat_s),
-                "head": Alert("head_height", self.params.alert_repeat_s),
-                "head_unknown": Alert("head_unknown", self.params.alert_repeat_s)}
+        p = self.params
+
+        def alert(name):
+            return Alert(name, p.alert_repeat_s, p.alert_hold_s, p.alert_rearm_s)
+
+        return {"choice": "centre", "duty": None, "nfp": alert("no_free_path"), "head": alert("head_height"),
+                "head_unknown": alert("head_unknown"), "memory": Memory(p.memory_s), "cache": {}}
 
     def _slices(self, shape):
         cached = getattr(self, "_cache", None)
@@ -183,34 +198,69 @@ class VardeBeltEncoder(Encoder):
             self._cache = (shape, sl)
         return self._cache[1]
 
+    def _body(self) -> Body:
+        p = self.params
+        return Body(width_m=p.body_width_m, min_height_m=p.min_height_m, head_height_m=p.head_height_m,
+                    blind_near_m=p.blind_near_m)
+
+    def headings(self, grid: DepthGrid, state: dict) -> tuple[dict, dict, float | None, bool]:
+        """(free distance m per heading, unknown flag per heading, lateral m of the obstacle that
+        ends the straight corridor or None, whether something unknown could be at head height)
+        from the walkable-space model (see the module docstring)."""
+        p = self.params
+        space = walkable(grid, self._body(), state["memory"], state["cache"])
+        fp = space.fp
+        side = np.round(np.arange(p.side_lanes_m[0], p.side_lanes_m[1] + 1e-9, 0.1), 3)
+        free, who = space.lanes_free(np.concatenate([[0.0], -side, side]))
+        n = side.size
+        dist = {"centre": float(free[0]), "left": float(free[1:1 + n].max()), "right": float(free[1 + n:].max())}
+        unk = {"centre": who[0] >= 0 and fp.kind[who[0]] in (UNSEEN, UNKNOWN),
+               "left": bool(np.all([w >= 0 and fp.kind[w] in (UNSEEN, UNKNOWN) for w in who[1:1 + n]])),
+               "right": bool(np.all([w >= 0 and fp.kind[w] in (UNSEEN, UNKNOWN) for w in who[1 + n:]]))}
+        lateral = float(fp.lateral[who[0]]) if who[0] >= 0 else None
+        # the head band of the straight corridor
+        inside = space.in_corridor(0.0, reach_m=p.head_alert_m + p.distance_hysteresis_m)
+        with np.errstate(invalid="ignore"):
+            band = inside[~(fp.h_hi[inside] < p.head_band_m)]
+        seen = band[np.isin(fp.kind[band], (OBSTACLE, REMEMBERED))]
+        dist["head"] = float(fp.ahead[seen].min()) if seen.size else math.inf
+        unseen = band[np.isin(fp.kind[band], (UNSEEN, UNKNOWN))]
+        # unknown above a measured obstacle at the same distance is explained by it (the sky above a
+        # box: the clear ground ends at the box's base); anything else unknown could hang there
+        solid = inside[np.isin(fp.kind[inside], (OBSTACLE, REMEMBERED, UNSEEN))]
+        solid = solid[fp.kind[solid] != UNSEEN]
+        first = float(fp.ahead[solid].min()) if solid.size else math.inf
+        near = float(fp.ahead[unseen].min()) if unseen.size else math.inf
+        could = bool(near < p.head_alert_m and near < first - 0.3)
+        return dist, unk, lateral, could
+
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
-        sl = self._slices(grid.shape)
-        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
-        dist, unk = {}, {}
-        for n in PATHS:
-            dist[n], unk[n] = region_distance(cells.distance[sl[n]], p, evidence=cells.evidence,
-                                              blind=cells.blind[sl[n]])
-        dist["head"], head_unknown, unk["head"] = head_band(cells, sl["head"], p)
         h = p.distance_hysteresis_m
         events: list = []
+        if p.statistic == "nearest":
+            dist, unknown, lateral, head_unknown = self.headings(grid, state)
+            unk = {n: 1.0 if unknown[n] else 0.0 for n in PATHS}
+            unk["head"] = 1.0 if head_unknown else 0.0
+        else:  # the seed's image regions
+            sl = self._slices(grid.shape)
+            cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
+            dist, unk = {}, {}
+            for n in PATHS:
+                dist[n], unk[n] = region_distance(cells.distance[sl[n]], p, evidence=cells.evidence,
+                                                  blind=cells.blind[sl[n]])
+            dist["head"], head_unknown, unk["head"] = head_band(cells, sl["head"], p)
+            lateral = None
 
-        # the freest region, with a switching margin (centre wins ties, then the current side)
-        cur = state["choice"]
-        order = sorted(PATHS, key=lambda n: (-dist[n], n != "centre", n != cur, PATHS.index(n)))
-        best = order[0]
-        # (no margin when the current region is itself blocked: never stay on a blocked path)
-        if best != cur and not (dist[best] > dist[cur] + p.switch_margin_m
-                                or (dist[cur] < p.no_free_path_m and dist[best] > dist[cur])):
-            best = cur
+        best = choose(dist, state["choice"], lateral, p.switch_margin_m, p.no_free_path_m)
         state["choice"] = best
 
-        # no free path: enter when every region is nearer than the threshold; leave past the margin
+        # no free path: enter when every heading is nearer than the threshold; leave past the margin
         was = state["nfp"].active
         limit = p.no_free_path_m + (h if was else 0.0)
         nfp = all(dist[n] < limit for n in PATHS)
         state["nfp"].update(nfp, grid.t, {n + "_m": _json_m(dist[n]) for n in PATHS}
-                            | {"unknown": [n for n in PATHS if dist[n] == 0.0 and unk[n] > 0]}, events)
+                            | {"unknown": [n for n in PATHS if dist[n] < limit and unk[n] > 0]}, events)
 
         # head height: a measured obstacle, or (distinct alert) something unknown that could be there
         limit = p.head_alert_m + (h if state["head"].active else 0.0)
@@ -234,6 +284,27 @@ class VardeBeltEncoder(Encoder):
                 duty[half:] = level
         state["distances"] = dict(dist)
         return Cues(grid.t, (), HapticFrame(tuple(duty), None, "linear"), events)
+
+
+def choose(dist: dict, current: str, lateral: float | None, margin_m: float, blocked_m: float) -> str:
+    """The heading to take (``left``, ``centre`` or ``right``) from each heading's free distance
+    (m): every heading within ``margin_m`` of the freest is a candidate; the current one is kept
+    while it is a candidate, then straight ahead, then the side away from the obstacle that ends
+    the straight corridor (``lateral`` m, negative = on the left; None: the freer side, then the
+    current side, then right). A heading nearer than ``blocked_m`` is never kept for a tie."""
+    top = max(dist[n] for n in PATHS)
+    cands = [n for n in PATHS if dist[n] >= top - margin_m and (dist[n] >= blocked_m or dist[n] >= top)]
+    if current in cands:
+        return current
+    if "centre" in cands:
+        return "centre"
+    if len(cands) == 1:
+        return cands[0]
+    if lateral is not None and abs(lateral) > 1e-6:
+        return "right" if lateral < 0 else "left"
+    if dist["left"] != dist["right"]:
+        return "left" if dist["left"] > dist["right"] else "right"
+    return current if current in cands else "right"
 
 
 def _r(region) -> list:

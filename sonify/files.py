@@ -54,19 +54,18 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import hashlib
 import json
 import os
 import re
 import shutil
 import signal
-import stat
 import tempfile
 import threading
 from pathlib import Path
 from typing import Any, Iterator
 
 from sonify.errors import InputError, SonifyError
+from sonify.reading import read_json, read_text, regular_file, sha256_file  # noqa: F401 (re-exported)
 
 
 class OutputError(InputError, OSError):
@@ -354,51 +353,6 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
-def regular_file(path: str | os.PathLike, what: str = "input") -> Path:
-    """``path`` if it is a regular file (symlinks followed), else one-line InputError: missing,
-    a folder, or a FIFO/device/socket (an ``open`` on those can block forever). Stat, no open."""
-    p = Path(path)
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such {what}") from None
-    except OSError as e:
-        raise InputError(f"{p}: cannot read {what} ({e.strerror or e})") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise InputError(f"{p}: {what} is a folder, not a file")
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError(f"{p}: {what} is not a regular file (a FIFO, device or socket); give a file")
-    return p
-
-
-def read_text(path: str | os.PathLike, what: str = "input", max_bytes: int = 64 << 20) -> str:
-    """UTF-8 text of a regular input file (:func:`regular_file`) of at most ``max_bytes``;
-    unreadable, too big or badly encoded is a one-line InputError."""
-    p = regular_file(path, what)
-    try:
-        size = os.stat(p).st_size
-        if size > max_bytes:
-            raise InputError(f"{p}: {what} is {size} bytes; at most {max_bytes} are read")
-        return p.read_bytes().decode("utf-8")
-    except OSError as e:
-        raise InputError(f"{p}: cannot read {what} ({e.strerror or e})") from None
-    except UnicodeDecodeError as e:
-        raise InputError(f"{p}: {what} is not UTF-8 text (byte {e.start})") from None
-
-
-def read_json(path: str | os.PathLike, what: str = "JSON file", max_bytes: int = 64 << 20) -> Any:
-    """Parse a JSON input; malformed, non-UTF-8, NaN-free-violating or too deeply nested text
-    (Python's parser recurses: ~1000 levels) is a one-line InputError naming the file."""
-    p = Path(path)
-    text = read_text(p, what, max_bytes)
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"{p}: {what} is not valid JSON (line {e.lineno}: {e.msg})") from None
-    except RecursionError:
-        raise InputError(f"{p}: {what} is nested too deeply") from None
-
-
 def _is_env_error(e: BaseException) -> bool:
     return isinstance(e, (OSError, MemoryError)) or type(e).__name__ == "LibsndfileError"
 
@@ -414,14 +368,6 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
     """Write JSON atomically (indented, UTF-8, keys in insertion order)."""
     with atomic_paths(path) as (tmp,):
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(regular_file(path), "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def sidecar_path(wav_path: str | os.PathLike) -> Path:
