@@ -91,8 +91,8 @@ class Memory:
         for k in range(int(labels.max()) + 1):
             m = sel[labels == k]
             out.append(Track(float(fp.lat_lo[m].min()), float(fp.lat_hi[m].max()), float(fp.ahead[m].min()),
-                             float(np.nanmin(fp.h_lo[m])) if np.isfinite(fp.h_lo[m]).any() else math.nan,
-                             float(np.nanmax(fp.h_hi[m])) if np.isfinite(fp.h_hi[m]).any() else math.nan,
+                             float(np.nanmin(fp.h_lo[m])) if (~np.isnan(fp.h_lo[m])).any() else math.nan,
+                             float(np.nanmax(fp.h_hi[m])) if (~np.isnan(fp.h_hi[m])).any() else math.nan,
                              grid.t))
         return out
 
@@ -159,14 +159,19 @@ class Memory:
 
     @staticmethod
     def wholly_in_view(grid: DepthGrid, tr: Track, ahead: float) -> bool:
-        """Whether every corner of the track's box at ``ahead`` projects inside the image."""
+        """Whether every corner of the track's box at ``ahead`` projects inside the image, at
+        least one cell from its edges."""
         h = grid.camera_height_m
-        if not (math.isfinite(h) and math.isfinite(tr.h_lo) and math.isfinite(tr.h_hi)):
+        if not (math.isfinite(h) and math.isfinite(tr.h_lo) and not math.isnan(tr.h_hi)):
             return True  # without heights there is no telling: do not remember blindly
         right, fwd, up = ground_axes(grid.camera_pitch_deg, grid.camera_roll_deg)
-        th, tv = math.tan(math.radians(grid.hfov_deg) / 2), math.tan(math.radians(grid.vfov_deg) / 2)
+        # a margin of one cell: a track's edges are known to a cell, so a box whose edge lies in the
+        # outermost cells may already be out of view
+        th = math.tan(math.radians(grid.hfov_deg / 2 - grid.hfov_deg / grid.cols))
+        tv = math.tan(math.radians(grid.vfov_deg / 2 - grid.vfov_deg / grid.rows))
+        top = min(tr.h_hi, tr.h_lo + 5.0)  # a surface that went on above the view: its part near the view
         for lat in (tr.lat_lo, tr.lat_hi):
-            for z in (tr.h_lo, tr.h_hi):
+            for z in (tr.h_lo, top):
                 p = lat * right + ahead * fwd + (z - h) * up
                 if p[2] <= 1e-3 or abs(p[0] / p[2]) > th or abs(p[1] / p[2]) > tv:
                     return False

@@ -229,8 +229,10 @@ def _edges_at_centres(lat_lo: np.ndarray, lat_hi: np.ndarray, ahead: np.ndarray,
     """An object's side edge lies anywhere inside its edge cell, so the cell's centre is its
     unbiased estimate (at most half a cell off): a cell of a seen surface keeps its full lateral
     span only toward a row neighbour of the same surface (within ``link_m`` ahead); toward open
-    space its segment ends at its centre. (Otherwise every jamb and pole would grow by up to a
-    whole cell: a 1 m door seen through 0.2 m cells would read 0.6-0.8 m.)"""
+    space its segment ends at its centre (otherwise every jamb would grow by up to a whole cell:
+    a 1 m door seen through 0.2 m cells would read 0.6-0.8 m). A lone cell (no such neighbour on
+    either side: a pole, a post) keeps its whole span, so a thin obstacle is never shrunk to a
+    point that a corridor slips past."""
     mid = 0.5 * (lat_lo + lat_hi)
     left = np.zeros(solid.shape, bool)
     right = np.zeros(solid.shape, bool)
@@ -238,7 +240,8 @@ def _edges_at_centres(lat_lo: np.ndarray, lat_hi: np.ndarray, ahead: np.ndarray,
         same = solid[:, 1:] & solid[:, :-1] & (np.abs(ahead[:, 1:] - ahead[:, :-1]) <= link_m)
     left[:, 1:] = same
     right[:, :-1] = same
-    return np.where(solid & ~left, mid, lat_lo), np.where(solid & ~right, mid, lat_hi)
+    edge = solid & (left | right)  # a lone cell (a pole, a post) keeps its whole span: never shrunk away
+    return np.where(edge & ~left, mid, lat_lo), np.where(edge & ~right, mid, lat_hi)
 
 
 def corridor_hits(fp: Footprints, headings_deg, width_m: float, offsets_m=0.0) -> np.ndarray:
