@@ -1,34 +1,33 @@
 """freespace: the best navigable direction, as a beacon (after Sound of Vision's best free space).
 
-From the grid's ground evidence, each column's *free depth* F (m, depth Z like the grid's
-distances): how far the walker could go in that column's direction. It ends at the nearest thing
-standing in the path (obstacles whose height span overlaps [``min_height_m``, ``head_height_m``],
-hanging ones included; holes, the negative obstacles, always), and, on grids with ground evidence,
-where the ground stops being seen clear (``columns["ground_clear_m"]``): free space is bounded by
-visible ground. Unknown is never free: a column with an unresolved or blind cell, or (with
-evidence) no ground seen, has F = 0. F is capped at the grid's range.
+Decided on the walkable-space model (:mod:`sonify.walkable`): for every heading across the view
+(``heading_step_deg`` apart), how far a corridor ``min_width_m`` wide (0.9 m, a standard door) is
+free along it (judged ``edge_tolerance_m`` narrower: an opening's edges are known to about half a
+grid cell, and the 5 cm keeps a 1.0 m door offered and a 0.8 m one not) (obstacles whose height span overlaps [``min_height_m``, ``head_height_m``], holes
+always, unknown by its three meanings, remembered obstacles too) and no farther than its centre
+ray sees the ground clear. A corridor that is free is an opening whose lateral clearance,
+measured *across the heading on the ground*, is at least ``min_width_m`` all along it: a 0.7 m
+gap or a 45 cm slot never is, whatever lies beyond it (not the 3-D distance between two edge
+points, which a jamb beside a far view makes metres wide).
 
-Radial slices: a run of adjacent columns all free to depth D (F >= D; F is compared in steps of
-``depth_step_m`` so that ground-clear jitter does not split slices) is a *free slice* at D when
-D >= ``min_depth_m`` and its opening is at least ``min_width_m`` wide (0.9 m, a standard door).
-The opening is measured between the obstacles that bound the run on each side, where they stand:
-the centre of the neighbouring column's ray at that column's free depth (a cell edge lies
-anywhere in its cell, so the centre is its unbiased estimate, within half a cell), the Euclidean
-distance between the two points in the camera's horizontal plane. At the edge of the view (or
-beside an unknown column) the bound is the view edge's ray (or that column's ray) at the other
-side's depth. Slices nest: a slice free to 3 m (up to a wall) holds the slice through a door in
-the wall, free further. A slice that leads on into a deeper free slice is not a destination: the
-candidates are the deepest free slices (free slices holding no free slice). Of these, the one
-nearest straight ahead wins (Sound of Vision: "closest to the camera heading direction").
+Slices: each heading's free distance is taken as the depth it gains straight ahead (times the
+cosine of the heading, so that a frontal wall is one depth across the view; free to the end of
+range stays the range), compared in steps of ``depth_step_m`` so that jitter does not split
+slices. A run of adjacent headings all free to at least ``min_depth_m`` is a way forward; within
+it, the deepest headings are where it leads (a wall 3 m ahead with a door in it: the door), and
+each run of them is a candidate *free slice*. Of these, the one nearest straight ahead wins
+(Sound of Vision: "closest to the camera heading direction"), the deeper on a tie. Its ``width_m``
+is the widest corridor (0.1 m steps from the judged width) free to its depth along the aim, plus
+``edge_tolerance_m``.
 
-Beacon: one voice (``beacon_hz``, ``timbre``, at ``beacon_db``) placed at the chosen slice's
-direction: straight ahead when a ``min_width_m`` passage around it fits in the opening, else the
-direction within the opening nearest straight ahead that leaves half ``min_width_m`` to each
-bound (the opening's centre when it is barely wide enough). It bleeps; its repetition rate tells
-the slice's depth: ``rate_near_hz`` for a slice only ``min_depth_m`` deep, slowing linearly to
-``rate_far_hz`` at ``far_m`` and beyond (a slow beacon = a long way free). No free slice ->
-``no_free_path`` (three short 1 kHz beeps), on entering the condition and every
-``no_free_path_repeat_s`` while it lasts. Holes also raise ``hole`` (its own earcon).
+Beacon: one voice (``beacon_hz``, ``timbre``, at ``beacon_db``) at the slice's aim: the middle of
+its headings when they span at most 2·``aim_inset_deg`` (a door: its centre), else the heading in
+it nearest straight ahead but at least ``aim_inset_deg`` inside its edges (passing a pole, the
+corridor's half width plus that inset from it). It bleeps; its repetition rate tells the slice's
+depth: ``rate_near_hz`` for a slice only ``min_depth_m`` deep, slowing linearly to ``rate_far_hz``
+at ``far_m``. Silence means clear: when straight ahead itself is free to ``far_m`` the beacon is
+silent. No free slice -> ``no_free_path`` (three short 1 kHz beeps), after a short hold, repeated
+every ``no_free_path_repeat_s`` while it lasts. Holes also raise ``hole`` (its own earcon).
 """
 
 from __future__ import annotations
@@ -39,12 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.cues import Cues, Voice
-from sonify.encoders._haptic import Alert, has_evidence, judge_cells
 from sonify.encoders._pulses import Bleeper, HoleAlert, rate_for
 from sonify.encoders.base import Encoder
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
+from sonify.walkable import Alert, Body, Memory, Space, walkable
 
 
 @dataclass(frozen=True)
@@ -63,6 +62,13 @@ class FreeSpaceParams:
     head_height_m: float = param(2.0, gt=0, max=5, doc="obstacles wholly above this pass overhead, m")
     blind_near_m: float = param(1.0, gt=0, max=100, doc="a column that cannot observe this near counts as blind, m")
     no_free_path_repeat_s: float = param(3.0, min=0, max=60, doc="repeat no_free_path while it lasts, s (0 = only on entering)")
+    heading_step_deg: float = param(0.5, min=0.25, max=10, doc="headings across the view are judged this far apart, degrees")
+    edge_tolerance_m: float = param(0.05, min=0, max=0.5,
+                                    doc="an opening's edges are known to about half a grid cell: the corridor judged is "
+                                        "min_width_m less this, m")
+    aim_inset_deg: float = param(4.0, min=0, max=20, doc="the beacon aims at least this far inside a slice's edges, degrees")
+    memory_s: float = param(3.0, min=0, max=10,
+                            doc="remember an obstacle that left the view while approached for at most this long, s")
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
 
     def validate(self) -> None:
@@ -76,8 +82,9 @@ class FreeSpaceParams:
 
 @dataclass(frozen=True)
 class FreeSlice:
-    """A free radial slice: columns ``first``..``last``, free to ``depth_m``, an opening
-    ``width_m`` wide; ``azimuth_deg`` the beacon's direction (negative = left)."""
+    """A free slice: headings ``first``..``last`` (indices into the heading fan), free to
+    ``depth_m``, a corridor ``width_m`` wide fitting along the aim; ``azimuth_deg`` the beacon's
+    direction on the ground (negative = left)."""
 
     first: int
     last: int
@@ -86,20 +93,14 @@ class FreeSlice:
     azimuth_deg: float
 
     def as_json(self) -> dict:
-        return {"columns": [self.first, self.last], "depth_m": round(self.depth_m, 2),
+        return {"headings": [self.first, self.last], "depth_m": round(self.depth_m, 2),
                 "width_m": round(self.width_m, 2), "azimuth_deg": round(self.azimuth_deg, 1)}
 
 
-def free_depths(grid: DepthGrid, min_height_m: float, head_height_m: float, blind_near_m: float) -> np.ndarray:
-    """Each column's free depth F (m, float64, 0 = not free at all; see the module docstring)."""
-    cells = judge_cells(grid, min_height_m, head_height_m, blind_near_m)
-    d = np.where(np.isfinite(cells.distance), cells.distance, np.inf)
-    f = np.minimum(d.min(axis=0), grid.max_range_m)
-    if has_evidence(grid):
-        g = grid.columns["ground_clear_m"].astype(np.float64)
-        f = np.minimum(f, np.nan_to_num(g, nan=0.0))
-    f[(cells.unresolved | cells.blind).any(axis=0)] = 0.0
-    return f
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of each run of True in ``mask``."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return [(int(s), int(e) - 1) for s, e in zip(edges[::2], edges[1::2])]
 
 
 class FreeSpaceEncoder(Encoder):
@@ -110,66 +111,61 @@ class FreeSpaceEncoder(Encoder):
     def new_state(self) -> dict:
         p = self.params
         return {"bleep": Bleeper(), "hole": HoleAlert(p.hole_repeat_s),
-                "no_free_path": Alert("no_free_path", p.no_free_path_repeat_s), "slice": None}
+                "no_free_path": Alert("no_free_path", p.no_free_path_repeat_s), "slice": None,
+                "memory": Memory(p.memory_s), "cache": {}}
 
-    def slices(self, grid: DepthGrid) -> list[FreeSlice]:
+    def space(self, grid: DepthGrid, state: dict | None = None) -> Space:
+        """The walkable space of ``grid`` (with the stream's memory when ``state`` is given)."""
+        p = self.params
+        body = Body(width_m=max(0.1, p.min_width_m - p.edge_tolerance_m), min_height_m=p.min_height_m, head_height_m=p.head_height_m,
+                    blind_near_m=p.blind_near_m)
+        return walkable(grid, body, None if state is None else state["memory"],
+                        None if state is None else state["cache"])
+
+    def slices(self, grid: DepthGrid, state: dict | None = None) -> list[FreeSlice]:
         """The candidate slices (the deepest free ones), left to right."""
         p = self.params
-        f = free_depths(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
+        space = self.space(grid, state)
+        hd = space.headings(p.heading_step_deg)
+        f, _ = space.free_many(hd)
+        # how far each heading takes the walker ahead (a frontal wall is one depth); free to the end of range stays so
+        f = np.where(f >= space.max_range_m - 1e-6, space.max_range_m, f * np.cos(np.radians(hd)))
         fq = np.floor(f / p.depth_step_m + 1e-9) * p.depth_step_m
-        cols = grid.cols
-        tan_e = np.linspace(-1.0, 1.0, cols + 1) * math.tan(math.radians(grid.hfov_deg) / 2)
-        tan_c = 0.5 * (tan_e[:-1] + tan_e[1:])
         out: list[FreeSlice] = []
-
-        def bound(col: int, edge: float) -> tuple[float | None, float]:
-            """(depth or None, tangent) of the bound beside a run: column ``col``'s centre ray at
-            its free depth, or (unknown column, view edge) the ray of tangent ``edge``."""
-            if 0 <= col < cols:
-                return (float(f[col]) if f[col] > 0 else None), float(tan_c[col])
-            return None, edge
-
-        def visit(a: int, b: int) -> bool:
-            depth_q = float(fq[a:b + 1].min())
-            found = False
-            inner = fq[a:b + 1] > depth_q
-            if inner.any():
-                edges = np.flatnonzero(np.diff(np.r_[0, inner.astype(np.int8), 0]))
-                for s, e in zip(edges[::2], edges[1::2]):
-                    found |= visit(a + int(s), a + int(e) - 1)
-            if found or depth_q < p.min_depth_m - 1e-9:
-                return found
-            depth = float(f[a:b + 1].min())
-            zl, tl = bound(a - 1, float(tan_e[a]))
-            zr, tr = bound(b + 1, float(tan_e[b + 1]))
-            zl = zl if zl is not None else (zr if zr is not None else depth)
-            zr = zr if zr is not None else zl
-            width = math.hypot(zr * tr - zl * tl, zr - zl)
-            if width < p.min_width_m:
-                return False
-            az_l, az_r = math.degrees(math.atan(tl)), math.degrees(math.atan(tr))
-            lo = az_l + math.degrees(math.atan2(0.5 * p.min_width_m, math.hypot(zl * tl, zl)))
-            hi = az_r - math.degrees(math.atan2(0.5 * p.min_width_m, math.hypot(zr * tr, zr)))
-            az = min(max(0.0, lo), hi) if lo <= hi else math.degrees(math.atan(
-                0.5 * (zl * tl + zr * tr) / (0.5 * (zl + zr))))
-            out.append(FreeSlice(a, b, depth, width, az))
-            return True
-
-        visit(0, cols - 1)
+        for a, b in _runs(fq >= p.min_depth_m - 1e-9):
+            top = fq[a:b + 1].max()
+            for s, e in _runs(fq[a:b + 1] >= top - 1e-9):
+                lo, hi = float(hd[a + s]), float(hd[a + e])
+                if hi - lo <= 2 * p.aim_inset_deg:
+                    az = 0.5 * (lo + hi)
+                else:
+                    az = min(max(0.0, lo + p.aim_inset_deg), hi - p.aim_inset_deg)
+                depth = float(f[a + s:a + e + 1].min())
+                out.append(FreeSlice(a + s, a + e, depth, self._width(space, az, depth) + p.edge_tolerance_m, az))
         return sorted(out, key=lambda s: s.first)
 
-    def best(self, grid: DepthGrid) -> FreeSlice | None:
+    def _width(self, space: Space, az: float, depth: float) -> float:
+        """The widest corridor (0.1 m steps from the judged width, up to 5 m) free to ``depth`` along ``az``."""
+        width = space.body.width_m
+        for w in np.arange(width + 0.1, 5.0 + 1e-9, 0.1):
+            if space.free_many([az], float(w))[0][0] * math.cos(math.radians(az)) < depth - 1e-6:
+                break
+            width = float(w)
+        return width
+
+    def best(self, grid: DepthGrid, state: dict | None = None) -> FreeSlice | None:
         """The free slice nearest straight ahead, or None."""
-        found = self.slices(grid)
+        found = self.slices(grid, state)
         return min(found, key=lambda s: (abs(s.azimuth_deg), -s.depth_m)) if found else None
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         events: list = []
-        best = self.best(grid)
+        best = self.best(grid, state)
         state["slice"] = best
         voices = []
-        if best is None:
+        clear_ahead = best is not None and best.azimuth_deg == 0.0 and best.depth_m >= p.far_m - 1e-9
+        if best is None or clear_ahead:  # silence: no way, or the way is straight on and clear
             state["bleep"].reset()
         else:
             rate = rate_for(best.depth_m, p.min_depth_m, p.far_m, p.rate_near_hz, p.rate_far_hz)

@@ -4,7 +4,9 @@ One chirp is not a warning: a head-height sign that is announced once at 3 m and
 is forgotten by the time it matters, and an alert that chatters on and off (three ``head_unknown``
 in 0.7 s) teaches the walker to ignore it. :class:`Alert` turns a per-frame condition into Events:
 
-- it fires once the condition has held for ``hold_s`` seconds (frames' clock, ``t``);
+- it fires once the condition has held for ``hold_s`` seconds (frames' clock, ``t``), or at once
+  when it holds on the very first frame of the stream (there is no earlier frame to confirm it
+  against, and a walker who just switched preset must hear what lies ahead);
 - it fires again every ``repeat_s`` seconds while the condition holds (0 = only once);
 - a drop-out shorter than ``rearm_s`` belongs to the same episode (no new alert when the
   condition returns, the repeat schedule goes on); only after ``rearm_s`` of continuous clear is
@@ -38,6 +40,7 @@ class Alert:
         self.since: float | None = None   # when the current episode's condition began to hold
         self.last_t: float | None = None  # when this episode last fired
         self.clear_since: float | None = None
+        self.fresh = True                 # no frame seen yet
 
     @property
     def episode(self) -> bool:
@@ -48,6 +51,7 @@ class Alert:
         """Feed one frame's condition; appends the Event to ``events`` when it fires. Returns
         whether it fired."""
         self.active = bool(active)
+        first, self.fresh = self.fresh, False
         eps = 1e-9
         if not active:
             if self.since is not None:
@@ -60,7 +64,7 @@ class Alert:
         if self.since is None:
             self.since = t
         if self.last_t is None:
-            fire = t - self.since >= self.hold_s - eps
+            fire = first or t - self.since >= self.hold_s - eps
         else:
             fire = self.repeat_s > 0 and t - self.last_t >= self.repeat_s - eps
         if fire:
@@ -72,3 +76,4 @@ class Alert:
         """Forget the episode (e.g. after a preset switch)."""
         self.active = False
         self.since = self.last_t = self.clear_since = None
+        self.fresh = True

@@ -25,7 +25,8 @@ obstacle counts. The kinds:
      (a texture-less wall), so the cell blocks at G;
   3. ``UNKNOWN``: no evidence at all: the cell blocks at the nearest depth where something could
      stand unseen in it: where its column's lowest unresolved cell's bottom ray meets the ground
-     (anything nearer would have been seen below it), at least ``unknown_near_m``.
+     (anything nearer would have been seen in the resolved cells below it), at least
+     ``unknown_near_m``; in the bottom row of the view (nothing below it) at ``unknown_near_m``.
 
 - ``REMEMBERED``: an obstacle that left the view while being approached (:mod:`.memory`).
 
@@ -206,7 +207,8 @@ def footprints(grid: DepthGrid, body: Body, cache: dict | None = None) -> Footpr
         cols = np.arange(d.shape[1])
         k = lay.bottom_up[np.clip(lowest, 0, None), cols]
         with np.errstate(divide="ignore", invalid="ignore"):
-            zg = np.where((k < 0) & posed, -h / k, body.unknown_near_m)
+            # in the bottom row nothing below confirms the space nearer: something could fill the view
+            zg = np.where((k < 0) & posed & (lowest < d.shape[0] - 1), -h / k, body.unknown_near_m)
         zu = np.clip(np.nan_to_num(zg, nan=body.unknown_near_m), body.unknown_near_m, grid.max_range_m)
         kind[open_] = UNKNOWN
         z[open_] = np.broadcast_to(zu[None, :], d.shape)[open_]

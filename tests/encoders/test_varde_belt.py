@@ -108,7 +108,7 @@ def test_head_height_obstacle_alerts(D, alert, statistic):
     assert "no_free_path" not in names
     if alert:
         head = next(e for e in events if e.name == "head_height")
-        assert head.t == pytest.approx(0.1) and head.data["distance_m"] == pytest.approx(D - 0.05, abs=0.05)
+        assert head.t == 0.0 and head.data["distance_m"] == pytest.approx(D - 0.05, abs=0.05)
         # nothing hangs lower than 1.5 m this near: the path itself is free, the belt stays still
         assert sched.duty_at(0.5).tolist() == [0, 0, 0, 0]
 
@@ -128,7 +128,7 @@ def test_two_motor_belt():
 def test_alert_repeats_while_condition_lasts():
     _, events = run(scene_at("all-blocked", 1.0), VardeBeltParams(alert_repeat_s=0.5), seconds=2.0)
     t = [e.t for e in events if e.name == "no_free_path"]
-    assert t == pytest.approx([0.1, 0.6, 1.1, 1.6])  # after the 0.1 s hold, then every 0.5 s
+    assert t == pytest.approx([0.0, 0.5, 1.0, 1.5])  # from the first frame, then every 0.5 s
 
 
 def test_steady_scene_produces_no_repeated_rows():
@@ -152,7 +152,7 @@ def _grid(left, centre, right, head=np.inf, unknown=()):
 
 
 def test_unknown_region_counts_as_blocked_never_free():
-    enc = VardeBeltEncoder(VardeBeltParams(statistic="p90", alert_hold_s=0.0))
+    enc = VardeBeltEncoder(VardeBeltParams(statistic="p90"))
     # centre blocked at 2 m, left unknown, right blocked at 3 m: go right (unknown is never the way)
     c = enc.encode(_grid(np.nan, 2.0, 3.0), enc.new_state())
     assert c.haptic.duty == (0, 0, 0.75, 0.75)
@@ -270,7 +270,7 @@ _values = st.one_of(st.just(np.inf), st.just(np.nan), st.floats(0.3, 9.0))
 @given(left=_values, centre=_values, right=_values, statistic=st.sampled_from(["mode", "p90"]))
 def test_decision_rules_for_any_region_values(left, centre, right, statistic):
     """Fresh state, uniform regions: the seed's rules, with unknown counted as blocked at 0 m."""
-    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic, alert_hold_s=0.0))
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic))
     c = enc.encode(_grid(left, centre, right), enc.new_state())
     dist = {k: (0.0 if np.isnan(v) else v) for k, v in (("left", left), ("centre", centre), ("right", right))}
     if statistic == "mode":  # the grey levels: whatever rounds to grey 0 (7 m and a little nearer) is free
