@@ -170,3 +170,53 @@ def test_the_rendered_beacon_points_at_the_doorway_and_its_rate_tells_the_depth(
         depth = FreeSpaceEncoder().best(door_scene(width, centre).grid(ROWS, COLS)).depth_m
         assert depth < WALL_Y
         assert rate == pytest.approx(rate_for(depth, p.min_depth_m, p.far_m, p.rate_near_hz, p.rate_far_hz), rel=0.1)
+
+
+def walk_scene(objects, speed=1.0, start=0.0):
+    """The scene approached at ``speed`` (objects move toward the camera), shifted ``start`` m nearer."""
+    import dataclasses
+
+    moved = tuple(dataclasses.replace(o, start_m=(o.start_m[0], o.start_m[1] - start),
+                                      end_m=(o.end_m[0], o.end_m[1] - start), y_m=o.y_m - start,
+                                      velocity_mps=(0.0, -speed)) for o in objects)
+    return Scene(camera=door_scene(1.0, 0.0).camera, objects=moved, duration_s=3.0)
+
+
+@pytest.mark.parametrize("width", [0.7, 0.45])
+def test_walking_up_to_a_narrow_gap_it_is_never_offered(width):
+    enc = FreeSpaceEncoder()
+    state = enc.new_state()
+    scene = walk_scene(door_scene(width, 0.25, y=4.0).objects)
+    for k in range(0, 40, 2):                     # 4 m -> 1.4 m at 1 m/s
+        t = k / 15
+        best = enc.best(scene.grid(ROWS, COLS, t=t), state)
+        wall_at = 4.0 - t - 0.1
+        assert best is None or best.depth_m < wall_at + 0.6, (width, t, best)
+
+
+def test_a_one_metre_door_25_cm_off_centre_is_offered_within_3_degrees_from_3_m():
+    assert door_clearance(1.0, 0.25) >= 0.95
+    for y in (3.0, 2.5, 2.0):
+        best = FreeSpaceEncoder().best(door_scene(1.0, 0.25, y=y).grid(ROWS, COLS))
+        assert best is not None and best.depth_m >= 7.0
+        assert best.azimuth_deg == pytest.approx(door_azimuth(0.25, y), abs=3.0), y
+
+
+@pytest.mark.parametrize("side", [-1, 1])
+def test_passing_a_pole_the_beacon_keeps_at_least_0_4_m_from_it(side):
+    x, y, r = side * 2.0 * math.tan(math.radians(9.0)), 2.0, 0.04
+    scene = Scene(camera=door_scene(1.0, 0.0).camera,
+                  objects=(SceneObject(kind="pole", x_m=x, y_m=y, radius_m=r, height_m=2.5),))
+    best = FreeSpaceEncoder().best(scene.grid(ROWS, COLS))
+    th = math.radians(best.azimuth_deg)
+    clearance = abs(x * math.cos(th) - y * math.sin(th)) - r   # the beacon line's distance from the pole's surface
+    assert clearance >= 0.4 and best.azimuth_deg * side < 0   # and on the pole's free side
+
+
+def test_an_open_street_makes_no_beacon_and_the_min_width_moves_the_verdict():
+    open_street = Scene(camera=door_scene(1.0, 0.0).camera).grid(ROWS, COLS)
+    enc = FreeSpaceEncoder()
+    assert not enc.encode(open_street, enc.new_state()).voices          # clear ahead: silence
+    grid = door_scene(1.0, 0.0).grid(ROWS, COLS)
+    assert FreeSpaceEncoder().best(grid).depth_m >= 7.5
+    assert FreeSpaceEncoder(FreeSpaceParams(min_width_m=1.1)).best(grid).depth_m < 3.0   # 1.1 m > the door
