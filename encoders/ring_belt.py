@@ -4,29 +4,28 @@ Motor numbering (docs/architecture.md): 0 straight ahead, numbers growing clockw
 right); motor k is centred on azimuth k·360/N and covers ±180/N around it. Each grid column goes to
 the sector holding its centre ray; motors behind the camera's field of view simply stay off.
 
-Per sector, the nearest obstacle (over the rows of ``rows``) sets the motor's intensity through the
-preset's curve (``distances_m`` / ``duties``, ``steps`` or ``linear``); only the ``max_on`` nearest
-sectors vibrate (ties: the motor already on, then the lower number). A motor's intensity becomes
-more urgent at once but relaxes only ``hysteresis_m`` past a curve step (no flicker on an edge). ``mode = "pulse"`` keeps the
-duty at ``pulse_duty`` and encodes distance as pulse rate instead (the curve's value 1 ->
-``pulse_max_hz``, towards 0 -> ``pulse_min_hz``; beyond the curve: off).
+Decided on the walkable-space model (:mod:`sonify.walkable`): per sector, the nearest footprint
+whose azimuth span on the ground overlaps the sector (obstacles whose height span overlaps
+[``min_height_m``, ``head_height_m``], holes always, remembered obstacles that left the view while
+approached; of the grid cells only the rows of ``rows``) sets the motor's intensity through the
+preset's curve (``distances_m`` / ``duties``, ``steps`` or ``linear``); only the ``max_on``
+nearest sectors vibrate (ties: the motor already on, then the lower number). A motor's intensity
+becomes more urgent at once but relaxes only ``hysteresis_m`` past a curve step (no flicker on an
+edge). ``mode = "pulse"`` keeps the duty at ``pulse_duty`` and encodes distance as pulse rate
+instead (the curve's value 1 -> ``pulse_max_hz``, towards 0 -> ``pulse_min_hz``; beyond the curve:
+off).
 
-Distance is ``range`` (along the cell's centre ray: what "how far in that direction" means on a belt)
-or ``depth`` (the grid's value, along the optical axis; never larger than the range).
+Distance is ``range`` (straight-line distance to the footprint's nearest point: what "how far in
+that direction" means on a belt) or ``depth`` (how far ahead it is on the ground).
 
-Only what stands in the walker's path counts (:func:`sonify.encoders._haptic.judge_cells`): an
-obstacle whose cell's height span above the ground overlaps [``min_height_m``, ``head_height_m``]
-(a sign overhead or a patch lower than a kerb does not), at its distance.
-
-Unknown is never free, but the grid's ground evidence clears what is seen to be nothing (sky,
-ground seen clear beyond it), so an open street is silent. An unknown cell in front of which the
-ground is seen clear only to G counts as an obstacle at G and pulses at ``unknown_pulse_hz``
-(0 = steady) so it feels different from a measured one. A sector holding an unknown cell without
-evidence (or, on grids without ground evidence, whose unknown fraction reaches
-``unknown_fraction``; or blind columns, :func:`judge_cells`, reaching it) is treated as an obstacle
-at ``unknown_distance_m`` (unless a nearer one is measured there) and pulses too. When the fraction
-of the whole grid that is unknown without evidence reaches ``no_depth_fraction`` the Event
-``no_depth`` is raised (on entering and every ``no_depth_repeat_s``), as the tonal encoder does.
+Unknown is never free, and keeps the model's three meanings: sky, out of view and the stereo
+view's blind edge are nothing there (an open street is silent; no motor buzzes for the edge of
+the view); unknown with the ground seen clear only to G is an obstacle at G; unknown without any
+evidence is an obstacle where it could first stand unseen, and no farther than
+``unknown_distance_m``. A motor whose nearest footprint is unknown pulses at ``unknown_pulse_hz``
+(0 = steady) so it feels different from a measured one. When the fraction of the grid that is
+unknown without evidence reaches ``no_depth_fraction`` the Event ``no_depth`` is raised (after a
+short hold, then every ``no_depth_repeat_s``), as the tonal encoder does.
 """
 
 from __future__ import annotations
@@ -35,12 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import Alert, check_table, judge_cells, relax_array, table_duty
+from sonify.encoders._haptic import check_table, relax_array, table_duty
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
+from sonify.walkable import UNKNOWN, UNSEEN, Alert, Body, Memory, walkable
 
 
 @dataclass(frozen=True)
@@ -62,12 +62,14 @@ class RingBeltParams:
                                  doc="highest height above the ground that stands in the path, m (the head plus a margin)")
     blind_near_m: float = param(1.5, gt=0, max=100,
                                 doc="a cell whose column cannot observe this near (m) counts as blind")
-    unknown_fraction: float = param(0.5, gt=0, max=1, doc="a sector this unknown counts as an obstacle")
-    unknown_distance_m: float = param(1.5, gt=0, max=100, doc="where an unknown sector's obstacle is assumed")
+    unknown_distance_m: float = param(1.5, gt=0, max=100,
+                                      doc="an unknown without any evidence counts no farther than this, m")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="unknown sectors pulse at this rate (0 = steady)")
     hysteresis_m: float = param(0.1, min=0, max=5, doc="a motor's intensity relaxes only this far past a curve step")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the grid that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts (0 = only on entering)")
+    memory_s: float = param(3.0, min=0, max=10,
+                            doc="remember an obstacle that left the view while approached for at most this long, s")
 
     def validate(self) -> None:
         if self.max_on > self.motors:
@@ -94,55 +96,49 @@ class RingBeltEncoder(Encoder):
     Params = RingBeltParams
 
     def new_state(self) -> dict:
-        return {"on": set(), "no_depth": Alert("no_depth", self.params.no_depth_repeat_s)}
+        p = self.params
+        return {"on": set(), "no_depth": Alert("no_depth", p.no_depth_repeat_s), "memory": Memory(p.memory_s),
+                "cache": {}}
 
-    def _layout(self, grid: DepthGrid):
-        key = (grid.shape, grid.hfov_deg, grid.vfov_deg)
-        cached = getattr(self, "_cache", None)
-        if cached is None or cached[0] != key:
-            p = self.params
-            rows, cols = grid.shape
-            r0 = int(round(p.rows[0] * rows))
-            r1 = max(int(round(p.rows[1] * rows)), r0 + 1)
-            sector = sector_of_azimuth(grid.azimuths_deg(), p.motors)
-            tx = np.tan(np.radians(grid.azimuths_deg()))
-            ty = np.tan(np.radians(grid.elevations_deg()[r0:r1]))
-            scale = np.sqrt(1.0 + tx[None, :] ** 2 + ty[:, None] ** 2)  # depth -> range along the centre ray
-            # one-hot (cols, motors) for per-sector reductions
-            onehot = np.zeros((cols, p.motors), dtype=bool)
-            onehot[np.arange(cols), sector] = True
-            self._cache = (key, slice(r0, r1), scale, onehot)
-        return self._cache[1:]
+    def sectors(self, grid: DepthGrid, state: dict) -> tuple[np.ndarray, np.ndarray, float]:
+        """(nearest distance m per motor, whether that nearest is unknown, unresolved fraction of
+        the grid) from the walkable-space model."""
+        p = self.params
+        body = Body(width_m=0.6, min_height_m=p.min_height_m, head_height_m=p.head_height_m,
+                    blind_near_m=p.blind_near_m, unknown_near_m=p.unknown_distance_m)
+        fp = walkable(grid, body, state["memory"], state["cache"]).fp
+        rows = grid.rows
+        r0 = int(round(p.rows[0] * rows))
+        r1 = max(int(round(p.rows[1] * rows)), r0 + 1)
+        row = np.where(fp.cell >= 0, fp.cell // grid.cols, r0)
+        keep = (row >= r0) & (row < r1) & (fp.ahead > 0)
+        unresolved = float(np.count_nonzero(keep & (fp.kind == UNKNOWN) & (fp.cell >= 0))) / grid.distance.size
+        lo, hi, ahead, kind = fp.lat_lo[keep], fp.lat_hi[keep], fp.ahead[keep], fp.kind[keep]
+        if p.distance == "range":
+            lat = np.clip(0.0, lo, hi)
+            h = grid.camera_height_m
+            with np.errstate(invalid="ignore"):
+                dh = np.where(np.isfinite(fp.h_lo[keep]) & np.isfinite(h),
+                              np.clip(h, fp.h_lo[keep], np.minimum(fp.h_hi[keep], p.head_height_m)) - h, 0.0)
+            dist = np.sqrt(lat ** 2 + ahead ** 2 + dh ** 2)
+        else:
+            dist = ahead
+        az_lo, az_hi = np.degrees(np.arctan2(lo, ahead)), np.degrees(np.arctan2(hi, ahead))
+        width = 360.0 / p.motors
+        centre = np.arange(p.motors) * width
+        centre = np.where(centre > 180.0, centre - 360.0, centre)[:, None]
+        over = (az_hi[None, :] >= centre - width / 2) & (az_lo[None, :] < centre + width / 2)
+        if p.motors == 1:
+            over = np.ones((1, dist.size), bool)
+        d = np.where(over, dist[None, :], np.inf)
+        k = np.argmin(d, axis=1) if dist.size else np.zeros(p.motors, np.int64)
+        near = d[np.arange(p.motors), k] if dist.size else np.full(p.motors, np.inf)
+        unknown = np.isfinite(near) & np.isin(kind[k], (UNSEEN, UNKNOWN)) if dist.size else np.zeros(p.motors, bool)
+        return near, unknown, unresolved
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
-        rsl, scale, onehot = self._layout(grid)
-        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
-        d = cells.distance[rsl]
-        if p.distance == "range":
-            d = d * scale
-        unknown = np.isnan(d)
-        bounded = cells.bounded[rsl]
-        nrows = d.shape[0]
-
-        def per_motor_min(x):       # nearest per column, then per motor
-            return np.where(onehot, x.min(axis=0)[:, None], np.inf).min(axis=0)
-
-        def per_motor_frac(m):
-            cnt = onehot.sum(axis=0) * nrows
-            return np.where(cnt > 0, (onehot * m.sum(axis=0)[:, None]).sum(axis=0) / np.maximum(cnt, 1), 0.0)
-
-        measured = per_motor_min(np.where(unknown | bounded, np.inf, d))
-        bound = per_motor_min(np.where(bounded, d, np.inf))
-        near = np.minimum(measured, bound)
-        cells_per = onehot.sum(axis=0) * nrows
-        unk_frac = per_motor_frac(unknown)
-        blind_frac = per_motor_frac(cells.blind[rsl])
-        unseen = (unk_frac > 0) if cells.evidence else (unk_frac >= p.unknown_fraction)
-        is_unknown = (cells_per > 0) & (unseen | (blind_frac >= p.unknown_fraction)) & ~(near < p.unknown_distance_m)
-        near = np.where(is_unknown, p.unknown_distance_m, near)
-        is_unknown |= (bound < measured) & np.isfinite(bound)
-
+        near, is_unknown, frac = self.sectors(grid, state)
         prev = state.get("value")
         duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
         value = relax_array(prev, near, p.hysteresis_m, duty_of)
@@ -165,7 +161,6 @@ class RingBeltEncoder(Encoder):
         state["nearest_m"] = near
 
         events: list = []
-        frac = float(np.mean(cells.unresolved))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)
         haptic = HapticFrame(tuple(duty), tuple(pulse) if np.any(pulse > 0) else None, "ring")
         return Cues(grid.t, (), haptic, events)

@@ -375,5 +375,5 @@ def walkable(grid: DepthGrid, body: Body, memory=None, cache: dict | None = None
         own = fp.cell >= 0
         np.minimum.at(nearest, fp.cell[own] % grid.cols, fp.ahead[own])
         gc = grid.columns["ground_clear_m"].astype(np.float64)
-        clear = np.where(np.isfinite(gc), gc, nearest)
+        clear = np.minimum(np.where(np.isfinite(gc), gc, np.inf), nearest)  # nothing is seen behind an obstacle
     return Space(fp=fp, body=body, max_range_m=grid.max_range_m, hfov_deg=grid.hfov_deg, t=grid.t, clear_m=clear)

@@ -8,6 +8,7 @@ front end reports a texture-less surface or empty sky. "Old" grids carry no evid
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -102,20 +103,24 @@ def test_varde_open_street_is_silent_and_raises_nothing(as_seen):
 
 
 def test_varde_old_grid_keeps_the_conservative_rule():
-    """No evidence: the unknown sky in the head band still raises head_unknown (as before), and a
-    region more than 30 % unknown is blocked, never free."""
+    """No evidence: the unknown sky in the head band still raises head_unknown (as before), and an
+    unknown cell could hide something as near as the model's unknown_near_m: never free."""
     cues = frames(VardeBeltEncoder(VardeBeltParams()), old(as_stereo(OPEN)))
     assert {e.name for c in cues for e in c.events} == {"head_unknown"}
     d = np.full((12, 16), np.inf, np.float32)
     d[3:, 5:11] = 2.0                                   # centre blocked at 2 m
-    d[3:7, 0:5] = np.nan                                # left 4/9 unknown
-    d[3:5, 11:] = np.nan                                # right 2/9 unknown: known part free
+    d[3:7, 0:5] = np.nan                                # left partly unknown
+    d[3:5, 11:] = np.nan                                # right: unknown above, the rest free
     enc = VardeBeltEncoder(VardeBeltParams())
-    c = enc.encode(DepthGrid(d, np.ones_like(d), 54.0, 42.0), enc.new_state())
-    assert c.haptic.duty == (0, 0, 0.75, 0.75)
+    state = enc.new_state()
+    c = enc.encode(DepthGrid(d, np.ones_like(d), 54.0, 42.0), state)
+    assert state["distances"]["centre"] <= 0.5 + 1e-9   # an unknown in the path could be that near
+    assert c.haptic.duty in ((1, 1, 0, 0), (0, 0, 1, 1)) and not state["nfp"].active
 
 
 def test_varde_with_evidence_one_unresolved_cell_blocks_its_region():
+    from sonify.walkable import UNKNOWN, Body, footprints
+
     scene = Scene(camera=WAIST, objects=(wall(-3, 3, 2.0, 0.4),))        # a low wall across at 2 m
     g = as_stereo(scene)
     d = g.distance.copy()
@@ -124,12 +129,16 @@ def test_varde_with_evidence_one_unresolved_cell_blocks_its_region():
     d[8, 2] = np.nan                                 # in the left region, below any ground seen: unresolved
     ok = g.mask("ground").copy()
     ok[8:, 2] = False
-    c = enc.encode(g.replace(distance=d, masks={**g.masks, "ground": ok}), enc.new_state())
-    assert judge_cells(g.replace(distance=d, masks={**g.masks, "ground": ok}), 0.15, 2.0, 1.5).unresolved[8, 2]
+    bad = g.replace(distance=d, masks={**g.masks, "ground": ok})
+    c = enc.encode(bad, enc.new_state())
+    assert judge_cells(bad, 0.15, 2.0, 1.5).unresolved[8, 2]
+    fp = footprints(bad, Body())
+    k = np.flatnonzero(fp.cell == 8 * 16 + 2)
+    # it blocks where its bottom ray meets the ground (the free cells below it would show anything nearer)
+    below = math.degrees(math.atan((9 / 12 * 2 - 1) * math.tan(math.radians(21.0)))) + 10.0
+    assert k.size == 1 and fp.kind[k[0]] == UNKNOWN
+    assert fp.ahead[k[0]] == pytest.approx(1.0 / math.tan(math.radians(below)), rel=0.02)
     assert base == (1, 1, 1, 1) and c.haptic.duty == (1, 1, 1, 1)
-    st = enc.new_state()
-    enc.encode(g.replace(distance=d, masks={**g.masks, "ground": ok}), st)
-    assert st["distances"]["left"] == 0.0
 
 
 def test_varde_blank_wall_steers_round_and_head_unknown_only_when_it_could_be_there():
@@ -148,7 +157,7 @@ def test_varde_blank_wall_steers_round_and_head_unknown_only_when_it_could_be_th
     assert "head_unknown" not in {e.name for c in cues for e in c.events}
 
 
-def test_varde_blind_edge_is_a_fraction_not_a_wall():
+def test_varde_blind_edge_is_like_the_edge_of_the_view_never_a_wall():
     g = as_stereo(OPEN)
     obs = np.full(16, 0.4, np.float32)
     obs[0] = np.inf                                           # the leftmost column sees nothing near
@@ -156,14 +165,12 @@ def test_varde_blind_edge_is_a_fraction_not_a_wall():
     blind[:, :3] = True
     d = g.distance.copy()
     d[3:, 5:] = 1.0                                           # centre and right blocked
-    enc = VardeBeltEncoder(VardeBeltParams())
-    c = enc.encode(g.replace(distance=d, masks={**g.masks, "blind": blind},
-                             columns={**g.columns, "observable_m": obs}), enc.new_state())
-    assert c.haptic.duty == (1, 1, 0, 0)                      # 1 blind column of 5: the left is still the way
-    obs[:2] = np.inf
-    c = enc.encode(g.replace(distance=d, masks={**g.masks, "blind": blind},
-                             columns={**g.columns, "observable_m": obs}), enc.new_state())
-    assert c.haptic.duty == (1, 1, 1, 1)                      # 2 of 5 (> 30 %): the left cannot be seen
+    for n in (1, 2):
+        obs[:n] = np.inf
+        enc = VardeBeltEncoder(VardeBeltParams())
+        c = enc.encode(g.replace(distance=d, masks={**g.masks, "blind": blind},
+                                 columns={**g.columns, "observable_m": obs}), enc.new_state())
+        assert c.haptic.duty == (1, 1, 0, 0), n               # the left is still the way
 
 
 # --- ring-belt and lechal --------------------------------------------------------------------------
@@ -176,7 +183,7 @@ def test_ring_open_street_is_silent_and_a_pole_is_felt(as_seen):
     cues = frames(enc, as_seen(Scene(camera=cam, objects=(pole(0.0, 1.8),))), seconds=0.5)
     assert cues[-1].haptic.duty[0] == 0.75 and sum(cues[-1].haptic.duty) == 0.75
     assert cues[-1].haptic.pulse_hz is None                   # measured, not the unknown cue
-    # no evidence: a sector as unknown as unknown_fraction is the unknown cue (the earlier rule)
+    # no evidence: an unknown sector is the unknown cue, no farther than unknown_distance_m
     g = old(as_seen(Scene(camera=cam)))
     d = g.distance.copy()
     d[:7, 10:23] = np.nan                                     # the straight-ahead sector, 7 of 12 rows
