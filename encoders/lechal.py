@@ -9,20 +9,22 @@ for stereo), so the grid already treats anything lower as ground. Per cell, here
 ground at its distance overlaps [``min_height_m``, ``head_height_m``], so a grid from another
 producer that kept a 10 cm kerb still does not buzz for it (the grid's pose gives the heights).
 
-The encoder looks at the walking corridor: cells whose lateral offset (depth × tan azimuth, at the
-cell's edge nearest the axis) lies within ``corridor_half_width_m`` and nearer than
-``max_distance_m`` (the detection range, 5 m). Nearer obstacles count too (``min_distance_m = 0``):
-an obstacle does not become safe by being close; set ``min_distance_m = 3`` to reproduce the seed's
-3-5 m band literally. The nearest one sets the duty through the preset's table. With
-``motors = 2`` (a left/right pair, linear layout 0 = left) each motor takes its half of the corridor;
-cells straddling the axis drive both.
+The encoder looks at the walking corridor on the walkable-space model (:mod:`sonify.walkable`):
+footprints whose lateral span on the ground overlaps ±``corridor_half_width_m`` straight ahead and
+that lie nearer than ``max_distance_m`` ahead (the detection range, 5 m). Nearer obstacles count
+too (``min_distance_m = 0``): an obstacle does not become safe by being close; set
+``min_distance_m = 3`` to reproduce the seed's 3-5 m band literally. The nearest one sets the duty
+through the preset's table. With ``motors = 2`` (a left/right pair, linear layout 0 = left) each
+motor takes its half of the corridor; footprints straddling the axis drive both. Obstacles that
+left the view while being approached are remembered until passed.
 
-Unknown is never free, but the grid's ground evidence clears what is seen to be nothing (sky,
-ground seen clear beyond it): an unknown cell in front of which the ground is seen clear only to G
-counts as an obstacle at G. When the corridor holds an unknown cell without evidence (on grids
-without ground evidence: when its unknown fraction reaches ``unknown_fraction``) the motor(s)
-pulse at ``unknown_pulse_hz`` with ``unknown_duty`` (unless a measured obstacle is nearer than
-``unknown_distance_m``), and ``no_depth`` is raised when the whole grid is that unknown.
+Unknown is never free and keeps the model's three meanings: sky, out of view and the stereo
+view's blind edge are nothing there (an open floor is silent); unknown with the ground seen clear
+only to G is an obstacle at G; unknown without any evidence is an obstacle where it could first
+stand unseen, no farther than ``unknown_distance_m``. When the nearest thing in a motor's half is
+such an unknown (unless a measured obstacle is nearer than ``unknown_distance_m``) the motor
+pulses at ``unknown_pulse_hz`` with at least ``unknown_duty``; ``no_depth`` is raised when the
+whole grid is that unknown.
 """
 
 from __future__ import annotations
@@ -31,12 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import Alert, check_table, judge_cells, relax, table_duty
+from sonify.encoders._haptic import check_table, relax, table_duty
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, HapticFrame
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
+from sonify.walkable import UNKNOWN, UNSEEN, Alert, Body, Memory, walkable
 
 
 @dataclass(frozen=True)
@@ -49,8 +52,9 @@ class LeChalParams:
     distances_m: tuple[float, ...] = param((1.0, 3.0, 5.0), gt=0, max=100, doc="intensity table: distances")
     duties: tuple[float, ...] = param((1.0, 0.6, 0.3), min=0, max=1, doc="intensity table: duty per band")
     curve: str = param("steps", choices=("steps", "linear"), doc="steps (<= each distance) or linear interpolation")
-    unknown_fraction: float = param(0.5, gt=0, max=1, doc="corridor this unknown: the unknown cue")
-    unknown_distance_m: float = param(1.5, gt=0, max=100, doc="a measured obstacle nearer than this overrides it")
+    unknown_distance_m: float = param(1.5, gt=0, max=100,
+                                      doc="an unknown without evidence counts no farther than this; a measured "
+                                          "obstacle nearer than this overrides the unknown cue, m")
     unknown_duty: float = param(0.6, gt=0, max=1, doc="duty of the unknown cue")
     unknown_pulse_hz: float = param(2.0, min=0, max=16, doc="pulse rate of the unknown cue (0 = steady)")
     hysteresis_m: float = param(0.1, min=0, max=5, doc="intensity relaxes only this far past a table step")
@@ -61,6 +65,8 @@ class LeChalParams:
                                 doc="a cell whose column cannot observe this near (m) counts as blind")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the whole grid that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
+    memory_s: float = param(3.0, min=0, max=10,
+                            doc="remember an obstacle that left the view while approached for at most this long, s")
 
     def validate(self) -> None:
         check_table(self.distances_m, self.duties)
@@ -80,33 +86,31 @@ class LeChalEncoder(Encoder):
     Params = LeChalParams
 
     def new_state(self) -> dict:
-        return {"no_depth": Alert("no_depth", self.params.no_depth_repeat_s)}
+        p = self.params
+        return {"no_depth": Alert("no_depth", p.no_depth_repeat_s), "memory": Memory(p.memory_s), "cache": {}}
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
-        cols = grid.cols
-        edges = (np.arange(cols + 1) / cols * 2.0 - 1.0) * np.tan(np.radians(grid.hfov_deg) / 2)
-        lo, hi = edges[:-1], edges[1:]
-        inner = np.where((lo < 0) & (hi > 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))  # |tan az| nearest the axis
-        cells = judge_cells(grid, p.min_height_m, p.head_height_m, p.blind_near_m)
-        d = cells.distance
-        unknown, blind = cells.unresolved, cells.blind
+        w = p.corridor_half_width_m
+        body = Body(width_m=2 * w, min_height_m=p.min_height_m, head_height_m=p.head_height_m,
+                    blind_near_m=p.blind_near_m, unknown_near_m=p.unknown_distance_m)
+        fp = walkable(grid, body, state["memory"], state["cache"]).fp
         with np.errstate(invalid="ignore"):
-            in_corr = (d * inner[None, :] <= p.corridor_half_width_m) & (d < p.max_distance_m) & (d >= p.min_distance_m)
-        sides = [np.ones(cols, bool)] if p.motors == 1 else [lo < 0, hi > 0]
+            ahead = fp.ahead
+            in_range = (ahead > 0) & (ahead < p.max_distance_m) & (ahead >= p.min_distance_m)
+        halves = [(-w, w)] if p.motors == 1 else [(-w, 0.0), (0.0, w)]
+        unknown = np.isin(fp.kind, (UNSEEN, UNKNOWN))
         duty, pulse = [], []
-        prev = state.get("duty") or [None] * len(sides)
+        prev = state.get("duty") or [None] * len(halves)
         duty_of = lambda x: table_duty(x, p.distances_m, p.duties, p.curve)  # noqa: E731
-        for k, side in enumerate(sides):
-            hit = in_corr & side[None, :]
-            near = float(np.min(d[hit])) if np.any(hit) else np.inf
-            # unknown cells that could hide a corridor obstacle: those whose corridor reach is open
-            reach = side & (inner * p.unknown_distance_m <= p.corridor_half_width_m)
-            frac = float(unknown[:, reach].mean()) if np.any(reach) else 0.0
-            blind_frac = float(blind[:, reach].mean()) if np.any(reach) else 0.0
-            unseen = (frac > 0 if cells.evidence else frac >= p.unknown_fraction) or blind_frac >= p.unknown_fraction
-            level = relax(prev[k], near, p.hysteresis_m, duty_of)
-            if unseen and not near < p.unknown_distance_m:
+        for k, (a, b) in enumerate(halves):
+            hit = in_range & (fp.lat_hi >= a) & (fp.lat_lo <= b)
+            measured = hit & ~unknown
+            near = float(ahead[measured].min()) if measured.any() else np.inf
+            unseen = hit & unknown
+            near_unknown = float(ahead[unseen].min()) if unseen.any() else np.inf
+            level = relax(prev[k], min(near, near_unknown), p.hysteresis_m, duty_of)
+            if near_unknown < near and not near < p.unknown_distance_m:
                 duty.append(max(p.unknown_duty, level))
                 pulse.append(p.unknown_pulse_hz)
             else:
@@ -114,7 +118,7 @@ class LeChalEncoder(Encoder):
                 pulse.append(0.0)
         state["duty"] = list(duty)
         events: list = []
-        frac = float(np.mean(cells.unresolved))
+        frac = float(np.mean(np.isnan(grid.distance) & ~grid.mask("sky")))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)
         haptic = HapticFrame(tuple(duty), tuple(pulse) if any(pulse) else None, "linear")
         return Cues(grid.t, (), haptic, events)
