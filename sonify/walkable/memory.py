@@ -11,7 +11,8 @@ frame, and keeps one that stops being seen as a ``REMEMBERED`` footprint when
 - its predicted position is not wholly inside the view (if it were wholly in view and not seen,
   the evidence says it is gone, and it is forgotten).
 
-Its position is carried forward at its last approach speed: ``ahead(t) = ahead + v·(t − t_seen)``
+Its position is carried forward at its approach speed (the least-squares slope of its ``ahead``
+over the last second of sightings): ``ahead(t) = ahead + v·(t − t_seen)``
 (lateral and heights unchanged). It is forgotten once it would have been reached (``ahead <= 0``)
 or ``memory_s`` (3 s) after it was last seen.
 
@@ -44,9 +45,14 @@ class Track:
     t: float
     v_mps: float = 0.0
     seen: int = 1
+    history: tuple = ()   # (t, ahead) of its recent sightings, for the approach speed
 
     def predicted(self, t: float) -> float:
         return self.ahead + self.v_mps * (t - self.t)
+
+
+#: the approach speed is fitted over the sightings of the last this many seconds
+HISTORY_S = 1.0
 
 
 class Memory:
@@ -121,15 +127,14 @@ class Memory:
             matched_tracks.add(k)
             used.add(j)
             tr, c = self.tracks[k], now[j]
-            dt = t - tr.t
-            if dt > 0:
-                v = max(-5.0, min(5.0, (c.ahead - tr.ahead) / dt))
-                c.v_mps = v if tr.seen < 2 else 0.5 * (tr.v_mps + v)
-            else:
-                c.v_mps = tr.v_mps
+            c.history = tuple(h for h in tr.history if t - h[0] <= HISTORY_S) + ((t, c.ahead),)
+            c.v_mps = _slope(c.history, tr.v_mps)
             c.seen = tr.seen + 1
             kept.append(c)
-        kept += [c for j, c in enumerate(now) if j not in used]
+        for j, c in enumerate(now):
+            if j not in used:
+                c.history = ((t, c.ahead),)
+                kept.append(c)
         remembered = []
         for k, tr in enumerate(self.tracks):
             if k in matched_tracks:
@@ -176,6 +181,17 @@ class Memory:
                 if p[2] <= 1e-3 or abs(p[0] / p[2]) > th or abs(p[1] / p[2]) > tv:
                     return False
         return True
+
+
+def _slope(history, fallback: float) -> float:
+    """The approach speed (m/s) as the least-squares slope of ahead over time in ``history``
+    (at least 0.1 s of it; else ``fallback``), within ±5 m/s."""
+    if len(history) < 2 or history[-1][0] - history[0][0] < 0.1:
+        return fallback
+    t = np.array([h[0] for h in history])
+    y = np.array([h[1] for h in history])
+    t = t - t.mean()
+    return float(np.clip((t * (y - y.mean())).sum() / (t * t).sum(), -5.0, 5.0))
 
 
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
