@@ -44,6 +44,7 @@ from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.params import param
 from sonify.walkable import Alert, Body, Memory, Space, walkable
+from sonify.walkable.space import corridor_hits
 
 
 @dataclass(frozen=True)
@@ -147,11 +148,15 @@ class FreeSpaceEncoder(Encoder):
     def _width(self, space: Space, az: float, depth: float) -> float:
         """The widest corridor (0.1 m steps from the judged width, up to 5 m) free to ``depth`` along ``az``."""
         width = space.body.width_m
-        for w in np.arange(width + 0.1, 5.0 + 1e-9, 0.1):
-            if space.free_many([az], float(w))[0][0] * math.cos(math.radians(az)) < depth - 1e-6:
-                break
-            width = float(w)
-        return width
+        widths = width + 0.1 * np.arange(0, int(max(0.0, 5.0 - width) / 0.1 + 1e-9) + 1)
+        if len(space.fp) == 0:
+            return float(widths[-1])
+        a = corridor_hits(space.fp, az, widths).min(axis=1)
+        reach = float(space.heading_reach([az])[0])
+        ok = np.minimum(np.minimum(a, reach), space.max_range_m)
+        ok = np.where(ok >= space.max_range_m - 1e-6, space.max_range_m, ok * math.cos(math.radians(az))) >= depth - 1e-6
+        bad = np.flatnonzero(~ok)
+        return float(widths[bad[0] - 1]) if bad.size and bad[0] > 0 else float(widths[0] if bad.size else widths[-1])
 
     def best(self, grid: DepthGrid, state: dict | None = None) -> FreeSlice | None:
         """The free slice nearest straight ahead, or None."""

@@ -93,14 +93,16 @@ class Memory:
         gap = np.maximum(0.0, np.maximum(fp.lat_lo[fa], fp.lat_lo[fb]) - np.minimum(fp.lat_hi[fa], fp.lat_hi[fb]))
         link = (gap <= self.link_m) & (np.abs(fp.ahead[fa] - fp.ahead[fb]) <= self.link_m)
         labels = _components(sel.size, a[link], b[link])
-        out = []
-        for k in range(int(labels.max()) + 1):
-            m = sel[labels == k]
-            out.append(Track(float(fp.lat_lo[m].min()), float(fp.lat_hi[m].max()), float(fp.ahead[m].min()),
-                             float(np.nanmin(fp.h_lo[m])) if (~np.isnan(fp.h_lo[m])).any() else math.nan,
-                             float(np.nanmax(fp.h_hi[m])) if (~np.isnan(fp.h_hi[m])).any() else math.nan,
-                             grid.t))
-        return out
+        order = np.argsort(labels, kind="stable")
+        m = sel[order]
+        starts = np.flatnonzero(np.r_[True, np.diff(labels[order]) != 0])
+        lat_lo = np.minimum.reduceat(fp.lat_lo[m], starts)
+        lat_hi = np.maximum.reduceat(fp.lat_hi[m], starts)
+        ahead = np.minimum.reduceat(fp.ahead[m], starts)
+        h_lo = np.fmin.reduceat(fp.h_lo[m], starts)   # fmin/fmax: NaN (no pose) only where every height is
+        h_hi = np.fmax.reduceat(fp.h_hi[m], starts)
+        return [Track(float(a_), float(b_), float(c_), float(d_), float(e_), grid.t)
+                for a_, b_, c_, d_, e_ in zip(lat_lo, lat_hi, ahead, h_lo, h_hi)]
 
     # --- one frame -------------------------------------------------------------------------------
     def update(self, grid: DepthGrid, fp: Footprints) -> Footprints:
@@ -188,16 +190,24 @@ def _slope(history, fallback: float) -> float:
     (at least 0.1 s of it; else ``fallback``), within ±5 m/s."""
     if len(history) < 2 or history[-1][0] - history[0][0] < 0.1:
         return fallback
-    t = np.array([h[0] for h in history])
-    y = np.array([h[1] for h in history])
-    t = t - t.mean()
-    return float(np.clip((t * (y - y.mean())).sum() / (t * t).sum(), -5.0, 5.0))
+    n = len(history)
+    tm = sum(h[0] for h in history) / n
+    ym = sum(h[1] for h in history) / n
+    num = sum((h[0] - tm) * (h[1] - ym) for h in history)
+    den = sum((h[0] - tm) ** 2 for h in history)
+    return max(-5.0, min(5.0, num / den))
 
 
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Connected-component labels 0..k-1 of ``n`` nodes linked by the edges (a[i], b[i])."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    g = coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(n, n))
-    return connected_components(g, directed=False)[1]
+    """Connected-component labels 0..k-1 of ``n`` nodes linked by the edges (a[i], b[i]): the
+    smallest node index spreads along the edges until nothing changes (a few passes on a grid)."""
+    label = np.arange(n)
+    while a.size:
+        m = np.minimum(label[a], label[b])
+        before = label.copy()
+        np.minimum.at(label, a, m)
+        np.minimum.at(label, b, m)
+        label = label[label]  # pointer jumping: follow each label to its own label
+        if np.array_equal(label, before):
+            break
+    return np.unique(label, return_inverse=True)[1]

@@ -250,13 +250,14 @@ def corridor_hits(fp: Footprints, headings_deg, width_m: float, offsets_m=0.0) -
     """(corridors, footprints): the along distance (m) at which each footprint blocks each
     corridor ``width_m`` wide, +inf where it does not (beside it, or behind). A corridor runs
     along heading ``headings_deg`` with its centre line ``offsets_m`` to the right of the walker
-    (0: through the walker; a lane beside the walker otherwise); both broadcast together."""
-    th, off = np.broadcast_arrays(np.radians(np.atleast_1d(np.asarray(headings_deg, np.float64))),
-                                  np.atleast_1d(np.asarray(offsets_m, np.float64)))
+    (0: through the walker; a lane beside the walker otherwise); the three broadcast together."""
+    th, off, wid = np.broadcast_arrays(np.radians(np.atleast_1d(np.asarray(headings_deg, np.float64))),
+                                       np.atleast_1d(np.asarray(offsets_m, np.float64)),
+                                       np.atleast_1d(np.asarray(width_m, np.float64)))
     th, off = th[:, None], off[:, None]
     c, s = np.cos(th), np.sin(th)
     y = fp.ahead[None, :]
-    half = 0.5 * width_m
+    half = 0.5 * wid[:, None]
     xa = (off - half + y * s) / c      # the lateral at which the corridor's left edge crosses ahead y
     xb = (off + half + y * s) / c
     lo = np.maximum(fp.lat_lo[None, :], xa)
