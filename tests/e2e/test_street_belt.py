@@ -1,18 +1,17 @@
-"""varde-belt on the random street scenes of tests/stereo/test_street_scenes.py: the decision it
-makes from the measured grid (stereo pair -> front end) against the one it makes from the exact
-grid of the same scene. Measured over 30 scenes: the same motor duties in 27 (21 before the
-border, occlusion and texture-mask fixes: the left path looked blocked at 2-5 m in 7 of them); the
-others are far-ground noise in the first column and centre distances on either side of a duty
-step (3.70 and 3.86 m measured where the truth's nearest ray is at 3.55 and 3.69 m)."""
+"""varde-belt on the random street scenes of tests/stereo/test_street_scenes.py (stereo pair ->
+front end -> walkable space), against the truth computed from each scene's objects: the straight
+corridor's free distance (what the intensity follows), and whether the heading it chooses is, in
+truth, at least as free as going straight on. The truth never comes from running an encoder on
+an exact grid."""
 
 from __future__ import annotations
 
-import math
-
 from sonify.encoders.varde_belt import VardeBeltEncoder, VardeBeltParams
+from sonify.encoders._haptic import table_duty
 from sonify.params import build
 
-from test_street_scenes import COLS, N_SCENES, ROWS, processed, street
+from e2e.walktools import footprints_of, lane_free_m
+from test_street_scenes import MAX_RANGE, N_SCENES, processed, street
 
 
 def decide(grid):
@@ -23,19 +22,32 @@ def decide(grid):
     return state["choice"], tuple(round(x, 3) for x in cues.haptic.duty), dict(state["distances"])
 
 
-def test_measured_grid_steers_like_the_truth():
-    same, worse = 0, []
+def truth(i):
+    """(straight corridor's free distance, the best side lane's free distance per side) from geometry."""
+    feet = footprints_of(street(i))
+    lanes = [round(0.6 + 0.1 * k, 1) for k in range(7)]
+    side = {"left": max(lane_free_m(feet, -o, max_m=MAX_RANGE) for o in lanes),
+            "right": max(lane_free_m(feet, o, max_m=MAX_RANGE) for o in lanes)}
+    return lane_free_m(feet, max_m=MAX_RANGE), side
+
+
+def test_measured_grid_steers_like_a_careful_guide():
+    p = VardeBeltParams()
+    same_duty, report = 0, []
     for i in range(N_SCENES):
         _, measured, _, _, _ = processed(i)
-        truth = street(i).grid(ROWS, COLS)
-        m, t = decide(measured), decide(truth)
-        same += m[1] == t[1]                           # what the walker feels: the motors' duties
-        # the path it steers to is, in truth, about as free as the best one (or free past 4 m)
-        best = max(t[2][n] for n in ("left", "centre", "right"))
-        if not t[2][m[0]] >= 0.9 * min(best, 4.0):
-            worse.append((i, m, t))
-        # no-free-path is never raised in an open scene, nor missed in a blocked one
-        assert all(d < 1.0 for d in (m[2]["left"], m[2]["centre"], m[2]["right"])) == \
-            all(d < 1.0 for d in (t[2]["left"], t[2]["centre"], t[2]["right"])), (i, m, t)
-    assert same >= math.ceil(0.75 * N_SCENES), same            # measured: 14 of 16
-    assert not worse
+        choice, duty, dist = decide(measured)
+        straight, side = truth(i)
+        level = float(table_duty(straight, p.distances_m, p.duties))
+        # the intensity is the straight corridor's, in truth (a band edge within 0.3 m may round either way)
+        near_edge = any(abs(straight - e) < 0.3 for e in p.distances_m)
+        ok = max(duty) == level or near_edge or all(d == p.no_free_path_duty for d in duty)
+        same_duty += ok
+        report.append((i, choice, duty, round(straight, 2), {k: round(v, 2) for k, v in side.items()}))
+        # never steered somewhere nearer than straight on, in truth
+        if choice in side:
+            assert side[choice] >= min(straight, MAX_RANGE) - 0.3, report[-1]
+        # a straight path free in truth past the no-free-path distance is never called blocked
+        if straight > p.no_free_path_m + 0.5:
+            assert max(duty) < p.no_free_path_duty or choice != "centre", report[-1]
+    assert same_duty >= N_SCENES - 1, report                     # measured: 16 of 16

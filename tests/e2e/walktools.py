@@ -90,3 +90,40 @@ def away_from(x_obstacle: float) -> str:
 def corridor_blocked(x_lo: float, x_hi: float, width: float = BODY_M) -> bool:
     """Whether an obstacle spanning lateral [x_lo, x_hi] stands in the straight corridor."""
     return x_hi > -width / 2 and x_lo < width / 2
+
+
+# --- the truth of a scene, from its objects ------------------------------------------------------
+
+def footprints_of(scene, t: float = 0.0, step_m: float = 0.05):
+    """Each object's footprint on the ground at time ``t`` as short segments (lateral lo, lateral
+    hi, ahead, bottom, top), metres: a box or person by its near face, a pole by its front, a wall
+    sampled every ``step_m`` along its near side. Objects behind the walker are left out."""
+    out = []
+    for o in scene.objects:
+        x, y = scene.at(o, t)
+        lo_h = o.base_m
+        if o.kind == "pole":
+            out.append((x - o.radius_m, x + o.radius_m, y - o.radius_m, lo_h, lo_h + o.height_m))
+        elif o.kind == "person":
+            out.append((x - 0.25, x + 0.25, y - 0.25, 0.0, 1.75))
+        elif o.kind == "box":
+            assert abs(o.yaw_deg) < 1e-9, "footprints_of: yawed boxes are not modelled"
+            out.append((x - o.width_m / 2, x + o.width_m / 2, y - o.length_m / 2, lo_h, lo_h + o.height_m))
+        elif o.kind == "wall":
+            dx, dy = x - o.x_m, y - o.y_m  # a moving wall moves its ends too
+            (x0, y0), (x1, y1) = (o.start_m[0] + dx, o.start_m[1] + dy), (o.end_m[0] + dx, o.end_m[1] + dy)
+            n = max(2, int(math.hypot(x1 - x0, y1 - y0) / step_m) + 1)
+            for k in range(n - 1):
+                a, b = k / (n - 1), (k + 1) / (n - 1)
+                xa, xb = x0 + a * (x1 - x0), x0 + b * (x1 - x0)
+                ya, yb = y0 + a * (y1 - y0), y0 + b * (y1 - y0)
+                out.append((min(xa, xb), max(xa, xb), min(ya, yb) - o.thickness_m / 2, lo_h, lo_h + o.height_m))
+    return [f for f in out if f[2] > 0]
+
+
+def lane_free_m(feet, offset: float = 0.0, width: float = BODY_M, band=(0.15, 2.0), max_m: float = 10.0) -> float:
+    """How far ahead a lane ``width`` wide, its centre ``offset`` m to the right, is free of every
+    footprint whose height span overlaps ``band`` (the truth of the walker's corridor)."""
+    near = [f[2] for f in feet if f[1] > offset - width / 2 and f[0] < offset + width / 2
+            and f[4] > band[0] and f[3] < band[1]]
+    return min([max_m] + near)
