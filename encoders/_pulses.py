@@ -20,6 +20,7 @@ import numpy as np
 
 from sonify.cues import Event
 from sonify.grid import DepthGrid
+from sonify.walkable import Alert
 
 
 class Bleeper:
@@ -52,30 +53,35 @@ class Bleeper:
 
 class HoleAlert:
     """The ``hole`` event (its own earcon, a falling 440->220 Hz glide) when the grid flags a
-    negative obstacle (``masks["hole"]``): on entering the condition and every ``repeat_s`` while it
-    lasts, placed at the holes' mean azimuth, with the nearest hole distance in its data."""
+    negative obstacle (``masks["hole"]``) in the walker's way: a hole cell whose lateral offset on
+    the ground (its depth times the tangent of the nearest edge of its column) lies within
+    ``corridor_half_m`` of straight ahead (a drop 3 m to the side of the path is not a warning).
+    It is an :class:`sonify.walkable.Alert`: after a short hold, then every ``repeat_s`` while it
+    lasts; placed at the holes' mean azimuth, with the nearest hole distance in its data."""
 
-    __slots__ = ("repeat_s", "last_t")
+    __slots__ = ("alert", "corridor_half_m")
 
-    def __init__(self, repeat_s: float) -> None:
-        self.repeat_s = float(repeat_s)
-        self.last_t: float | None = None
+    def __init__(self, repeat_s: float, corridor_half_m: float = 1.0) -> None:
+        self.alert = Alert("hole", float(repeat_s))
+        self.corridor_half_m = float(corridor_half_m)
 
     def update(self, grid: DepthGrid, events: list) -> None:
         hole = grid.mask("hole")
-        if not hole.any():
-            self.last_t = None
-            return
-        if self.last_t is not None and grid.t - self.last_t < self.repeat_s - 1e-9 and grid.t >= self.last_t:
-            return
-        _, c = np.nonzero(hole)
-        d = grid.distance[hole]
-        near = float(np.nanmin(d)) if np.isfinite(d).any() else None
-        az = float(np.mean(grid.azimuths_deg()[c]))
-        events.append(Event("hole", grid.t, {"cells": int(hole.sum()),
-                                             "distance_m": None if near is None else round(near, 2),
-                                             "azimuth_deg": round(az, 1)}))
-        self.last_t = grid.t
+        if hole.any():
+            edges = np.tan(np.radians(grid.hfov_deg) / 2) * (np.arange(grid.cols + 1) / grid.cols * 2.0 - 1.0)
+            inner = np.where((edges[:-1] < 0) & (edges[1:] > 0), 0.0,
+                             np.minimum(np.abs(edges[:-1]), np.abs(edges[1:])))
+            with np.errstate(invalid="ignore"):
+                hole = hole & (np.nan_to_num(grid.distance, nan=0.0, posinf=0.0) * inner[None, :]
+                               <= self.corridor_half_m)
+        data = {}
+        if hole.any():
+            _, c = np.nonzero(hole)
+            d = grid.distance[hole]
+            near = float(np.nanmin(d)) if np.isfinite(d).any() else None
+            data = {"cells": int(hole.sum()), "distance_m": None if near is None else round(near, 2),
+                    "azimuth_deg": round(float(np.mean(grid.azimuths_deg()[c])), 1)}
+        self.alert.update(bool(hole.any()), grid.t, data, events)
 
 
 def rate_for(distance_m: float, near_m: float, far_m: float, rate_near_hz: float, rate_far_hz: float) -> float:

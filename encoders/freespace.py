@@ -25,9 +25,10 @@ its headings when they span at most 2·``aim_inset_deg`` (a door: its centre), e
 it nearest straight ahead but at least ``aim_inset_deg`` inside its edges (passing a pole, the
 corridor's half width plus that inset from it). It bleeps; its repetition rate tells the slice's
 depth: ``rate_near_hz`` for a slice only ``min_depth_m`` deep, slowing linearly to ``rate_far_hz``
-at ``far_m``. Silence means clear: when straight ahead itself is free to ``far_m`` the beacon is
-silent. No free slice -> ``no_free_path`` (three short 1 kHz beeps), after a short hold, repeated
-every ``no_free_path_repeat_s`` while it lasts. Holes also raise ``hole`` (its own earcon).
+at ``far_m``. Silence means clear: when straight ahead itself is free at least ``clear_ahead_m``
+(4 m, about 3 s of walking) the beacon is silent. No free slice -> ``no_free_path`` (three short 1 kHz
+beeps), after a short hold, repeated every ``no_free_path_repeat_s`` while it lasts. Holes in the
+way also raise ``hole`` (its own earcon).
 """
 
 from __future__ import annotations
@@ -68,6 +69,9 @@ class FreeSpaceParams:
                                     doc="an opening's edges are known to about half a grid cell: the corridor judged is "
                                         "min_width_m less this, m")
     aim_inset_deg: float = param(4.0, min=0, max=20, doc="the beacon aims at least this far inside a slice's edges, degrees")
+    clear_ahead_m: float = param(4.0, gt=0, max=100,
+                                 doc="straight ahead itself free this far (about 3 s of walking): the way is clear, "
+                                     "the beacon is silent, m")
     memory_s: float = param(3.0, min=0, max=10,
                             doc="remember an obstacle that left the view while approached for at most this long, s")
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
@@ -131,6 +135,8 @@ class FreeSpaceEncoder(Encoder):
         f, _ = space.free_many(hd)
         # how far each heading takes the walker ahead (a frontal wall is one depth); free to the end of range stays so
         f = np.where(f >= space.max_range_m - 1e-6, space.max_range_m, f * np.cos(np.radians(hd)))
+        if state is not None:  # how far straight ahead itself is free (the silence rule)
+            state["straight_m"] = float(f[hd.size // 2])
         fq = np.floor(f / p.depth_step_m + 1e-9) * p.depth_step_m
         out: list[FreeSlice] = []
         for a, b in _runs(fq >= p.min_depth_m - 1e-9):
@@ -169,7 +175,7 @@ class FreeSpaceEncoder(Encoder):
         best = self.best(grid, state)
         state["slice"] = best
         voices = []
-        clear_ahead = best is not None and best.azimuth_deg == 0.0 and best.depth_m >= p.far_m - 1e-9
+        clear_ahead = state.get("straight_m", 0.0) >= p.clear_ahead_m - 1e-9
         if best is None or clear_ahead:  # silence: no way, or the way is straight on and clear
             state["bleep"].reset()
         else:

@@ -57,6 +57,9 @@ class FrontEndParams:
     match_height: int = param(240, min=0, max=4096, doc="0 = keep the input's aspect ratio")
     match_scale: float = param(0.0, min=0.0, max=1.0, doc="> 0: match at this fraction of the input size instead")
     min_range_m: float = param(0.5, gt=0.05, max=100.0, doc="nearest depth to match (sets the disparity range)")
+    ground_gap_hide_m: float = param(0.15, min=0.0, max=1.0,
+                                     doc="an unseen run of ground too low to hide an obstacle this tall (m) does "
+                                         "not end the clear ground (a texture-less patch); 0 = every long run ends it")
     num_disparities: int = param(0, min=0, max=512, doc="0 = from min_range_m; else a multiple of 16")
     block_size: int = param(0, min=0, max=51, doc="matching window (odd); 0 = the matcher's default (sad 9, sgbm 5)")
     uniqueness_ratio: int = param(15, min=0, max=100)
@@ -426,7 +429,8 @@ class FrontEnd:
             with np.errstate(divide="ignore"):
                 observable = np.where(top > 0, self.geometry.fb / top, np.inf)
         masks, columns = ground_evidence(self.geometry, g, plane, d, valid, near, obstacle, self.rows, self.cols,
-                                         p.max_range_m, observable, p.min_range_m)
+                                         p.max_range_m, observable, p.min_range_m, right_border=self.block // 2 + 1,
+                                         camera_height_m=pose[0], hide_m=p.ground_gap_hide_m)
         k = cell_corner_k(self.rows, self.cols, self.calibration.hfov_deg, self.calibration.vfov_deg, pose[1], pose[2])
         clear = columns["ground_clear_m"]
         # a free cell partly unmeasured whose rays reach farther than the column's visible ground

@@ -380,12 +380,18 @@ class GroundTracker:
 
 def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | None, d: np.ndarray, valid: np.ndarray,
                     near: np.ndarray, obstacle: np.ndarray, rows: int, cols: int, max_range_m: float,
-                    observable_m: np.ndarray, min_range_m: float) -> tuple[dict, dict]:
+                    observable_m: np.ndarray, min_range_m: float, right_border: int = 0,
+                    camera_height_m: float = float("nan"), hide_m: float = 0.0) -> tuple[dict, dict]:
     """The ground evidence of :mod:`sonify.grid` for one frame, at the matching resolution.
 
     ``d`` = disparity (match px, 0 where invalid), ``near`` = valid pixels nearer than ``max_range_m`` (D > d_far), ``obstacle`` = near and not
     ground (holes included), ``plane`` = the ground plane used for the row depths (the fitted one,
-    else the mounting prior), ``observable_m`` = per match column the nearest observable depth.
+    else the mounting prior), ``observable_m`` = per match column the nearest observable depth,
+    ``right_border`` = match columns at the right edge the matcher cannot judge (its window is cut):
+    they are left out of every fraction, as unobservable (else the last grid column's ground looked
+    unseen, and the belts buzzed for it in an open street); ``camera_height_m`` and ``hide_m``: a
+    run of unseen ground too low to hide anything ``hide_m`` tall is walked past
+    (:func:`sonify.grid.ground_clear`).
     Returns (masks: ground, blind; columns: ground_clear_m, observable_m). Per image row and grid
     column, the fractions of ground (within range), obstacle and beyond-range pixels come from
     one ``np.add.reduceat`` each; the walk itself is :func:`sonify.grid.ground_clear`.
@@ -415,8 +421,10 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     acc = np.uint16 if width.max() < 65536 else np.int64
     counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
                        for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
-    frac = np.minimum(counts / np.maximum(n_seeing, np.float32(0.5) * width), 1.0) if seeing is not None \
-        else counts / width
+    cut = np.clip(np.minimum(cedge[1:], W) - np.maximum(cedge[:-1], W - right_border), 0, None).astype(np.float32)
+    usable = np.maximum(width - cut[None, :], 1.0)
+    frac = np.minimum(counts / np.maximum(n_seeing - cut[None, :], np.float32(0.5) * usable), 1.0) \
+        if seeing is not None else counts / usable
     beyond = frac[2] * (depth >= max_range_m)
     # where a row holds ground pixels, their measured depth (the foot of an obstacle lies within the
     # ground tolerance: the plane's depth there would be the ground's behind it)
@@ -429,7 +437,8 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     # over the tolerance do not block a column, an obstacle (tens of rows tall) does
     k = max(3, H // 48)
     blocked = cv2.blur(frac[1].astype(np.float32), (1, k), borderType=cv2.BORDER_REPLICATE)
-    clear = ground_clear(frac[0], blocked, beyond, depth, max_range_m, gap_rows=k)
+    clear = ground_clear(frac[0], blocked, beyond, depth, max_range_m, gap_rows=k, camera_height_m=camera_height_m,
+                         hide_m=hide_m if plane is not None else 0.0)
     ground_cells = np.add.reduceat(counts[0], redge[:-1], axis=0)           # (rows, cols)
     total = np.diff(redge)[:, None] * np.diff(cedge)[None, :]
     seen = ground_cells >= GROUND_FRACTION * total

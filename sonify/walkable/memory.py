@@ -16,6 +16,12 @@ over the last second of sightings): ``ahead(t) = ahead + v·(t − t_seen)``
 (lateral and heights unchanged). It is forgotten once it would have been reached (``ahead <= 0``)
 or ``memory_s`` (3 s) after it was last seen.
 
+Confirmation: an ``UNSEEN`` footprint (ground seen clear only up to it) counts only when the
+previous frame showed one there too (within ``gate_m``), and one beyond ``far_m`` (3 m) only when
+the two previous frames did, except on a stream's first frame: an unmatched patch of ground in a
+frame or two is noise, a blank wall is there in every frame (felt one frame later, ~70-100 ms,
+two frames later beyond 3 m, where the time to reach it is over 2 s).
+
 What this assumes about the walker: the walker keeps walking straight, at the speed the obstacle
 was approaching (the camera's heading does not turn much), for up to ``memory_s``. A walker who
 stops or turns makes the remembered obstacle wrong for at most that long, on the side of warning.
@@ -53,20 +59,24 @@ class Track:
 
 #: the approach speed is fitted over the sightings of the last this many seconds
 HISTORY_S = 1.0
+#: frames of UNSEEN footprints kept to confirm new ones against
+CONFIRM_FRAMES = 2
 
 
 class Memory:
     """See the module docstring. One per stream of frames (kept in the encoder's state)."""
 
     def __init__(self, memory_s: float = 3.0, min_approach_mps: float = 0.2, link_m: float = 0.5,
-                 gate_m: float = 0.6) -> None:
+                 gate_m: float = 0.6, far_m: float = 3.0) -> None:
         for name, v in (("memory_s", memory_s), ("min_approach_mps", min_approach_mps), ("link_m", link_m),
-                        ("gate_m", gate_m)):
+                        ("gate_m", gate_m), ("far_m", far_m)):
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f"walkable memory {name} = {v!r} is not allowed: must be >= 0")
         self.memory_s, self.min_approach_mps, self.link_m, self.gate_m = memory_s, min_approach_mps, link_m, gate_m
+        self.far_m = far_m
         self.tracks: list[Track] = []
         self.t: float | None = None
+        self._unseen: list[np.ndarray] = []   # (lat_lo, lat_hi, ahead) of the last frames' UNSEEN footprints
 
     # --- clusters of one frame -----------------------------------------------------------------
     def clusters(self, grid: DepthGrid, fp: Footprints) -> list[Track]:
@@ -108,9 +118,12 @@ class Memory:
     def update(self, grid: DepthGrid, fp: Footprints) -> Footprints:
         """Follow this frame's obstacles; returns ``fp`` plus the remembered footprints."""
         t = grid.t
-        if self.t is not None and t <= self.t:  # a stream that went back in time: start again
+        first = self.t is None or t <= self.t
+        if first:  # a new stream (or one that went back in time): start again
             self.tracks = []
+            self._unseen = []
         self.t = t
+        fp = self.confirm(fp, first)
         now = self.clusters(grid, fp)
         kept: list[Track] = []
         used = set()
@@ -163,6 +176,27 @@ class Memory:
                          kind=np.full(len(remembered), REMEMBERED, np.int8),
                          cell=np.full(len(remembered), -1, np.int64))
         return Footprints.concat([fp, mem])
+
+    def confirm(self, fp: Footprints, first: bool = False) -> Footprints:
+        """``fp`` without the ``UNSEEN`` footprints that the previous frames did not also show
+        within ``gate_m``: one look back for a near one, two for one beyond ``far_m`` (a patch of
+        far ground that the noise of a frame or two left unmatched is not an obstacle; a blank wall
+        is there in every frame). On a stream's first frame everything counts."""
+        idx = np.flatnonzero(fp.kind == UNSEEN)
+        now = np.stack([fp.lat_lo[idx], fp.lat_hi[idx], fp.ahead[idx]], axis=1)
+        history, self._unseen = self._unseen, (self._unseen + [now])[-CONFIRM_FRAMES:]
+        if idx.size == 0 or first:
+            return fp
+        g = self.gate_m
+        looks = np.zeros(idx.size, np.int64)
+        for prev in history[::-1]:
+            if len(prev):
+                looks += ((fp.lat_lo[idx, None] <= prev[None, :, 1] + g) & (fp.lat_hi[idx, None] >= prev[None, :, 0] - g)
+                          & (np.abs(fp.ahead[idx, None] - prev[None, :, 2]) <= g)).any(axis=1)
+        need = np.where(fp.ahead[idx] > self.far_m, 2, 1)
+        keep = np.ones(len(fp), bool)
+        keep[idx[looks < np.minimum(need, len(history))]] = False
+        return fp if keep.all() else fp.take(keep)
 
     @staticmethod
     def wholly_in_view(grid: DepthGrid, tr: Track, ahead: float) -> bool:

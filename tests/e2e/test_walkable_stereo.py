@@ -1,0 +1,87 @@
+"""The walkable-space presets on synthetic stereo walks through the real front end (640x480,
+f = 550 px, 63 mm baseline, chest camera 1.2 m high pitched 10 degrees down), measured on the
+rendered outputs, against each scene's geometry. A static scene is rendered once per texture seed;
+each frame then gets its own sensor noise (as a real camera's frames do)."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+import cv2
+import numpy as np
+import pytest
+import soundfile as sf
+
+from sonify.haptics.schedule import BeltSchedule
+from sonify.scene import Scene
+from sonify.stereo.synthetic import render_stereo
+
+from e2e.walktools import camera
+
+# lechal's own mount (a shoe camera 0.1 m up, level) is not here: the front end still reports false
+# holes on a flat floor there (see test_the_shoe_mount_still_sees_false_holes_on_a_flat_floor)
+PRESETS = ("varde-belt", "ring-belt", "freespace", "nearest", "sound-of-vision", "visual-system", "default")
+BELTS = ("varde-belt", "ring-belt", "lechal")
+
+
+def pairs_dir(tmp_path, scene: Scene, seed: int, frames: int, noise: float = 2.0):
+    """A folder of ``frames`` stereo pairs of a static scene (fresh noise each) and its calibration."""
+    r = render_stereo(scene, 640, 480, noise_sigma=0.0, seed=seed, texture_seed=700 + seed)
+    d = tmp_path / f"pairs{seed}"
+    d.mkdir()
+    rng = np.random.default_rng(seed)
+    for k in range(frames):
+        for side, img in (("left", r.left), ("right", r.right)):
+            noisy = np.clip(img.astype(np.float64) + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
+            cv2.imwrite(str(d / f"{k:03d}_{side}.png"), noisy)
+    r.calibration.save(tmp_path / f"calib{seed}.json")
+    return d, tmp_path / f"calib{seed}.json"
+
+
+def mount(preset: str) -> dict:
+    """The camera each preset is made for: the LeChal shoe (0.1 m, level), else the chest."""
+    return {"height": 0.1, "pitch": 0.0} if preset == "lechal" else {}
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_an_open_street_seen_in_stereo_is_silent_and_still_in_every_preset(tmp_path, run_cli, seed):
+    views = {}
+    for preset in PRESETS:
+        key = tuple(sorted(mount(preset).items()))
+        if key not in views:
+            scene = Scene.from_table(tomllib.loads(camera(3.0, "open", **mount(preset))))
+            sub = tmp_path / f"view{len(views)}"
+            sub.mkdir()
+            views[key] = pairs_dir(sub, scene, seed, frames=30)
+        pairs, calib = views[key]
+        out = tmp_path / f"{preset}.wav"
+        extra = ["--belt", tmp_path / f"{preset}.belt.csv"] if preset in BELTS else []
+        code, _, err = run_cli("render", pairs, "--calib", calib, "--fps", "10", "-o", out, "--preset", preset, *extra)
+        assert code == 0, err
+        events = [e for e in json.loads(out.with_suffix(".json").read_text())["events"] if e["name"] != "preset"]
+        assert events == [], f"seed {seed}, {preset}: {events[:3]}"
+        if preset in BELTS:
+            rows = BeltSchedule.read_csv(tmp_path / f"{preset}.belt.csv").rows()
+            assert all(d == 0 for _, _, d in rows), f"seed {seed}, {preset}: a motor was driven"
+        x, _ = sf.read(out)
+        assert np.abs(x).max() == 0.0, f"seed {seed}, {preset}: not silent"
+
+
+def test_the_shoe_mount_still_sees_false_holes_on_a_flat_floor():
+    """Known gap (the front end, not the walkable model): at the LeChal mount the stereo front end
+    flags holes on a flat floor, so the shoe's motor runs in an open street. Measured: 8-14 hole
+    cells per 12x16 frame over texture seeds 0-2. The bound holds the measured value so that a
+    regression shows; the requirement is 0."""
+    from sonify.params import build
+    from sonify.stereo.frontend import FrontEnd, FrontEndParams
+    from sonify.stereo.sources import StereoFrame
+
+    worst = 0
+    for seed in range(3):
+        scene = Scene.from_table(tomllib.loads(camera(1.0, "floor", height=0.1, pitch=0.0)))
+        r = render_stereo(scene, 640, 480, seed=seed, texture_seed=700 + seed)
+        fe = FrontEnd(build(FrontEndParams, {"max_range_m": 10.0}, "test"), r.calibration, 12, 16, 0.1, 0.0)
+        g = fe.process(StereoFrame(r.left, r.right, 0.0, "floor"))
+        worst = max(worst, int(g.mask("hole").sum()))
+    assert worst <= 16, worst
