@@ -12,8 +12,9 @@ body needs (``body_width_m``, obstacles whose height span overlaps [``min_height
   (a lane hidden behind a wall is not free).
 
 The freest heading decides where to go: left -> the left half of the motors, straight -> none,
-right -> the right half. Ties and near-ties (within ``switch_margin_m``) keep the current heading,
-then prefer straight, and otherwise go *away* from the nearer obstacle (the one that ends the
+right -> the right half; free distances beyond the table's last one (5.7 m, where the belt says
+nothing) count as equally free. Ties and near-ties (within ``switch_margin_m``) keep the current
+heading, then prefer straight, and otherwise go *away* from the nearer obstacle (the one that ends the
 straight corridor: a pole on the left sends the walker right). The intensity follows the straight
 corridor's free distance, from the preset's table (seed: <= 1.7 m 100 %, 1.7-3.7 m 75 %,
 3.7-5.7 m 25 %, beyond 0 %). Every heading nearer than ``no_free_path_m`` (2.6 m) -> every motor
@@ -252,7 +253,9 @@ class VardeBeltEncoder(Encoder):
             dist["head"], head_unknown, unk["head"] = head_band(cells, sl["head"], p)
             lateral = None
 
-        best = choose(dist, state["choice"], lateral, p.switch_margin_m, p.no_free_path_m)
+        cap = p.distances_m[-1] if p.statistic == "nearest" else math.inf  # the seed's regions: uncapped
+        best = choose({n: min(dist[n], cap) for n in PATHS}, state["choice"], lateral, p.switch_margin_m,
+                      p.no_free_path_m)
         state["choice"] = best
 
         # no free path: enter when every heading is nearer than the threshold; leave past the margin

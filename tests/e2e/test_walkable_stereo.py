@@ -85,3 +85,32 @@ def test_the_shoe_mount_still_sees_false_holes_on_a_flat_floor():
         g = fe.process(StereoFrame(r.left, r.right, 0.0, "floor"))
         worst = max(worst, int(g.mask("hole").sum()))
     assert worst <= 16, worst
+
+
+def test_walking_toward_a_pole_in_stereo_never_chooses_its_side(tmp_path, run_cli):
+    """A pole 9 degrees left at 2 m (lateral -0.32 m: in the body's corridor), approached from 4 m at
+    1 m/s, each frame rendered as a stereo pair: varde-belt never sends the walker to the pole's
+    side (a careful guide passes it on the free side), measured on the belt CSV mid-frame."""
+    import math
+
+    from e2e.walktools import away_from, mid_frames, pole, side_of
+
+    x = -2.0 * math.tan(math.radians(9.0))
+    scene = Scene.from_table(tomllib.loads(camera(3.0, "pole-walk") + pole(x, 4.0, speed=1.0)))
+    d = tmp_path / "walk"
+    d.mkdir()
+    fps = 10
+    for k in range(int(3.0 * fps)):
+        r = render_stereo(scene, 640, 480, t=k / fps, seed=k, texture_seed=900)
+        cv2.imwrite(str(d / f"{k:03d}_left.png"), r.left)
+        cv2.imwrite(str(d / f"{k:03d}_right.png"), r.right)
+    r.calibration.save(tmp_path / "calib.json")
+    out = tmp_path / "w.wav"
+    code, _, err = run_cli("render", d, "--calib", tmp_path / "calib.json", "--fps", str(fps), "-o", out,
+                           "--preset", "varde-belt", "--belt", tmp_path / "w.belt.csv")
+    assert code == 0, err
+    sched = BeltSchedule.read_csv(tmp_path / "w.belt.csv")
+    sides = [side_of(sched.duty_at(t)) for t in mid_frames(3.0, fps)]
+    pole_side = "left" if x < 0 else "right"
+    assert sides.count(pole_side) == 0 and sides.count("all") == 0, sides
+    assert sides.count(away_from(x)) >= len(sides) - 2, sides   # steered round it nearly all the way
