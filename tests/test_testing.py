@@ -102,7 +102,7 @@ BREAKS = {
                    "    def new_state(self):"),
     "no-synthesis": ("import numpy as np\n", "import numpy as np\nimport soundfile\n"),
     "imports": ("import numpy as np\n", "import numpy as np\nimport sonify.preset\n"),
-    "time": ("        p = self.params\n", "        p = self.params\n        import time\n        time.sleep(0.004)\n"),
+    "time": ("        p = self.params\n", "        p = self.params\n        import time\n        time.sleep(0.03)\n"),
 }
 #: extra edits a case needs besides its break (module-level helpers)
 EXTRA = {
