@@ -19,10 +19,22 @@ adds up to a few voices' worth rather than hundreds (the limiter stays the excep
 counts the cells that share a pitch (one row, or rows mapped to the same pitch) as adding in
 amplitude, since the engine sounds them as one oscillator, and the pitches as adding in power.
 ``loudness = "cell"`` is the plain per-cell law (every cell at its own level: bigger = louder).
-The amplitude is then weighted by the cell's confidence. Unknown cells are silent but counted: when
-the unknown fraction reaches ``no_depth_fraction`` a ``no_depth`` event is raised (on entering
-that condition and every ``no_depth_repeat_s`` while it lasts), so an all-unknown view is never
-silence alone. Cells the front end flags as a hole (``masks["hole"]``: ground expected but far
+The amplitude is then weighted by the cell's confidence.
+
+Unknown is never silence where it blocks the way (silence means "clear" to a walker). On grids
+with ground evidence and a pose, the walkable-space model (:mod:`sonify.walkable`) says what an
+unknown cell means: sky, out of view or nothing in the body's height band [``unknown_min_height_m``,
+``unknown_head_height_m``] stay silent; an unknown where the ground is seen clear only up to G (a
+blank wall, a fence whose stripes cannot be matched) sounds at G, and one without any evidence
+at the nearest depth something could stand there unseen. Such a cell sounds like an obstacle at
+that depth (its row's pitch, its column's direction, the level law, per object) but with the
+*unknown timbre*: its pitch and a second tone a quarter tone above (×2^(1/24), never a pitch of
+any 12-tone ladder), at equal level, beating at about 3 % of the pitch (6 Hz at 200 Hz) - a rough
+sound no measured surface makes. Cells a modifier hid stay silent (the modifier chose that).
+``unknown_sounds = false`` turns it off. On grids without evidence unknown cells stay silent but
+counted: when the unknown fraction reaches ``no_depth_fraction`` a ``no_depth`` event is raised
+(on entering that condition and every ``no_depth_repeat_s`` while it lasts), so an all-unknown
+view is never silence alone. Cells the front end flags as a hole (``masks["hole"]``: ground expected but far
 deeper) sound like obstacles at the hole's distance and also raise a ``hole`` event (a falling
 earcon, placed at the hole's azimuth).
 """
@@ -34,12 +46,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sonify.encoders._haptic import has_evidence
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
 from sonify.params import param
+from sonify.walkable import UNKNOWN, UNSEEN, Body, Memory, footprints
 
 NAMED_SCALES = {
     "do-mi-sol": (0, 4, 7),
@@ -50,6 +64,10 @@ NAMED_SCALES = {
 #: The seed's list of output frequencies (Hz): A4 up to G5, one octave of a natural scale.
 SEED_FREQUENCIES_HZ = (440.0, 494.0, 523.0, 587.0, 659.0, 698.0, 784.0)
 _JUST_RATIOS = {0: 1.0, 2: 9 / 8, 4: 5 / 4, 5: 4 / 3, 7: 3 / 2, 9: 5 / 3, 11: 15 / 8}
+#: The unknown timbre: a cell's pitch and a second tone this ratio above (a quarter tone), each at
+#: UNKNOWN_SPLIT of the cell's amplitude, so the pair carries one voice's power.
+UNKNOWN_RATIO = 2.0 ** (1.0 / 24.0)
+UNKNOWN_SPLIT = 1.0 / math.sqrt(2.0)
 
 
 
@@ -87,9 +105,16 @@ class TonalParams:
     no_depth_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the no_depth event while it lasts")
     hole_alert: bool = param(True, doc="a 'hole' event when the grid flags a negative obstacle (kerb down, pit)")
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while it lasts")
+    unknown_sounds: bool = param(True, doc="unknown that blocks the way sounds, with the unknown timbre")
+    unknown_min_height_m: float = param(0.15, min=0, max=3,
+                                        doc="an unknown sounds only where something this high (m) could stand unseen")
+    unknown_head_height_m: float = param(2.0, gt=0, max=5, doc="... and no higher than this, m")
 
     def validate(self) -> None:
         check_ladder_and_law(self)
+        if self.unknown_head_height_m <= self.unknown_min_height_m:
+            raise ParameterError(f"unknown_head_height_m = {self.unknown_head_height_m} is not allowed: must be > "
+                                 f"unknown_min_height_m = {self.unknown_min_height_m}")
         if self.scale == "custom" and len(self.frequencies_hz) < 1:
             raise ParameterError("scale = 'custom' needs frequencies_hz = [..] (low to high)")
         if self.frequencies_hz and list(self.frequencies_hz) != sorted(set(self.frequencies_hz)):
@@ -145,36 +170,75 @@ class TonalEncoder(Encoder):
         self._layout: tuple | None = None
         p = self.params
         self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m)
+        self._walk_cache: dict = {}
 
     def _cells(self, grid: DepthGrid) -> VoiceLayout:
-        """One possible voice per cell (frequency by row, direction by cell), cached per geometry."""
+        """Three possible voices per cell, cached per geometry: the cell as measured (frequency by
+        row, direction by cell), then the two tones of the unknown timbre (the row's pitch and a
+        quarter tone above); flat index i, N + i and 2N + i for cell i of N."""
         geometry = (grid.shape, grid.hfov_deg, grid.vfov_deg)
         if self._layout is None or self._layout[0] != geometry:
             rows, cols = grid.shape
-            layout = VoiceLayout([("cell", r, c) for r in range(rows) for c in range(cols)],
-                                 np.repeat(row_frequencies(self.params, rows), cols),
-                                 np.tile(grid.azimuths_deg(), rows), np.repeat(grid.elevations_deg(), cols),
-                                 self.params.timbre)
-            _, pitch = np.unique(np.repeat(row_frequencies(self.params, rows), cols), return_inverse=True)
+            f = np.repeat(row_frequencies(self.params, rows), cols)
+            az, el = np.tile(grid.azimuths_deg(), rows), np.repeat(grid.elevations_deg(), cols)
+            keys = [(kind, r, c) for kind in ("cell", "unknown", "unknown+") for r in range(rows) for c in range(cols)]
+            freq = np.concatenate([f, f, f * UNKNOWN_RATIO])
+            layout = VoiceLayout(keys, freq, np.tile(az, 3), np.tile(el, 3), self.params.timbre)
+            _, pitch = np.unique(freq, return_inverse=True)
             self._layout = (geometry, layout, pitch.astype(np.int64), int(pitch.max()) + 1)
         return self._layout[1]
 
-    def _per_object(self, grid: DepthGrid, amp: np.ndarray, on: np.ndarray) -> np.ndarray:
-        """Gains of the sounding cells ``on`` (flat indices, law amplitudes ``amp[on]``) scaled so
-        that each object's summed power is one voice at the law's level for its nearest distance
-        (same-pitch cells add in amplitude, pitches in power)."""
-        labels, n = label_objects(grid, self._objects)
-        lab = labels.reshape(-1)[on]
+    def _per_object(self, distance: np.ndarray, labels: np.ndarray, n: int, amp: np.ndarray,
+                    on: np.ndarray) -> np.ndarray:
+        """Gains of the sounding voices ``on`` (flat layout indices, law amplitudes ``amp[on]``)
+        scaled so that each object (``labels``/``n`` over the grid's cells, at ``distance``) sums
+        to one voice at the law's level for its nearest distance (same-pitch voices add in
+        amplitude, pitches in power)."""
+        cells = on % labels.size
+        lab = labels.reshape(-1)[cells]
         a = amp[on]
         pitch, npitch = self._layout[2][on], self._layout[3]
         s = np.bincount(lab * npitch + pitch, weights=a, minlength=(n + 1) * npitch)
         power = (s * s).reshape(n + 1, npitch).sum(axis=1)
         nearest = np.full(n + 1, np.inf)
-        np.minimum.at(nearest, lab, grid.distance.reshape(-1)[on].astype(np.float64))
+        np.minimum.at(nearest, lab, distance[cells])
         target = 10.0 ** (level_db(self.params, nearest) / 20.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             k = np.where(power > 0, target / np.sqrt(power), 0.0)
         return a * k[lab]
+
+    def unknown_depths(self, grid: DepthGrid, state: dict | None = None) -> np.ndarray:
+        """Per cell (flat, float64): the depth Z (m) at which an unknown cell blocks the way, from
+        the walkable-space model (see the module docstring; with the stream's ``state``, an unseen
+        patch must be there in consecutive frames, :meth:`sonify.walkable.Memory.confirm`); NaN
+        where it does not sound."""
+        p = self.params
+        out = np.full(grid.distance.size, np.nan)
+        if not (p.unknown_sounds and has_evidence(grid)):
+            return out
+        body = Body(min_height_m=p.unknown_min_height_m, head_height_m=p.unknown_head_height_m)
+        fp = footprints(grid, body, self._walk_cache)
+        if state is not None:
+            fp = state.setdefault("memory", Memory()).confirmed(grid, fp)
+        sel = np.isin(fp.kind, (UNSEEN, UNKNOWN))
+        cells = fp.cell[sel]
+        ok = ~grid.mask("hidden").reshape(-1)[cells]
+        out[cells[ok]] = fp.depth_m[sel][ok]
+        return out
+
+    def _labels(self, grid: DepthGrid, du: np.ndarray) -> tuple[np.ndarray, int]:
+        """Object labels of the grid's cells: measured objects as :func:`label_objects` finds
+        them, and the sounding unknown cells as objects of their own (never joined to a surface)."""
+        labels, n = label_objects(grid, self._objects)
+        if np.isnan(du).all():
+            return labels, n
+        ug = grid.replace(distance=np.where(np.isnan(du), np.inf, du).reshape(grid.shape).astype(np.float32),
+                          masks={}, columns={})
+        ulab, un = label_objects(ug, self._objects)
+        out = labels.reshape(-1).copy()
+        cells = np.flatnonzero(~np.isnan(du))
+        out[cells] = n + ulab.reshape(-1)[cells]
+        return out.reshape(grid.shape), n + un
 
     def row_frequencies_hz(self, rows: int) -> list[float]:
         return [float(f) for f in row_frequencies(self.params, rows)]
@@ -182,18 +246,23 @@ class TonalEncoder(Encoder):
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         layout = self._cells(grid)
-        d = grid.distance.reshape(-1)
-        amp = 10.0 ** (level_db(p, d) / 20.0)
+        n = grid.distance.size
+        d = grid.distance.reshape(-1).astype(np.float64)
+        du = self.unknown_depths(grid, state)
+        depth = np.where(np.isnan(du), d, du)                         # each cell's sounding depth
+        amp = 10.0 ** (level_db(p, np.concatenate([d, du, du])) / 20.0)
+        amp[n:] *= UNKNOWN_SPLIT                                        # the pair's power is one voice's
         on = np.flatnonzero(amp > 0)
         gain = amp[on]
         if p.loudness == "object" and on.size:
-            gain = self._per_object(grid, amp, on)
+            labels, nobj = self._labels(grid, du)
+            gain = self._per_object(depth, labels, nobj, amp, on)
         if p.max_voices and on.size > p.max_voices:
             keep = np.sort(np.argsort(-gain, kind="stable")[: p.max_voices])
             on = on[keep]
-            gain = self._per_object(grid, amp, on) if p.loudness == "object" else gain[keep]
-        if p.confidence_weight:
-            gain = gain * grid.confidence.reshape(-1)[on]
+            gain = self._per_object(depth, labels, nobj, amp, on) if p.loudness == "object" else gain[keep]
+        if p.confidence_weight:  # (an unknown cell has no measurement to weigh)
+            gain = gain * np.where(on < n, grid.confidence.reshape(-1)[on % n], 1.0)
         keep = gain > 0
         on, gain = on[keep], gain[keep]
         events = []

@@ -174,8 +174,17 @@ class Memory:
         mem = Footprints(lat_lo=lat_lo, lat_hi=lat_hi, ahead=ahead, h_lo=h_lo, h_hi=h_hi,
                          range_m=np.sqrt(near_lat ** 2 + ahead ** 2 + dh ** 2),
                          kind=np.full(len(remembered), REMEMBERED, np.int8),
-                         cell=np.full(len(remembered), -1, np.int64))
+                         cell=np.full(len(remembered), -1, np.int64), depth_m=np.full(len(remembered), np.nan))
         return Footprints.concat([fp, mem])
+
+    def confirmed(self, grid: DepthGrid, fp: Footprints) -> Footprints:
+        """:meth:`confirm` alone, for a caller that needs no tracking (a sound preset): keeps the
+        stream's clock and knows its first frame."""
+        first = self.t is None or grid.t <= self.t
+        if first:
+            self._unseen = []
+        self.t = grid.t
+        return self.confirm(fp, first)
 
     def confirm(self, fp: Footprints, first: bool = False) -> Footprints:
         """``fp`` without the ``UNSEEN`` footprints that the previous frames did not also show

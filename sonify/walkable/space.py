@@ -75,7 +75,9 @@ class Body:
 class Footprints:
     """Segments on the ground, one per entry, all float64 (n,) but ``kind`` (int8) and ``cell``
     (int64 flat grid index, -1 for remembered ones). ``range_m``: distance from the camera to the
-    segment's nearest point (the 3-D range a walker feels, not the optical-axis depth)."""
+    segment's nearest point (the 3-D range a walker feels, not the optical-axis depth);
+    ``depth_m``: the optical-axis depth Z the cell counts at (its measurement, G, or the unknown's
+    nearest depth; NaN for remembered ones), in the grid's own terms."""
 
     lat_lo: np.ndarray
     lat_hi: np.ndarray
@@ -85,6 +87,7 @@ class Footprints:
     range_m: np.ndarray
     kind: np.ndarray
     cell: np.ndarray
+    depth_m: np.ndarray
 
     def __len__(self) -> int:
         return int(self.ahead.shape[0])
@@ -100,7 +103,7 @@ class Footprints:
     @staticmethod
     def empty() -> "Footprints":
         z = np.zeros(0)
-        return Footprints(z, z, z, z, z, z, np.zeros(0, np.int8), np.zeros(0, np.int64))
+        return Footprints(z, z, z, z, z, z, np.zeros(0, np.int8), np.zeros(0, np.int64), z)
 
     @property
     def lateral(self) -> np.ndarray:
@@ -108,7 +111,7 @@ class Footprints:
         return 0.5 * (self.lat_lo + self.lat_hi)
 
 
-_FIELDS = ("lat_lo", "lat_hi", "ahead", "h_lo", "h_hi", "range_m", "kind", "cell")
+_FIELDS = ("lat_lo", "lat_hi", "ahead", "h_lo", "h_hi", "range_m", "kind", "cell", "depth_m")
 
 
 def ground_axes(pitch_deg: float, roll_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -223,7 +226,7 @@ def footprints(grid: DepthGrid, body: Body, cache: dict | None = None) -> Footpr
     idx = np.flatnonzero(stands)
     return Footprints(lat_lo=lat_lo.flat[idx], lat_hi=lat_hi.flat[idx], ahead=ahead.flat[idx],
                       h_lo=h_lo.flat[idx], h_hi=h_hi.flat[idx], range_m=(z * lay.near_norm).flat[idx],
-                      kind=kind.flat[idx].astype(np.int8), cell=idx.astype(np.int64))
+                      kind=kind.flat[idx].astype(np.int8), cell=idx.astype(np.int64), depth_m=z.flat[idx])
 
 
 def _edges_at_centres(lat_lo: np.ndarray, lat_hi: np.ndarray, ahead: np.ndarray, solid: np.ndarray,

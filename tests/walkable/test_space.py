@@ -24,7 +24,8 @@ def segments(*segs) -> Footprints:
     a = np.array(segs, dtype=np.float64).reshape(-1, 3)
     n = a.shape[0]
     return Footprints(lat_lo=a[:, 0], lat_hi=a[:, 1], ahead=a[:, 2], h_lo=np.zeros(n), h_hi=np.full(n, 2.0),
-                      range_m=np.hypot(a[:, 0], a[:, 2]), kind=np.zeros(n, np.int8), cell=np.arange(n))
+                      range_m=np.hypot(a[:, 0], a[:, 2]), kind=np.zeros(n, np.int8), cell=np.arange(n),
+                      depth_m=a[:, 2].copy())
 
 
 def space(fp, width=0.6) -> Space:
