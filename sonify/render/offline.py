@@ -32,7 +32,7 @@ from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline
 from sonify.pipeline import Resolved
 from sonify.render.sidecar import make_sidecar, timeline_calibration
-from sonify.render.walk import ArraySink, StreamSink, walk
+from sonify.render.walk import END_FADE_MS, ArraySink, StreamSink, walk
 from sonify.session.slots import make_slot
 
 
@@ -65,7 +65,8 @@ class OfflineResult:
 
 def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float, t0: float = 0.0) -> Rendered:
     """The engine alone, in memory: ``duration_s`` seconds of ``cues`` (times relative to ``t0``,
-    in time order), each applied at its sample; before the first, silence; after the end, ignored.
+    in time order), each applied at its sample; before the first, silence; after the end, ignored;
+    the last :data:`~sonify.render.walk.END_FADE_MS` fade to silence as every render does.
     (No session and no safety cues: the benchmark's engine-only baseline and engine tests.)"""
     if not duration_s > 0:
         raise ParameterError(f"duration must be > 0 s, got {duration_s}")
@@ -76,11 +77,16 @@ def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float
     pos = 0
     frames = 0
     last_t = -np.inf
+    fade_at = max(0, total - int(round(END_FADE_MS * 1e-3 * sr)) - engine.block)  # as every render ends
+    faded = False
 
     def advance(until: int) -> None:
-        nonlocal pos
+        nonlocal pos, faded
         while pos < until:
-            n = min(engine.block, until - pos)
+            if not faded and pos >= fade_at:
+                engine.set_output_gain(0.0, END_FADE_MS)
+                faded = True
+            n = min(engine.block, until - pos, max(fade_at - pos, 0) or engine.block)
             engine.render(n, out=audio[pos:pos + n])
             pos += n
 

@@ -6,7 +6,9 @@ is the live one: the mixer's clock is the audio clock and each frame arrives at 
 (``grid.t - t0``, the input's timestamps), so a gap longer than the sensor timeout
 (:data:`sonify.session.mixer.DEFAULT_TIMEOUT_S`, the live default) fades the voices and sounds
 ``sensor_lost`` (repeated every ``LOST_REPEAT_S``) until the next frame (``sensor_resumed``),
-exactly as live decides it. A frame takes effect at sample ``round(t · sample_rate)``.
+exactly as live decides it. A frame takes effect at sample ``round(t · sample_rate)``. Every
+render ends on silence, as a live stop does: the output fades over :data:`END_FADE_MS` (50 ms),
+ending one block before the last sample, so the file never stops on a click.
 
 Samples go to a sink block by block (:class:`ArraySink` in memory, :class:`StreamSink` to a WAV
 on disk with running peak and RMS), the mixer's event log is drained as it goes, and the belt
@@ -33,8 +35,12 @@ from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline, frame_times
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.session.conductor import Conductor
-from sonify.session.mixer import DEFAULT_TIMEOUT_S, Mixer
+from sonify.session.mixer import DEFAULT_TIMEOUT_S, LOST_FADE_MS, Mixer
 from sonify.session.slots import Slot
+
+
+#: the fade at the end of every offline render, as at a live stop (the mixer's fade), ms
+END_FADE_MS = LOST_FADE_MS
 
 
 class ArraySink:
@@ -131,6 +137,17 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
     belt_tables: list[dict] = []
     belt_from = first
     last_t = -math.inf
+    # the end fades to silence over END_FADE_MS, finishing one block before the last sample
+    fade_at = max(0, total - int(round(END_FADE_MS * 1e-3 * sr)) - block)
+    faded = False
+
+    def fade() -> None:
+        nonlocal faded
+        if not faded:
+            advance(max(pos, fade_at))
+            mixer.fade_out()
+            faded = True
+
     for grid in frames():
         t = grid.t - timeline.t0
         if t < last_t:
@@ -139,6 +156,8 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
         at = max(0, int(round(t * sr)))
         if at >= total:
             break
+        if at >= fade_at:
+            fade()
         advance(at)
         if script is not None:
             script.feed_until(t, control)
@@ -152,6 +171,7 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
         belt.feed(t, conductor.haptic)  # the belt follows the preset of the moment, like the audio
         if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
             kept.append((grid, conductor.cues if conductor.cues is not None else Cues(t, ())))
+    fade()
     advance(total)
     events.extend(mixer.take_events())
     return Walked(frames=mixer.frames, events=events, schedule=belt.finish(end_t=timeline.duration_s),
