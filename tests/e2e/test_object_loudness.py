@@ -1,0 +1,49 @@
+"""Per-object loudness: a pedestrian approaching 1 m inside a facade follows the distance law while
+the facade stays put (measured on the rendered WAVs: the mix minus the same scene without the
+person, 0.5 s windows centred where the geometry puts the person's face; measured 20.3 dB from
+4.5 m to 1.1 m, the law 21.7 dB)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from e2e.walktools import camera, write
+
+SPEED, Y0 = 1.2, 5.0                      # the person's centre starts 5 m ahead (its face at 4.75 m)
+FACADE = ('[[object]]\nkind = "wall"\nstart_m = [1.4, 0.3]\nend_m = [1.4, 12.0]\nheight_m = 3.0\n'
+          'thickness_m = 0.2\n')
+PERSON = f'[[object]]\nkind = "person"\nx_m = 0.3\ny_m = {Y0}\nvelocity_mps = [0.0, {-SPEED}]\n'
+
+
+def windows_db(x, sr, win=0.5):
+    n = int(win * sr)
+    k = len(x) // n
+    return 20 * np.log10(np.maximum(np.sqrt((x[: k * n].reshape(k, n, 2) ** 2).mean(axis=(1, 2))), 1e-12))
+
+
+@pytest.mark.parametrize("preset", ["visual-system"])
+def test_a_pedestrian_beside_a_facade_follows_its_own_law(tmp_path, run_cli, preset):
+    duration = 3.6                         # the face from 4.75 m to 0.43 m
+    both = write(tmp_path, "both", camera(duration, "both") + FACADE + PERSON)
+    wall = write(tmp_path, "wall", camera(duration, "wall") + FACADE)
+    out = {}
+    for name, path in (("both", both), ("wall", wall)):
+        code, _, err = run_cli("render", path, "-o", tmp_path / f"{name}.wav", "--preset", preset,
+                               "--set", "audio.ceiling_dbfs=0")
+        assert code == 0, err
+        out[name], sr = sf.read(tmp_path / f"{name}.wav")
+    person = out["both"] - out["wall"]
+
+    def level(x, face_m):              # a 0.5 s window centred where the face is face_m away
+        tc = (Y0 - 0.25 - face_m) / SPEED
+        a, b = int((tc - 0.25) * sr), int((tc + 0.25) * sr)
+        return 20 * np.log10(np.sqrt((x[max(a, 0):b] ** 2).mean()) + 1e-12)
+
+    faces = np.linspace(4.5, 1.1, 8)   # (the first window must start after 0 s: 4.5 m)
+    lv = np.array([level(person, f) for f in faces])
+    wall_lv = np.array([level(out["wall"], f) for f in faces])
+    assert lv[-1] - lv[0] >= 18.0 * (4.5 - 1.1) / (4.7 - 1.1), np.round(lv, 1)   # the law: 21.7 dB here
+    assert np.all(np.diff(lv) >= -1.0), np.round(lv, 1)
+    assert wall_lv.max() - wall_lv.min() <= 1.0, np.round(wall_lv, 1)
