@@ -36,13 +36,16 @@ meaning true:
 The modifiers (parameters in their dataclasses below):
 
 - ``flashlight``: only the cells whose centre ray lies within a cone of ``width_deg`` (full
-  angle) around the optical axis: a beam that follows the head.
+  angle) around the walking heading: the camera's heading on the ground (its optical axis with
+  the pitch and roll of the grid's pose taken out), not the tilted optical axis, so a chest camera
+  pitched 10 degrees down still hears a sign at head height ahead. Without a pose: the optical axis.
 - ``frontal-selector``: only the nearest object (:mod:`sonify.objects`) that is straight ahead: one
-  with a cell in a column overlapping ``±ahead_deg`` of the optical axis; nothing when none is.
+  with a cell whose centre ray's azimuth on the ground lies within ``±ahead_deg`` of the walking
+  heading (plus half a column); nothing when none is.
 - ``max-range``: obstacles beyond ``distance_m`` are dropped (free within the shorter range).
 
 Dependency direction: a leaf-like module: imports :mod:`sonify.grid`, :mod:`sonify.objects`,
-:mod:`sonify.params`, :mod:`sonify.errors` only; :mod:`sonify.pipeline` builds the chain.
+:mod:`sonify.walkable` (the ground frame), :mod:`sonify.params`, :mod:`sonify.errors` only; :mod:`sonify.pipeline` builds the chain.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
 from sonify.params import build, param, to_table
+from sonify.walkable.space import ground_axes
 
 #: The mask naming the cells a modifier silenced (not free: see the module docstring).
 HIDDEN = "hidden"
@@ -95,7 +99,7 @@ class Modifier:
 
 @dataclass(frozen=True)
 class FlashlightParams:
-    width_deg: float = param(30.0, gt=0, max=180, doc="full angle of the cone around the optical axis, degrees")
+    width_deg: float = param(30.0, gt=0, max=180, doc="full angle of the cone around the walking heading, degrees")
 
 
 class Flashlight(Modifier):
@@ -104,10 +108,21 @@ class Flashlight(Modifier):
     Params = FlashlightParams
 
     def apply(self, grid: DepthGrid) -> DepthGrid:
-        tx = math.tan(math.radians(grid.hfov_deg) / 2) * ((np.arange(grid.cols) + 0.5) / grid.cols * 2 - 1)
-        ty = math.tan(math.radians(grid.vfov_deg) / 2) * ((np.arange(grid.rows) + 0.5) / grid.rows * 2 - 1)
-        off_axis = np.degrees(np.arctan(np.hypot(tx[None, :], ty[:, None])))
-        return hide(grid, off_axis > self.params.width_deg / 2.0)
+        _, fwd, _ = heading_rays(grid)
+        off_heading = np.degrees(np.arccos(np.clip(fwd, -1.0, 1.0)))
+        return hide(grid, off_heading > self.params.width_deg / 2.0)
+
+
+def heading_rays(grid: DepthGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each cell's centre ray as a unit vector in the ground frame: (right, along the walking
+    heading, up) components, (rows, cols) each, from the grid's pose (NaN pitch or roll = level)."""
+    right, fwd, up = ground_axes(grid.camera_pitch_deg, grid.camera_roll_deg)
+    tx = math.tan(math.radians(grid.hfov_deg) / 2) * ((np.arange(grid.cols) + 0.5) / grid.cols * 2 - 1)
+    ty = math.tan(math.radians(grid.vfov_deg) / 2) * ((np.arange(grid.rows) + 0.5) / grid.rows * 2 - 1)
+    X, Y = np.meshgrid(tx, ty)
+    v = np.stack([X, Y, np.ones_like(X)], axis=-1)
+    v /= np.linalg.norm(v, axis=-1, keepdims=True)
+    return v @ right, v @ fwd, v @ up
 
 
 @dataclass(frozen=True)
@@ -125,9 +140,10 @@ class FrontalSelector(Modifier):
     def apply(self, grid: DepthGrid) -> DepthGrid:
         p = self.params
         labels, n = label_objects(grid, ObjectParams(rel_tol=p.rel_tol, abs_tol_m=p.abs_tol_m))
-        edges = np.degrees(np.arctan(np.linspace(-1, 1, grid.cols + 1) * math.tan(math.radians(grid.hfov_deg) / 2)))
-        ahead = (edges[1:] >= -p.ahead_deg) & (edges[:-1] <= p.ahead_deg)
-        seen = labels[:, ahead]
+        r, f, _ = heading_rays(grid)
+        azimuth = np.degrees(np.arctan2(r, f))
+        ahead = np.abs(azimuth) <= p.ahead_deg + 0.5 * grid.hfov_deg / grid.cols
+        seen = labels[ahead]
         seen = seen[seen > 0]
         keep = int(seen.min()) if seen.size else 0   # labels run nearest first
         return hide(grid, labels != keep if keep else np.ones(grid.shape, bool))

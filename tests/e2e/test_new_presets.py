@@ -48,7 +48,7 @@ def test_the_remote_switches_to_each_new_preset(tmp_path, run_cli):
 
 def test_a_trial_table_renders_every_new_preset(tmp_path, run_cli):
     rows = ["trial_id,preset,azimuth_deg,distance_m,duration_s"]
-    rows += [f"t-{p},{p},-15,1.5,1.0" for p in NEW]
+    rows += [f"t-{p},{p},-10,1.5,1.0" for p in NEW]  # within the flashlight's 30 degree cone
     (tmp_path / "t.csv").write_text("\n".join(rows) + "\n")
     code, out, err = run_cli("trials", "check", tmp_path / "t.csv")
     assert code == 0, err
@@ -87,3 +87,20 @@ def test_each_new_preset_plays_live_on_the_alsa_null_device(tmp_path, preset):
     assert r.returncode == 0, r.stderr
     stats = json.loads((tmp_path / "st.json").read_text())
     assert stats["callbacks"] > 0 and stats.get("encode_errors", 0) == 0
+
+
+def test_the_flashlight_aims_along_the_walking_heading_not_the_tilted_axis(tmp_path, run_cli):
+    """A chest camera pitched 10 degrees down: a sign hanging 1.6-1.8 m high 3 m ahead lies
+    atan((1.7 - 1.2) / 3) = 9.5 degrees above the heading, 19.5 degrees off the optical axis
+    (outside a 30 degree cone around it): it is heard; a pole 40 degrees off the heading is not."""
+    levels = {}
+    objs = {"sign": '[[object]]\nkind = "box"\nx_m = 0.0\ny_m = 3.0\nwidth_m = 0.6\nlength_m = 0.05\n'
+                    'height_m = 0.2\nbase_m = 1.6\n',
+            "aside": '[[object]]\nkind = "pole"\nx_m = -2.5\ny_m = 3.0\nradius_m = 0.1\nheight_m = 2.0\n'}
+    for name, obj in objs.items():
+        path = tmp_path / f"{name}.toml"
+        path.write_text(f'[scene]\nduration_s = 1.0\n[camera]\nheight_m = 1.2\npitch_deg = 10.0\n{obj}')
+        assert run_cli("render", path, "-o", tmp_path / f"{name}.wav", "--preset", "flashlight")[0] == 0
+        x, _ = sf.read(str(tmp_path / f"{name}.wav"), dtype="float64")
+        levels[name] = 20 * np.log10(x[4800:].std() + 1e-12)
+    assert levels["sign"] > -50 and levels["aside"] < -100, levels
