@@ -19,6 +19,8 @@ adds up to a few voices' worth rather than hundreds (the limiter stays the excep
 counts the cells that share a pitch (one row, or rows mapped to the same pitch) as adding in
 amplitude, since the engine sounds them as one oscillator, and the pitches as adding in power.
 ``loudness = "cell"`` is the plain per-cell law (every cell at its own level: bigger = louder).
+A voice cap (``max_voices``) chooses by object, not by loudness (:func:`cap_by_object`): objects
+nearest first, every chosen one sounds, sharing the cap by size.
 The amplitude is then weighted by the cell's confidence.
 
 Unknown is never silence where it blocks the way (silence means "clear" to a walker). On grids
@@ -99,7 +101,8 @@ class TonalParams:
                           doc="object = each object's summed power follows the law for its nearest distance; cell = per cell")
     object_rel_tol: float = param(0.25, min=0, max=2, doc="neighbouring cells whose distances differ by at most this fraction (plus object_abs_tol_m) are one object")
     object_abs_tol_m: float = param(0.15, min=0, max=5, doc="absolute part of that distance tolerance, m")
-    max_voices: int = param(0, min=0, max=10000, doc="keep only the K loudest cells (0 = all)")
+    max_voices: int = param(0, min=0, max=10000,
+                            doc="at most this many voices, chosen by object, nearest first (0 = all)")
     timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"), doc="the voices' waveform")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction that raises a no_depth event")
     no_depth_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the no_depth event while it lasts")
@@ -253,14 +256,13 @@ class TonalEncoder(Encoder):
         amp = 10.0 ** (level_db(p, np.concatenate([d, du, du])) / 20.0)
         amp[n:] *= UNKNOWN_SPLIT                                        # the pair's power is one voice's
         on = np.flatnonzero(amp > 0)
-        gain = amp[on]
-        if p.loudness == "object" and on.size:
+        capped = bool(p.max_voices and on.size > p.max_voices)
+        if (p.loudness == "object" or capped) and on.size:
             labels, nobj = self._labels(grid, du)
-            gain = self._per_object(depth, labels, nobj, amp, on)
-        if p.max_voices and on.size > p.max_voices:
-            keep = np.sort(np.argsort(-gain, kind="stable")[: p.max_voices])
+        if capped:
+            keep = cap_by_object(on, amp, depth, labels.reshape(-1), p.max_voices)
             on = on[keep]
-            gain = self._per_object(depth, labels, nobj, amp, on) if p.loudness == "object" else gain[keep]
+        gain = self._per_object(depth, labels, nobj, amp, on) if p.loudness == "object" and on.size else amp[on]
         if p.confidence_weight:  # (an unknown cell has no measurement to weigh)
             gain = gain * np.where(on < n, grid.confidence.reshape(-1)[on % n], 1.0)
         keep = gain > 0
@@ -288,6 +290,40 @@ class TonalEncoder(Encoder):
         else:
             state.pop("hole_t", None)
         return Cues(grid.t, VoiceArrays.from_layout(layout, on, gain), None, events)
+
+
+def cap_by_object(on: np.ndarray, amp: np.ndarray, depth: np.ndarray, labels: np.ndarray, cap: int) -> np.ndarray:
+    """Which of the sounding voices ``on`` (flat layout indices; ``amp`` their law amplitudes) to
+    keep under a cap of ``cap`` voices, chosen by object, not by loudness: objects nearest first
+    (the larger first at the same distance) while each can have a voice; the cap is shared among
+    the chosen objects in proportion to their voices (at least one each), and each keeps its
+    nearest (loudest by the law) voices. So every chosen object sounds, and a cap never silences
+    the larger of two objects at the same distance (per-object loudness would make the smaller
+    one's voices louder, and a loudest-K cut kept only those). Returns indices into ``on``."""
+    n = labels.size
+    lab = labels[on % n]
+    objs, inv, size = np.unique(lab, return_inverse=True, return_counts=True)
+    near = np.full(objs.size, np.inf)
+    np.minimum.at(near, inv, depth[on % n])
+    order = np.lexsort((-size, near))[:cap]
+    chosen = np.zeros(objs.size, bool)
+    chosen[order] = True
+    quota = np.zeros(objs.size, np.int64)
+    share = size[order] / size[order].sum() * cap
+    quota[order] = np.maximum(1, np.floor(share)).astype(np.int64)
+    spare = cap - int(quota.sum())
+    for k in order[np.argsort(-(share - np.floor(share)), kind="stable")]:
+        if spare <= 0:
+            break
+        if quota[k] < size[k]:
+            quota[k] += 1
+            spare -= 1
+    quota = np.minimum(quota, size)
+    rank = np.empty(on.size, np.int64)
+    by = np.lexsort((-amp[on], inv))                       # per object, loudest (nearest) first
+    starts = np.r_[0, np.cumsum(np.bincount(inv, minlength=objs.size))[:-1]]
+    rank[by] = np.arange(on.size) - starts[inv[by]]
+    return np.flatnonzero(chosen[inv] & (rank < quota[inv]))
 
 
 def nearest_octave_name(freq_hz: float, a4_hz: float = 440.0) -> str:

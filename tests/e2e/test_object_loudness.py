@@ -47,3 +47,19 @@ def test_a_pedestrian_beside_a_facade_follows_its_own_law(tmp_path, run_cli, pre
     assert lv[-1] - lv[0] >= 18.0 * (4.5 - 1.1) / (4.7 - 1.1), np.round(lv, 1)   # the law: 21.7 dB here
     assert np.all(np.diff(lv) >= -1.0), np.round(lv, 1)
     assert wall_lv.max() - wall_lv.min() <= 1.0, np.round(wall_lv, 1)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.25])
+def test_the_voice_cap_keeps_both_walls_of_a_door(tmp_path, run_cli, offset):
+    """A 1 m door 2 m ahead in a wall across the view: with `default` (48 voices) both door walls
+    sound and the left/right balance follows the scene (the geometry is symmetric about the door,
+    within 3 dB; measured on the WAV's channels)."""
+    from e2e.walktools import door
+
+    scene = write(tmp_path, f"door{offset}", camera(1.0, "door") + door(offset, 1.0, 2.0))
+    code, _, err = run_cli("render", scene, "-o", tmp_path / "d.wav", "--preset", "default")
+    assert code == 0, err
+    x, sr = sf.read(tmp_path / "d.wav")
+    mid = x[int(0.2 * sr): int(0.8 * sr)]
+    left, right = np.sqrt((mid ** 2).mean(axis=0))
+    assert abs(20 * np.log10(left / right)) <= 3.0, (left, right)   # measured 0.1 and -1.1 dB (a loudest-48 cut: -8.5)
