@@ -33,6 +33,11 @@ Each voiced object is one voice, keyed by its track id (it keeps its voice as it
 - size -> timbre: S below ``small_m2`` a sine (thin), up to ``large_m2`` a triangle, above a
   harmonic tone (rich).
 
+Unknown that blocks the way (:mod:`sonify.encoders._unknown`: ground seen clear only up to it, a
+blank wall, a fence the matcher cannot read) forms objects of its own at that depth, ranked with
+the measured ones by the same importance; each voiced one sounds with the unknown timbre (its
+pitch and a quarter tone above, beating), so the walker hears "something I cannot see" there.
+
 Events: ``no_depth`` (unknown fraction >= ``no_depth_fraction``), ``hole``.
 """
 
@@ -46,6 +51,7 @@ import numpy as np
 from sonify.cues import Cues, Voice
 from sonify.encoders._haptic import Alert
 from sonify.encoders._pulses import HoleAlert, level_gain
+from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid
 from sonify.encoders.base import Encoder
 from sonify.encoders.tonal import NAMED_SCALES, TonalParams, pitch_ladder, check_ladder_and_law
 from sonify.errors import ParameterError
@@ -80,6 +86,10 @@ class ObjectsParams:
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the view that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
+    unknown_sounds: bool = param(True, doc="unknown that blocks the way sounds as objects with the unknown timbre")
+    unknown_min_height_m: float = param(0.15, min=0, max=3,
+                                        doc="an unknown sounds only where something this high (m) could stand unseen")
+    unknown_head_height_m: float = param(2.0, gt=0, max=5, doc="... and no higher than this, m")
 
     def validate(self) -> None:
         check_ladder_and_law(self)
@@ -114,51 +124,75 @@ class ObjectsEncoder(Encoder):
         self._ladder = pitch_ladder(TonalParams(scale=p.scale, octave_low=p.octave_low, octave_high=p.octave_high))
         self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m, min_cells=p.min_cells)
         self._tracking = TrackerParams(gate_m=p.track_gate_m, max_speed_mps=p.track_speed_mps, keep_s=p.track_keep_s)
+        self._walk_cache: dict = {}
 
     def new_state(self) -> dict:
         p = self.params
-        return {"tracker": Tracker(self._tracking), "voiced": (), "objects": [], "steps": {},
-                "hole": HoleAlert(p.hole_repeat_s), "no_depth": Alert("no_depth", p.no_depth_repeat_s)}
+        return {"tracker": Tracker(self._tracking), "unknown_tracker": Tracker(self._tracking), "voiced": (),
+                "objects": [], "steps": {}, "hole": HoleAlert(p.hole_repeat_s),
+                "no_depth": Alert("no_depth", p.no_depth_repeat_s)}
 
-    def ranked(self, grid: DepthGrid, state: dict) -> list[tuple[GridObject, float]]:
+    def ranked(self, grid: DepthGrid, state: dict) -> list[tuple[GridObject, float, str]]:
         """The frame's candidate objects (tracked, not holes, within range) with their importance
-        (hold bonus included), most important first."""
+        (hold bonus included) and kind ("object", or "unknown": blocking unknown), most important
+        first."""
         p = self.params
         labels, n = label_objects(grid, self._objects)
         found = find_objects(grid, self._objects, labels) if n else []
         tracked = state["tracker"].update(found, grid.t)
         cand = [o for o in tracked if not o.hole and o.nearest_m <= p.max_distance_m]
+        kinds = ["object"] * len(cand)
+        if p.unknown_sounds:
+            du = unknown_depths(grid, p.unknown_min_height_m, p.unknown_head_height_m, self._walk_cache, state)
+            if not np.isnan(du).all():
+                ug = unknown_grid(grid, du)
+                ul, un = label_objects(ug, self._objects)
+                unseen = state["unknown_tracker"].update(find_objects(ug, self._objects, ul) if un else [], grid.t)
+                unseen = [o for o in unseen if o.nearest_m <= p.max_distance_m]
+                cand, kinds = cand + unseen, kinds + ["unknown"] * len(unseen)
         c = importance(cand, grid.cols, grid.hfov_deg, p.w_size, p.w_depth, p.w_dev)
-        c = c + p.hold_bonus * np.array([o.id in state["voiced"] for o in cand], dtype=np.float64)
-        order = sorted(range(len(cand)), key=lambda i: (-c[i], cand[i].nearest_m, cand[i].id))
-        return [(cand[i], float(c[i])) for i in order]
+        c = c + p.hold_bonus * np.array([(k, o.id) in state["voiced"] for o, k in zip(cand, kinds)], dtype=np.float64)
+        order = sorted(range(len(cand)), key=lambda i: (-c[i], cand[i].nearest_m, kinds[i], cand[i].id))
+        return [(cand[i], float(c[i]), kinds[i]) for i in order]
 
-    def voice_for(self, o: GridObject, steps: dict | None = None) -> Voice:
-        """The object's voice; ``steps`` (id -> ladder step, updated) holds each object's step."""
+    def unknown_voices(self, o: GridObject, steps: dict | None = None) -> tuple[Voice, Voice]:
+        """An unknown object's two voices (the unknown timbre): its pitch and a quarter tone above,
+        each at ``UNKNOWN_SPLIT`` of the object's law level."""
+        v = self.voice_for(o, steps, kind="unknown")[0]
+        g = v.gain * UNKNOWN_SPLIT
+        return (Voice(("unknown", o.id), v.freq_hz, g, v.azimuth_deg, v.elevation_deg, "sine"),
+                Voice(("unknown+", o.id), v.freq_hz * UNKNOWN_RATIO, g, v.azimuth_deg, v.elevation_deg, "sine"))
+
+    def voice_for(self, o: GridObject, steps: dict | None = None, kind: str = "object") -> tuple[Voice]:
+        """The object's voice (a 1-tuple); ``steps`` ((kind, id) -> ladder step, updated) holds
+        each object's step."""
         p = self.params
         frac = (o.elevation_deg + 0.5 * p.elevation_span_deg) / p.elevation_span_deg
         n = len(self._ladder) - 1
         pos = min(max(frac if math.isfinite(frac) else 0.5, 0.0), 1.0) * n
         step = int(round(pos))
         if steps is not None:
-            prev = steps.get(o.id)
+            prev = steps.get((kind, o.id))
             if prev is not None and abs(pos - prev) < 0.75:
                 step = prev
-            steps[o.id] = step
+            steps[(kind, o.id)] = step
         s = o.size_m2
         timbre = "sine" if s < p.small_m2 else ("triangle" if s <= p.large_m2 else "harmonic")
         gain = level_gain(o.nearest_m, p.min_distance_m, p.max_distance_m, p.level_near_db, p.level_far_db)
         az = max(-180.0, min(180.0, o.azimuth_deg))
         el = max(-90.0, min(90.0, o.elevation_deg)) if math.isfinite(o.elevation_deg) else 0.0
-        return Voice(("object", o.id), float(self._ladder[step]), gain, az, el, timbre)
+        return (Voice(("object", o.id), float(self._ladder[step]), gain, az, el, timbre),)
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params
         ranked = self.ranked(grid, state)[: p.voices]
-        voices = [self.voice_for(o, state["steps"]) for o, _ in ranked]
-        state["steps"] = {i: s for i, s in state["steps"].items() if i in {o.id for o, _ in ranked}}
-        state["voiced"] = tuple(o.id for o, _ in ranked)
-        state["objects"] = [{**o.as_json(), "importance": round(c, 4)} for o, c in ranked]
+        voices = []
+        for o, _, kind in ranked:
+            voices.extend(self.voice_for(o, state["steps"]) if kind == "object" else self.unknown_voices(o, state["steps"]))
+        keep = {(k, o.id) for o, _, k in ranked}
+        state["steps"] = {i: s for i, s in state["steps"].items() if i in keep}
+        state["voiced"] = tuple(keep)
+        state["objects"] = [{**o.as_json(), "importance": round(c, 4), "kind": k} for o, c, k in ranked]
         events: list = []
         frac = float(np.mean(grid.unknown))
         state["no_depth"].update(frac >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(frac, 3)}, events)

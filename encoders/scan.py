@@ -17,8 +17,12 @@ Timing: cues are set once per frame, so a column is heard from the first frame t
 its slot; a column whose whole slot falls between two frames (frames longer than a slot) sounds in
 the frame before it, so no column is skipped. The scan's times are measured from the stream's
 first frame (``grid.t``), so each stream (and each visit through the remote) starts a fresh scan.
-Events: ``no_depth`` (unknown fraction >= ``no_depth_fraction``), ``hole`` (its own earcon) when
-the grid flags a negative obstacle; hole cells also sound, at their distance, like obstacles.
+Unknown that blocks the way in the sounding column (:mod:`sonify.encoders._unknown`: ground seen
+clear only up to it, a blank wall, a fence the matcher cannot read) sounds at that depth with the
+unknown timbre (each cell's pitch and a quarter tone above, beating), the column's unknown cells
+as one object. Events: ``no_depth`` (unknown fraction >= ``no_depth_fraction``), ``hole`` (its own
+earcon) when the grid flags a negative obstacle; hole cells also sound, at their distance, like
+obstacles.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import numpy as np
 from sonify.cues import Cues, VoiceArrays, VoiceLayout
 from sonify.encoders._haptic import Alert
 from sonify.encoders._pulses import HoleAlert
+from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths
 from sonify.encoders.base import Encoder
 from sonify.encoders.tonal import NAMED_SCALES, TonalParams, level_db, row_frequencies, check_ladder_and_law
 from sonify.errors import ParameterError
@@ -63,6 +68,10 @@ class ScanParams:
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the view that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
     hole_repeat_s: float = param(2.0, gt=0, max=60, doc="repeat the hole event while a hole is seen, s")
+    unknown_sounds: bool = param(True, doc="unknown that blocks the way sounds, with the unknown timbre")
+    unknown_min_height_m: float = param(0.15, min=0, max=3,
+                                        doc="an unknown sounds only where something this high (m) could stand unseen")
+    unknown_head_height_m: float = param(2.0, gt=0, max=5, doc="... and no higher than this, m")
 
     def validate(self) -> None:
         check_ladder_and_law(self)
@@ -81,21 +90,27 @@ class ScanEncoder(Encoder):
                                   level_near_db=p.level_near_db, level_far_db=p.level_far_db)
         self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m)
         self._layout: tuple | None = None
+        self._walk_cache: dict = {}
 
     def row_frequencies_hz(self, rows: int) -> list[float]:
         return [float(f) for f in row_frequencies(self._tonal, rows)]
 
     def _cells(self, grid: DepthGrid) -> tuple[VoiceLayout, np.ndarray]:
-        """One voice per cell plus the click (the last), and each cell's pitch index; per geometry."""
+        """One voice per cell, the click (index N), then the unknown timbre's two tones per cell
+        (N + 1 + i and 2N + 1 + i), and each cell's pitch index; per geometry."""
         geometry = (grid.shape, grid.hfov_deg, grid.vfov_deg)
         if self._layout is None or self._layout[0] != geometry:
             rows, cols = grid.shape
             az = grid.azimuths_deg()
             freqs = np.repeat(row_frequencies(self._tonal, rows), cols)
             start_az = az[0] if self.params.direction == "left-to-right" else az[-1]
-            layout = VoiceLayout([("cell", r, c) for r in range(rows) for c in range(cols)] + [("click",)],
-                                 np.r_[freqs, self.params.click_hz], np.r_[np.tile(az, rows), start_az],
-                                 np.r_[np.repeat(grid.elevations_deg(), cols), 0.0], self.params.timbre)
+            cells = [(r, c) for r in range(rows) for c in range(cols)]
+            el = np.repeat(grid.elevations_deg(), cols)
+            layout = VoiceLayout([("cell", *k) for k in cells] + [("click",)] + [("unknown", *k) for k in cells]
+                                 + [("unknown+", *k) for k in cells],
+                                 np.r_[freqs, self.params.click_hz, freqs, freqs * UNKNOWN_RATIO],
+                                 np.r_[np.tile(az, rows), start_az, np.tile(az, rows), np.tile(az, rows)],
+                                 np.r_[el, 0.0, el, el], self.params.timbre)
             _, pitch = np.unique(freqs, return_inverse=True)
             self._layout = (geometry, layout, pitch.astype(np.int64), int(pitch.max()) + 1)
         return self._layout[1], self._layout[2]
@@ -136,6 +151,19 @@ class ScanEncoder(Encoder):
         if p.loudness == "object" and idx.size:
             amp = self._per_object(grid, idx, amp, d, pitch)
         idx, gain = list(idx), list(amp)
+        if p.unknown_sounds:  # blocking unknown in the sounding columns: the unknown timbre
+            du = unknown_depths(grid, p.unknown_min_height_m, p.unknown_head_height_m, self._walk_cache, state)
+            cells = (np.arange(rows)[:, None] * cols + sound_cols[None, :]).reshape(-1)
+            cells = cells[~np.isnan(du[cells])]
+            ua = 10.0 ** (level_db(self._tonal, du[cells]) / 20.0)
+            cells, ua = cells[ua > 0], ua[ua > 0]
+            if cells.size:
+                if p.loudness == "object":  # the column's unknown as one object at its nearest depth
+                    target = 10.0 ** (level_db(self._tonal, np.array([du[cells].min()])) / 20.0)[0]
+                    ua = ua * target / math.sqrt(float((ua * ua).sum()))
+                n = rows * cols
+                idx += list(n + 1 + cells) + list(2 * n + 1 + cells)
+                gain += list(ua * UNKNOWN_SPLIT) * 2
         scan = int(math.floor((grid.t - state["t0"]) / p.period_s + 1e-9))
         if p.click and scan != state["scan"]:
             idx.append(rows * cols)

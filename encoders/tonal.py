@@ -48,14 +48,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sonify.encoders._haptic import has_evidence
+from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid  # noqa: F401
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
 from sonify.params import param
-from sonify.walkable import UNKNOWN, UNSEEN, Body, Memory, footprints
 
 NAMED_SCALES = {
     "do-mi-sol": (0, 4, 7),
@@ -66,10 +65,6 @@ NAMED_SCALES = {
 #: The seed's list of output frequencies (Hz): A4 up to G5, one octave of a natural scale.
 SEED_FREQUENCIES_HZ = (440.0, 494.0, 523.0, 587.0, 659.0, 698.0, 784.0)
 _JUST_RATIOS = {0: 1.0, 2: 9 / 8, 4: 5 / 4, 5: 4 / 3, 7: 3 / 2, 9: 5 / 3, 11: 15 / 8}
-#: The unknown timbre: a cell's pitch and a second tone this ratio above (a quarter tone), each at
-#: UNKNOWN_SPLIT of the cell's amplitude, so the pair carries one voice's power.
-UNKNOWN_RATIO = 2.0 ** (1.0 / 24.0)
-UNKNOWN_SPLIT = 1.0 / math.sqrt(2.0)
 
 
 
@@ -211,23 +206,12 @@ class TonalEncoder(Encoder):
         return a * k[lab]
 
     def unknown_depths(self, grid: DepthGrid, state: dict | None = None) -> np.ndarray:
-        """Per cell (flat, float64): the depth Z (m) at which an unknown cell blocks the way, from
-        the walkable-space model (see the module docstring; with the stream's ``state``, an unseen
-        patch must be there in consecutive frames, :meth:`sonify.walkable.Memory.confirm`); NaN
-        where it does not sound."""
+        """Per cell (flat): the depth (m) at which an unknown cell sounds, NaN where it does not
+        (:func:`sonify.encoders._unknown.unknown_depths`)."""
         p = self.params
-        out = np.full(grid.distance.size, np.nan)
-        if not (p.unknown_sounds and has_evidence(grid)):
-            return out
-        body = Body(min_height_m=p.unknown_min_height_m, head_height_m=p.unknown_head_height_m)
-        fp = footprints(grid, body, self._walk_cache)
-        if state is not None:
-            fp = state.setdefault("memory", Memory()).confirmed(grid, fp)
-        sel = np.isin(fp.kind, (UNSEEN, UNKNOWN))
-        cells = fp.cell[sel]
-        ok = ~grid.mask("hidden").reshape(-1)[cells]
-        out[cells[ok]] = fp.depth_m[sel][ok]
-        return out
+        if not p.unknown_sounds:
+            return np.full(grid.distance.size, np.nan)
+        return unknown_depths(grid, p.unknown_min_height_m, p.unknown_head_height_m, self._walk_cache, state)
 
     def _labels(self, grid: DepthGrid, du: np.ndarray) -> tuple[np.ndarray, int]:
         """Object labels of the grid's cells: measured objects as :func:`label_objects` finds
@@ -235,9 +219,7 @@ class TonalEncoder(Encoder):
         labels, n = label_objects(grid, self._objects)
         if np.isnan(du).all():
             return labels, n
-        ug = grid.replace(distance=np.where(np.isnan(du), np.inf, du).reshape(grid.shape).astype(np.float32),
-                          masks={}, columns={})
-        ulab, un = label_objects(ug, self._objects)
+        ulab, un = label_objects(unknown_grid(grid, du), self._objects)
         out = labels.reshape(-1).copy()
         cells = np.flatnonzero(~np.isnan(du))
         out[cells] = n + ulab.reshape(-1)[cells]
