@@ -25,7 +25,7 @@ import numpy as np
 
 from sonify.encoders._haptic import has_evidence
 from sonify.grid import DepthGrid
-from sonify.walkable import UNKNOWN, UNSEEN, Body, Memory, footprints
+from sonify.walkable import UNKNOWN, UNSEEN, Body, Footprints, Memory, footprints
 
 UNKNOWN_RATIO = 2.0 ** (1.0 / 24.0)
 UNKNOWN_SPLIT = 1.0 / math.sqrt(2.0)
@@ -39,6 +39,10 @@ def unknown_depths(grid: DepthGrid, min_height_m: float, head_height_m: float, c
     under ``"memory"``), for the confirmation over frames."""
     out = np.full(grid.distance.size, np.nan)
     if not has_evidence(grid):
+        return out
+    if not np.isnan(grid.distance).any():  # nothing unknown (hidden cells are not unknown to a sound preset)
+        if state is not None:
+            state.setdefault("memory", Memory()).confirmed(grid, Footprints.empty())  # (its history goes on)
         return out
     fp = footprints(grid, Body(min_height_m=min_height_m, head_height_m=head_height_m), cache)
     if state is not None:
