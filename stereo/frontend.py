@@ -38,6 +38,7 @@ from sonify.stereo.ground import GroundResult, GroundSettings, GroundTracker, gr
 from sonify.stereo.matching import (MATCHERS, MatcherSettings, PeriodicDetector, SubpixelRefiner, claimed_by_nearer,
                              lr_consistent, make_matcher, right_disparity, round_up16, steep_ramps,
                              texture_mask)
+from sonify.stereo.pair_checks import check_distinct, check_orientation
 from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
 from sonify.stereo.sources import StereoFrame
 
@@ -204,6 +205,7 @@ class FrontEnd:
         self.calibration = calibration
         self.rows, self.cols = int(rows), int(cols)
         self.camera_height_m, self.camera_pitch_deg = float(camera_height_m), float(camera_pitch_deg)
+        self._orientation_ok = False  # the first frame (until one passes) is checked for swapped views
         W, H = calibration.image_size
         if params.match_scale > 0:
             mw, mh = max(32, round(W * params.match_scale)), max(16, round(H * params.match_scale))
@@ -272,6 +274,7 @@ class FrontEnd:
         self.calibration.check_size(w, h, what)
         gl, gr = to_grey(frame.left, what), to_grey(frame.right, what)
         mw, mh = self.match_size
+        check_distinct(gl, gr, what)
         # resize first (INTER_AREA), then rectify at the matching size: 1/4 of a full-size remap
         return self.calibration.rectify_small(resize(gl, mw, mh), resize(gr, mw, mh))
 
@@ -293,6 +296,9 @@ class FrontEnd:
         ml, mr = edges(el, self.pre), edges(er, self.pre)
         t2 = time.perf_counter()
         raw = self.matcher.compute(ml, mr)     # full width: every column u matched for d <= u
+        if not self._orientation_ok:           # swapped cameras: refused (stereo.pair_checks)
+            check_orientation(self.matcher, ml, mr, raw, frame.identity or "stereo frame")
+            self._orientation_ok = True
         t3 = time.perf_counter()
         ambiguous = None
         valid = raw >= 0
