@@ -5,7 +5,7 @@ After the LeChal shoe (docs/architecture.md, Reference behaviours): the camera s
 applied twice. Per pixel, before the encoder, where the ground is known: the preset's
 ``[grid] min_height_m = 0.15`` (the scene's ground for scene input, the front end's ground plane
 for stereo), so the grid already treats anything lower as ground. Per cell, here
-(:func:`sonify.encoders._haptic.judge_cells`): a cell counts only when its height span above the
+(the walkable-space model's footprints): a cell counts only when its height span above the
 ground at its distance overlaps [``min_height_m``, ``head_height_m``], so a grid from another
 producer that kept a 10 cm kerb still does not buzz for it (the grid's pose gives the heights).
 

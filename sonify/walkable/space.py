@@ -334,21 +334,18 @@ class Space:
         n = int(math.floor(half / step_deg + 1e-9))
         return np.arange(-n, n + 1) * step_deg
 
-    def free_many(self, headings_deg, width_m: float | None = None, kinds=None) -> tuple[np.ndarray, np.ndarray]:
+    def free_many(self, headings_deg, width_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(free distance m per heading, index of the footprint that ends it or -1): the nearest
         blocking footprint along each corridor, and no farther than its centre ray's
         :meth:`heading_reach` (free space is bounded by ground seen clear)."""
-        fp = self.fp if kinds is None else self.fp.take(np.isin(self.fp.kind, kinds))
         hd = np.atleast_1d(np.asarray(headings_deg, np.float64))
         reach = self.heading_reach(hd)
-        if len(fp) == 0:
+        if len(self.fp) == 0:
             return np.minimum(reach, self.max_range_m), np.full(hd.shape, -1)
-        a = corridor_hits(fp, hd, self.body.width_m if width_m is None else width_m)
+        a = corridor_hits(self.fp, hd, self.body.width_m if width_m is None else width_m)
         k = np.argmin(a, axis=1)
         free = a[np.arange(hd.size), k]
         blocker = np.where(np.isfinite(free) & (free <= reach), k, -1)
-        if kinds is not None:
-            blocker = np.where(blocker >= 0, np.flatnonzero(np.isin(self.fp.kind, kinds))[np.maximum(blocker, 0)], -1)
         return np.minimum(np.minimum(free, reach), self.max_range_m), blocker
 
     def free_m(self, heading_deg: float = 0.0, width_m: float | None = None) -> float:
