@@ -31,6 +31,11 @@ from sonify.errors import InputError, ParameterError
 SHORT_KEYS = ("focal_px", "baseline_m", "cx", "cy", "doffs", "image_size")
 FULL_KEYS = ("K1", "D1", "K2", "D2", "R", "T", "image_size", "rms_px", "R1", "R2", "P1", "P2", "Q")
 MIN_VIEWS = 5
+#: a calibration result is refused unless each camera's horizontal view lies within these degrees,
+#: the stereo reprojection error is at most MAX_RMS_PX and the baseline within these metres
+PLAUSIBLE_HFOV_DEG = (10.0, 170.0)
+MAX_RMS_PX = 2.0
+PLAUSIBLE_BASELINE_M = (0.005, 5.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -414,7 +419,33 @@ def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str
     data = {"K1": k1, "D1": d1, "K2": k2, "D2": d2, "R": r, "T": t, "image_size": list(size), "rms_px": float(rms),
             "R1": r1, "R2": r2, "P1": p1, "P2": p2, "Q": q}
     data = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in data.items()}
+    check_plausible(k1, k2, t, float(rms), size, len(obj_pts))
     cal = from_dict(data, where="calibrate")
     cal.full["views_used"] = len(obj_pts)  # type: ignore[index]
     cal.full["rms_left_px"], cal.full["rms_right_px"] = float(rms1), float(rms2)  # type: ignore[index]
     return cal
+
+
+def check_plausible(k1, k2, t, rms_px: float, size: tuple[int, int], views: int) -> None:
+    """Refuse (one-line InputError, nothing written) a stereo calibration no real rig gives: a
+    focal length whose horizontal view is outside :data:`PLAUSIBLE_HFOV_DEG` (a 600 px camera
+    "calibrated" to 13 550 px: the boards did not constrain it), a reprojection error above
+    :data:`MAX_RMS_PX`, or a baseline outside :data:`PLAUSIBLE_BASELINE_M`. The message says what
+    to do (views that tilt the board and reach the image's corners)."""
+    advice = f"({views} views: tilt the board and move it into the image corners, then calibrate again)"
+    w = float(size[0])
+    for name, k in (("left", k1), ("right", k2)):
+        f = float(np.asarray(k)[0][0])
+        hfov = 2.0 * math.degrees(math.atan(w / 2.0 / f)) if f > 0 else 0.0
+        if not PLAUSIBLE_HFOV_DEG[0] <= hfov <= PLAUSIBLE_HFOV_DEG[1]:
+            raise InputError(f"calibrate: the {name} focal length came out {f:.0f} px, a {hfov:.1f} degree view for "
+                             f"{int(w)} px wide images (plausible: {PLAUSIBLE_HFOV_DEG[0]:g}-{PLAUSIBLE_HFOV_DEG[1]:g} "
+                             f"degrees) {advice}; nothing written")
+    if not rms_px <= MAX_RMS_PX:
+        raise InputError(f"calibrate: reprojection error {rms_px:.2f} px (at most {MAX_RMS_PX:g}) {advice}; "
+                         "nothing written")
+    b = float(np.linalg.norm(np.asarray(t, np.float64)))
+    if not PLAUSIBLE_BASELINE_M[0] <= b <= PLAUSIBLE_BASELINE_M[1]:
+        raise InputError(f"calibrate: the baseline came out {b * 1000:.1f} mm (plausible: "
+                         f"{PLAUSIBLE_BASELINE_M[0] * 1000:g} mm to {PLAUSIBLE_BASELINE_M[1]:g} m) {advice}; "
+                         "nothing written")

@@ -222,3 +222,25 @@ def test_board_points_order():
     pts = board_points((3, 2), 0.1)
     assert pts.shape == (6, 3)
     assert np.allclose(pts[1], [0.1, 0, 0]) and np.allclose(pts[3], [0, 0.1, 0])
+
+
+@pytest.mark.parametrize("k_scale, rms, baseline, match", [
+    (13550 / 600, 0.3, 0.063, r"left focal length came out 13550 px, a 2\.7 degree view for 640 px"),
+    (1.0, 3.4, 0.063, r"reprojection error 3\.40 px \(at most 2\)"),
+    (1.0, 0.3, 0.0001, r"baseline came out 0\.1 mm"),
+])
+def test_an_implausible_calibration_is_refused_with_what_to_do(k_scale, rms, baseline, match):
+    from sonify.stereo.calibration import check_plausible
+
+    k = np.array([[600.0 * k_scale, 0, 320], [0, 600.0 * k_scale, 240], [0, 0, 1]])
+    with pytest.raises(InputError, match=match + r".*tilt the board.*nothing written"):
+        check_plausible(k, k, np.array([baseline, 0, 0]), rms, (640, 480), 12)
+    sane = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    check_plausible(sane, sane, np.array([0.063, 0, 0]), 0.3, (640, 480), 12)   # a 56 degree, 63 mm rig passes
+
+
+def test_a_plausible_rig_passes_the_check(calibrated):
+    import math
+
+    hfov = 2 * math.degrees(math.atan(calibrated.image_size[0] / 2 / calibrated.focal_px))
+    assert calibrated.rms_px < 2.0 and 10 < hfov < 170
