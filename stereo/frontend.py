@@ -245,7 +245,8 @@ class FrontEnd:
         self.pre = PreprocessSettings(equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
-            hole_depth_m=params.hole_depth_m, height_tolerance=params.ground_height_tolerance,
+            hole_depth_m=params.hole_depth_m, d_near=float(nd - 1) + float(geo.doffs) - 1.0,
+            height_tolerance=params.ground_height_tolerance,
             pitch_tolerance_deg=params.ground_pitch_tolerance_deg, max_roll_deg=params.ground_max_roll_deg,
             iterations=params.ground_iterations, hold_frames=params.ground_hold_frames, seed=params.seed,
             adaptive_noise=params.ground_adaptive_noise, search_every=params.ground_search_every),
@@ -343,12 +344,19 @@ class FrontEnd:
         D = dz + np.float32(self.geometry.doffs)
         t4 = time.perf_counter()
         g = self.ground.fit(D, valid, self.d_far)
+        too_near = self._too_near(g)
+        if too_near is not None:               # rays that meet the ground nearer than the matcher searches
+            valid &= ~too_near                 # see only what is too near to match: no match there is right
         t5 = time.perf_counter()
         # obstacle = valid & ~far & ~ground with far = D <= d_far; as uint8 0/1 masks: (valid & ~far) > ground
         near = cv2.bitwise_and(cv2.compare(D, float(np.float32(self.d_far)), cv2.CMP_GT), valid.view(np.uint8))
         obstacle = np.greater(near, g.ground.view(np.uint8))
         grid = self._reduce(dz, valid, obstacle, g.hole, frame.t,   # a hole pixel is never far (ground.classify)
                             evidence=(g, near.view(np.bool_)), lost=None if lost is None else (lost, raw))
+        if too_near is not None and too_near.any():
+            n = gridmod.cell_any_fraction(too_near, self.rows, self.cols)
+            total = gridmod.cell_any_fraction(np.ones_like(too_near), self.rows, self.cols)
+            grid = grid.replace(masks={**grid.masks, "too_near": n >= 0.5 * total})
         t6 = time.perf_counter()
         tm.update(prepare=(t1 - t0) * 1e3, preprocess=(t2 - t1) * 1e3, match=(t3 - t2) * 1e3,
                   disparity=(t4 - t3) * 1e3, ground=(t5 - t4) * 1e3, grid=(t6 - t5) * 1e3, total=(t6 - t0) * 1e3)
@@ -356,6 +364,17 @@ class FrontEnd:
                                    geometry=self.geometry, timings_ms=tm,
                                    observable_depth_m=self.observable_depth_m, ambiguous=ambiguous)
         return self.last
+
+    def _too_near(self, g: GroundResult) -> np.ndarray | None:
+        """(H, W) pixels whose ray meets the ground (the fitted plane, else the prior) at a
+        disparity beyond the matcher's range: nearer than ``min_range_m`` (a shoe camera's first
+        half metre). Whatever such a ray sees is nearer still, so none of its matches is right."""
+        plane = g.plane if g.plane is not None else (self.ground.prior if self.params.ground else None)
+        if plane is None:
+            return None
+        a, b, c = (np.float32(x) for x in plane)
+        Dg = a * self.ground.up + (b * self.ground.vp + c)
+        return Dg > np.float32(self.ground.s.d_near)
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float,
                 evidence: tuple[GroundResult, np.ndarray] | None = None,

@@ -29,7 +29,11 @@ A pixel is ground when its 3-D point lies within ``tolerance_m`` (the seed's 15 
 a point at depth Z on a ray that meets the plane at depth Z_g is h·(1 − Z/Z_g) = h·(1 − D_g/D)
 above it, so |D − D_g| ≤ (tol/h)·D, widened to ``noise_px`` where the disparity's own noise is
 larger. A pixel where the ground is expected (D_g > 0, within range) but which is more than
-``hole_depth_m`` *below* the plane is a hole (a kerb down, a trench): a negative obstacle.
+``hole_depth_m`` *below* the plane is a hole (a kerb down, a trench): a negative obstacle, but
+only where the ground itself lies within the matcher's disparity range (``d_near``): ground nearer
+than the nearest searchable depth (the shoe camera's first half metre) cannot be matched, and
+its wrong, too-small matches are not a drop (they made 8-14 false hole cells a frame on a flat
+floor at the LeChal mount).
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ class GroundSettings:
     tolerance_m: float = 0.15
     noise_px: float = 0.4
     hole_depth_m: float = 0.15
+    d_near: float = float("inf")   # the largest effective disparity the matcher searches
     height_tolerance: float = 0.35
     pitch_tolerance_deg: float = 15.0
     max_roll_deg: float = 30.0
@@ -341,7 +346,8 @@ class GroundTracker:
                 tol = np.maximum(np.float32(self.s.tolerance_m / h) * D, fl)
                 ground = valid & (Dg > 0) & (np.abs(D - Dg) <= tol)
                 hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
-                hole = valid & (Dg > np.float32(max(d_far, 0.0))) & (D < hole_lim) & (D > np.float32(d_far))
+                hole = (valid & (Dg > np.float32(max(d_far, 0.0))) & (Dg < np.float32(self.s.d_near)) & (D < hole_lim)
+                        & (D > np.float32(d_far)))
         else:
             ground, hole = self._classify_rows(a, b, c, h, D, valid, d_far,
                                                np.float32(self.s.noise_px if floor is None else floor))
@@ -372,6 +378,8 @@ class GroundTracker:
         hole_lim = Dg * np.float32(1.0 / (1.0 + self.s.hole_depth_m / h)) - fl
         o = cv2.compare(Ds, hole_lim, cv2.CMP_LT)
         cv2.bitwise_and(o, cv2.compare(Dg, float(np.float32(max(d_far, 0.0))), cv2.CMP_GT), dst=o)
+        if np.isfinite(self.s.d_near):  # ground nearer than the matcher searches: its low matches are no drop
+            cv2.bitwise_and(o, cv2.compare(Dg, float(np.float32(self.s.d_near)), cv2.CMP_LT), dst=o)
         cv2.bitwise_and(o, cv2.compare(Ds, float(np.float32(d_far)), cv2.CMP_GT), dst=o)
         cv2.bitwise_and(o, vm, dst=o)
         hole[r0:r1] = o.view(np.bool_)

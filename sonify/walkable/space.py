@@ -188,6 +188,7 @@ def footprints(grid: DepthGrid, body: Body, cache: dict | None = None) -> Footpr
         blind = grid.mask("blind") & blind_cols[None, :]
     else:
         blind = grid.mask("blind")
+    blind = blind | grid.mask("too_near")  # rays meeting the ground nearer than the sensor can match
     evidence = (posed and "ground_clear_m" in grid.columns and "ground" in grid.masks)
     open_ = unknown & ~blind
     if evidence and open_.any():

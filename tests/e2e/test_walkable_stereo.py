@@ -19,8 +19,8 @@ from sonify.stereo.synthetic import render_stereo
 
 from e2e.walktools import camera
 
-# lechal's own mount (a shoe camera 0.1 m up, level) is not here: the front end still reports false
-# holes on a flat floor there (see test_the_shoe_mount_still_sees_false_holes_on_a_flat_floor)
+# lechal's own mount (a shoe camera 0.1 m up, level) is not here: its ground evidence ends at
+# 2.5-3 m near the horizon (see test_the_shoe_mount_sees_no_false_holes_on_a_flat_floor)
 PRESETS = ("varde-belt", "ring-belt", "freespace", "nearest", "sound-of-vision", "visual-system", "default")
 BELTS = ("varde-belt", "ring-belt", "lechal")
 
@@ -68,23 +68,28 @@ def test_an_open_street_seen_in_stereo_is_silent_and_still_in_every_preset(tmp_p
         assert np.abs(x).max() == 0.0, f"seed {seed}, {preset}: not silent"
 
 
-def test_the_shoe_mount_still_sees_false_holes_on_a_flat_floor():
-    """Known gap (the front end, not the walkable model): at the LeChal mount the stereo front end
-    flags holes on a flat floor, so the shoe's motor runs in an open street. Measured: 8-14 hole
-    cells per 12x16 frame over texture seeds 0-2. The bound holds the measured value so that a
-    regression shows; the requirement is 0."""
+def test_the_shoe_mount_sees_no_false_holes_on_a_flat_floor():
+    """At the LeChal mount (a camera 0.1 m up, level) the ground of the first half metre is nearer
+    than the matcher searches: its wrong, too-small matches used to read as holes (8-14 hole
+    cells per 12x16 frame). Now those pixels are unobservable (``masks["too_near"]``): 0 holes
+    over 3 texture seeds x 10 noisy frames. (The shoe's motor still runs in an open street: the
+    ground evidence near the horizon ends at 2.5-3 m there, an UNSEEN wall to the model.)"""
     from sonify.params import build
     from sonify.stereo.frontend import FrontEnd, FrontEndParams
     from sonify.stereo.sources import StereoFrame
 
-    worst = 0
+    holes = 0
     for seed in range(3):
         scene = Scene.from_table(tomllib.loads(camera(1.0, "floor", height=0.1, pitch=0.0)))
-        r = render_stereo(scene, 640, 480, seed=seed, texture_seed=700 + seed)
+        r = render_stereo(scene, 640, 480, noise_sigma=0.0, seed=seed, texture_seed=700 + seed)
         fe = FrontEnd(build(FrontEndParams, {"max_range_m": 10.0}, "test"), r.calibration, 12, 16, 0.1, 0.0)
-        g = fe.process(StereoFrame(r.left, r.right, 0.0, "floor"))
-        worst = max(worst, int(g.mask("hole").sum()))
-    assert worst <= 16, worst
+        rng = np.random.default_rng(seed)
+        for k in range(10):
+            noisy = [np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8) for img in (r.left, r.right)]
+            g = fe.process(StereoFrame(*noisy, k / 10, "floor"))
+            holes += int(g.mask("hole").sum())
+            assert g.mask("too_near")[-1].all()          # the bottom row sees only the first half metre
+    assert holes == 0
 
 
 def test_walking_toward_a_pole_in_stereo_never_chooses_its_side(tmp_path, run_cli):
