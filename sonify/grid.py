@@ -35,6 +35,10 @@ stereo front end and :meth:`sonify.scene.Scene.grid`, fill it with the same defi
 - ``masks["blind"]``: cells the sensor cannot observe down to its nearest range (a stereo pixel at
   column u cannot see disparities > u): something nearer may be there unseen. The stereo front end
   also gives ``columns["observable_m"]``, the nearest depth every pixel of the column can observe.
+- ``masks["too_near"]``: cells whose rays meet the ground nearer than the sensor can match (the
+  stereo front end's disparity range ends at its ``min_range_m``: a shoe camera's first half
+  metre). Whatever they see is nearer still and cannot be measured: like the edge of the field
+  of view, not an obstacle and not a hole.
 - :meth:`DepthGrid.height_span_m`: each cell's bottom and top height above the ground at its
   distance (or any depth), from the pose: "what stands in the path between a minimum height and
   head height" from the grid alone.
