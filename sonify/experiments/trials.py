@@ -363,8 +363,11 @@ PARTICIPANT_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,40}")
 
 def participant_seed(seed: int, participant: str) -> int:
     """The order seed of a participant: the first 8 bytes of SHA-256 of ``"<seed>:<participant>"``
-    (UTF-8), as a big-endian integer, top bit cleared (so 0 <= value < 2**63). Any tool can
-    reproduce it; different participants get unrelated orders, the same one always the same."""
+    (UTF-8), read as a big-endian unsigned integer and shifted right by one bit (so 0 <= value <
+    2**63). The order is then ``numpy.random.default_rng(value)``'s ``permutation``: of the whole
+    list for ``shuffled``, of each repetition block in turn for ``shuffled-blocks``
+    (:func:`make_trials`). Any tool can reproduce it; different participants get unrelated orders,
+    the same one always the same."""
     digest = hashlib.sha256(f"{int(seed)}:{participant}".encode("utf-8")).digest()
     return int.from_bytes(digest[:8], "big") >> 1
 

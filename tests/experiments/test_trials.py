@@ -2,6 +2,7 @@
 
 import itertools
 
+import numpy as np
 import pytest
 
 from sonify.errors import InputError, ParameterError
@@ -153,3 +154,31 @@ def test_participants_get_their_own_order_and_the_same_one_twice():
 def test_a_bad_participant_id_is_refused():
     with pytest.raises(ParameterError, match="--participant 'a b' is not allowed"):
         make_trials([("distance_m", ["1", "2"])], participant="a b")
+
+
+@pytest.mark.parametrize("order", ["shuffled", "shuffled-blocks"])
+@pytest.mark.parametrize("pid", ["P01", "P07", "anna"])
+def test_the_readme_participant_rule_reimplemented_from_its_words_gives_the_same_order(order, pid):
+    """An independent implementation of README's words (hashlib + numpy, no sonify): the seed is
+    the first 8 bytes of sha256("SEED:ID"), big-endian, shifted right by one bit; the order is
+    default_rng(seed).permutation of the table (repetitions in turn, factors in their order), or
+    one permutation per repetition for shuffled-blocks."""
+    import hashlib
+    import itertools
+
+    factors = [("distance_m", ["0.3", "1", "2"]), ("azimuth_deg", ["-30", "0", "30"])]
+    reps, seed = 3, 11
+    rows = make_trials(factors, reps=reps, seed=seed, order=order, participant=pid)[1]
+    got = [(r["meta.rep"], r["distance_m"], r["azimuth_deg"]) for r in rows]
+    value = int.from_bytes(hashlib.sha256(f"{seed}:{pid}".encode("utf-8")).digest()[:8], "big") >> 1
+    rng = np.random.default_rng(value)
+    table = [(str(rep), d, a) for rep in range(1, reps + 1) for d, a in itertools.product(*[v for _, v in factors])]
+    if order == "shuffled":
+        want = [table[i] for i in rng.permutation(len(table))]
+    else:
+        n = len(table) // reps
+        want = [t for r in range(reps) for t in [table[r * n: (r + 1) * n][i] for i in rng.permutation(n)]]
+    assert got == want
+    # and the participant seed is used: the plain seed's order differs
+    plain = make_trials(factors, reps=reps, seed=seed, order=order)[1]
+    assert got != [(r["meta.rep"], r["distance_m"], r["azimuth_deg"]) for r in plain]
