@@ -102,6 +102,11 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
         if loud > opts.ceiling_spl + 1e-9:
             raise ParameterError(f"{t.where()}: the rendered stimulus reaches LAFmax {loud:.1f} dB(A) in the {ear} ear, "
                                  f"over the ceiling {opts.ceiling_spl:g} dB(A); refused, nothing written")
+    felt = schedule.motors > 0 and any(d > 0 for _, _, d in schedule.rows())   # a belt pattern is felt
+    if not t.expect_silence and not felt and not np.any(audio):
+        raise ParameterError(f"{t.where()}: the stimulus renders as digital silence (nothing of it lies within the "
+                             "preset's range, e.g. beyond its max_distance_m); set expect_silence = true in the "
+                             "table if silence is intended")
     final = dataclasses.replace(rendered, audio=audio)
     side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
                         calibration=None if cal is None else cal.as_json())

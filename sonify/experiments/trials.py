@@ -30,7 +30,10 @@ Columns (header row required; empty cells mean "not given"; column order free):
 - ``seed`` (integer >= 0; recorded and hashed; inputs with noise use it),
 - ``set.<section>.<key>``: overrides a preset value (``set.encoder.max_distance_m``,
   ``set.audio.pan_law``), the value parsed as TOML like ``--set``,
-- ``meta.<anything>``: free text carried into the manifest (condition labels, repetition numbers).
+- ``meta.<anything>``: free text carried into the manifest (condition labels, repetition numbers),
+- ``expect_silence`` (``true``/``false``, default false): a trial whose rendered stimulus is
+  digital silence (e.g. an object beyond the preset's ``max_distance_m``) is refused, naming its
+  row, unless the table asks for silence with ``expect_silence = true`` (a catch trial).
 
 Every error names the table, the row (data rows counted from 1, the header is not a row), the
 trial, the column and what is allowed, in one line.
@@ -56,7 +59,8 @@ from sonify.params import parse_value
 OBJECT_COLUMNS = ("azimuth_deg", "elevation_deg", "distance_m", "size_m", "approach_mps", "lateral_mps")
 FILE_COLUMNS = ("scene", "grid", "left", "right", "calib")
 PATTERN_COLUMNS = ("belt_pattern",)
-COMMON_COLUMNS = ("trial_id", "preset", "duration_s", "ramp_ms", "fps", "level_db", "level_spl", "seed")
+COMMON_COLUMNS = ("trial_id", "preset", "duration_s", "ramp_ms", "fps", "level_db", "level_spl", "seed",
+                  "expect_silence")
 COLUMNS = COMMON_COLUMNS + OBJECT_COLUMNS + FILE_COLUMNS + PATTERN_COLUMNS
 PREFIXES = ("set.", "meta.")
 REQUIRED = ("trial_id", "preset")
@@ -104,6 +108,7 @@ class Trial:
     overrides: tuple[str, ...] = ()
     meta: tuple[tuple[str, str], ...] = ()
     table: str = ""
+    expect_silence: bool = False
 
     def where(self) -> str:
         return f"{self.table} row {self.row} (trial {self.trial_id})"
@@ -275,7 +280,10 @@ def parse_row(cells: dict[str, str], row: int, name: str, base: Path) -> Trial:
             parse_value(value)  # any TOML value or a bare string; the preset checks it
             overrides.append(f"{k[4:]}={value}")
     meta = tuple((k[5:], given[k]) for k in sorted(given) if k.startswith("meta."))
-    return Trial(row=row, trial_id=tid, preset=preset, kind=kind, duration_s=duration, ramp_ms=ramp,
+    silence = given.get("expect_silence", "false").strip().lower()
+    if silence not in ("true", "false", "1", "0", "yes", "no", ""):
+        raise InputError(f"{where}: expect_silence = {given['expect_silence']!r} is not allowed: true or false")
+    return Trial(expect_silence=silence in ("true", "1", "yes"), row=row, trial_id=tid, preset=preset, kind=kind, duration_s=duration, ramp_ms=ramp,
                  fps=num.get("fps", DEFAULT_FPS), level_db=num.get("level_db"), level_spl=num.get("level_spl"),
                  seed=seed, azimuth_deg=num.get("azimuth_deg"), elevation_deg=num.get("elevation_deg"),
                  distance_m=num.get("distance_m"), size_m=num.get("size_m"),

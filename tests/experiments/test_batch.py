@@ -213,3 +213,18 @@ def test_the_lock_is_never_written_through_a_link(tmp_path, kind):
         run_batch(trials, Options(out_dir=out), progress="none")
     assert target.read_text() == "trial_id,preset\nx,visual-system\n"
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing rendered
+
+
+def test_a_condition_beyond_the_presets_range_is_an_error_not_silence(tmp_path):
+    """visual-system sounds to 5 m: a 1-6 m design loses its 6 m condition to silence; the batch
+    names that row instead of writing a silent file, unless the table asks for silence."""
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    rows = "".join(f"d{d},visual-system,0,0,{d}\n" for d in (1, 3, 6))
+    res = run_batch(table(tmp_path, head + rows), Options(out_dir=tmp_path / "o"), progress="none")
+    assert res.rendered == 2 and len(res.failures) == 1
+    assert "row 3 (trial d6)" in res.failures[0] and "digital silence" in res.failures[0]
+    assert not (tmp_path / "o" / "d6.wav").exists()
+    head2 = head.rstrip("\n") + ",expect_silence\n"
+    rows2 = "".join(f"d{d},visual-system,0,0,{d},{'true' if d == 6 else 'false'}\n" for d in (1, 3, 6))
+    res = run_batch(table(tmp_path, head2 + rows2, name="t2.csv"), Options(out_dir=tmp_path / "o2"), progress="none")
+    assert not res.failures and (tmp_path / "o2" / "d6.wav").exists()
