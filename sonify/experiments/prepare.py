@@ -72,26 +72,43 @@ class Prepared:
         return self.trial.trial_id
 
 
-_PRESET_CACHE: dict[str, Any] = {}
+_PRESET_CACHE: dict[tuple, Any] = {}
+
+
+def _stamp(name: str) -> tuple:
+    """What identifies a preset's content for the caches: its file (a path given, or the shipped
+    file of that name) with its size and modification time, so an edited file is read again."""
+    import os
+
+    from sonify.presets import path as shipped
+
+    f = name if os.path.isfile(name) else shipped(name)
+    try:
+        st = os.stat(f) if f is not None else None
+    except OSError:
+        st = None
+    return (name, None if st is None else (os.path.abspath(f), st.st_size, st.st_mtime_ns))
 
 
 def _load_preset(name: str):
     from sonify.preset import load_preset
 
-    if name not in _PRESET_CACHE:
-        _PRESET_CACHE[name] = load_preset(name)
-    return _PRESET_CACHE[name]
+    key = _stamp(name)
+    if key not in _PRESET_CACHE:
+        _PRESET_CACHE[key] = load_preset(name)
+    return _PRESET_CACHE[key]
 
 
 _RESOLVED_CACHE: dict[tuple, Any] = {}
 
 
 def _resolve(trial: Trial, extra: Sequence[str]):
-    """The resolved preset, cached per (preset, overrides): a battery resolves each once (the
-    encoder registry reads the installed entry points, ~7 ms a time)."""
+    """The resolved preset, cached per (preset file as it is now, overrides): a battery resolves
+    each once (the encoder registry reads the installed entry points, ~7 ms a time); an edited
+    preset file is read again."""
     from sonify.pipeline import resolve
 
-    key = (trial.preset, tuple(trial.overrides), tuple(extra))
+    key = (_stamp(trial.preset), tuple(trial.overrides), tuple(extra))
     if key not in _RESOLVED_CACHE:
         try:
             pre = _load_preset(trial.preset).with_overrides(list(trial.overrides) + list(extra))

@@ -228,3 +228,22 @@ def test_a_condition_beyond_the_presets_range_is_an_error_not_silence(tmp_path):
     rows2 = "".join(f"d{d},visual-system,0,0,{d},{'true' if d == 6 else 'false'}\n" for d in (1, 3, 6))
     res = run_batch(table(tmp_path, head2 + rows2, name="t2.csv"), Options(out_dir=tmp_path / "o2"), progress="none")
     assert not res.failures and (tmp_path / "o2" / "d6.wav").exists()
+
+
+def test_an_edited_preset_file_is_read_again_in_the_same_process(tmp_path):
+    import os
+
+    from sonify.presets import path as preset_path
+
+    pre = tmp_path / "mine.toml"
+    text = preset_path("visual-system").read_text().replace('name = "visual-system"', 'name = "mine"', 1)
+    pre.write_text(text)
+    head = "trial_id,preset,azimuth_deg,elevation_deg,distance_m\n"
+    rows = f"a,{pre},0,0,4\n"
+    first = run_batch(table(tmp_path, head + rows), Options(out_dir=tmp_path / "o1"), progress="none")
+    assert not first.failures
+    pre.write_text(text.replace("max_distance_m = 5.0", "max_distance_m = 3.0"))
+    st = os.stat(pre)
+    os.utime(pre, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))   # a new modification time, surely
+    again = run_batch(table(tmp_path, head + rows), Options(out_dir=tmp_path / "o2"), progress="none")
+    assert again.failures and "digital silence" in again.failures[0]   # 4 m is now beyond its 3 m range
