@@ -307,7 +307,7 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("fork")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=die_with_parent) as pool:
             futures = [pool.submit(_run_one, i) for i in todo]
             for f in as_completed(futures):
                 record(*f.result())
@@ -338,6 +338,22 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
     return BatchResult(total=len(preps), rendered=len(todo) - len(failures), unchanged=len(preps) - len(todo),
                        failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest,
                        warnings=warnings)
+
+
+def die_with_parent() -> None:
+    """A worker's initializer: on Linux, ask the kernel to SIGKILL this worker when its parent dies
+    (prctl PR_SET_PDEATHSIG), so a batch killed outright (SIGKILL) leaves no worker behind holding
+    the folder's lock (a forked worker shares the lock's open file). Elsewhere a no-op."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() == 1:  # the parent died before the call: go now
+        os._exit(1)
 
 
 def _fmt(x) -> str:

@@ -2,6 +2,8 @@
 folder lock and a killed run's temporary files, option checks."""
 
 import fcntl
+import signal
+import sys
 import os
 
 import pytest
@@ -247,3 +249,26 @@ def test_an_edited_preset_file_is_read_again_in_the_same_process(tmp_path):
     os.utime(pre, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))   # a new modification time, surely
     again = run_batch(table(tmp_path, head + rows), Options(out_dir=tmp_path / "o2"), progress="none")
     assert again.failures and "digital silence" in again.failures[0]   # 4 m is now beyond its 3 m range
+
+
+def _pdeathsig() -> int:
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    out = ctypes.c_int(0)
+    libc.prctl(2, ctypes.byref(out), 0, 0, 0)              # PR_GET_PDEATHSIG
+    return out.value
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux's")
+def test_workers_ask_to_die_with_their_parent():
+    """A killed batch must not leave workers holding its lock: each worker sets PR_SET_PDEATHSIG."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from sonify.experiments.batch import die_with_parent
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("fork"), initializer=die_with_parent) as pool:
+        assert pool.submit(_pdeathsig).result() == signal.SIGKILL
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as pool:
+        assert pool.submit(_pdeathsig).result() == 0       # (without it: none)
