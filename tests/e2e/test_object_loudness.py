@@ -63,3 +63,35 @@ def test_the_voice_cap_keeps_both_walls_of_a_door(tmp_path, run_cli, offset):
     mid = x[int(0.2 * sr): int(0.8 * sr)]
     left, right = np.sqrt((mid ** 2).mean(axis=0))
     assert abs(20 * np.log10(left / right)) <= 3.0, (left, right)   # measured 0.1 and -1.1 dB (a loudest-48 cut: -8.5)
+
+
+@pytest.mark.parametrize("other", [
+    '[[object]]\nkind = "person"\nx_m = 0.9\ny_m = 3.0\n',                                   # a second person, standing
+    '[[object]]\nkind = "box"\nx_m = 1.4\ny_m = 3.5\nwidth_m = 1.8\nlength_m = 4.5\nheight_m = 1.5\n',  # a parked car
+])
+def test_a_walker_beside_another_object_follows_its_own_law(tmp_path, run_cli, other):
+    """Person A approaches at x = -0.5 from 5 m; beside it stands another person or a parked car.
+    A's part of the WAV (the mix minus the scene without A) rises by the law for its own distance
+    (measured 20.9 dB beside the person, 21.0 dB beside the car, from 4.5 to 1.1 m; law 21.7 dB)."""
+    duration = 3.6
+    walker = f'[[object]]\nkind = "person"\nx_m = -0.5\ny_m = {Y0}\nvelocity_mps = [0.0, {-SPEED}]\n'
+    both = write(tmp_path, "both", camera(duration, "both") + other + walker)
+    rest = write(tmp_path, "rest", camera(duration, "rest") + other)
+    out = {}
+    for name, path in (("both", both), ("rest", rest)):
+        code, _, err = run_cli("render", path, "-o", tmp_path / f"{name}.wav", "--preset", "visual-system",
+                               "--set", "audio.ceiling_dbfs=0")
+        assert code == 0, err
+        out[name], sr = sf.read(tmp_path / f"{name}.wav")
+    person = out["both"] - out["rest"]
+
+    def level(x, face_m):
+        tc = (Y0 - 0.25 - face_m) / SPEED
+        a, b = int((tc - 0.25) * sr), int((tc + 0.25) * sr)
+        return 20 * np.log10(np.sqrt((x[max(a, 0):b] ** 2).mean()) + 1e-12)
+
+    faces = np.linspace(4.5, 1.1, 8)
+    lv = np.array([level(person, f) for f in faces])
+    law = 30.0 / 4.7 * (4.5 - 1.1)          # visual-system: -30 dB over 0.3-5 m, linear in dB
+    assert lv[-1] - lv[0] >= law - 4.0, np.round(lv, 1)
+    assert np.all(np.diff(lv) >= -1.0), np.round(lv, 1)
