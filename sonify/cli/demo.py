@@ -40,6 +40,9 @@ def run(args) -> int:
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():
         raise SonifyError(f"{out_dir}: exists and is not a folder")
+    if not out_dir.exists() and out_dir.suffix.lower() in (".wav", ".json", ".png", ".csv", ".npz"):
+        raise SonifyError(f"{out_dir}: -o of sonify demo names a folder (it writes demo.wav, demo.json, demo.png "
+                          f"and the belt files into it), not a {out_dir.suffix} file; e.g. -o demo-out")
     out_dir.mkdir(parents=True, exist_ok=True)
     plan = plan_render(str(out_dir / "demo.wav"), str(out_dir / "demo.png"), str(out_dir / "demo.belt.csv"),
                        str(out_dir / "demo.belt.wav"), args=args)

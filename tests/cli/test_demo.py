@@ -31,3 +31,9 @@ def test_out_must_be_a_folder(run_cli, tmp_path):
     f.write_text("x")
     code, out, err = run_cli("demo", "-o", f)
     assert code == 2 and out == "" and err == f"sonify: error: {f}: exists and is not a folder\n"
+
+
+def test_an_output_named_like_a_file_is_refused_in_one_line(tmp_path, run_cli):
+    code, _, err = run_cli("demo", "-o", tmp_path / "x.wav")
+    assert code == 2 and err.count("\n") == 1 and "names a folder" in err
+    assert not (tmp_path / "x.wav").exists()
