@@ -118,12 +118,9 @@ class Memory:
     def update(self, grid: DepthGrid, fp: Footprints) -> Footprints:
         """Follow this frame's obstacles; returns ``fp`` plus the remembered footprints."""
         t = grid.t
-        first = self.t is None or t <= self.t
-        if first:  # a new stream (or one that went back in time): start again
+        if self.t is None or t <= self.t:  # a new stream (or one that went back in time): start again
             self.tracks = []
-            self._unseen = []
-        self.t = t
-        fp = self.confirm(fp, first)
+        fp = self.confirmed(grid, fp)
         now = self.clusters(grid, fp)
         kept: list[Track] = []
         used = set()
