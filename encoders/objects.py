@@ -79,6 +79,7 @@ class ObjectsParams:
     large_m2: float = param(1.5, gt=0, max=1000, doc="objects larger than this sound as a harmonic tone; between: a triangle")
     object_rel_tol: float = param(0.25, min=0, max=2, doc="neighbouring cells within this fraction of distance (plus object_abs_tol_m) are one object")
     object_abs_tol_m: float = param(0.15, min=0, max=5, doc="absolute part of that distance tolerance, m")
+    object_ground_gap_m: float = param(0.6, min=0.1, max=5, doc="neighbouring cells whose ground points are farther apart than this are separate objects (unless one straight surface runs on), m: about a body width")
     min_cells: int = param(1, min=1, max=1000, doc="objects of fewer cells are ignored")
     track_gate_m: float = param(0.6, min=0, max=10, doc="tracking: a centroid may jump this far between frames, m")
     track_speed_mps: float = param(3.0, min=0, max=50, doc="tracking: plus this speed times the time since last seen, m/s")
@@ -122,7 +123,7 @@ class ObjectsEncoder(Encoder):
         super().__init__(params)
         p = self.params
         self._ladder = pitch_ladder(TonalParams(scale=p.scale, octave_low=p.octave_low, octave_high=p.octave_high))
-        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m, min_cells=p.min_cells)
+        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m, ground_gap_m=p.object_ground_gap_m, min_cells=p.min_cells)
         self._tracking = TrackerParams(gate_m=p.track_gate_m, max_speed_mps=p.track_speed_mps, keep_s=p.track_keep_s)
         self._walk_cache: dict = {}
 

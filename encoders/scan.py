@@ -64,6 +64,7 @@ class ScanParams:
                           doc="object = each object's cells in the column sum to the law for their nearest distance; cell = per cell")
     object_rel_tol: float = param(0.25, min=0, max=2, doc="objects: neighbouring cells within this fraction of distance (plus object_abs_tol_m) are one object")
     object_abs_tol_m: float = param(0.15, min=0, max=5, doc="objects: absolute part of that distance tolerance, m")
+    object_ground_gap_m: float = param(0.6, min=0.1, max=5, doc="objects: neighbouring cells whose ground points are farther apart than this are separate objects (unless one straight surface runs on), m: about a body width")
     timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"), doc="the voices' waveform")
     no_depth_fraction: float = param(1.0, gt=0, max=1, doc="unknown fraction of the view that raises no_depth")
     no_depth_repeat_s: float = param(2.0, min=0, max=60, doc="repeat no_depth while it lasts, s (0 = only on entering)")
@@ -88,7 +89,7 @@ class ScanEncoder(Encoder):
         self._tonal = TonalParams(scale=p.scale, octave_low=p.octave_low, octave_high=p.octave_high,
                                   min_distance_m=p.min_distance_m, max_distance_m=p.max_distance_m,
                                   level_near_db=p.level_near_db, level_far_db=p.level_far_db)
-        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m)
+        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m, ground_gap_m=p.object_ground_gap_m)
         self._layout: tuple | None = None
         self._walk_cache: dict = {}
 

@@ -96,6 +96,7 @@ class TonalParams:
                           doc="object = each object's summed power follows the law for its nearest distance; cell = per cell")
     object_rel_tol: float = param(0.25, min=0, max=2, doc="neighbouring cells whose distances differ by at most this fraction (plus object_abs_tol_m) are one object")
     object_abs_tol_m: float = param(0.15, min=0, max=5, doc="absolute part of that distance tolerance, m")
+    object_ground_gap_m: float = param(0.6, min=0.1, max=5, doc="neighbouring cells whose ground points are farther apart than this are separate objects (unless one straight surface runs on), m: about a body width")
     max_voices: int = param(0, min=0, max=10000,
                             doc="at most this many voices, chosen by object, nearest first (0 = all)")
     timbre: str = param("sine", choices=("sine", "harmonic", "square", "triangle"), doc="the voices' waveform")
@@ -167,7 +168,7 @@ class TonalEncoder(Encoder):
         super().__init__(params)
         self._layout: tuple | None = None
         p = self.params
-        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m)
+        self._objects = ObjectParams(rel_tol=p.object_rel_tol, abs_tol_m=p.object_abs_tol_m, ground_gap_m=p.object_ground_gap_m)
         self._walk_cache: dict = {}
 
     def _cells(self, grid: DepthGrid) -> VoiceLayout:

@@ -8,7 +8,7 @@ whose memory belongs in an encoder's per-stream state (``new_state()``), never o
 The API, in the order an encoder uses it
 ----------------------------------------
 ``label_objects(grid, params) -> (labels, n)``
-    The segmentation alone (about 0.2 ms on 15x16; :func:`find_objects` about 1.5 ms): ``labels`` is an int32 (rows, cols) array,
+    The segmentation alone (about 0.3 ms on 15x16; :func:`find_objects` about 1.5 ms): ``labels`` is an int32 (rows, cols) array,
     0 = no object (free, unknown, or sky), 1..n = the objects, numbered by increasing nearest
     distance (label 1 is the nearest object).
 ``find_objects(grid, params, labels=None) -> list[GridObject]``
@@ -23,11 +23,21 @@ Candidate cells are the obstacle cells (finite distance). Two neighbouring cells
 by default, ``connectivity = 4`` for edge neighbours only) belong to the same object when their
 distances differ by at most ``abs_tol_m + rel_tol · min(d1, d2)`` (defaults 0.15 m + 25 %), and
 both are holes or both are not (``masks["hole"]``: a negative obstacle never merges with a positive
-one). The link is between neighbours, so a surface whose distance changes gradually (a wall seen
-at an angle) chains into one object; a step larger than the tolerance (a person 1 m in front of a
-wall) separates. A wall seen at a very grazing angle, whose neighbouring cells differ by more than
-the tolerance, splits into pieces; finer grids (smaller steps between cells) split it less.
-Objects of fewer than ``min_cells`` cells are dropped (label 0).
+one), and their points are close in the ground frame: each cell's centre ray at its distance,
+placed on the ground plane (lateral, ahead; see Properties), at most ``ground_gap_m`` apart
+(default 0.6 m, about a body width: where a walker could pass between two things they are two
+objects, so a person 0.85 m beside a facade, or a bin beside a parked car, stays its own object
+even when the coarse grid puts their neighbouring cells within 25 % in distance). The one
+exception is a surface receding along the view: its neighbouring cells lie farther apart on the
+ground the farther they are (0.85 m at 4 m for a facade 1.4 m aside on 16 columns), so a step
+that runs on the straight line of the step before or after it (within 20 degrees, neither step
+over three times the other, both over 5 cm) still links. A gap beside a person is a turn away from
+the person's own surface and does not. ``ground_gap_m = inf`` turns the ground test off (distance
+only, the rule before). The link is between neighbours, so a surface whose distance changes
+gradually (a wall seen at an angle) chains into one object; a step larger than the tolerance (a
+person 1 m in front of a wall) separates. A wall seen at a very grazing angle, whose neighbouring
+cells differ by more than the tolerance, splits into pieces; finer grids (smaller steps between
+cells) split it less. Objects of fewer than ``min_cells`` cells are dropped (label 0).
 
 Properties (:class:`GridObject`), Sound of Vision's definitions: relative to the navigable space
 and the ground, not to the head's orientation. Each cell's centre ray at the cell's distance gives
@@ -80,6 +90,7 @@ class ObjectParams:
 
     rel_tol: float = 0.25        # relative distance step that still links neighbours (fraction)
     abs_tol_m: float = 0.15      # plus this absolute step, metres
+    ground_gap_m: float = 0.6    # neighbours whose ground points are farther apart never link, metres
     connectivity: int = 8        # 8 = edge and corner neighbours, 4 = edge neighbours only
     min_cells: int = 1           # smaller objects are dropped
 
@@ -88,6 +99,8 @@ class ObjectParams:
             raise ParameterError(f"object rel_tol = {self.rel_tol!r} is not allowed: must be 0..10")
         if not (math.isfinite(self.abs_tol_m) and 0 <= self.abs_tol_m <= 100):
             raise ParameterError(f"object abs_tol_m = {self.abs_tol_m!r} is not allowed: must be 0..100 m")
+        if not (math.isfinite(self.ground_gap_m) and 0 < self.ground_gap_m <= 100) and self.ground_gap_m != math.inf:
+            raise ParameterError(f"object ground_gap_m = {self.ground_gap_m!r} is not allowed: must be > 0 m (inf = off)")
         if self.connectivity not in (4, 8):
             raise ParameterError(f"object connectivity = {self.connectivity!r} is not allowed: must be 4 or 8")
         if not (isinstance(self.min_cells, int) and self.min_cells >= 1):
@@ -168,7 +181,7 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
         return labels, 0
     hole = grid.mask("hole")
     idx = np.arange(rows * cols).reshape(rows, cols)
-    src, dst = [], []
+    src, dst, off = [], [], []
     for dr, dc in _OFFSETS[p.connectivity]:
         r0, r1 = 0, rows - dr
         c0, c1 = max(0, -dc), cols - max(0, dc)
@@ -182,8 +195,12 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
                 np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
         src.append(idx[a][ok])
         dst.append(idx[b][ok])
+        off.append(np.full(src[-1].size, dc))
     src = np.concatenate(src) if src else np.zeros(0, np.int64)
     dst = np.concatenate(dst) if dst else np.zeros(0, np.int64)
+    if math.isfinite(p.ground_gap_m) and src.size:
+        keep_link = _ground_links(_ground_points(grid), src, dst, np.concatenate(off), p.ground_gap_m)
+        src, dst = src[keep_link], dst[keep_link]
     n_all = rows * cols
     root = _components(n_all, src, dst)
     keep = cand.reshape(-1)
@@ -231,6 +248,62 @@ def _frame(grid: DepthGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     fwd /= np.linalg.norm(fwd)
     right = np.cross(fwd, up)
     return right, fwd, up
+
+
+def _ground_points(grid: DepthGrid) -> np.ndarray:
+    """lateral + 1j·ahead, metres, complex (rows, cols): each cell's centre ray at its distance in
+    the ground plane (NaN where the distance is not finite)."""
+    rows, cols = grid.shape
+    right, fwd, _ = _frame(grid)
+    xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
+    z = np.where(np.isfinite(grid.distance), grid.distance, np.nan).astype(np.float64)
+    x, y = xc[None, :], yc[:, None]
+    lat = (x * right[0] + y * right[1] + right[2]) * z
+    ahead = (x * fwd[0] + y * fwd[1] + fwd[2]) * z
+    return lat + 1j * ahead
+
+
+_SURFACE_COS = math.cos(math.radians(20.0))   # steps this parallel continue one surface
+_SURFACE_GROWTH = 3.0                         # ... when neither is over 3 times the other
+_SURFACE_MIN_M = 0.05                         # shorter steps have no direction
+
+
+def _continues(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Where ground steps ``u`` then ``v`` (complex, metres) run along one straight surface."""
+    au, av = np.abs(u), np.abs(v)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = (u.real * v.real + u.imag * v.imag) / (au * av)
+        return ((au > _SURFACE_MIN_M) & (av > _SURFACE_MIN_M) & (cos >= _SURFACE_COS)
+                & (np.maximum(au, av) <= _SURFACE_GROWTH * np.minimum(au, av)))
+
+
+def _ground_links(g: np.ndarray, src: np.ndarray, dst: np.ndarray, dcol: np.ndarray,
+                  gap_m: float) -> np.ndarray:
+    """Which links between neighbouring cells (flat indices ``src`` → ``dst``, ``dcol`` columns
+    to the right) may
+    join one object in the ground plane ``g`` (complex, metres): points at most ``gap_m`` apart,
+    or a step that continues the straight surface of the step before it or after it (a wall
+    receding along the view, whose neighbouring cells lie farther apart than a body width the
+    farther they are, while a gap beside a person is a turn away from the person's own surface)."""
+    rows, cols = g.shape
+    flat = g.reshape(-1)
+    step = flat[dst] - flat[src]
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(step) <= gap_m
+    need = np.flatnonzero(~ok)
+    if need.size:
+        s, e, dc = src[need], dst[need], dcol[need]
+        o = e - s
+
+        def at(i, back):                                          # the cell one more step on, or NaN
+            j = i - o if back else i + o
+            inside = (j >= 0) & (j < rows * cols) & (j % cols == i % cols + (-dc if back else dc))
+            out = np.full(i.size, np.nan, dtype=g.dtype)
+            out[inside] = flat[j[inside]]
+            return out
+        ok[need] = (_continues(flat[s] - at(s, True), step[need])
+                    | _continues(step[need], at(e, False) - flat[e]))
+    return ok
 
 
 def _tangent(n: int, fov_deg: float, edges: bool) -> np.ndarray:

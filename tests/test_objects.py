@@ -93,6 +93,60 @@ def test_a_wall_is_one_object():
             assert n == 1, (shape, labels)
 
 
+def owners(s: Scene, rows: int, cols: int, t: float, ss: int = 6) -> np.ndarray:
+    """The scene object (1..N, 0 = none) whose surface is nearest in each cell: the truth of which
+    object a cell shows, from the ray cast."""
+    res = s.cast(cols * ss, rows * ss, t)
+    z = np.where(res.label > 0, res.depth, np.inf).reshape(rows, ss, cols, ss).transpose(0, 2, 1, 3)
+    lab = res.label.reshape(rows, ss, cols, ss).transpose(0, 2, 1, 3).reshape(rows, cols, -1)
+    pick = z.reshape(rows, cols, -1).argmin(axis=2)
+    own = np.take_along_axis(lab, pick[..., None], axis=2)[..., 0]
+    return np.where(np.isfinite(z.reshape(rows, cols, -1).min(axis=2)), own, 0)
+
+
+@pytest.mark.parametrize("rows, cols", [(15, 16), (30, 40)])
+@pytest.mark.parametrize("wall_x, person_x", [(1.5, 0.4), (1.4, 0.3), (2.0, 0.8), (-1.5, -0.4)])
+def test_a_person_beside_a_receding_wall_is_its_own_object(rows, cols, wall_x, person_x):
+    """A pavement: a facade receding along one side, a person walking toward the camera 0.6-1.0 m
+    clear of it (wider than a body: a walker could pass between them). In no frame does one
+    object hold cells of both; the facade alone stays one object up to 5 m (the old rule, linking
+    any distances within 25 %, joined them at 4 m on 15x16 beside a wall at 1.5 m)."""
+    gap = abs(wall_x) - 0.1 - (abs(person_x) + 0.25)
+    assert gap >= 0.6
+    facade = SceneObject(kind="wall", start_m=(wall_x, 0.3), end_m=(wall_x, 12.0), height_m=3.0, thickness_m=0.2)
+    person = SceneObject(kind="person", x_m=person_x, y_m=5.0, velocity_mps=(0.0, -1.2))
+    s = scene(facade, person, max_range_m=10.0, height_m=1.2, pitch_deg=10.0, hfov_deg=60.0, vfov_deg=47.0)
+    for t in np.arange(0.0, 3.0, 0.25):
+        g = s.grid(rows, cols, t)
+        labels, n = label_objects(g)
+        own = owners(s, rows, cols, t)
+        for k in range(1, n + 1):
+            assert not (np.any(own[labels == k] == 1) and np.any(own[labels == k] == 2)), (t, labels, own)
+    alone = scene(SceneObject(kind="wall", start_m=(wall_x, 0.3), end_m=(wall_x, 5.0), height_m=3.0, thickness_m=0.2),
+                  height_m=1.2, pitch_deg=10.0, hfov_deg=60.0, vfov_deg=47.0)
+    assert label_objects(alone.grid(rows, cols))[1] == 1
+
+
+@pytest.mark.parametrize("rows, cols", [(15, 16), (30, 40)])
+def test_a_bin_beside_a_parked_car_is_its_own_object(rows, cols):
+    """A 0.4 m bin 0.8 m clear of a parked car's side, both at 3 m: two objects."""
+    car = box(1.4, 2.8, 1.8, h=1.5, length=4.5)
+    bin_ = box(-0.5, 3.0, 0.4, h=1.0)     # its right side at -0.3 m, 0.8 m left of the car side (x = 0.5)
+    s = scene(car, bin_)
+    g = s.grid(rows, cols)
+    labels, n = label_objects(g)
+    own = owners(s, rows, cols, 0.0)
+    for k in range(1, n + 1):
+        assert len(set(own[labels == k].tolist()) - {0}) == 1, (labels, own)
+
+
+def test_ground_gap_is_checked():
+    with pytest.raises(ParameterError, match="ground_gap_m"):
+        ObjectParams(ground_gap_m=0.0)
+    with pytest.raises(ParameterError, match="ground_gap_m"):
+        ObjectParams(ground_gap_m=math.nan)
+
+
 def test_a_moving_object_keeps_its_id_across_the_view():
     """A box crossing the view left to right at 1 m/s beside a static pole: same id every frame,
     the pole's id never changes either."""

@@ -23,11 +23,17 @@ def windows_db(x, sr, win=0.5):
     return 20 * np.log10(np.maximum(np.sqrt((x[: k * n].reshape(k, n, 2) ** 2).mean(axis=(1, 2))), 1e-12))
 
 
-@pytest.mark.parametrize("preset", ["visual-system"])
-def test_a_pedestrian_beside_a_facade_follows_its_own_law(tmp_path, run_cli, preset):
+@pytest.mark.parametrize("preset", ["visual-system", "default"])
+@pytest.mark.parametrize("wall_x, person_x", [(1.4, 0.3), (1.5, 0.4)])
+def test_a_pedestrian_beside_a_facade_follows_its_own_law(tmp_path, run_cli, preset, wall_x, person_x):
+    """0.85 m between the person and the facade (more than a body width): measured 20.3-22.1 dB
+    from 4.5 to 1.1 m. With a facade at 1.5 m, segmentation by distance alone joined the person to
+    the facade's far cells at about 4 m: a 2.9 dB fall between windows with `visual-system`."""
     duration = 3.6                         # the face from 4.75 m to 0.43 m
-    both = write(tmp_path, "both", camera(duration, "both") + FACADE + PERSON)
-    wall = write(tmp_path, "wall", camera(duration, "wall") + FACADE)
+    facade = FACADE.replace("[1.4, ", f"[{wall_x}, ")
+    person = PERSON.replace("x_m = 0.3", f"x_m = {person_x}")
+    both = write(tmp_path, "both", camera(duration, "both") + facade + person)
+    wall = write(tmp_path, "wall", camera(duration, "wall") + facade)
     out = {}
     for name, path in (("both", both), ("wall", wall)):
         code, _, err = run_cli("render", path, "-o", tmp_path / f"{name}.wav", "--preset", preset,
