@@ -39,7 +39,7 @@ from sonify.stereo.matching import (MATCHERS, MatcherSettings, PeriodicDetector,
                              lr_consistent, make_matcher, right_disparity, round_up16, steep_ramps,
                              texture_mask)
 from sonify.stereo.pair_checks import check_distinct, check_orientation
-from sonify.stereo.preprocess import PreprocessSettings, enhance, edges, resize, to_grey
+from sonify.stereo.preprocess import PreprocessSettings, edges, enhance_pair, resize, to_grey
 from sonify.stereo.sources import StereoFrame
 
 DEFAULT_BLOCK = {"sad": 9, "sgbm": 5}
@@ -89,7 +89,9 @@ class FrontEndParams:
                                   doc="periodic texture (fences, railings) -> unknown: the left image matching "
                                       "itself one period away within the disparity range to this fraction of its "
                                       "contrast; 0 = off")
-    equalize: bool = param(False, doc="histogram equalisation")
+    match_levels: bool = param(True, doc="map the right view's grey levels onto the left's each frame "
+                                         "(cameras with their own exposure: gain, offset, gamma)")
+    equalize: bool = param(False, doc="histogram equalisation (one table from the left view, applied to both)")
     bilateral: bool = param(False, doc="bilateral filter")
     canny: bool = param(False, doc="match on Canny edges (the Varde seed)")
     statistic: str = param("nearest", choices=gridmod.STATISTICS,
@@ -242,7 +244,7 @@ class FrontEnd:
         self._strip_max = np.maximum(self.matcher.max_disparity(mw)[:nd] + np.float32(0.5), 0)[None, :]
         self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio) if params.periodic_ratio > 0
                          else None)
-        self.pre = PreprocessSettings(equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
+        self.pre = PreprocessSettings(match_levels=params.match_levels, equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
             hole_depth_m=params.hole_depth_m, d_near=float(nd - 1) + float(geo.doffs) - 1.0,
@@ -293,7 +295,7 @@ class FrontEnd:
         t0 = time.perf_counter()
         gl, gr = self.prepare(frame)
         t1 = time.perf_counter()
-        el, er = enhance(gl, self.pre), enhance(gr, self.pre)
+        el, er, tex = enhance_pair(gl, gr, self.pre)
         ml, mr = edges(el, self.pre), edges(er, self.pre)
         t2 = time.perf_counter()
         raw = self.matcher.compute(ml, mr)     # full width: every column u matched for d <= u
@@ -312,11 +314,11 @@ class FrontEnd:
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
         if p.texture_threshold > 0:
-            valid &= texture_mask(el, self.texture_window, p.texture_threshold, p.texture_local_threshold,
+            valid &= texture_mask(tex, self.texture_window, p.texture_threshold, p.texture_local_threshold,
                                   skip_columns=self.matcher.blind_columns)
         lost = None
         if self.periodic is not None:      # ambiguous along the epipolar line: unknown, never a guess
-            ambiguous = self.periodic(el)
+            ambiguous = self.periodic(tex)
             lost = ambiguous & valid       # pixels that had a (possibly phantom) match
             if not lost.any():
                 lost = None

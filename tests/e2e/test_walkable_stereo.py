@@ -119,3 +119,18 @@ def test_walking_toward_a_pole_in_stereo_never_chooses_its_side(tmp_path, run_cl
     pole_side = "left" if x < 0 else "right"
     assert sides.count(pole_side) == 0 and sides.count("all") == 0, sides
     assert sides.count(away_from(x)) >= len(sides) - 2, sides   # steered round it nearly all the way
+
+
+@pytest.mark.parametrize("preset", ["nearest", "visual-system"])
+def test_an_open_street_stays_silent_with_equalisation_on(tmp_path, run_cli, preset):
+    """`frontend.equalize = true` (the Varde seed's chain): one contrast-limited table from the
+    left view for both views. Equalising each view by its own plain histogram sounded phantoms on
+    this street (nearest -35 dBFS, visual-system -32 dBFS); so did a clip at 3x the mean bin."""
+    scene = Scene.from_table(tomllib.loads(camera(3.0, "open")))
+    pairs, calib = pairs_dir(tmp_path, scene, 0, frames=30)
+    out = tmp_path / f"{preset}.wav"
+    code, _, err = run_cli("render", pairs, "--calib", calib, "--fps", "10", "-o", out, "--preset", preset,
+                           "--set", "frontend.equalize=true")
+    assert code == 0, err
+    x, _ = sf.read(out)
+    assert np.abs(x).max() == 0.0

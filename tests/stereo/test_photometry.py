@@ -85,3 +85,70 @@ def test_refinement_ignores_gain_and_offset():
         d, _ = SubpixelRefiner(w, h, iterations=2)(left, right, d0.copy(), valid)
         out.append(float(np.median(d[10:-10, 20:-10])))
     assert all(abs(v - true) <= 0.05 for v in out), out
+
+
+def gamma(img: np.ndarray, g: float) -> np.ndarray:
+    return np.clip(255.0 * (img / 255.0) ** g + 0.5, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("change", [lambda im: photometric(im, 1.2, -10.0), lambda im: photometric(im, 0.8, 10.0),
+                                    lambda im: gamma(im, 0.8), lambda im: gamma(im, 1.25)],
+                         ids=["+20%-10", "-20%+10", "gamma0.8", "gamma1.25"])
+def test_level_matching_undoes_a_cameras_exposure(change):
+    """The right view's levels mapped onto the left's: within half a grey level on average of the
+    unchanged view (the change itself: 14-20 levels)."""
+    from sonify.stereo.preprocess import match_levels
+
+    rng = np.random.default_rng(0)
+    a = cv2.GaussianBlur(rng.uniform(0, 255, (240, 320)).astype(np.float32), (0, 0), 2)
+    a = np.clip((a - a.mean()) * 3 + 120, 0, 255).astype(np.uint8)
+    b = change(a)
+    assert np.abs(b.astype(int) - a).mean() > 10
+    assert np.abs(match_levels(b, a).astype(int) - a).mean() <= 0.5
+
+
+def street_cells_changed(change, match_levels: bool, seeds=(1, 2), frames=6) -> float:
+    """The fraction of cells (12x16) whose answer (free / unknown / a distance within 10 %) differs
+    between a pair with matched cameras and the same pair with the right view changed, over a
+    walk toward boxes, poles and people at 2.5-7 m."""
+    import tomllib
+
+    from e2e.walktools import box, camera, pole
+
+    changed = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        text = camera(2.5, f"s{seed}")
+        for _ in range(3):
+            x, y = rng.uniform(-2, 2), rng.uniform(2.5, 7)
+            text += [pole(x, y, 0.05, speed=1.0), box(x, y, 0.5, 0.9, 0.5, speed=1.0),
+                     f'[[object]]\nkind = "person"\nx_m = {x}\ny_m = {y}\nvelocity_mps = [0.0, -1.0]\n'][rng.integers(3)]
+        sc = Scene.from_table(tomllib.loads(text))
+        fes = None
+        for k in range(frames):
+            r = render_stereo(sc, 640, 480, t=0.3 * k, seed=k, texture_seed=100 + seed)
+            if fes is None:
+                fes = [FrontEnd(build(FrontEndParams, {"match_levels": match_levels}, "test"), r.calibration,
+                                12, 16, 1.2, 10.0) for _ in range(2)]
+            b = fes[0].process(StereoFrame(r.left, r.right, 0.3 * k, "a")).distance
+            d = fes[1].process(StereoFrame(r.left, change(r.right), 0.3 * k, "b")).distance
+            fb, fd = np.isfinite(b), np.isfinite(d)
+            with np.errstate(invalid="ignore"):
+                changed.append(((fb != fd) | (np.isinf(b) != np.isinf(d))
+                                | (fb & fd & (np.abs(d - b) > 0.1 * np.minimum(d, b)))).mean())
+    return float(np.mean(changed))
+
+
+@lru_cache(maxsize=1)
+def noise_control() -> float:
+    """The same measure for 1 grey level of extra sensor noise in the right view (no exposure change)."""
+    return street_cells_changed(lambda im: photometric(im, noise=1.0), True)
+
+
+@pytest.mark.parametrize("change", [lambda im: photometric(im, 1.2, -10.0), lambda im: gamma(im, 1.25)],
+                         ids=["+20%-10", "gamma1.25"])
+def test_a_street_grid_holds_under_an_exposure_mismatch(change):
+    """With the levels matched, a brighter right camera changes no more cells than 1 grey level of
+    extra sensor noise does, measured in the same run (+20 %/-10: 1.4 % of cells against the
+    noise's 1.8 %; without the matching 3.3 %)."""
+    assert street_cells_changed(change, True) <= max(noise_control(), 0.01)
