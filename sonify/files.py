@@ -56,7 +56,6 @@ import contextlib
 import errno
 import json
 import os
-import re
 import shutil
 import signal
 import tempfile
@@ -64,13 +63,11 @@ import threading
 from pathlib import Path
 from typing import Any, Iterator
 
-from sonify.errors import InputError, SonifyError
-from sonify.reading import read_json, read_text, regular_file, sha256_file  # noqa: F401 (re-exported)
-
-
-class OutputError(InputError, OSError):
-    """An output cannot be made: it would replace an input or another output, its folder is
-    missing or unwritable, or writing it failed (disk full, read-only). One line, exit 2."""
+from sonify.errors import InputError, SonifyError  # noqa: F401 (InputError: OutputError's base)
+from sonify.outnames import (OutputError, check_name, clean_stale, pid_alive,  # noqa: F401 (re-exported)
+                             temp_prefix)
+from sonify.reading import (open_regular, read_bytes, read_image_bytes, read_json, read_text,  # noqa: F401
+                            read_toml, regular_file, sha256_file)  # (re-exported)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -84,12 +81,15 @@ class Interrupted(KeyboardInterrupt):
 #: Signals that remove the temporaries of an open OutputSet (then end the command).
 CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP") if hasattr(signal, n))
 
-_TEMP_RE = re.compile(r"^\..+\.~(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
-
-
 def _key(path: Path) -> Path:
-    """The path compared for clashes: absolute, symlinks followed (also for missing files)."""
-    return Path(os.path.abspath(path)).resolve()
+    """The path compared for clashes: absolute, symlinks followed (also for missing files); a
+    symlink loop is a one-line error (Python 3.11 raises RuntimeError for it, later ones ELOOP)."""
+    try:
+        return Path(os.path.abspath(path)).resolve()
+    except (RuntimeError, OSError) as e:
+        if isinstance(e, OSError) and e.errno != errno.ELOOP:
+            raise
+        raise OutputError(f"{path}: a symlink loop (its links lead back to themselves)") from None
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -137,6 +137,7 @@ class OutputSet:
         if self._open:
             raise RuntimeError("OutputSet.output() after the set was opened: declare every output up front")
         p = Path(path)
+        check_name(p, role)
         if suffix is not None and p.suffix.lower() != suffix:
             raise OutputError(f"{p}: {role} must end in {suffix}")
         if not p.parent.is_dir():
@@ -194,8 +195,7 @@ class OutputSet:
             if not self._open:
                 raise RuntimeError("OutputSet.temp() outside `with outs:`")
             try:
-                safe = p.name.encode("ascii", "replace").decode().replace("?", "_")  # libraries need encodable names
-                fd, name = tempfile.mkstemp(prefix=f".{safe}.~{os.getpid()}.", suffix=".tmp", dir=p.parent)
+                fd, name = tempfile.mkstemp(prefix=temp_prefix(p.name), suffix=".tmp", dir=p.parent)
             except OSError as e:
                 raise OutputError(f"{p}: cannot write in {p.parent} ({e.strerror or e})") from None
             os.close(fd)
@@ -317,40 +317,6 @@ def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
     finals = [outs.output(p, "the output") for p in paths]
     with outs:
         yield [outs.temp(p) for p in finals]
-
-
-def clean_stale(folder: str | os.PathLike) -> list[Path]:
-    """Remove this module's temporaries in ``folder`` whose process is gone (killed outright, so
-    no handler ran); returns what was removed. A live process's temporaries (it may be a parallel
-    job) are left alone, as is anything not named ``.NAME.~PID.XXXXXXXX.tmp``."""
-    removed = []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return removed
-    for name in names:
-        m = _TEMP_RE.match(name)
-        if m and not pid_alive(int(m.group(1))):
-            p = Path(folder) / name
-            with contextlib.suppress(OSError):
-                p.unlink()
-                removed.append(p)
-    return removed
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists (``os.kill(pid, 0)``; another user's process counts)."""
-    if pid <= 0:
-        return False
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except (ProcessLookupError, OverflowError):
-        return False
-    except PermissionError:  # exists, another user's
-        pass
-    return True
 
 
 def _is_env_error(e: BaseException) -> bool:

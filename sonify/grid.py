@@ -364,6 +364,16 @@ def save_grids(path: str | os.PathLike, grids: Sequence[DepthGrid]) -> None:
         np.savez_compressed(f, **arrays)
 
 
+#: dtype kinds a grid file's arrays may hold: bool, integers, floats (never text, bytes, complex or dates)
+NUMERIC_KINDS = "biuf"
+
+
+def check_array_type(path: str | os.PathLike, name: str, dtype: np.dtype) -> None:
+    """One-line InputError unless array ``name`` of grid file ``path`` holds numbers."""
+    if dtype.kind not in NUMERIC_KINDS:
+        raise InputError(f"{path}: array {name} has dtype {dtype}; a grid file holds only numbers")
+
+
 def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
     """Read a grid file (one grid or a sequence) into a list of grids, validating everything.
 
@@ -371,13 +381,16 @@ def load_grids(path: str | os.PathLike) -> list[DepthGrid]:
     arrays, wrong dtype or shape, times not increasing.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such grid file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as e:
-        raise InputError(f"{path}: not a readable .npz grid file ({e.__class__.__name__}: {e})") from None
+    from sonify.reading import open_regular
+
+    with open_regular(path, "grid file") as f:
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error) as e:
+            raise InputError(f"{path}: not a readable .npz grid file ({e.__class__.__name__}: {e})") from None
+    for k, v in data.items():
+        check_array_type(path, k, v.dtype)
     missing = [k for k in ("distance", "confidence", "hfov_deg", "vfov_deg") if k not in data]
     if missing:
         raise InputError(f"{path}: missing array(s) {', '.join(missing)}; a grid file needs "

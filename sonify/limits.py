@@ -90,8 +90,10 @@ def check_grid_file(path: str | os.PathLike) -> None:
     Unreadable files are left to the loader (which names what is wrong)."""
     import numpy as np
 
+    from sonify.reading import open_regular
+
     try:
-        with zipfile.ZipFile(path) as z, z.open("distance.npy") as f:
+        with open_regular(path, "grid file") as raw, zipfile.ZipFile(raw) as z, z.open("distance.npy") as f:
             version = np.lib.format.read_magic(f)
             read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
             shape = read(f)[0]

@@ -7,7 +7,7 @@ one from a TOML table and rejects unknown keys, wrong types and out-of-range val
 
     presets/x.toml [encoder]: max_distance_m = -1 is not allowed: must be > 0
 
-A leaf module (imports only :mod:`sonify.errors`), so encoders and scenes can use it.
+A leaf module (imports only :mod:`sonify.errors` and :mod:`sonify.reading`), so encoders and scenes can use it.
 """
 
 from __future__ import annotations
@@ -166,22 +166,28 @@ def describe(cls: type) -> list[tuple[str, str, Any, str]]:
 
 
 def parse_value(text: str) -> Any:
-    """Parse a ``--set key=value`` value as a TOML value; anything that is not TOML is a string."""
+    """Parse a ``--set key=value`` value as a TOML value; anything that is not TOML is a string.
+    A value nested more than :data:`sonify.reading.MAX_DEPTH` levels is a one-line ParameterError."""
+    from sonify.reading import MAX_DEPTH, nesting_depth
+
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        value = None
+        deep = True
+    else:
+        deep = nesting_depth(value) > MAX_DEPTH
+    if deep:
+        shown = text if len(text) <= 40 else text[:40] + "..."
+        raise ParameterError(f"value {shown!r} is nested too deeply (more than {MAX_DEPTH} levels of arrays or tables)")
+    return value
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning a missing file or a syntax error into a one-line InputError."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a TOML file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: not valid TOML ({e})") from None
+    """Read a TOML file (a regular file, UTF-8, nested at most MAX_DEPTH levels); anything else is
+    a one-line InputError naming the file (:func:`sonify.reading.read_toml`)."""
+    from sonify.reading import read_toml as read
+
+    return read(path, "TOML file")

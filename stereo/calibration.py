@@ -311,25 +311,10 @@ def from_dict(data: Any, where: str = "calibration") -> Calibration:
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration JSON file (either form); InputError names the file and the problem."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        from sonify.files import regular_file
+    from sonify.files import read_json  # a regular file (a FIFO would block), nested at most 32 deep
 
-        regular_file(path, "calibration file")  # a FIFO or a device would block the read forever
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such calibration file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a calibration JSON file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: cannot read calibration ({e.__class__.__name__})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    except RecursionError:
-        raise InputError(f"{path}: not a calibration (JSON nested too deeply)") from None
+    path = Path(path)
+    data = read_json(path, "calibration file")
     return from_dict(data, where=str(path))
 
 
@@ -344,10 +329,10 @@ def board_points(pattern: tuple[int, int], square_m: float) -> np.ndarray:
 
 
 def _read_grey(path: str | os.PathLike) -> np.ndarray:
+    from sonify.stereo.imageio import decode_image
+
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such image file")
-    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    img = decode_image(p, cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise InputError(f"{p}: not an image file OpenCV can read")
     return img

@@ -20,6 +20,7 @@ Forms (see :func:`open_source` for the CLI spelling):
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -35,6 +36,7 @@ import numpy as np
 from sonify.errors import DeviceError, InputError, ParameterError
 from sonify.scene import Scene
 from sonify.stereo.calibration import Calibration, from_dict
+from sonify.stereo.imageio import decode_image
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 VIDEO_EXTS = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm", ".mpg", ".mpeg")
@@ -62,12 +64,7 @@ class StereoFrame:
 def read_image(path: str | os.PathLike) -> np.ndarray:
     """Read an image file (BGR or grey uint8); InputError naming the file when it is not one."""
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such image file")
-    if not p.is_file():
-        raise InputError(f"{p}: is not a file, expected an image")
-    data = np.fromfile(str(p), dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    img = decode_image(p, cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(f"{p}: not an image file OpenCV can read")
     if img.dtype == np.uint16:
@@ -131,11 +128,12 @@ def _natural_key(stem: str):
 
 def _read_timestamps(path: Path, stems: list[str]) -> dict[str, float]:
     out: dict[str, float] = {}
+    from sonify.files import read_text
+
     try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: cannot read timestamps ({e.__class__.__name__})") from None
+        rows = list(csv.reader(io.StringIO(read_text(path, "timestamps file"), newline="")))
+    except csv.Error as e:
+        raise InputError(f"{path}: cannot read timestamps ({e})") from None
     for i, row in enumerate(rows, 1):
         if not row or (i == 1 and row[0].strip().lower() == "stem"):
             continue

@@ -152,7 +152,9 @@ class WavStream(WavBlocks):
         final = Path(path)
         if not final.parent.is_dir():
             raise InputError(f"{final}: output folder {final.parent} does not exist")
-        fd, name = tempfile.mkstemp(prefix=f".{final.name}.~{os.getpid()}.", suffix=".tmp", dir=final.parent)  # pid: sonify.files.clean_stale
+        from sonify.files import temp_prefix  # .NAME.~PID. (NAME cut short): sonify.files.clean_stale
+
+        fd, name = tempfile.mkstemp(prefix=temp_prefix(final.name), suffix=".tmp", dir=final.parent)
         os.close(fd)
         self._tmp = Path(name)
         super().__init__(name, sample_rate, channels, subtype, refuse_clip=False)

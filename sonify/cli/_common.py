@@ -284,6 +284,7 @@ def check_trial_inputs(trials) -> None:
     from sonify.files import regular_file
     from sonify.grid import load_grids
     from sonify.limits import check_grid_file, check_scene_objects
+    from sonify.stereo.imageio import decode_image
     from sonify.scene import Scene
 
     seen: set[tuple[str, str]] = set()
@@ -301,7 +302,7 @@ def check_trial_inputs(trials) -> None:
                     load_grids(path)
                 elif col == "calib":
                     stereo.load_calibration(path)
-                elif cv2.imread(path, cv2.IMREAD_UNCHANGED) is None:
+                elif decode_image(path, cv2.IMREAD_UNCHANGED) is None:
                     raise SonifyError(f"{path}: not a readable image")
             except SonifyError as e:
                 raise type(e)(f"{t.where()}: {e}") from None

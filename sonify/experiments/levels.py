@@ -37,7 +37,6 @@ LAFmax in either ear exceeds it is refused. Nothing is ever normalised to fit.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -90,13 +89,10 @@ def _level(value: Any, where: str) -> float:
 
 def load_calibration(path: str | Path) -> Calibration:
     """Read and check a calibration file; every error is one line naming the file and key."""
+    from sonify.reading import read_json
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such calibration file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: not valid JSON ({e})") from None
+    data = read_json(path, "calibration file")
     if not isinstance(data, dict):
         raise InputError(f"{path}: a calibration is a JSON object with db_spl_at_0dbfs")
     unknown = sorted(set(data) - set(_KEYS))

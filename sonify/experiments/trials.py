@@ -148,12 +148,10 @@ def _path(text: str, column: str, where: str, base: Path) -> str:
 def read_rows(path: str | Path) -> tuple[list[str], list[dict[str, str]]]:
     """Header and rows of a CSV file (UTF-8, BOM tolerated); blank lines skipped."""
     path = Path(path)
+    from sonify.reading import read_bytes
+
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such trial table") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a folder, expected a trial table (.csv)") from None
+        text = read_bytes(path, "trial table").decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not UTF-8 text; a trial table is a CSV file") from None
     return parse_csv_text(text, str(path))

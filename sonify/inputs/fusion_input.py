@@ -36,6 +36,7 @@ from __future__ import annotations
 import bisect
 import hashlib
 import csv
+import io
 import math
 import sys
 import re
@@ -46,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from sonify.errors import InputError, ParameterError
-from sonify.files import regular_file, sha256_file
+from sonify.files import read_text, sha256_file
 from sonify.grid import DepthGrid
 
 #: Seconds a depth frame or a range reading stays usable after its time (default of --fusion-tolerance).
@@ -71,11 +72,10 @@ def _number(text: str, where: str, name: str) -> float:
 
 
 def _read_rows(path: Path) -> list[list[str]]:
-    regular_file(path, "CSV file")
+    text = read_text(path, "CSV file")
     try:
-        with open(path, newline="", encoding="utf-8") as f:
-            return list(csv.reader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as e:
         raise InputError(f"{path}: cannot read ({e.__class__.__name__})") from None
 
 
@@ -144,8 +144,11 @@ class DepthFrames(_Timed):
             return self._cache[1]
         p = self.files[i]
         if p.suffix.lower() == ".npy":
+            from sonify.reading import open_regular
+
             try:
-                z = np.load(p, allow_pickle=False)
+                with open_regular(p, ".npy depth frame") as f:
+                    z = np.load(f, allow_pickle=False)
             except (OSError, ValueError) as e:
                 raise InputError(f"{p}: not a readable .npy depth frame ({e.__class__.__name__})") from None
             if z.ndim != 2 or z.dtype.kind != "f":
@@ -154,7 +157,9 @@ class DepthFrames(_Timed):
         else:
             import cv2
 
-            img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+            from sonify.stereo.imageio import decode_image
+
+            img = decode_image(p, cv2.IMREAD_UNCHANGED, "PNG depth frame")
             if img is None:
                 raise InputError(f"{p}: not a readable PNG depth frame")
             if img.ndim != 2 or img.dtype != np.uint16:

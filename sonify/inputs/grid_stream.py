@@ -27,7 +27,8 @@ from typing import Any, Iterator
 import numpy as np
 
 from sonify.errors import InputError
-from sonify.grid import DepthGrid
+from sonify.grid import DepthGrid, check_array_type
+from sonify.reading import regular_file
 
 #: frames read (and validated) at once per array
 BLOCK_FRAMES = 512
@@ -42,6 +43,7 @@ class _Member:
         self.z, self.name, self.path = z, name, path
         with z.open(name + ".npy") as f:
             self.shape, self.dtype = self._header(f)
+        check_array_type(path, name, self.dtype)
 
     def _header(self, f) -> tuple[tuple[int, ...], np.dtype]:
         try:
@@ -87,6 +89,7 @@ class GridSequenceFile:
 
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
+        regular_file(self.path, "grid file")  # a FIFO or a device would block the zip reader
         try:
             self._z = zipfile.ZipFile(self.path)
             names = [n[:-4] for n in self._z.namelist() if n.endswith(".npy")]
@@ -102,6 +105,7 @@ class GridSequenceFile:
     def is_sequence(path: str | os.PathLike) -> bool:
         """True when ``path`` is a zip whose ``distance`` array is 3-D (frames, rows, cols)."""
         try:
+            regular_file(path, "grid file")
             with zipfile.ZipFile(path) as z:
                 if "distance.npy" not in z.namelist():
                     return False

@@ -6,11 +6,17 @@ and offline (fed at each frame's time), so a switch can be rehearsed, rendered a
 
 from __future__ import annotations
 
+import io
+import math
 import threading
 from pathlib import Path
 from typing import Any, Callable
 
 from sonify.errors import InputError
+from sonify.reading import read_bytes
+
+#: Largest MIDI script read (bytes): a press script is a few kilobytes.
+MAX_MIDI_BYTES = 16 << 20
 from sonify.remote.control import RemoteControl
 
 
@@ -21,16 +27,20 @@ class MidiScript:
         import mido
 
         self.path = Path(path)
-        if not self.path.is_file():
-            raise InputError(f"{path}: no such MIDI file")
+        data = read_bytes(self.path, "MIDI file", MAX_MIDI_BYTES)  # a regular file: a FIFO would block
         try:
-            mf = mido.MidiFile(str(self.path))
+            mf = mido.MidiFile(file=io.BytesIO(data))
+            if not mf.ticks_per_beat or mf.ticks_per_beat < 0:
+                raise ValueError(f"ticks per beat {mf.ticks_per_beat} (a division by zero); must be 1 or more")
             events, t = [], 0.0
             for msg in mf:  # merged tracks, msg.time = seconds since the previous message
                 t += msg.time
                 if not msg.is_meta:
                     events.append((t, msg))
-        except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError) as e:
+            if not math.isfinite(t):
+                raise ValueError(f"message times add up to {t} s")
+        except (OSError, EOFError, ValueError, KeyError, IndexError, TypeError, ZeroDivisionError,
+                OverflowError) as e:
             raise InputError(f"{path}: not a readable MIDI file ({type(e).__name__}: {e})") from None
         self.events: list[tuple[float, Any]] = events
         self._next = 0

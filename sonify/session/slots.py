@@ -9,6 +9,7 @@ Dependency direction: -> ``sonify.pipeline`` (resolve), ``sonify.audio.engine``,
 
 from __future__ import annotations
 
+import io
 import math
 import shutil
 import subprocess
@@ -51,8 +52,11 @@ def load_prompt(path: str | Path, sr: int) -> np.ndarray:
     import soundfile as sf  # imported when a prompt is loaded: a session without prompts needs neither
     from scipy.signal import resample_poly
 
+    from sonify.reading import read_bytes
+
+    data = read_bytes(path, "WAV prompt", 256 << 20)  # a regular file: a FIFO would block the read
     try:
-        x, fs = sf.read(str(path), dtype="float64", always_2d=True)
+        x, fs = sf.read(io.BytesIO(data), dtype="float64", always_2d=True)
     except (OSError, RuntimeError, sf.LibsndfileError) as e:
         raise InputError(f"{path}: not a readable WAV prompt ({e})") from None
     mono = x.mean(axis=1)
