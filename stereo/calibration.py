@@ -271,6 +271,16 @@ def from_dict(data: Any, where: str = "calibration") -> Calibration:
             if k in ("D1", "D2"):
                 a = a.reshape(1, -1)
             full[k] = a
+        for k in ("K1", "K2"):  # camera matrices are inverted when rectifying: a singular one cannot be
+            K = full[k]
+            if not (K[0, 0] > 0 and K[1, 1] > 0) or abs(np.linalg.det(K)) < 1e-9 * abs(K[0, 0] * K[1, 1]) \
+                    or np.linalg.cond(K) > 1e12:
+                raise InputError(f"{where}: {k} is not allowed: a camera matrix needs focal lengths > 0 and "
+                                 "must be invertible (it is singular)")
+        for k in ("R", "R1", "R2"):
+            if abs(abs(np.linalg.det(full[k])) - 1.0) > 1e-3:
+                raise InputError(f"{where}: {k} is not allowed: a rotation matrix must have determinant 1, "
+                                 f"got {np.linalg.det(full[k]):.4g}")
         rms = data["rms_px"]
         if isinstance(rms, bool) or not isinstance(rms, (int, float)) or not math.isfinite(rms) or rms < 0:
             raise InputError(f"{where}: rms_px must be a non-negative number, got {rms!r}")

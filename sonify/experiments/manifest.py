@@ -17,6 +17,8 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+from sonify.csvcells import safe_row
+
 from sonify.experiments.levels import LEVEL_COLUMNS
 from sonify.experiments.prepare import Options, Prepared
 from sonify.files import atomic_paths, sha256_file, sidecar_path
@@ -63,8 +65,8 @@ def write_manifest(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(MANIFEST_COLUMNS), lineterminator="\n")
     w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in MANIFEST_COLUMNS})
+    for r in rows:  # text cells such as a trial id "=x" are written '=x (sonify.csvcells)
+        w.writerow(safe_row({k: ("" if r.get(k) is None else r.get(k)) for k in MANIFEST_COLUMNS}))
     with atomic_paths(path) as (tmp,):
         tmp.write_text(buf.getvalue(), encoding="utf-8")
 

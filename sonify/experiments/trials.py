@@ -54,6 +54,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from sonify.errors import InputError, ParameterError
+from sonify.csvcells import from_cell, safe_row
 from sonify.params import parse_value
 
 OBJECT_COLUMNS = ("azimuth_deg", "elevation_deg", "distance_m", "size_m", "approach_mps", "lateral_mps")
@@ -165,6 +166,7 @@ def parse_csv_text(text: str, name: str) -> tuple[list[str], list[dict[str, str]
         raise InputError(f"{name}: not a readable CSV file ({e})") from None
     if not rows:
         raise InputError(f"{name}: empty trial table; the first row must name the columns")
+    rows = [[from_cell(c.strip()) for c in r] for r in rows]  # a leading ' that rows_to_csv added
     header = [h.strip() for h in rows[0]]
     out = []
     for i, r in enumerate(rows[1:], start=1):
@@ -453,7 +455,7 @@ def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: i
 def rows_to_csv(header: Sequence[str], rows: Iterable[dict[str, str]]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(header), lineterminator="\n")
-    w.writeheader()
+    w.writerow(safe_row({h: h for h in header}))
     for r in rows:
-        w.writerow(r)
+        w.writerow(safe_row(r))
     return buf.getvalue()
