@@ -42,6 +42,7 @@ trial, the column and what is allowed, in one line.
 from __future__ import annotations
 
 import csv
+import os
 import hashlib
 import io
 import itertools
@@ -141,8 +142,14 @@ def _path(text: str, column: str, where: str, base: Path) -> str:
     p = Path(text)
     if not p.is_absolute():
         p = base / p
-    if not p.is_file():
+    if not os.path.lexists(p):
         raise InputError(f"{where}: {column} = {text!r}: no such file ({p})")
+    from sonify.reading import regular_file
+
+    try:
+        regular_file(p, f"{column} file")  # a folder, a FIFO (it would block), a symlink loop
+    except InputError as e:
+        raise InputError(f"{where}: {column} = {text!r}: {e}") from None
     return str(p.resolve())
 
 
