@@ -61,7 +61,9 @@ class _Member:
         return tuple(shape), dtype
 
     def whole(self) -> np.ndarray:
-        """A small array (a scalar, ``t``, the pose) read at once."""
+        """A small array (a scalar, ``t``, the pose) read at once (an empty one too)."""
+        if self.shape and self.shape[0] == 0:
+            return np.zeros(self.shape, self.dtype)
         return next(self.blocks(max(1, self.shape[0] if self.shape else 1)))
 
     def blocks(self, frames: int) -> Iterator[np.ndarray]:

@@ -112,8 +112,10 @@ def test_the_issue_tracebacks_are_one_line(tmp_path):
     one_line(cli("render", tmp_path / "bad.npz", "-o", tmp_path / "o.wav"), "bad.npz")
     weird = Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9.toml"))
     weird.write_text(SCENE)
-    r = cli("render", weird, "-o", Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9.wav")))
-    assert r.returncode == 0 and "Traceback" not in r.stderr and "caf\\udce9.wav" in r.stdout, r.stderr
+    r = cli("render", weird, "-o", tmp_path / "cafe.wav")  # a non-UTF-8 input is read as given
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    one_line(cli("render", weird, "-o", Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9.wav"))),
+             "caf\\udce9.wav: the output's name is not valid UTF-8 (byte 0xE9)")  # a sidecar could not record it
     assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))
 
 
