@@ -42,6 +42,7 @@ trial, the column and what is allowed, in one line.
 from __future__ import annotations
 
 import csv
+import os
 import hashlib
 import io
 import itertools
@@ -54,6 +55,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from sonify.errors import InputError, ParameterError
+from sonify.csvcells import from_cell, safe_row
 from sonify.params import parse_value
 
 OBJECT_COLUMNS = ("azimuth_deg", "elevation_deg", "distance_m", "size_m", "approach_mps", "lateral_mps")
@@ -140,20 +142,24 @@ def _path(text: str, column: str, where: str, base: Path) -> str:
     p = Path(text)
     if not p.is_absolute():
         p = base / p
-    if not p.is_file():
+    if not os.path.lexists(p):
         raise InputError(f"{where}: {column} = {text!r}: no such file ({p})")
+    from sonify.reading import regular_file
+
+    try:
+        regular_file(p, f"{column} file")  # a folder, a FIFO (it would block), a symlink loop
+    except InputError as e:
+        raise InputError(f"{where}: {column} = {text!r}: {e}") from None
     return str(p.resolve())
 
 
 def read_rows(path: str | Path) -> tuple[list[str], list[dict[str, str]]]:
     """Header and rows of a CSV file (UTF-8, BOM tolerated); blank lines skipped."""
     path = Path(path)
+    from sonify.reading import read_bytes
+
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such trial table") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a folder, expected a trial table (.csv)") from None
+        text = read_bytes(path, "trial table").decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not UTF-8 text; a trial table is a CSV file") from None
     return parse_csv_text(text, str(path))
@@ -167,6 +173,7 @@ def parse_csv_text(text: str, name: str) -> tuple[list[str], list[dict[str, str]
         raise InputError(f"{name}: not a readable CSV file ({e})") from None
     if not rows:
         raise InputError(f"{name}: empty trial table; the first row must name the columns")
+    rows = [[from_cell(c.strip()) for c in r] for r in rows]  # a leading ' that rows_to_csv added
     header = [h.strip() for h in rows[0]]
     out = []
     for i, r in enumerate(rows[1:], start=1):
@@ -455,7 +462,7 @@ def make_trials(factors: Sequence[tuple[str, list[str]]], reps: int = 1, seed: i
 def rows_to_csv(header: Sequence[str], rows: Iterable[dict[str, str]]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(header), lineterminator="\n")
-    w.writeheader()
+    w.writerow(safe_row({h: h for h in header}))
     for r in rows:
-        w.writerow(r)
+        w.writerow(safe_row(r))
     return buf.getvalue()
