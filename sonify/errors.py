@@ -20,3 +20,9 @@ class ParameterError(SonifyError, ValueError):
 
 class DeviceError(SonifyError, RuntimeError):
     """An audio/MIDI/camera device or an optional system library is missing or failed."""
+
+
+class PluginError(SonifyError, RuntimeError):
+    """An encoder plug-in broke its contract (raised, returned something that is not valid Cues,
+    changed its input grid, or took longer than the per-frame budget); the message names its
+    distribution and version and what it broke (sonify.guard)."""

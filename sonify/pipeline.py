@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Protocol
 
+from sonify import guard
 from sonify.audio.engine import AudioParams
 from sonify.cues import Cues
 from sonify.encoders import registry
@@ -39,18 +40,21 @@ class Resolved:
     audio: AudioParams
     belt: BeltParams
     modifiers: tuple[Modifier, ...] = ()
+    origin: registry.Origin | None = None  # the distribution that provides the encoder (messages name it)
 
     def new_encoder_state(self) -> Any:
-        return self.encoder.new_state()
+        return guard.call(self.preset.encoder, self.origin, "new_state()", self.encoder.new_state)
 
     def modify(self, grid: DepthGrid) -> DepthGrid:
         """``grid`` through the preset's modifiers (itself when there are none)."""
         return apply_chain(self.modifiers, grid) if self.modifiers else grid
 
-    def encode(self, grid: DepthGrid, state: Any) -> Cues:
-        """One frame's cues: the modifiers, then the encoder. Every path that sounds a preset
-        (renders, live, stimuli) encodes through here, never through ``encoder.encode`` directly."""
-        return self.encoder.encode(self.modify(grid), state)
+    def encode(self, grid: DepthGrid, state: Any, budget_s: float | None = None) -> Cues:
+        """One frame's cues: the modifiers, then the encoder, contained (:func:`sonify.guard.encode`:
+        whatever the encoder breaks is one line naming its distribution; ``budget_s``, s, bounds
+        its time). Every path that sounds a preset (renders, live, stimuli) encodes through here,
+        never through ``encoder.encode`` directly."""
+        return guard.encode(self.encoder, self.preset.encoder, self.origin, self.modify(grid), state, budget_s)
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
@@ -74,8 +78,10 @@ def resolve(preset: Preset) -> Resolved:
 
     build(FrontEndParams, preset.section("frontend"), f"{where} [frontend]")
     modifiers = build_chain(preset.modifiers, where)
-    return Resolved(preset=preset, encoder=cls(enc_params), grid=grid, camera=camera, audio=audio, belt=belt,
-                    modifiers=modifiers)
+    origin = registry.origin(preset.encoder)
+    encoder = guard.call(preset.encoder, origin, "its constructor", lambda: cls(enc_params))
+    return Resolved(preset=preset, encoder=encoder, grid=grid, camera=camera, audio=audio, belt=belt,
+                    modifiers=modifiers, origin=origin)
 
 
 class GridSource(Protocol):
@@ -91,4 +97,5 @@ def encode(timeline: GridSource, resolved: Resolved) -> Iterator[tuple[DepthGrid
     state = resolved.new_encoder_state()
     for grid in timeline.grids():
         grid = resolved.modify(grid)
-        yield grid, resolved.encoder.encode(grid, state)
+        yield grid, guard.encode(resolved.encoder, resolved.preset.encoder, resolved.origin, grid, state,
+                                 guard.offline_budget_s())

@@ -36,6 +36,25 @@ def add_stereo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calib", default=None, metavar="CALIB.json", help="stereo calibration for stereo inputs")
 
 
+def budget_ms(text: str) -> float:
+    """--encoder-budget-ms: a positive, finite number of milliseconds (argparse type)."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"--encoder-budget-ms {text!r}: must be a number of milliseconds > 0")
+    return v
+
+
+def add_budget_option(p: argparse.ArgumentParser) -> None:
+    """--encoder-budget-ms: the most one encode() may take offline (sonify.guard)."""
+    from sonify.guard import DEFAULT_BUDGET_MS
+
+    p.add_argument("--encoder-budget-ms", type=budget_ms, default=DEFAULT_BUDGET_MS, metavar="MS",
+                   help=f"stop when the encoder takes longer than this for one frame, ms (default {DEFAULT_BUDGET_MS:g})")
+
+
 FUSION_HELP = {
     "depth": "a depth camera's frames beside the stereo input, fused into each grid: a directory of <stem>.png "
              "(16-bit, millimetres, 0 = no reading) or <stem>.npy (float32, metres) registered to the left camera "

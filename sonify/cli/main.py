@@ -48,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.command:
         parser.print_help()
         return EXIT_USER_ERROR
+    from sonify import guard
+
+    guard.set_offline_budget(getattr(args, "encoder_budget_ms", guard.DEFAULT_BUDGET_MS))
     try:
         return COMMANDS[args.command].run(args)
     except SonifyError as e:

@@ -5,7 +5,7 @@ presets as a scripted remote would."""
 from __future__ import annotations
 
 import argparse
-from sonify.cli._common import (add_fusion_options, add_stereo_options, check_budgets, check_input, fusion_arg,
+from sonify.cli._common import (add_budget_option, add_fusion_options, add_stereo_options, check_budgets, check_input, fusion_arg,
                                 input_args, plan_render, report,
                                 resolve_preset, write_outputs)
 from sonify.errors import SonifyError
@@ -27,6 +27,7 @@ def add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--belt-wav", default=None, metavar="OUT.wav",
                    help="also write the belt as a WAV, one channel per motor (PWM or carrier, from [belt])")
     p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it)")
+    add_budget_option(p)
 
 
 def register(sub) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sonify.cli._common import check_out, check_trial_inputs, plan_stimuli, stimuli_options
+from sonify.cli._common import add_budget_option, check_out, check_trial_inputs, plan_stimuli, stimuli_options
 from sonify.errors import SonifyError
 
 NAME = "stimuli"
@@ -29,6 +29,7 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
     p.add_argument("--prune", action="store_true",
                    help="remove the files of trials no longer in the table (else they are listed at the end)")
+    add_budget_option(p)
 
 
 def check_args(args) -> None:

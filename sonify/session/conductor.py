@@ -2,7 +2,11 @@
 :class:`~sonify.remote.control.ControlState`, encode the frame with the current preset, run
 :meth:`AudioEngine.prepare` and hand the result over as one :class:`~sonify.session.mixer.Handoff`
 (single slot, latest wins: an unconsumed handoff is replaced, its voices and earcons carried into
-the new one). A failing frame is counted and logged (at most every 5 s); the audio goes on.
+the new one). A failing frame is counted and logged (at most every 5 s); the audio goes on. An
+encoder that breaks its contract (:mod:`sonify.guard`: it raised, returned no valid Cues, changed
+its grid) is counted apart (``counts["encoder_errors"]``) and said once, in one line naming it: the
+walker keeps hearing the last good cues. Offline (``strict``) the same failure ends the render, and
+each frame is held to the offline per-frame budget (:func:`sonify.guard.offline_budget_s`).
 
 Dependency direction: -> ``sonify.session.mixer``, ``sonify.session.slots``,
 ``sonify.remote.control``, ``sonify.audio.engine``, ``sonify.preset``, the contracts.
@@ -16,7 +20,9 @@ import time
 from typing import Any, Callable
 
 from sonify.audio.prepare import Prepared
+from sonify import guard
 from sonify.cues import Cues
+from sonify.errors import PluginError
 from sonify.preset import GridParams
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.session.mixer import Handoff, Mixer
@@ -33,7 +39,8 @@ class Conductor:
         self.log = log or (lambda line: sys.stderr.write(line + "\n"))
         self.seq = 0
         self.announce = 0
-        self.counts = {"frames": 0, "replaced": 0, "errors": 0, "switches": 0}
+        self.counts = {"frames": 0, "replaced": 0, "errors": 0, "switches": 0, "encoder_errors": 0}
+        self.budget_s = guard.offline_budget_s() if strict else None  # s per encode; live has none
         self._last: Handoff | None = None
         self._last_error_log = -math.inf
         self.haptic = None  # the HapticFrame of the last frame encoded (None: no belt, or belt off)
@@ -83,7 +90,7 @@ class Conductor:
                 if slot.quiet:
                     prepared = slot.empty
                 else:
-                    cues = self.cues = slot.resolved.encode(grid, slot.state)
+                    cues = self.cues = slot.resolved.encode(grid, slot.state, self.budget_s)
                     events = cues.events
                     self.haptic = None if self.state.muted else cues.haptic
                     if self.state.muted:  # voices off; alerts still sound
@@ -92,6 +99,11 @@ class Conductor:
             except Exception as e:  # a bug or bad frame must not silence the walker: count, log, go on
                 if self.strict:
                     raise
+                if isinstance(e, (PluginError, guard.EncoderBug)):
+                    self.counts["encoder_errors"] += 1
+                    if self.counts["encoder_errors"] == 1:
+                        self.log(f"sonify: warning: {e}; the last good cues go on (the failures are counted)")
+                    return None
                 self.counts["errors"] += 1
                 now = time.monotonic()
                 if now - self._last_error_log > 5.0:

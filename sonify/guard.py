@@ -1,0 +1,208 @@
+"""An encoder's code contained: whatever it does wrong is one line naming it, never a crash of ours.
+
+An encoder may come from anyone's distribution (``docs/encoders.md``). Everything sonify calls of
+it — the constructor, ``new_state()``, ``encode()`` — goes through here, so that
+
+- an exception (also ``SystemExit``), a result that is not a :class:`~sonify.cues.Cues`, voices
+  that are not voices, an invalid event (not an :class:`~sonify.cues.Event`, a name that is not a
+  string or is the session's own, a time that is not finite, data that is not a small JSON-able
+  mapping) or a change to the input grid (its arrays, masks, column arrays or scalars, compared by
+  a digest taken before and after the call: the arrays are read-only, but a plug-in can set them
+  writable again) becomes a :class:`~sonify.errors.PluginError`: one line naming the encoder, its
+  distribution and version (``importlib.metadata``, as :mod:`sonify.encoders.registry` reads it),
+  what it broke and on which frame (s);
+- offline, a frame that takes longer than the per-frame budget (``--encoder-budget-ms``, default
+  :data:`DEFAULT_BUDGET_MS`, measured with ``time.perf_counter`` around the call) ends the run with
+  one line giving the measured milliseconds: a render of hours is refused after one slow frame.
+  Live has no budget (it never stops the walker's sound; the session keeps the last good cues).
+
+sonify's own encoders are held to the same checks, but a built-in that breaks them is a bug of
+ours, not the user's: it is raised as :class:`EncoderBug` (a traceback and "please report it"),
+except for the budget, which only says the machine (or the budget) is too slow: one line, like a
+plug-in's.
+
+Dependency direction: -> the contracts (``sonify.cues``, ``sonify.grid``, ``sonify.errors``); the
+caller passes who the encoder is (an :class:`Origin`-like object with ``distribution``/``version``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from sonify.cues import Cues, Event, HapticFrame
+from sonify.errors import PluginError, SonifyError
+from sonify.grid import DepthGrid
+
+#: The default offline per-frame budget of one ``encode`` call, ms: 15 times a whole 15 fps frame
+#: (66.7 ms) and 500 times the contract's 2 ms target, so only an encoder that is broken (sleeping,
+#: looping) meets it, and a 2-minute render at 15 fps cannot take more than half an hour.
+DEFAULT_BUDGET_MS = 1000.0
+#: Event names the live session raises itself; an encoder must not.
+SESSION_EVENTS = ("preset", "sensor_lost", "sensor_resumed", "heartbeat")
+#: The most JSON an event's data may take (bytes): events are logged in every sidecar.
+MAX_EVENT_JSON = 1024
+#: The name sonify's own encoders are registered under (``encoders.registry.BUILTIN_DIST``).
+BUILTIN_DIST = "sonify"
+
+_budget_s: float | None = DEFAULT_BUDGET_MS / 1000.0
+
+
+class EncoderBug(RuntimeError):
+    """One of sonify's own encoders broke its contract: a bug of ours (the traceback is shown)."""
+
+
+def set_offline_budget(ms: float | None) -> None:
+    """The per-frame budget offline renders hold every encoder to (ms; None: no budget). The
+    command line sets it for each command (``--encoder-budget-ms``); forked workers inherit it."""
+    global _budget_s
+    _budget_s = None if ms is None else float(ms) / 1000.0
+
+
+def offline_budget_s() -> float | None:
+    """The current offline per-frame budget, seconds (None: none)."""
+    return _budget_s
+
+
+def who(name: str, origin: Any) -> str:
+    """How messages name an encoder: its name, distribution and version."""
+    if origin is None:
+        return f"encoder {name!r}"
+    if origin.distribution == BUILTIN_DIST:
+        return f"sonify's own encoder {name!r} (sonify {origin.version})"
+    return f"encoder {name!r} from plug-in {origin.distribution} {origin.version}"
+
+
+def is_builtin(origin: Any) -> bool:
+    return origin is not None and origin.distribution == BUILTIN_DIST
+
+
+def _fail(name: str, origin: Any, what: str, cause: BaseException | None = None) -> Exception:
+    """The exception for a broken contract: PluginError for a plug-in, EncoderBug for ours."""
+    if is_builtin(origin):
+        return EncoderBug(f"{who(name, origin)} {what}")
+    report = f"; report it to the authors of {origin.distribution}" if origin is not None else ""
+    return PluginError(f"{who(name, origin)} {what}{report}")
+
+
+def _exc_text(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    if len(text) > 200:
+        text = text[:197] + "..."
+    return f"{type(e).__name__}{': ' + text if text else ''}"
+
+
+def call(name: str, origin: Any, what: str, fn: Callable[[], Any]) -> Any:
+    """``fn()`` (the encoder's constructor or ``new_state``): an exception out of it is the
+    encoder's (PluginError / EncoderBug, see the module text); a one-line error of ours it raises
+    (a ParameterError from ``validate``-like checks) passes through for the built-ins."""
+    try:
+        return fn()
+    except SonifyError as e:
+        if is_builtin(origin):
+            raise
+        raise _fail(name, origin, f"failed in {what}: {e}") from None
+    except (Exception, SystemExit) as e:
+        raise _fail(name, origin, f"failed in {what}: it raised {_exc_text(e)}", e) from e
+
+
+def digest(grid: DepthGrid) -> bytes:
+    """A digest of everything an encoder reads of a grid (arrays' bytes, shapes, dtypes, mask and
+    column names, scalars): equal before and after ``encode`` unless the encoder changed it. About
+    2 us for a 15x16 grid, 1 ms for the largest (256 x 256 with masks)."""
+    h = hashlib.blake2b(digest_size=16)
+
+    def arr(a: Any) -> None:
+        a = np.asarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+
+    arr(grid.distance)
+    arr(grid.confidence)
+    for table in (grid.masks, grid.columns):
+        for k in sorted(table):
+            h.update(k.encode("utf-8", "backslashreplace"))
+            arr(table[k])
+        h.update(b"|")
+    h.update(repr((grid.t, grid.hfov_deg, grid.vfov_deg, grid.max_range_m, grid.camera_height_m,
+                   grid.camera_pitch_deg, grid.camera_roll_deg)).encode())
+    return h.digest()
+
+
+def cues_problem(cues: Any) -> str | None:
+    """What is wrong with an encoder's result (None: a valid Cues), in words for the message."""
+    if not isinstance(cues, Cues):
+        return "returned None instead of a Cues" if cues is None else \
+            f"returned a {type(cues).__name__} instead of a Cues"
+    if not (isinstance(cues.t, float) and math.isfinite(cues.t)):
+        return f"returned a Cues whose time t = {cues.t!r} is not a finite number of seconds"
+    try:
+        bank = cues.bank
+        n = len(bank)
+        f, g, az = bank.freq_hz, bank.gain, bank.azimuth_deg
+    except Exception as e:  # voices of the wrong type: not Voice objects nor a VoiceArrays
+        return f"returned voices that are not Voice objects nor a VoiceArrays ({_exc_text(e)})"
+    if n and not (f.shape == g.shape == az.shape == (n,) and np.all(np.isfinite(f)) and np.all(f > 0)
+                  and np.all(np.isfinite(g)) and np.all(g >= 0)):
+        return "returned voices with frequencies or gains that are not finite positive numbers"
+    h = cues.haptic
+    if h is not None and not isinstance(h, HapticFrame):
+        return f"returned a haptic of type {type(h).__name__}, not a HapticFrame or None"
+    for e in cues.events:
+        problem = event_problem(e)
+        if problem:
+            return problem
+    return None
+
+
+def event_problem(e: Any) -> str | None:
+    """What is wrong with one event (None: valid): see the module text."""
+    if not isinstance(e, Event):
+        return f"emitted an event of type {type(e).__name__}, not an Event"
+    if not (isinstance(e.name, str) and e.name):
+        return f"emitted an event whose name {e.name!r} is not a non-empty string"
+    if e.name in SESSION_EVENTS:
+        return f"emitted the event {e.name!r}, which only the session itself raises"
+    if not (isinstance(e.t, (int, float)) and math.isfinite(e.t)):
+        return f"emitted the event {e.name!r} at t = {e.t!r}, not a finite time in seconds"
+    if not isinstance(e.data, Mapping):
+        return f"emitted the event {e.name!r} with data of type {type(e.data).__name__}, not a mapping"
+    try:
+        text = json.dumps(e.as_json(), allow_nan=False)
+    except (TypeError, ValueError) as err:
+        return f"emitted the event {e.name!r} with data that is not JSON ({_exc_text(err)})"
+    if len(text) > MAX_EVENT_JSON:
+        return f"emitted the event {e.name!r} with {len(text)} bytes of data (at most {MAX_EVENT_JSON})"
+    return None
+
+
+def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
+           budget_s: float | None = None) -> Cues:
+    """``encoder.encode(grid, state)`` contained (the module text): the Cues, or PluginError /
+    EncoderBug naming the encoder and what it broke; ``budget_s`` (s) bounds the call's wall time."""
+    before = digest(grid)
+    at = f"on the frame at t = {grid.t:.3f} s"
+    t0 = time.perf_counter()
+    try:
+        cues = encoder.encode(grid, state)
+    except SonifyError as e:
+        if is_builtin(origin):
+            raise
+        raise _fail(name, origin, f"refused the frame at t = {grid.t:.3f} s: {e}") from None
+    except (Exception, SystemExit) as e:
+        raise _fail(name, origin, f"raised {_exc_text(e)} {at}", e) from e
+    took = time.perf_counter() - t0
+    if digest(grid) != before:
+        raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
+    problem = cues_problem(cues)
+    if problem is not None:
+        raise _fail(name, origin, f"{problem} {at}")
+    if budget_s is not None and took > budget_s:
+        raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms {at}, over the budget of "
+                          f"{budget_s * 1000:g} ms per frame (--encoder-budget-ms)")
+    return cues
