@@ -1,0 +1,113 @@
+"""sonify.guard in-process: what counts as a broken contract, and who is blamed for it (a plug-in's
+distribution in one line; sonify's own encoder as a bug of ours, except for the time budget)."""
+
+import numpy as np
+import pytest
+
+from sonify import guard
+from sonify.cues import Cues, Event, Voice
+from sonify.encoders.base import Encoder
+from sonify.encoders.registry import Origin
+from sonify.errors import ParameterError, PluginError
+from sonify.grid import DepthGrid
+
+PLUGIN = Origin("some-plug", "1.2.3", "some:Enc")
+OURS = Origin("sonify", "9.9", "encoders.tonal:TonalEncoder")
+
+
+def grid(t=0.5):
+    d = np.full((3, 4), np.inf, np.float32)
+    d[1, 2] = 1.5
+    return DepthGrid(d, np.ones((3, 4)), 60.0, 45.0, t=t, masks={"hole": np.zeros((3, 4), bool)},
+                     columns={"ground_clear_m": np.full(4, 5.0)})
+
+
+class Fn(Encoder):
+    name = "fn"
+
+    def __init__(self, fn):
+        super().__init__()
+        self.fn = fn
+
+    def encode(self, g, state):
+        return self.fn(g)
+
+
+def run(fn, origin=PLUGIN, budget_s=None, g=None):
+    return guard.encode(Fn(fn), "fn", origin, g or grid(), {}, budget_s)
+
+
+def test_a_valid_frame_passes_through_unchanged():
+    cues = Cues(0.5, [Voice("a", 440.0, 0.5)], None, [Event("hole", 0.5, {"distance_m": 1.5})])
+    assert run(lambda g: cues) is cues
+
+
+def test_the_digest_sees_every_kind_of_change():
+    g = grid()
+    before = guard.digest(g)
+    assert guard.digest(g) == before and guard.digest(grid()) == before
+    for change in (lambda: g.distance.setflags(write=True) or g.distance.__setitem__((0, 0), 2.0),
+                   lambda: g.masks.__setitem__("extra", np.zeros((3, 4), bool)),
+                   lambda: object.__setattr__(g, "t", 7.0)):
+        change()
+        assert guard.digest(g) != before
+        before = guard.digest(g)
+
+
+@pytest.mark.parametrize("fn, broke", [
+    (lambda g: 1 / 0, "raised ZeroDivisionError: division by zero on the frame at t = 0.500 s"),
+    (lambda g: (_ for _ in ()).throw(SystemExit(3)), "raised SystemExit: 3"),
+    (lambda g: None, "returned None instead of a Cues"),
+    (lambda g: "cues", "returned a str instead of a Cues"),
+    (lambda g: Cues(g.t, [Voice("a", 440.0, 0.1)], None, ["hole"]), "emitted an event of type str"),
+    (lambda g: Cues(g.t, (), None, [Event("sensor_lost", g.t)]), "which only the session itself raises"),
+    (lambda g: Cues(g.t, (), None, [Event("hole", float("nan"))]), "not a finite time"),
+    (lambda g: Cues(g.t, (), None, [Event("hole", g.t, {"x": "y" * 2000})]), "bytes of data (at most 1024)"),
+    (lambda g: Cues(g.t, (), None, [Event(3, g.t)]), "is not a non-empty string"),
+])
+def test_each_broken_rule_names_the_plugin(fn, broke):
+    with pytest.raises(PluginError) as e:
+        run(fn)
+    text = str(e.value)
+    assert text.startswith("encoder 'fn' from plug-in some-plug 1.2.3 ") and broke in text, text
+    assert "\n" not in text and text.endswith("report it to the authors of some-plug")
+
+
+def test_a_plugins_own_refusal_is_named_too():
+    def refuse(g):
+        raise ParameterError("the grid is too coarse for the corridor")
+
+    with pytest.raises(PluginError, match="from plug-in some-plug 1.2.3 refused the frame at t = 0.500 s: the grid"):
+        run(refuse)
+
+
+def test_sonify_s_own_encoder_breaking_the_contract_is_a_bug_of_ours():
+    with pytest.raises(guard.EncoderBug, match="sonify's own encoder 'fn' \\(sonify 9.9\\) returned None") as e:
+        run(lambda g: None, OURS)
+    assert not isinstance(e.value, PluginError)
+    with pytest.raises(guard.EncoderBug) as e:
+        run(lambda g: [][1], OURS)
+    assert isinstance(e.value.__cause__, IndexError)  # the traceback shows where it failed
+    with pytest.raises(ParameterError, match="too coarse"):  # its one-line refusals stay what they were
+        run(lambda g: (_ for _ in ()).throw(ParameterError("too coarse")), OURS)
+
+
+def test_the_budget_names_the_measured_time_for_anyone():
+    import time
+
+    def slow(g):
+        time.sleep(0.06)
+        return Cues(g.t)
+
+    for origin, who in ((PLUGIN, "encoder 'fn' from plug-in some-plug 1.2.3"), (OURS, "sonify's own encoder 'fn'")):
+        with pytest.raises(PluginError) as e:
+            run(slow, origin, budget_s=0.02)
+        took = float(str(e.value).split(" took ")[1].split(" ms")[0])
+        assert str(e.value).startswith(who) and took >= 55 and "over the budget of 20 ms per frame" in str(e.value)
+    assert run(slow, PLUGIN, budget_s=None).t == 0.5  # no budget (live): no limit
+
+
+def test_constructor_and_new_state_failures_are_named():
+    with pytest.raises(PluginError, match="some-plug 1.2.3 failed in new_state\\(\\): it raised KeyError"):
+        guard.call("fn", PLUGIN, "new_state()", lambda: {}["k"])
+    assert guard.call("fn", PLUGIN, "new_state()", dict) == {}
