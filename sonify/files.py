@@ -13,7 +13,7 @@ How a command (or a writer inside it, e.g. the streaming renderer) uses it::
     wav = outs.output(args.out, "the output", suffix=".wav")
     side = outs.output(sidecar_path(wav), "the sidecar of " + str(wav))
     with outs:                                         # stale temporaries cleaned, temps created,
-        write_wav_to(outs.temp(wav), ...)              #   SIGTERM/SIGINT/SIGHUP -> Interrupted
+        write_wav_to(outs.temp(wav), ...)              #   SIGTERM/INT/HUP/QUIT -> Interrupted
         outs.write_json(side, sidecar)                 # write into the temporaries, any way you like
     # leaving the block normally publishes every declared output at once (outs.published lists
     # them, for the "wrote ..." lines); an exception (or a signal) removes every temporary instead.
@@ -33,7 +33,7 @@ Guarantees and their mechanisms:
   the outputs already renamed are rolled back to their previous contents (each earlier file is
   kept, as a hard link or where links are refused as a copy, before the first rename; if one
   cannot be kept nothing is renamed) and the outputs that had no earlier file are removed.
-- **Temporaries removed** on any exception, on SIGTERM/SIGINT/SIGHUP (turned into
+- **Temporaries removed** on any exception, on SIGTERM/SIGINT/SIGHUP/SIGQUIT (turned into
   :class:`Interrupted`, a ``KeyboardInterrupt``, so the stack unwinds through the ``with``; a
   handler someone installed before, e.g. live's SIGTERM-as-Ctrl-C, is called instead), and, when a
   process was killed outright (SIGKILL, power loss), on the next run: entering an OutputSet
@@ -74,7 +74,8 @@ class OutputError(InputError, OSError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """SIGTERM/SIGINT/SIGHUP arrived while outputs were being written (``signum`` says which)."""
+    """SIGTERM/SIGINT/SIGHUP/SIGQUIT arrived (``signum`` says which): while outputs were being
+    written, or anywhere in a command (:mod:`sonify.interrupts`)."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signum)
@@ -82,7 +83,7 @@ class Interrupted(KeyboardInterrupt):
 
 
 #: Signals that remove the temporaries of an open OutputSet (then end the command).
-CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP") if hasattr(signal, n))
+CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP", "SIGQUIT") if hasattr(signal, n))
 
 _TEMP_RE = re.compile(r"^\..+\.~(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
 

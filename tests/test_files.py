@@ -215,7 +215,7 @@ def test_disk_full_is_one_line_naming_the_final_path(tmp_path, monkeypatch):
     assert names(tmp_path) == []
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT])
 def test_a_signal_while_writing_removes_the_temporaries(tmp_path, sig):
     outs = OutputSet()
     wav = outs.output(tmp_path / "o.wav", "the output")

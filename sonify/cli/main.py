@@ -48,11 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.command:
         parser.print_help()
         return EXIT_USER_ERROR
-    from sonify import guard
+    from sonify import guard, interrupts
 
     guard.set_offline_budget(getattr(args, "encoder_budget_ms", guard.DEFAULT_BUDGET_MS))
     try:
-        return COMMANDS[args.command].run(args)
+        with interrupts.raising():  # TERM, INT, HUP, QUIT: unwind (temporaries removed), exit 128 + N
+            return COMMANDS[args.command].run(args)
     except SonifyError as e:
         return _one_line(e, EXIT_USER_ERROR)
     except KeyboardInterrupt as e:

@@ -217,12 +217,19 @@ _JOBS: list[Prepared] = []
 _OPTS: Options | None = None
 
 
+_IN_WORKER = False  # set in a batch's worker processes (die_with_parent)
+
+
 def _run_one(i: int) -> tuple[int, dict[str, Any] | None, str | None, float]:
     t0 = time.perf_counter()
     try:
         return i, render_trial(_JOBS[i], _OPTS), None, time.perf_counter() - t0
     except SonifyError as e:
         return i, None, str(e), time.perf_counter() - t0
+    except KeyboardInterrupt as e:  # a worker stopped by its parent: its temporaries are gone, go now
+        if _IN_WORKER:
+            os._exit(128 + getattr(e, "signum", 2))
+        raise
 
 
 @dataclass
@@ -307,10 +314,15 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("fork")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=die_with_parent) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=die_with_parent)
+        try:
             futures = [pool.submit(_run_one, i) for i in todo]
             for f in as_completed(futures):
                 record(*f.result())
+        except BaseException:  # a signal (Interrupted) or an error: the workers must not render on
+            stop_pool(pool, out)
+            raise
+        pool.shutdown()
     ordered = [rows[i] for i in sorted(rows)]
     warnings = moved_levels(ordered)
     for tid, names, foreign in orphans(out, {p.stem for p in preps}):
@@ -340,13 +352,45 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
                        warnings=warnings)
 
 
+def stop_pool(pool, out: Path, wait_s: float = 5.0) -> None:
+    """End a batch's workers now (the parent was interrupted, or failed): pending trials cancelled,
+    each worker sent SIGTERM (which ends it at once, see :func:`die_with_parent`) and waited for
+    (SIGKILL after ``wait_s`` seconds), then the temporaries the workers left in ``out`` removed
+    (their processes are gone, so :func:`sonify.files.clean_stale` takes them)."""
+    from sonify.files import clean_stale
+
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # the executor's worker processes
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + wait_s
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+    clean_stale(out)
+
+
 def die_with_parent() -> None:
     """A worker's initializer: on Linux, ask the kernel to SIGKILL this worker when its parent dies
     (prctl PR_SET_PDEATHSIG), so a batch killed outright (SIGKILL) leaves no worker behind holding
-    the folder's lock (a forked worker shares the lock's open file). Elsewhere a no-op."""
+    the folder's lock (a forked worker shares the lock's open file). Elsewhere a no-op. The
+    terminating signals get their default action back (the parent's handlers were inherited by
+    the fork) and Ctrl-C, which the terminal sends to the whole group, is left to the parent: a
+    worker dies at once when its parent stops it, with no traceback, and the parent removes the
+    temporaries it leaves (:func:`stop_pool`)."""
     import ctypes
     import signal
 
+    from sonify.files import CLEANUP_SIGNALS
+
+    global _IN_WORKER
+    _IN_WORKER = True
+    for s in CLEANUP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN if s == signal.SIGINT else signal.SIG_DFL)
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)   # PR_SET_PDEATHSIG = 1

@@ -42,8 +42,8 @@ class _Shifted:
             hit = self._layouts[id(layout)] = (layout, moved)
         return hit[1]
 
-    def __call__(self, grid, state) -> Cues:
-        cues = self._encode(grid, state)
+    def __call__(self, grid, state, budget_s=None) -> Cues:
+        cues = self._encode(grid, state, budget_s)
         bank = cues.bank
         if not len(bank):
             return cues

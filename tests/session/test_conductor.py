@@ -15,17 +15,35 @@ class Failing:
         raise ValueError("bad frame")
 
 
-def test_a_failing_frame_is_counted_logged_at_most_every_5_s_and_the_audio_goes_on():
+def test_a_failing_encoder_is_counted_said_once_and_the_audio_goes_on():
     d = Driver(["visual-system"])
     lines = []
     d.conductor.log = lines.append
     d.play(0.2)
     d.slots[0].resolved.encoder = Failing()
     x = d.play(0.3)  # 30 frames, all failing
-    assert d.conductor.counts["errors"] == 30 and len(lines) == 1
-    assert "pipeline error (ValueError: bad frame); audio continues" in lines[0]
+    assert d.conductor.counts["encoder_errors"] == 30 and d.conductor.counts["errors"] == 0 and len(lines) == 1
+    assert lines[0].startswith("sonify: warning: sonify's own encoder 'tonal' (sonify ")
+    assert "raised ValueError: bad frame on the frame at t = " in lines[0]
+    assert lines[0].endswith("the last good cues go on (the failures are counted)")
     assert np.abs(x[-4800:]).max() > 0.05  # the last good frame still sounds
     assert d.conductor.step((0.0, one_cell_grid())) is None
+
+
+def test_a_failing_frame_elsewhere_is_counted_logged_at_most_every_5_s_and_the_audio_goes_on():
+    d = Driver(["visual-system"])
+    lines = []
+    d.conductor.log = lines.append
+    d.play(0.2)
+
+    def failing(cues):
+        raise ValueError("bad frame")
+
+    d.slots[0].engine.prepare = failing
+    x = d.play(0.3)  # 30 frames, all failing after the encoder
+    assert d.conductor.counts["errors"] == 30 and d.conductor.counts["encoder_errors"] == 0 and len(lines) == 1
+    assert "pipeline error (ValueError: bad frame); audio continues" in lines[0]
+    assert np.abs(x[-4800:]).max() > 0.05
 
 
 def test_mute_silences_the_voices_keeps_the_alerts_and_turns_the_belt_off():
