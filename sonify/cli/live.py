@@ -3,6 +3,7 @@ MIDI remote (or a MIDI file played as one), recording what was played and its st
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from sonify.errors import SonifyError
@@ -131,4 +132,16 @@ def run(args) -> int:
         print(f"wrote {Path(args.record).with_suffix('.json')} (sidecar)")
     if args.stats:
         print(f"wrote {args.stats}")
-    return 0
+    return stop_status(st.get("signals") or [])
+
+
+def stop_status(signals: list[str]) -> int:
+    """The exit status after the files are written: 0 for the end of the run or one Ctrl-C (the
+    documented way to stop); 128 + N, with ``sonify: interrupted``, when the last signal was
+    SIGTERM, SIGHUP or SIGQUIT or a second one arrived (as every command exits on a signal)."""
+    import signal
+
+    if not signals or signals == ["SIGINT"]:
+        return 0
+    sys.stderr.write("sonify: interrupted\n")
+    return 128 + int(signal.Signals[signals[-1]])

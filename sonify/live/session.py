@@ -19,12 +19,16 @@ Threads and what each may do:
 
 The options are checked first (:meth:`sonify.live.options.LiveOptions.check`), then the source
 opened, then the presets, then the audio device (:mod:`sonify.live.devices`): a mistake is reported
-before any sound. While audio plays, SIGTERM ends the run like Ctrl-C
-(:mod:`sonify.live.realtime`): faded out, files written.
+before any sound. While audio plays, SIGTERM, SIGHUP and SIGQUIT end the run like Ctrl-C
+(:mod:`sonify.live.realtime`): faded out, files written; from the stop until the files are
+written the terminating signals are held (a second Ctrl-C cannot lose the recording) and the
+ones that arrived are listed in ``stats["signals"]`` (the command then exits 128 + N, unless the
+only one was a Ctrl-C: the documented way to stop).
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import time
@@ -36,6 +40,8 @@ from sonify.audio.engine import oscillator_limits
 from sonify.audio.limiter import limiter_stats
 from sonify.files import write_json
 from sonify.grid import DepthGrid
+from sonify.interrupts import held, take_pending
+from sonify.interrupts import name as signal_name
 from sonify.live.devices import import_sounddevice, open_output
 from sonify.live.options import LiveOptions
 from sonify.live.realtime import realtime_main_thread
@@ -122,6 +128,7 @@ class LiveSession:
         self.warnings = {"unpaced": 0, "record_behind": 0}  # warning lines written, by kind
         self._overflow_warned = 0  # recorder.overflow when the last record_behind line was written
         self.source_ended = False
+        self.signals: list[int] = []  # the terminating signals that arrived, in order (sonify.interrupts)
         self._threads: list[threading.Thread] = []
 
     # --- the audio callback -----------------------------------------------------------------------
@@ -229,22 +236,33 @@ class LiveSession:
             self.on_start(self)
         interrupted = self._interrupted = False
         self.mixer.restart_clock(time.perf_counter())  # the sensor timeout counts from the start
-        with realtime_main_thread():  # SIGTERM as Ctrl-C, the GIL handed over sooner
-            try:
-                self._play(stream)
-            except KeyboardInterrupt:
-                interrupted = True
-        interrupted = interrupted or self._interrupted
-        self._stop.set()
-        self.source.close() if hasattr(self.source, "close") else None
-        if self._reader is not None:
-            self._reader.stop()
-        for th in self._threads:
-            th.join(timeout=2.0)
-        self._check_pace(self._clock(), final=True)
-        stats = self.stats(interrupted)
-        self._write(stats)
+        with contextlib.ExitStack() as held_until_written:
+            with realtime_main_thread():  # TERM/INT/HUP/QUIT as Ctrl-C, the GIL handed over sooner
+                try:
+                    self._play(stream)
+                except KeyboardInterrupt as e:
+                    interrupted = True
+                    self._note(e)
+                finally:  # from here until the files are written no signal cuts in (a second Ctrl-C)
+                    held_until_written.enter_context(held())
+            interrupted = interrupted or self._interrupted
+            self._stop.set()
+            self.source.close() if hasattr(self.source, "close") else None
+            if self._reader is not None:
+                self._reader.stop()
+            for th in self._threads:
+                th.join(timeout=2.0)
+            self._check_pace(self._clock(), final=True)
+            self.signals += take_pending()
+            stats = self.stats(interrupted or bool(self.signals))
+            self._write(stats)
+            self.signals += take_pending()  # (consumed: the command line exits 128 + N for them)
+        stats["signals"] = [signal_name(s) for s in self.signals]
         return stats
+
+    def _note(self, e: BaseException) -> None:
+        """Remember the signal a KeyboardInterrupt stands for (SIGINT when it does not say)."""
+        self.signals.append(getattr(e, "signum", 2))
 
     def _play(self, stream) -> None:
         o = self.opts
@@ -272,8 +290,9 @@ class LiveSession:
                         time.sleep(0.3)  # let the last frame sound
                         break
                     time.sleep(0.01)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as e:
                 self._interrupted = True
+                self._note(e)
             # fade out, then stop: nothing ends on a click
             try:
                 at = self.mixer.pos
@@ -281,8 +300,9 @@ class LiveSession:
                 deadline = time.perf_counter() + 1.0
                 while self.mixer.pos < at + int(0.08 * self.sr) + o.block and time.perf_counter() < deadline:
                     time.sleep(0.005)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as e:  # a second signal while fading: the files are still written
                 self._interrupted = True
+                self._note(e)
 
     def _check_pace(self, wall: float, final: bool = False) -> None:
         """Say (once) when the device is not paced, and when the recording falls behind (at the
@@ -335,6 +355,7 @@ class LiveSession:
             "oscillator_limit": oscillator_limit(self.slots),
             "events": self.mixer.events(),
             "interrupted": interrupted,
+            "signals": [signal_name(s) for s in self.signals],
         }
 
     def _write(self, stats: dict[str, Any]) -> None:
