@@ -104,3 +104,55 @@ def test_sigterm_ends_a_stimulus_batch_and_its_workers(tmp_path, jobs):
     assert temporaries(out) == [], err
     wavs = sorted(x.name for x in out.glob("t*.wav"))
     assert 1 <= len(wavs) < 30, wavs  # what was finished before the signal stays; the rest was not rendered
+
+
+def live(tmp_path: Path, jack_server: str) -> subprocess.Popen:
+    """``sonify live`` on a paced JACK dummy server, recording, once it has started recording."""
+    scene = write_scene(tmp_path / "scene.toml", duration=60.0)
+    p = start("live", "--source", f"scene:{scene}", "--device", "JACK", "--record", tmp_path / "r.wav",
+              "--stats", tmp_path / "st.json", env=dict(os.environ, JACK_DEFAULT_SERVER=jack_server))
+    deadline = time.monotonic() + 30
+    while "Ctrl-C stops" not in (line := p.stdout.readline()):
+        if not line or time.monotonic() > deadline:
+            p.kill()
+            pytest.fail(p.stderr.read())
+    wait_for(lambda: temporaries(tmp_path), "the recording to start")
+    time.sleep(0.5)
+    return p
+
+
+def published(tmp_path: Path) -> dict:
+    """The recording, its sidecar and the stats are there, whole, and no temporary is left."""
+    import soundfile as sf
+
+    assert temporaries(tmp_path) == []
+    x, sr = sf.read(str(tmp_path / "r.wav"))
+    assert len(x) > sr // 4
+    stats = json.loads((tmp_path / "st.json").read_text())
+    assert json.loads((tmp_path / "r.json").read_text())["live"]["stats"]["interrupted"] is True
+    return stats
+
+
+@pytest.mark.live
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT])
+def test_live_publishes_its_recording_on_each_signal(tmp_path, jack_server, sig):
+    p = live(tmp_path, jack_server)
+    try:
+        interrupted(p, sig, timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert published(tmp_path)["signals"] == [signal.Signals(sig).name]
+
+
+@pytest.mark.live
+def test_live_publishes_its_recording_on_a_second_ctrl_c(tmp_path, jack_server):
+    p = live(tmp_path, jack_server)
+    try:
+        p.send_signal(signal.SIGINT)
+        time.sleep(0.03)  # the first stop is fading out (80 ms) or writing: the second must not lose the files
+        interrupted(p, signal.SIGINT, timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert published(tmp_path)["signals"][0] == "SIGINT"  # the second may come after the stats were written
