@@ -53,7 +53,7 @@ def summary(st: dict) -> str:
     return (f"stopped after {st['wall_s']:.1f} s: {st['frames']['applied']} frames, {st['underruns']} underruns, "
             f"callback load p99 {_fmt(load['p99'], 100, ' %')}, latency p99 {_fmt(lat['p99'], 1000, ' ms')}, "
             f"sensor lost {st['sensor_lost']} times, preset {st['preset']['end']}"
-            + (f", encoder failed on {n} frames" if (n := st["errors"].get("encoder", 0)) else ""))
+            + (f", encoder failed on {n} frames" if (n := st.get("errors", {}).get("encoder", 0)) else ""))
 
 
 def check_live_outputs(args) -> None:
