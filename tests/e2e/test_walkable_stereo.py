@@ -134,3 +134,42 @@ def test_an_open_street_stays_silent_with_equalisation_on(tmp_path, run_cli, pre
     assert code == 0, err
     x, _ = sf.read(out)
     assert np.abs(x).max() == 0.0
+
+
+def test_a_barrier_arm_is_an_obstacle_all_the_way_and_never_a_hole(tmp_path, run_cli):
+    """A 6 cm bar 0.94-1.0 m high across the path, approached from 4 m at 1 m/s in stereo: every
+    frame from 3.95 m to 1.3 m reports the bar's nearest distance no farther than 5 % and no nearer
+    than 6 % (measured -5.1 % to +2.9 % on 15x16), no cell is a hole, and no preset fires `hole` (7 presets fired it at
+    1.38 m when a gap in the matches under the bar read as a drop)."""
+    from e2e.walktools import box
+
+    from sonify.params import build
+    from sonify.stereo.frontend import FrontEnd, FrontEndParams
+    from sonify.stereo.sources import StereoFrame
+
+    fps, duration = 10, 2.8
+    scene = Scene.from_table(tomllib.loads(camera(duration, "barrier") + box(0.0, 4.0, 3.0, 0.06, 0.06, base=0.94,
+                                                                             speed=1.0)))
+    d = tmp_path / "walk"
+    d.mkdir()
+    fe = None
+    for k in range(int(duration * fps)):
+        t = k / fps
+        r = render_stereo(scene, 640, 480, t=t, seed=k, texture_seed=321)
+        cv2.imwrite(str(d / f"{k:03d}_left.png"), r.left)
+        cv2.imwrite(str(d / f"{k:03d}_right.png"), r.right)
+        if fe is None:
+            fe = FrontEnd(build(FrontEndParams, {}, "test"), r.calibration, 15, 16, 1.2, 10.0)
+        g = fe.process(StereoFrame(r.left, r.right, t, "barrier"))
+        truth = float(np.nanmin(np.where(np.isfinite(scene.grid(15, 16, t).distance), scene.grid(15, 16, t).distance, np.nan)))
+        near = float(np.min(g.distance[np.isfinite(g.distance)], initial=np.inf))
+        assert -0.06 <= near / truth - 1 <= 0.05, (t, near, truth)
+        assert not g.mask("hole").any(), t
+    r.calibration.save(tmp_path / "calib.json")
+    for preset in ("visual-system", "varde-belt", "nearest"):
+        out = tmp_path / f"{preset}.wav"
+        code, _, err = run_cli("render", d, "--calib", tmp_path / "calib.json", "--fps", str(fps), "-o", out,
+                               "--preset", preset)
+        assert code == 0, err
+        events = json.loads(out.with_suffix(".json").read_text())["events"]
+        assert not [e for e in events if e["name"] == "hole"], (preset, events)
