@@ -68,3 +68,29 @@ def test_a_frame_the_front_end_cannot_process_is_skipped_and_later_frames_still_
     assert src.identity["frames_skipped"] == 1
     err = capsys.readouterr().err
     assert err.count("warning") == 1 and "corrupt frame" in err and "later frames still play" in err
+
+
+@pytest.mark.parametrize("wrong", ["identical", "swapped"])
+def test_a_wrong_pair_live_is_skipped_with_one_warning_and_never_a_free_grid(tmp_path, capsys, wrong):
+    """Live, the wrong pairs the offline commands refuse (the same picture twice, the cameras
+    swapped) give no grid at all: no all-free grid reaches the encoder (the session's sensor-lost
+    cue sounds instead), one warning is printed, the frames are counted, and the good frames
+    after them play."""
+    folder = tmp_path / "p"
+    folder.mkdir()
+    for i in range(5):
+        bad = i < 3
+        left, right = "street_left.png", "street_right.png"
+        if bad:
+            left, right = (left, left) if wrong == "identical" else (right, left)
+        shutil.copy(STEREO / left, folder / f"{i:03d}_left.png")
+        shutil.copy(STEREO / right, folder / f"{i:03d}_right.png")
+    src = StereoLiveSource(str(folder), "visual-system", [], str(STEREO / "street_calib.json"), fps=20.0)
+    got = list(src)
+    src.close()
+    assert len(got) == 2 and src.frame_errors == 3, (len(got), src.frame_errors)
+    err = capsys.readouterr().err
+    assert err.count("warning") == 1, err
+    assert ("same picture" if wrong == "identical" else "look swapped") in err, err
+    for _, g in got:                      # the good frames: the street's real content, not all free
+        assert np.isfinite(g.distance).any()
