@@ -91,7 +91,8 @@ def match_levels(src: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 #: equalisation's histogram is clipped at this many times its mean bin (a contrast limit, as in
 #: CLAHE, but over the whole view): a blank sky's single peak of sensor noise is then stretched
-#: over a few levels, not over half the grey scale
+#: over a few levels, not over half the grey scale. Measured on the stereo open street: 1.5 keeps
+#: every preset silent; 3, or a clip relative to the occupied levels only, sounded phantoms
 EQUALIZE_CLIP = 1.5
 
 
@@ -100,8 +101,7 @@ def _equalizer(grey: np.ndarray) -> np.ndarray:
     ``EQUALIZE_CLIP`` times the mean bin, the excess spread evenly, then the cumulative fraction
     stretched to 0..255."""
     h = cv2.calcHist([grey], [0], None, [256], [0, 256]).ravel()
-    cap = EQUALIZE_CLIP * h.sum() / 256.0
-    clipped = np.minimum(h, cap)
+    clipped = np.minimum(h, EQUALIZE_CLIP * h.sum() / 256.0)
     clipped += (h.sum() - clipped.sum()) / 256.0
     c = np.cumsum(clipped)
     c = (c - c[0]) / max(c[-1] - c[0], 1e-9)

@@ -406,11 +406,15 @@ def test_adaptive_ground_noise_only_widens_the_ground(plain):
     assert res.obstacle.sum() < plain.obstacle.sum()
 
 
-def test_equalize_recovers_a_low_contrast_pair():
+def test_equalize_matches_a_low_contrast_pair_without_inventing_texture():
+    """A tenth of the contrast: equalised matching keeps the pixels the texture check (on the
+    camera's own grey levels) lets through, and no more of them are wrong; the texture check never
+    sees the equalised image, whose stretched sensor noise read as texture and sounded phantoms on
+    an empty street (see test_an_open_street_stays_silent_with_equalisation_on)."""
     r = rendered("mid")
     dim = lambda im: (im.astype(np.float32) / 10 + 100).astype(np.uint8)  # noqa: E731 - a tenth of the contrast
     flat, eq = switched(dim(r.left), dim(r.right)), switched(dim(r.left), dim(r.right), equalize=True)
-    assert eq.valid.sum() >= 1.05 * flat.valid.sum()
+    assert eq.valid.sum() >= 0.95 * flat.valid.sum()
     assert bad_fraction(eq) <= bad_fraction(flat) + 0.01
 
 
@@ -427,8 +431,9 @@ def test_bilateral_filter_recovers_a_noisy_pair():
 def test_canny_matches_edges_whatever_their_polarity():
     """Edges are binary, so a right view with inverted brightness still matches on Canny edges,
     while grey-level matching fails."""
-    r = rendered("mid")
-    grey, edges = switched(right=255 - r.right), switched(right=255 - r.right, canny=True)
+    r = rendered("mid")      # (level matching off: it is a monotone map, it cannot undo an inversion)
+    grey = switched(right=255 - r.right, match_levels=False)
+    edges = switched(right=255 - r.right, canny=True, match_levels=False)
     assert edges.valid.sum() >= 5 * grey.valid.sum()
     assert bad_fraction(edges) <= 0.1 and bad_fraction(grey) >= 0.5
 
