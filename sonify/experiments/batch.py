@@ -24,7 +24,7 @@ from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
 from sonify.experiments.pictures import SHEET_PAGE, write_sheet
 from sonify.experiments.placement import moved_levels
 from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
-from sonify.experiments.rendering import render_trial
+from sonify.experiments.rendering import render_group
 from sonify.experiments.trials import Trial, parse_table
 
 LOCK_NAME = ".sonify-stimuli.lock"
@@ -214,28 +214,34 @@ class Progress:
 # --- the batch ------------------------------------------------------------------------------------------
 
 _JOBS: list[Prepared] = []
-_OPTS: Options | None = None
+_OPTS: list[Options] = []
+_GROUPS: list[list[int]] = []
 
 
 _IN_WORKER = False  # set in a batch's worker processes (die_with_parent)
 
 
-def _run_one(i: int) -> tuple[int, dict[str, Any] | None, str | None, float]:
+def _run_group(g: int) -> tuple[int, list[tuple[dict[str, Any] | None, str | None]], float]:
+    """Render group ``g`` (rows sharing one stimulus digest) once and write each of its rows."""
     t0 = time.perf_counter()
+    idx = _GROUPS[g]
     try:
-        return i, render_trial(_JOBS[i], _OPTS), None, time.perf_counter() - t0
+        res = render_group([_JOBS[i] for i in idx], [_OPTS[i] for i in idx])
     except SonifyError as e:
-        return i, None, str(e), time.perf_counter() - t0
+        res = [(None, str(e))] * len(idx)
     except KeyboardInterrupt as e:  # a worker stopped by its parent: its temporaries are gone, go now
         if _IN_WORKER:
             os._exit(128 + getattr(e, "signum", 2))
         raise
+    return g, res, time.perf_counter() - t0
 
 
 @dataclass
 class BatchResult:
-    """What a batch did: trials in the table, rendered now, left as they were, the failures (one
-    line each), the manifest rows in table order, the wall time (s) and the manifest's path."""
+    """What a batch did: trials in the table(s), written now, left as they were, the failures (one
+    line each), the manifest rows in table order, the wall time (s) and the manifest's path;
+    ``renders``: the distinct stimuli rendered (rows sharing a stimulus digest share one render);
+    ``parts``: with several tables, one result per table (its folder, its manifest)."""
 
     total: int
     rendered: int
@@ -245,6 +251,8 @@ class BatchResult:
     seconds: float
     manifest: Path
     warnings: list[str] = field(default_factory=list)
+    renders: int = 0
+    parts: list["BatchResult"] = field(default_factory=list)
 
 
 def load_trials(table: str | Path | None, battery: str | None, limit: int | None) -> tuple[list[Trial], str]:
@@ -266,64 +274,101 @@ def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress
               sheet: Path | None = None, title: str = "", stream=None) -> BatchResult:
     """Check every trial first (nothing is written if any row is bad), then render what is missing
     or changed, with ``jobs`` processes; write the manifest (and the sheet) at the end."""
+    return run_batches([(trials, opts)], jobs=jobs, progress=progress, sheet=sheet, title=title, stream=stream)
+
+
+def run_batches(parts: Sequence[tuple[Sequence[Trial], Options]], *, jobs: int = 1, progress: str = "auto",
+                sheet: Path | None = None, title: str = "", stream=None) -> BatchResult:
+    """One batch over several tables (e.g. the participants' orders), each into its own folder
+    (``Options.out_dir``) with its own manifest: every distinct stimulus (``stimulus_sha256``) that
+    is missing or changed anywhere is rendered once and written as each of its rows' own files."""
     if not 1 <= jobs <= 64:
         raise ParameterError(f"--jobs {jobs} is not allowed: must be within 1..64")
-    if opts.subtype not in SUBTYPES:
-        raise ParameterError(f"--subtype {opts.subtype} is not allowed for stimuli: {', '.join(SUBTYPES)} "
-                             "(PCM_16 clips silently)")
+    for _, opts in parts:
+        if opts.subtype not in SUBTYPES:
+            raise ParameterError(f"--subtype {opts.subtype} is not allowed for stimuli: {', '.join(SUBTYPES)} "
+                                 "(PCM_16 clips silently)")
     start = time.perf_counter()
-    preps = [prepare(t, opts) for t in trials]
-    out = opts.out_dir
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    with folder_lock(out, stream):
-        return _run_locked(preps, opts, jobs, progress, sheet, title, stream, start)
+    prepared = [([prepare(t, opts) for t in trials], opts) for trials, opts in parts]
+    for _, opts in parts:
+        out = opts.out_dir
+        if out.exists() and not out.is_dir():
+            raise InputError(f"{out}: exists and is not a folder")
+    with contextlib.ExitStack() as locks:
+        for _, opts in parts:
+            opts.out_dir.mkdir(parents=True, exist_ok=True)
+            locks.enter_context(folder_lock(opts.out_dir, stream))
+        return _run_locked(prepared, jobs, progress, sheet, title, stream, start)
 
 
-def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> BatchResult:
-    global _JOBS, _OPTS
-    out = opts.out_dir
-    clean_stale_temps(out, [p.stem for p in preps])
+def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchResult:
+    global _JOBS, _OPTS, _GROUPS
+    units = [(p, opts, k) for k, (preps, opts) in enumerate(prepared) for p in preps]
+    for preps, opts in prepared:
+        clean_stale_temps(opts.out_dir, [p.stem for p in preps])
     rows: dict[int, dict[str, Any]] = {}
-    bar = Progress(progress, len(preps), stream)
-    todo = []
-    for i, p in enumerate(preps):
+    bar = Progress(progress, len(units), stream)
+    groups: dict[str, list[int]] = {}
+    for i, (p, opts, _) in enumerate(units):
         row = done_row(p, opts)
         if row is None:
-            todo.append(i)
+            groups.setdefault(p.stimulus_sha256, []).append(i)
         else:
             rows[i] = row
             bar.update(p.trial.trial_id, "unchanged")
-    failures: list[str] = []
-    _JOBS, _OPTS = list(preps), opts
+    failures: dict[int, str] = {}
+    _JOBS, _OPTS, _GROUPS = [u[0] for u in units], [u[1] for u in units], list(groups.values())
 
-    def record(i, row, err, secs):
-        if err is None:
-            rows[i] = row
-            bar.update(preps[i].trial.trial_id, "rendered", f"{secs:.2f} s, peak {_fmt(row['peak_dbfs'])} dBFS")
-        else:
-            failures.append(err)
-            bar.update(preps[i].trial.trial_id, "failed", err)
+    def record(g, results, secs):
+        for n, (i, (row, err)) in enumerate(zip(_GROUPS[g], results)):
+            tid = units[i][0].trial.trial_id
+            if err is None:
+                rows[i] = row
+                how = f"{secs:.2f} s" if n == 0 else f"the render of {units[_GROUPS[g][0]][0].trial.trial_id}"
+                bar.update(tid, "rendered", f"{how}, peak {_fmt(row['peak_dbfs'])} dBFS")
+            else:
+                failures[i] = err
+                bar.update(tid, "failed", err)
 
-    if jobs == 1 or len(todo) <= 1:
-        for i in todo:
-            record(*_run_one(i))
+    if jobs == 1 or len(_GROUPS) <= 1:
+        for g in range(len(_GROUPS)):
+            record(*_run_group(g))
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("fork")
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx, initializer=die_with_parent)
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(_GROUPS)), mp_context=ctx, initializer=die_with_parent)
         try:
-            futures = [pool.submit(_run_one, i) for i in todo]
+            futures = [pool.submit(_run_group, g) for g in range(len(_GROUPS))]
             for f in as_completed(futures):
                 record(*f.result())
         except BaseException:  # a signal (Interrupted) or an error: the workers must not render on
-            stop_pool(pool, out)
+            for _, opts in prepared:
+                stop_pool(pool, opts.out_dir)
             raise
         pool.shutdown()
-    ordered = [rows[i] for i in sorted(rows)]
+    results, todo = [], {i for g in _GROUPS for i in g}
+    for k, (preps, opts) in enumerate(prepared):
+        mine = [i for i, u in enumerate(units) if u[2] == k]
+        results.append(_finish(preps, opts, [rows[i] for i in mine if i in rows],
+                               [failures[i] for i in mine if i in failures],
+                               sum(1 for i in mine if i in rows and i in todo),
+                               sheet if len(prepared) == 1 else None, title, stream, start))
+    renders = len(_GROUPS)
+    if len(results) == 1:
+        results[0].renders = renders
+        return results[0]
+    return BatchResult(total=sum(r.total for r in results), rendered=sum(r.rendered for r in results),
+                       unchanged=sum(r.unchanged for r in results), failures=[f for r in results for f in r.failures],
+                       rows=[row for r in results for row in r.rows], seconds=time.perf_counter() - start,
+                       manifest=results[0].manifest, warnings=[w for r in results for w in r.warnings],
+                       renders=renders, parts=results)
+
+
+def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start) -> BatchResult:
+    """One folder's end of a batch: the orphans listed or pruned, its manifest, its sheet."""
+    out = opts.out_dir
     warnings = moved_levels(ordered)
     for tid, names, foreign in orphans(out, {p.stem for p in preps}):
         if opts.prune:
@@ -347,7 +392,8 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
         if len(pages) > 1:
             print(f"contact sheet: {len(pages)} pages {pages[0].name} .. {pages[-1].name} "
                   f"({SHEET_PAGE} trials a page)", file=stream or sys.stderr)
-    return BatchResult(total=len(preps), rendered=len(todo) - len(failures), unchanged=len(preps) - len(todo),
+    unchanged = len(ordered) - written
+    return BatchResult(total=len(preps), rendered=written, unchanged=unchanged,
                        failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest,
                        warnings=warnings)
 

@@ -65,6 +65,7 @@ class Prepared:
     spec_sha256: str
     inputs: dict[str, str] = field(default_factory=dict)
     cell: tuple[int, int] | None = None
+    stimulus_sha256: str = ""
 
     @property
     def stem(self) -> str:
@@ -175,7 +176,22 @@ def prepare(trial: Trial, opts: Options) -> Prepared:
             "reference_dbfs": ref, "inputs": inputs, "subtype": opts.subtype, "ceiling_spl": opts.ceiling_spl,
             "calibration": None if cal is None else {"left": cal.left, "right": cal.right}}
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
-    return Prepared(trial=trial, resolved=resolved, reference_dbfs=ref, spec_sha256=digest, inputs=inputs, cell=cell)
+    return Prepared(trial=trial, resolved=resolved, reference_dbfs=ref, spec_sha256=digest, inputs=inputs, cell=cell,
+                    stimulus_sha256=stimulus_digest(spec))
+
+
+#: Trial fields that name or label a row but do not change its sound: left out of the stimulus hash.
+#: (``seed`` is recorded in each sidecar, but no stimulus reads it: nothing rendered is random.)
+ROW_ONLY = ("trial_id", "meta", "expect_silence", "seed")
+
+
+def stimulus_digest(spec: dict[str, Any]) -> str:
+    """The sha256 of what makes the sound: the trial's spec without :data:`ROW_ONLY`. Rows (of one
+    table or of several participants' tables) with the same digest get byte-identical WAVs, so a
+    batch renders each digest once (sonify.experiments.batch). ``expect_silence`` is left out
+    because it changes whether a row is refused, not what plays; each row is checked on its own."""
+    trial = {k: v for k, v in spec["trial"].items() if k not in ROW_ONLY}
+    return hashlib.sha256(json.dumps({**spec, "trial": trial}, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def view_tangents(camera) -> tuple[float, float]:

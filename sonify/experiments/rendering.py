@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.experiments.levels import LEVEL_DEFINITION, level_law, level_report, loudest_lafmax
+from sonify.experiments.levels import LEVEL_DEFINITION, level_law, loudest_lafmax
 from sonify.experiments.manifest import manifest_row, seal
 from sonify.experiments.onsets import delayed_raised_cosine, stimulus_ear_delays
 from sonify.experiments.pictures import write_trial_png
@@ -73,46 +73,107 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
     return render_with(engine, timeline, r, snapshots)
 
 
-def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
-    """Render, check and write one trial; returns its manifest row. Raises SonifyError (one line)."""
-    from sonify.render.sidecar import make_sidecar
-    from sonify.audio.wav import rms_dbfs, write_wav
+@dataclasses.dataclass
+class Stimulus:
+    """One stimulus rendered in memory (nothing written): the trial it was rendered for (with the
+    placed preset), its timeline, the engine's output with the final ``audio`` (float32, after the
+    calibration trims and the ramps), the belt schedule, the kept snapshots, the placement, the
+    far ear's onset delays (samples, or None) and the calibrated levels (or None)."""
 
-    t, r, cal = prep.trial, prep.resolved, opts.calibration
+    prep: Prepared
+    timeline: Any
+    rendered: Any
+    schedule: Any
+    kept: list
+    placed: dict[str, Any]
+    delays: Any
+    spl: dict[str, Any] | None
+
+
+def render_stimulus(prep: Prepared, opts: Options, snapshots: int | None = None) -> Stimulus:
+    """Steps 1-3 above, in memory: what ``stimuli`` would write for ``prep``, and what
+    :func:`refusal` judges (``trials check`` calls this too, so it predicts the same refusals)."""
+    from sonify.experiments.levels import level_report
+
+    t, cal = prep.trial, opts.calibration
     timeline = timeline_for(prep)
     resolved, placed = place(prep, timeline)  # object trials: at the requested azimuth exactly
     prep = dataclasses.replace(prep, resolved=resolved)
-    r = resolved
-    rendered, schedule, kept = _render_audio(prep, timeline, 2 if opts.png else 0)
+    rendered, schedule, kept = _render_audio(prep, timeline, (2 if opts.png else 0) if snapshots is None else snapshots)
     sr = rendered.sample_rate
     audio = rendered.audio.astype(np.float64)
     if cal is not None:
         audio *= 10 ** (np.array(cal.channel_trim_db) / 20)
-    n_ramp, delays = int(round(t.ramp_ms * 1e-3 * sr)), stimulus_ear_delays(r, timeline)
+    n_ramp, delays = int(round(t.ramp_ms * 1e-3 * sr)), stimulus_ear_delays(resolved, timeline)
     env = raised_cosine(len(audio), n_ramp)
     if env is not None and delays is not None:  # itd_ild: the far ear's onset is late (onsets.py)
         audio *= delayed_raised_cosine(len(audio), n_ramp, delays)
     elif env is not None:
         audio *= env[:, None]
     audio = audio.astype(np.float32)
-    spl = None
-    if cal is not None:
-        spl = level_report(audio, sr, cal)
-        loud, ear = loudest_lafmax(spl)
+    spl = None if cal is None else level_report(audio, sr, cal)
+    return Stimulus(prep, timeline, dataclasses.replace(rendered, audio=audio), schedule, kept, placed, delays, spl)
+
+
+def refusal(prep: Prepared, stim: Stimulus, opts: Options) -> str | None:
+    """Why ``stimuli`` refuses row ``prep`` whose sound is ``stim`` (one line naming the row), or
+    None: its LAFmax over the ceiling in either ear (dB(A), to 0.01 dB as measured), or digital
+    silence with no motor moving (beyond the preset's range, under the engine's floor, hidden by a
+    modifier) unless the row says ``expect_silence``. The one judge of both ``stimuli`` and
+    ``trials check``."""
+    t = prep.trial
+    if stim.spl is not None:
+        loud, ear = loudest_lafmax(stim.spl)
         if loud > opts.ceiling_spl + 1e-9:
-            raise ParameterError(f"{t.where()}: the rendered stimulus reaches LAFmax {loud:.1f} dB(A) in the {ear} ear, "
-                                 f"over the ceiling {opts.ceiling_spl:g} dB(A); refused, nothing written")
+            return (f"{t.where()}: the rendered stimulus reaches LAFmax {loud:.2f} dB(A) in the {ear} ear, "
+                    f"over the ceiling {opts.ceiling_spl:.2f} dB(A); refused, nothing written")
+    schedule = stim.schedule
     felt = schedule.motors > 0 and any(d > 0 for _, _, d in schedule.rows())   # a belt pattern is felt
-    if not t.expect_silence and not felt and not np.any(audio):
-        raise ParameterError(f"{t.where()}: the stimulus renders as digital silence (nothing of it lies within the "
-                             "preset's range, e.g. beyond its max_distance_m); set expect_silence = true in the "
-                             "table if silence is intended")
-    final = dataclasses.replace(rendered, audio=audio)
+    if not t.expect_silence and not felt and not np.any(stim.rendered.audio):
+        return (f"{t.where()}: the stimulus renders as digital silence (nothing of it lies within the "
+                "preset's range, e.g. beyond its max_distance_m); set expect_silence = true in the "
+                "table if silence is intended")
+    return None
+
+
+def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
+    """Render, check and write one trial; returns its manifest row. Raises SonifyError (one line)."""
+    return write_trial(prep, render_stimulus(prep, opts), opts)
+
+
+def render_group(preps: list[Prepared], opts_of: list[Options]) -> list[tuple[dict[str, Any] | None, str | None]]:
+    """Rows that share one ``stimulus_sha256`` (sonify.experiments.prepare.stimulus_digest):
+    rendered once, for the first, then judged and written for each row into its own folder
+    (``opts_of[k].out_dir``). Returns (manifest row, None) or (None, the refusal) per row."""
+    from sonify.errors import SonifyError
+
+    stim = render_stimulus(preps[0], opts_of[0], snapshots=2 if any(o.png for o in opts_of) else 0)
+    out = []
+    for prep, opts in zip(preps, opts_of):
+        try:
+            out.append((write_trial(prep, stim, opts), None))
+        except SonifyError as e:
+            out.append((None, str(e)))
+    return out
+
+
+def write_trial(prep: Prepared, stim: Stimulus, opts: Options) -> dict[str, Any]:
+    """Step 4 for row ``prep`` with the sound ``stim`` (rendered for it or for a row with the
+    same stimulus digest): refused (ParameterError) or written; returns its manifest row."""
+    from sonify.render.sidecar import make_sidecar
+    from sonify.audio.wav import rms_dbfs, write_wav
+
+    why = refusal(prep, stim, opts)
+    if why is not None:
+        raise ParameterError(why)
+    prep = dataclasses.replace(prep, resolved=stim.prep.resolved)
+    t, r, cal, timeline, delays, spl = prep.trial, prep.resolved, opts.calibration, stim.timeline, stim.delays, stim.spl
+    final, audio, sr = stim.rendered, stim.rendered.audio, stim.rendered.sample_rate
     side = make_sidecar(r, timeline, final, seed=t.seed, subtype=opts.subtype,
                         calibration=None if cal is None else cal.as_json())
     side.update({
-        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)}, **placed,
-        "spec_sha256": prep.spec_sha256,
+        "trial": {"trial_id": t.trial_id, "kind": t.kind, "meta": dict(t.meta)}, **stim.placed,
+        "spec_sha256": prep.spec_sha256, "stimulus_sha256": prep.stimulus_sha256,
         "reference_dbfs": prep.reference_dbfs,
         "reference_spl": None if cal is None else round(prep.reference_dbfs + cal.effective, 3),
         "ramp_ms": t.ramp_ms, "ramp": "raised-cosine onset and offset",
@@ -126,11 +187,11 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     out = opts.out_dir
     wav = out / f"{prep.stem}.wav"
     extra: dict[str, str] = {}
-    if schedule.motors > 0:
-        extra.update(write_belt(prep, schedule, side, out))
+    if stim.schedule.motors > 0:
+        extra.update(write_belt(prep, stim.schedule, side, out))
     if opts.png:
         png = out / f"{prep.stem}.png"
-        write_trial_png(prep, kept, png)
+        write_trial_png(prep, stim.kept, png)
         extra["png"] = png.name
     side["outputs"] = extra
     write_wav(wav, audio, sr, subtype=opts.subtype, sidecar=side)
@@ -153,3 +214,17 @@ def write_belt(prep: Prepared, schedule, side: dict[str, Any], out: Path) -> dic
     schedule.write_csv(csv_path)
     schedule.write_wav(wav_path, sidecar=meta)
     return {"belt_csv": csv_path.name, "belt_wav": wav_path.name, "belt_json": wav_path.with_suffix(".json").name}
+
+
+def predict_refusals(preps: list[Prepared], opts: Options) -> list[str]:
+    """The refusals ``stimuli`` would make of these rows (ceiling, silence), one line each, in row
+    order: each distinct stimulus rendered once in memory and judged by :func:`refusal` for every
+    row that plays it. Nothing is written (``sonify trials check``)."""
+    groups: dict[str, list[Prepared]] = {}
+    for p in preps:
+        groups.setdefault(p.stimulus_sha256, []).append(p)
+    lines = []
+    for group in groups.values():
+        stim = render_stimulus(group[0], opts, snapshots=0)
+        lines += [(p.trial.row, why) for p in group if (why := refusal(p, stim, opts)) is not None]
+    return [why for _, why in sorted(lines, key=lambda x: x[0])]
