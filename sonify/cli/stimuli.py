@@ -13,7 +13,9 @@ NAME = "stimuli"
 
 def register(sub) -> None:
     p = sub.add_parser(NAME, help="render a trial table (or a shipped battery) to calibrated stimulus WAVs")
-    p.add_argument("table", nargs="?", help="trial table (.csv); see sonify.experiments.trials for the columns")
+    p.add_argument("table", nargs="*", help="trial table (.csv); see sonify.experiments.trials for the columns. "
+                   "Several tables (e.g. the participants' trials_P01.csv ...) go to DIR/STEM/ each, every "
+                   "distinct stimulus rendered once for all of them")
     p.add_argument("-o", "--out", help="output folder (created if missing)")
     p.add_argument("--battery", help="a shipped battery instead of a table; 'list' lists them")
     p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default 1)")
@@ -33,19 +35,36 @@ def register(sub) -> None:
 
 
 def check_args(args) -> None:
-    """The argument combinations refused before anything is read: table xor battery, -o, --sheet."""
+    """The argument combinations refused before anything is read: table(s) xor battery, -o, --sheet."""
     if bool(args.table) == bool(args.battery):
         raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
     if not args.out:
         raise SonifyError("sonify stimuli needs -o DIR (the output folder)")
+    if args.sheet and len(args.table) > 1:
+        raise SonifyError("--sheet draws one table; with several tables run it on each table's folder alone")
     if args.sheet and Path(args.sheet).parent.resolve() != Path(args.out).resolve():
         check_out(args.sheet, ".png", "--sheet")
     elif args.sheet and not args.sheet.lower().endswith(".png"):
         raise SonifyError(f"{args.sheet}: --sheet must end in .png")
 
 
+def folders(tables: list[str], out: str) -> list[tuple[str | None, Path]]:
+    """(table, its output folder): ``-o DIR`` itself for one table (or a battery), ``DIR/STEM`` for
+    each of several tables, whose file names (stems) must then differ."""
+    if len(tables) <= 1:
+        return [(tables[0] if tables else None, Path(out))]
+    seen: dict[str, str] = {}
+    for t in tables:
+        stem = Path(t).stem
+        if stem in seen:
+            raise SonifyError(f"{t}: has the same name as {seen[stem]}; with several tables each goes to "
+                              f"{out}/NAME/, so their names must differ")
+        seen[stem] = t
+    return [(t, Path(out) / Path(t).stem) for t in tables]
+
+
 def run(args) -> int:
-    from sonify.experiments.batch import load_trials, run_batch
+    from sonify.experiments.batch import load_trials, run_batches
     from sonify.experiments.batteries import describe_batteries
 
     if args.battery == "list":
@@ -53,18 +72,24 @@ def run(args) -> int:
             print(line)
         return 0
     check_args(args)
-    opts = stimuli_options(args, args.out)
-    trials, name = load_trials(args.table, args.battery, args.limit)
-    plan_stimuli(trials, Path(args.out), png=args.png, sheet=args.sheet, args=args)
-    check_trial_inputs(trials)
-    res = run_batch(trials, opts, jobs=args.jobs, progress=args.progress,
-                    sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
+    parts, names = [], []
+    for table, out in folders(args.table, args.out):
+        opts = stimuli_options(args, out)
+        trials, name = load_trials(table, args.battery, args.limit)
+        plan_stimuli(trials, out, png=args.png, sheet=args.sheet, args=args)
+        check_trial_inputs(trials)
+        parts.append((trials, opts))
+        names.append(name)
+    name = names[0] if len(names) == 1 else f"{len(names)} tables"
+    res = run_batches(parts, jobs=args.jobs, progress=args.progress,
+                      sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
     cal = "uncalibrated (dBFS only)" if opts.calibration is None else \
         f"calibrated, ceiling LAFmax {opts.ceiling_spl:g} dB(A) per ear"
     limited = sum(1 for r in res.rows if r["limited_blocks"])
+    where = res.manifest if not res.parts else f"{len(res.parts)} manifests {res.parts[0].manifest} .."
     print(f"{res.total} trials from {name}: {res.rendered} rendered, {res.unchanged} unchanged, "
-          f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "
-          f"({res.seconds:.1f} s)")
+          f"{len(res.failures)} failed ({res.renders} distinct stimuli rendered, each once); {cal}; "
+          f"{limited} touched the limiter; manifest {where} ({res.seconds:.1f} s)")
     if res.failures:
         raise SonifyError(f"{len(res.failures)} of {res.total} trials failed; first: {res.failures[0]}")
     return 0

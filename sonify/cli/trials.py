@@ -92,11 +92,14 @@ def run_make(args) -> int:
 
 def run_check(args) -> int:
     """Every bad row on its own line (stderr), then one summary line and exit 2 (a single bad row:
-    just its one-line error); else ``ok:``."""
+    just its one-line error); else ``ok:``. Every refusal ``stimuli`` would make is predicted,
+    those it makes after rendering too (the LAFmax ceiling, digital silence without
+    ``expect_silence``): each distinct stimulus is rendered in memory once, nothing written."""
     import re
     import sys
 
     from sonify.experiments.prepare import prepare
+    from sonify.experiments.rendering import predict_refusals
     from sonify.experiments.trials import check_table
 
     opts = stimuli_options(args, ".")
@@ -104,12 +107,16 @@ def run_check(args) -> int:
     total, good = len(parsed) + len(errors), []
     for t in parsed:
         try:
-            prepare(t, opts)
+            p = prepare(t, opts)
             check_trial_inputs([t])  # every scene, grid, pair and calibration stimuli will open
         except SonifyError as e:
             errors.append(str(e))
             continue
-        good.append(t)
+        good.append(p)
+    # what stimuli refuses only once it has rendered (the ceiling, silence): rendered in memory here
+    refused = predict_refusals(good, opts)
+    errors += refused
+    good = good[: len(good) - len(refused)]
     if len(errors) == 1:  # one bad row: the usual one-line error
         raise SonifyError(errors[0])
     if errors:

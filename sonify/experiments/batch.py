@@ -356,6 +356,8 @@ def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchR
                                sum(1 for i in mine if i in rows and i in todo),
                                sheet if len(prepared) == 1 else None, title, stream, start))
     renders = len(_GROUPS)
+    for line in dict.fromkeys(w for r in results for w in r.warnings):  # a factor moved in every table: once
+        print(line, file=stream or sys.stderr)
     if len(results) == 1:
         results[0].renders = renders
         return results[0]
@@ -382,8 +384,6 @@ def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start
         if foreign:
             warnings.append(f"warning: trial {tid}'s sidecar also names {', '.join(map(repr, foreign))}: not files "
                             "this batch wrote in the folder (or changed since), left alone")
-    for line in warnings:
-        print(line, file=stream or sys.stderr)
     manifest = out / MANIFEST
     write_manifest(manifest, ordered)
     if sheet is not None and ordered:
