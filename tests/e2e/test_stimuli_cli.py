@@ -59,8 +59,8 @@ def test_level_over_the_ceiling_exits_2_with_the_row(tmp_path, run_cli):
     # the ceiling is the rendered LAFmax per ear: b (0.3 m, reference 92 dB SPL, E4) reaches ~83 dB(A)
     table = write(tmp_path, HEAD + ",level_spl\na,visual-system,1,0,1,65\nb,visual-system,1,0,0.3,92\n")
     code, out, err = run_cli("stimuli", table, "-o", tmp_path / "out", "--calibration", cal, "--progress", "none")
-    assert code == 2 and "row 2 (trial b): the rendered stimulus reaches LAFmax 82.9 dB(A) in the right ear, " \
-                         "over the ceiling 80 dB(A)" in err
+    assert code == 2 and "row 2 (trial b): the rendered stimulus reaches LAFmax 82.87 dB(A) in the right ear, " \
+                         "over the ceiling 80.00 dB(A)" in err
     assert (tmp_path / "out" / "a.wav").exists() and not (tmp_path / "out" / "b.wav").exists()
     code, out, err = run_cli("stimuli", table, "-o", tmp_path / "out", "--calibration", cal, "--ceiling-spl", "85",
                              "--progress", "none")

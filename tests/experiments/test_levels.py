@@ -3,6 +3,8 @@ scipy.signal); levels in the manifest and the ceiling on the rendered LAFmax."""
 
 import json
 
+import re
+
 import numpy as np
 import pytest
 
@@ -112,7 +114,8 @@ def test_the_ceiling_is_the_rendered_lafmax_per_ear(tmp_path, ear_db, refused):
     res = run_batch(table(tmp_path, TONE + f"t,visual-system,{COL8:.6f},0,0.3,{level:.4f},custom,[1000]\n"),
                     Options(out_dir=tmp_path / "o", calibration=cal), progress="none")
     if refused:
-        assert len(res.failures) == 1 and "LAFmax 80.1 dB(A) in the right ear, over the ceiling 80 dB(A)" in res.failures[0]
+        assert len(res.failures) == 1 and re.search(r"LAFmax 80\.(09|10|11) dB\(A\) in the right ear, over the ceiling "
+                                                    r"80\.00 dB\(A\)", res.failures[0]), res.failures
         assert not (tmp_path / "o" / "t.wav").exists()
     else:
         assert not res.failures
