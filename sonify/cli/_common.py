@@ -350,12 +350,15 @@ def plan_stimuli(trials, out: Path, *, png: bool, sheet: str | None, args=None):
             if n in names:
                 raise SonifyError(f"{out / n}: {n} of {t.where()} would be the same file as {names[n]}")
             names[n] = f"{n} of {t.where()}"
-    if "manifest.csv" in names:
-        raise SonifyError(f"{out / 'manifest.csv'}: {names['manifest.csv']} would be the manifest")
+    batch_files = {"manifest.csv": "the manifest", "methods.json": "the methods record", "methods.md": "the methods text"}
+    for n, role in batch_files.items():
+        if n in names:
+            raise SonifyError(f"{out / n}: {names[n]} would be {role}")
     if out.is_dir():
         for n, role in names.items():
             outs.output(out / n, role)
-        outs.output(out / "manifest.csv", "the manifest")
+        for n, role in batch_files.items():
+            outs.output(out / n, role)
     if sheet and Path(sheet).parent.is_dir():
         outs.output(sheet, "--sheet", suffix=".png")
     return outs

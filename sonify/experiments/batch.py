@@ -21,6 +21,7 @@ from typing import Any, Iterator, Sequence
 from sonify.errors import InputError, ParameterError, SonifyError
 from sonify.experiments.batteries import battery_table
 from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
+from sonify.experiments.methods import write_methods
 from sonify.experiments.pictures import SHEET_PAGE, write_sheet
 from sonify.experiments.placement import moved_levels
 from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
@@ -386,6 +387,7 @@ def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start
                             "this batch wrote in the folder (or changed since), left alone")
     manifest = out / MANIFEST
     write_manifest(manifest, ordered)
+    write_methods(out, ordered, opts)
     if sheet is not None and ordered:
         done = {r["trial_id"] for r in ordered}
         pages = write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")

@@ -19,8 +19,8 @@ from sonify.experiments.scenes import timeline_for
 
 def voice_lines(prep: Prepared, cues, limit: int = 10) -> list[str]:
     """The cue map as text: the belt's duties and the events, then for the ``limit`` loudest
-    voices their cell, note name and frequency (Hz), azimuth (deg) with the pan law's left and
-    right gains, and its level per ear as in the sidecar's vocabulary: the peak, in dBFS, of that
+    voices their cell, note name and frequency (Hz), azimuth (deg, as played: the cues are the
+    placed ones, :func:`middle_snapshot`) with the pan law's left and right gain magnitudes, and its level per ear as in the sidecar's vocabulary: the peak, in dBFS, of that
     voice's sine in the left and right channel (reference level + the voice's gain + the pan
     gain), before the onset ramp."""
     from sonify.audio.pan import pan_gains
@@ -82,13 +82,18 @@ def write_trial_png(prep: Prepared, snapshots: list, path: Path) -> None:
 
 
 def middle_snapshot(prep: Prepared) -> list:
-    """(grid, cues) at the middle of the trial, without rendering audio."""
-    from sonify.pipeline import encode
+    """(grid, cues) at the middle of the trial as it plays, without rendering audio: an object's
+    voices at the azimuth the stimulus is placed at (sonify.experiments.placement), not at its
+    cell's centre, so a caption gives the sound's actual azimuth, pan gains and levels."""
+    from sonify import guard
+    from sonify.experiments.placement import place
 
     tl = timeline_for(prep)
+    resolved, _ = place(prep, tl)
     mid = tl.t0 + tl.duration_s / 2
-    last = None
-    for grid, c in encode(tl, prep.resolved):
+    last, state = None, resolved.new_encoder_state()
+    for raw in tl.grids():  # resolved.encode: the placed encoder (modifiers, then the shifted voices)
+        grid, c = resolved.modify(raw), resolved.encode(raw, state, guard.offline_budget_s())
         last = (grid, c)
         if grid.t >= mid - 1e-9:
             break

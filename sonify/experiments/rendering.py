@@ -27,6 +27,7 @@ import numpy as np
 from sonify.errors import ParameterError
 from sonify.experiments.levels import LEVEL_DEFINITION, level_law, loudest_lafmax
 from sonify.experiments.manifest import manifest_row, seal
+from sonify.experiments.methods import tones
 from sonify.experiments.onsets import delayed_raised_cosine, stimulus_ear_delays
 from sonify.experiments.pictures import write_trial_png
 from sonify.experiments.placement import place
@@ -183,6 +184,7 @@ def write_trial(prep: Prepared, stim: Stimulus, opts: Options) -> dict[str, Any]
         "levels": spl, "level_definition": LEVEL_DEFINITION if spl else None,
         "level_law": level_law(r, t.distance_m, prep.reference_dbfs, cal),
         "left_rms_dbfs": _round(rms_dbfs(audio[:, 0])), "right_rms_dbfs": _round(rms_dbfs(audio[:, 1])),
+        "tones": tones(r, timeline, prep.reference_dbfs),
     })
     out = opts.out_dir
     wav = out / f"{prep.stem}.wav"

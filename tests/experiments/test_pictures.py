@@ -87,3 +87,23 @@ def test_voice_lines_of_a_belt_pattern_give_each_motors_duty(tmp_path):
     # free on the left: the left motors at the 2.5 m band's 75 %, the right ones off
     assert lines[0] == "belt (linear): motor 0 75 %, motor 1 75 %, motor 2 0 %, motor 3 0 %"
     assert lines[-1] == "no voices"
+
+
+def test_a_caption_gives_the_azimuth_and_gains_the_sound_plays_at_not_its_cells_centre(tmp_path):
+    """0 deg on visual-system's 16 columns is column 8, centred at +2.07 deg; the stimulus plays
+    at 0 deg (placement), so the caption says +0.0 deg with equal gains, as the WAV's two channels are."""
+    import soundfile as sf
+
+    from sonify.experiments.batch import run_batch
+
+    trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\nz,visual-system,0,0,1\n")
+    p = prepare(trials[0], Options(out_dir=tmp_path))
+    (_, cues), = middle_snapshot(p)
+    (line,) = voice_lines(p, cues)
+    assert line.startswith("cell 7,8: E4 329.6 Hz, azimuth +0.0 deg (L 0.71 R 0.71)"), line
+    peak_l, peak_r = map(float, re.search(r"peak L (-[0-9.]+) R (-[0-9.]+) dBFS$", line).groups())
+    res = run_batch(trials, Options(out_dir=tmp_path / "o"), progress="none")
+    x, _ = sf.read(str(tmp_path / "o" / "z.wav"))
+    steady = np.abs(x[len(x) // 4: 3 * len(x) // 4]).max(axis=0)
+    assert not res.failures and peak_l == peak_r
+    assert 20 * np.log10(steady) == pytest.approx([peak_l, peak_r], abs=0.2)  # what plays, per ear
