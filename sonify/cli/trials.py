@@ -38,6 +38,12 @@ def register(sub) -> None:
     c.add_argument("table")
     c.add_argument("--calibration", help="headphone calibration JSON")
     c.add_argument("--ceiling-spl", type=float, default=80.0)
+    e = tsub.add_parser("export", help="a conditions file PsychoPy and jsPsych load as it is")
+    e.add_argument("table")
+    e.add_argument("--psychopy", action="store_true",
+                   help="the format: plain headers (meta.rep -> meta_rep), one row per trial, sound_file (required)")
+    e.add_argument("--stimuli", help="the folder the table was rendered into (default: the conditions file's folder)")
+    e.add_argument("-o", "--out", required=True, help="the conditions file (.csv)")
 
 
 def parse_const(text: str) -> tuple[str, str]:
@@ -128,9 +134,33 @@ def run_check(args) -> int:
     return 0
 
 
+def run_export(args) -> int:
+    """``trials export --psychopy``: the table's rows under plain headers with each WAV's path
+    (sonify.experiments.export), checked first (as ``stimuli`` would read it)."""
+    from sonify.experiments.export import conditions_csv
+    from sonify.experiments.trials import parse_table, read_rows
+    from sonify.files import OutputSet
+
+    if not args.psychopy:
+        raise SonifyError("sonify trials export needs a format: --psychopy (a conditions file PsychoPy and jsPsych load)")
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    out = outs.output(args.out, "the conditions file", suffix=".csv")
+    parse_table(args.table)  # a table stimuli would refuse is not exported
+    header, rows = read_rows(args.table)
+    stimuli = Path(args.stimuli) if args.stimuli else Path(out).parent
+    text = conditions_csv(Path(args.table), rows, header, stimuli, Path(out))
+    with outs:
+        outs.write_text(out, text)
+    print(f"wrote {out} ({len(rows)} trials, {len(header) + 1} columns, sounds in {stimuli})")
+    return 0
+
+
 def run(args) -> int:
+    if args.trials_command == "export":
+        return run_export(args)
     if args.trials_command == "make":
         return run_make(args)
     if args.trials_command == "check":
         return run_check(args)
-    raise SonifyError("sonify trials needs an action: make or check")
+    raise SonifyError("sonify trials needs an action: make, check or export")
