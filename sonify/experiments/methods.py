@@ -129,10 +129,18 @@ def _n(x) -> str:
 
 
 def write_methods(out: Path, rows: Sequence[dict[str, Any]], opts) -> None:
-    """``out/methods.json`` and ``out/methods.md``, together (atomically)."""
+    """``out/methods.json`` and ``out/methods.md``, together (atomically); left as they are when
+    already so (a re-run that renders nothing changes no file but the manifest)."""
     from sonify.files import atomic_paths
 
     m = methods(out, rows, opts)
+    text_j, text_m = json.dumps(m, indent=2, allow_nan=False) + "\n", methods_text(m)
+    try:
+        if (out / METHODS_JSON).read_text(encoding="utf-8") == text_j and \
+                (out / METHODS_MD).read_text(encoding="utf-8") == text_m:
+            return
+    except (OSError, UnicodeDecodeError):
+        pass
     with atomic_paths(out / METHODS_JSON, out / METHODS_MD) as (tj, tm):
-        tj.write_text(json.dumps(m, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        tm.write_text(methods_text(m), encoding="utf-8")
+        tj.write_text(text_j, encoding="utf-8")
+        tm.write_text(text_m, encoding="utf-8")

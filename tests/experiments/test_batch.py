@@ -55,7 +55,7 @@ def test_same_table_gives_byte_identical_files_with_any_number_of_jobs(tmp_path)
     run_batch(trials, Options(out_dir=tmp_path / "b"), progress="none", jobs=2)
     names = sorted(p.name for p in (tmp_path / "a").iterdir() if not p.name.startswith("."))
     assert names == sorted(p.name for p in (tmp_path / "b").iterdir() if not p.name.startswith("."))
-    assert len(names) == 13  # 6 WAVs, 6 sidecars, the manifest
+    assert len(names) == 15  # 6 WAVs, 6 sidecars, the manifest, methods.json and methods.md
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
 
@@ -151,7 +151,8 @@ def test_rows_removed_from_the_table_have_their_files_listed_or_pruned(tmp_path)
     err = io.StringIO()
     run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True, prune=True), progress="none", stream=err)
     assert err.getvalue().splitlines() == ["removed trial b, no longer in the table: b.wav, b.json, b.png"]
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["a.json", "a.png", "a.wav", "manifest.csv"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["a.json", "a.png", "a.wav", "manifest.csv",
+                                                                                 "methods.json", "methods.md"]
 
 
 def _orphan_sidecar(out, stem, outputs, files=None):
