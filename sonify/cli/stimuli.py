@@ -36,6 +36,9 @@ def register(sub) -> None:
 
 def check_args(args) -> None:
     """The argument combinations refused before anything is read: table(s) xor battery, -o, --sheet."""
+    if isinstance(args.table, str):  # one table given programmatically
+        args.table = [args.table]
+    args.table = list(args.table or [])
     if bool(args.table) == bool(args.battery):
         raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
     if not args.out:

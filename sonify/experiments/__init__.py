@@ -12,6 +12,8 @@ The modules, in the order a trial passes through them:
 - :mod:`~sonify.experiments.rendering`: one trial through a pre-rolled engine, ramps, checks, files;
 - :mod:`~sonify.experiments.pictures`: the per-trial PNG and the batch's contact sheet;
 - :mod:`~sonify.experiments.manifest`: ``manifest.csv``, and which trials are already done;
+- :mod:`~sonify.experiments.methods`: ``methods.json``/``methods.md``, what a methods section needs;
+- :mod:`~sonify.experiments.export`: conditions files for PsychoPy and jsPsych (``trials export``);
 - :mod:`~sonify.experiments.batch`: the batch (check all, render what is missing, in parallel).
 
 Stimuli go through the same encoder and AudioEngine as the walker's sound; nothing is normalised.

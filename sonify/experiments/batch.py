@@ -6,6 +6,9 @@ there (sonify.experiments.manifest.done_row), so an interrupted batch resumes an
 renders nothing. One batch at a time writes a folder (an advisory lock); the temporary files a
 killed run left are removed. Rendering is deterministic: the same table (and inputs, preset,
 calibration) gives byte-identical files with any number of ``jobs`` (forked worker processes).
+Rows with the same ``stimulus_sha256`` (sonify.experiments.prepare.stimulus_digest) are one job:
+rendered once, then written as each row's own WAV and sidecar, across every table of the batch
+(:func:`run_batches`: e.g. the participants' orders, each into its own folder).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from sonify.experiments.batteries import describe_batteries
 def test_parser_defaults_and_flags():
     a = build_parser().parse_args(["stimuli", "t.csv", "-o", "out"])
     assert (a.table, a.out, a.battery, a.jobs, a.calibration, a.ceiling_spl, a.subtype, a.png, a.sheet,
-            a.progress, a.limit, a.force) == ("t.csv", "out", None, 1, None, 80.0, "FLOAT", False, None, "auto",
+            a.progress, a.limit, a.force) == (["t.csv"], "out", None, 1, None, 80.0, "FLOAT", False, None, "auto",
                                              None, False)
     a = build_parser().parse_args(["stimuli", "--battery", "b", "-o", "o", "--jobs", "2", "--calibration", "c.json",
                                    "--ceiling-spl", "70", "--subtype", "PCM_24", "--png", "--sheet", "s.png",

@@ -50,7 +50,7 @@ def test_parse_const_errors(text):
 
 
 def test_no_action(run_cli):
-    assert run_cli("trials") == (2, "", "sonify: error: sonify trials needs an action: make or check\n")
+    assert run_cli("trials") == (2, "", "sonify: error: sonify trials needs an action: make, check or export\n")
 
 
 @pytest.mark.parametrize("argv, needle", [

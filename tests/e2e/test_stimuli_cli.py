@@ -176,7 +176,7 @@ def test_killed_batch_resumes_to_the_same_files(tmp_path):
     unchanged = sum(": unchanged" in ln for ln in err.splitlines())
     assert unchanged == len(done_before) and f"{12 - unchanged} rendered, {unchanged} unchanged" in out
     assert not list(cut.glob(".*.tmp"))
-    assert hashes(cut) == hashes(whole) and len(hashes(whole)) == 24
+    assert hashes(cut) == hashes(whole) and len(hashes(whole)) == 25  # 12 WAVs, 12 sidecars, methods.json
     a, b = manifest(cut), manifest(whole)
     assert [r["sha256"] for r in a] == [r["sha256"] for r in b]
 

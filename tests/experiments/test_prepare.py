@@ -26,7 +26,7 @@ def test_the_ceiling_is_on_the_rendered_level_not_the_reference_level(tmp_path):
     trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m,level_spl\n"
                              "far,visual-system,2,0,3,90\nnear,visual-system,2,0,0.3,90\n")
     res = run_batch(trials, Options(out_dir=tmp_path / "o", calibration=cal), progress="none")
-    assert len(res.failures) == 1 and "trial near" in res.failures[0] and "over the ceiling 80 dB(A)" in res.failures[0]
+    assert len(res.failures) == 1 and "trial near" in res.failures[0] and "over the ceiling 80.00 dB(A)" in res.failures[0]
     (row,) = manifest(tmp_path / "o")
     assert row["trial_id"] == "far" and float(row["lafmax_right_db"]) < 70.0
     # a higher ceiling is a deliberate choice
