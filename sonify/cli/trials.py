@@ -38,6 +38,12 @@ def register(sub) -> None:
     c.add_argument("table")
     c.add_argument("--calibration", help="headphone calibration JSON")
     c.add_argument("--ceiling-spl", type=float, default=80.0)
+    e = tsub.add_parser("export", help="a conditions file PsychoPy and jsPsych load as it is")
+    e.add_argument("table")
+    e.add_argument("--psychopy", action="store_true",
+                   help="the format: plain headers (meta.rep -> meta_rep), one row per trial, sound_file (required)")
+    e.add_argument("--stimuli", help="the folder the table was rendered into (default: the conditions file's folder)")
+    e.add_argument("-o", "--out", required=True, help="the conditions file (.csv)")
 
 
 def parse_const(text: str) -> tuple[str, str]:
@@ -92,11 +98,14 @@ def run_make(args) -> int:
 
 def run_check(args) -> int:
     """Every bad row on its own line (stderr), then one summary line and exit 2 (a single bad row:
-    just its one-line error); else ``ok:``."""
+    just its one-line error); else ``ok:``. Every refusal ``stimuli`` would make is predicted,
+    those it makes after rendering too (the LAFmax ceiling, digital silence without
+    ``expect_silence``): each distinct stimulus is rendered in memory once, nothing written."""
     import re
     import sys
 
     from sonify.experiments.prepare import prepare
+    from sonify.experiments.rendering import predict_refusals
     from sonify.experiments.trials import check_table
 
     opts = stimuli_options(args, ".")
@@ -104,12 +113,16 @@ def run_check(args) -> int:
     total, good = len(parsed) + len(errors), []
     for t in parsed:
         try:
-            prepare(t, opts)
+            p = prepare(t, opts)
             check_trial_inputs([t])  # every scene, grid, pair and calibration stimuli will open
         except SonifyError as e:
             errors.append(str(e))
             continue
-        good.append(t)
+        good.append(p)
+    # what stimuli refuses only once it has rendered (the ceiling, silence): rendered in memory here
+    refused = predict_refusals(good, opts)
+    errors += refused
+    good = good[: len(good) - len(refused)]
     if len(errors) == 1:  # one bad row: the usual one-line error
         raise SonifyError(errors[0])
     if errors:
@@ -121,9 +134,33 @@ def run_check(args) -> int:
     return 0
 
 
+def run_export(args) -> int:
+    """``trials export --psychopy``: the table's rows under plain headers with each WAV's path
+    (sonify.experiments.export), checked first (as ``stimuli`` would read it)."""
+    from sonify.experiments.export import conditions_csv
+    from sonify.experiments.trials import parse_table, read_rows
+    from sonify.files import OutputSet
+
+    if not args.psychopy:
+        raise SonifyError("sonify trials export needs a format: --psychopy (a conditions file PsychoPy and jsPsych load)")
+    outs = OutputSet()
+    declare_inputs(outs, args)
+    out = outs.output(args.out, "the conditions file", suffix=".csv")
+    parse_table(args.table)  # a table stimuli would refuse is not exported
+    header, rows = read_rows(args.table)
+    stimuli = Path(args.stimuli) if args.stimuli else Path(out).parent
+    text = conditions_csv(Path(args.table), rows, header, stimuli, Path(out))
+    with outs:
+        outs.write_text(out, text)
+    print(f"wrote {out} ({len(rows)} trials, {len(header) + 1} columns, sounds in {stimuli})")
+    return 0
+
+
 def run(args) -> int:
+    if args.trials_command == "export":
+        return run_export(args)
     if args.trials_command == "make":
         return run_make(args)
     if args.trials_command == "check":
         return run_check(args)
-    raise SonifyError("sonify trials needs an action: make or check")
+    raise SonifyError("sonify trials needs an action: make, check or export")
