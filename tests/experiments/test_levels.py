@@ -59,6 +59,76 @@ def test_a_weighting_filter_follows_the_standard():
     assert -4.0 < a_weighting_db(np.array([10000.0]))[0] - iec_a_db(10000.0) < -0.5
 
 
+#: IEC 61672-1 (Annex E) pole frequencies, Hz, and the normalisation making 0 dB at 1 kHz
+IEC_F1, IEC_F2, IEC_F3, IEC_F4, IEC_A1000 = 20.598997, 107.65265, 737.86223, 12194.217, 2.00
+#: IEC 61672-1 table 3: nominal frequency (Hz) -> A-weighting (dB, to 0.1 dB) and the class-1
+#: acceptance limits (dB, + and -; None = no lower limit). The weighting is defined at the exact
+#: base-ten frequencies 1000 * 10^(n/10) Hz, which the nominal ones round.
+IEC_A_TABLE = {
+    10: (-70.4, 3.5, None), 12.5: (-63.4, 3.0, None), 16: (-56.7, 2.5, 4.5), 20: (-50.5, 2.5, 2.5),
+    25: (-44.7, 2.5, 2.0), 31.5: (-39.4, 2.0, 2.0), 40: (-34.6, 1.5, 1.5), 50: (-30.2, 1.5, 1.5),
+    63: (-26.2, 1.5, 1.5), 80: (-22.5, 1.5, 1.5), 100: (-19.1, 1.5, 1.5), 125: (-16.1, 1.5, 1.5),
+    160: (-13.4, 1.5, 1.5), 200: (-10.9, 1.5, 1.5), 250: (-8.6, 1.4, 1.4), 315: (-6.6, 1.4, 1.4),
+    400: (-4.8, 1.4, 1.4), 500: (-3.2, 1.4, 1.4), 630: (-1.9, 1.4, 1.4), 800: (-0.8, 1.4, 1.4),
+    1000: (0.0, 1.1, 1.1), 1250: (0.6, 1.4, 1.4), 1600: (1.0, 1.6, 1.6), 2000: (1.2, 1.6, 1.6),
+    2500: (1.3, 1.6, 1.6), 3150: (1.2, 1.6, 1.6), 4000: (1.0, 1.6, 1.6), 5000: (0.5, 2.1, 2.1),
+    6300: (-0.1, 2.1, 2.6), 8000: (-1.1, 2.1, 3.1), 10000: (-2.5, 2.6, 3.6), 12500: (-4.3, 3.0, 6.0),
+    16000: (-6.6, 3.5, 17.0), 20000: (-9.3, 4.0, None),
+}
+
+
+def exact_base10(nominal: float) -> float:
+    """The exact frequency (Hz) behind a nominal third-octave one: 1000 * 10^(n/10)."""
+    return 1000.0 * 10 ** (round(10 * np.log10(nominal / 1000.0)) / 10)
+
+
+def iec_a_exact_db(f):
+    """IEC 61672-1 Annex E, with the standard's pole frequencies to all their digits (dB)."""
+    f2 = np.square(np.asarray(f, float))
+    ra = IEC_F4 ** 2 * f2 ** 2 / ((f2 + IEC_F1 ** 2) * np.sqrt((f2 + IEC_F2 ** 2) * (f2 + IEC_F3 ** 2))
+                                  * (f2 + IEC_F4 ** 2))
+    return 20 * np.log10(ra) + IEC_A1000
+
+
+def test_the_iec_formula_reproduces_the_iec_table():
+    """The test's own formula against the standard's printed table (34 frequencies, 10 Hz-20 kHz):
+    the table is the formula rounded to 0.1 dB, so within 0.05 dB (a typo in either shows). At
+    160 Hz the formula with +2.00 dB reads -13.350 and the table -13.4 (normalised exactly at 1 kHz,
+    +1.9997 dB, it is -13.3503): hence 0.051."""
+    f = np.array([exact_base10(k) for k in IEC_A_TABLE])
+    want = np.array([v[0] for v in IEC_A_TABLE.values()])
+    np.testing.assert_allclose(iec_a_exact_db(f), want, atol=0.051)
+
+
+@pytest.mark.parametrize("sample_rate", [44100, 48000, 96000])
+def test_a_weighting_filter_is_the_iec_formula_at_the_bilinear_frequency(sample_rate):
+    """The digital filter is the analog one through the bilinear transform (no prewarping): at
+    frequency f it is exactly the analog response at fa = (fs / pi) tan(pi f / fs), renormalised to
+    0 dB at 1 kHz. So it must match the standard's formula there to 0.01 dB at every frequency up
+    to 20 kHz; a pole off by 10 % (12 194 -> 14 000 Hz) moves 10 kHz by about 0.9 dB."""
+    f = np.array([exact_base10(k) for k in IEC_A_TABLE] + [17.0, 777.0, 3333.0, 11111.0])
+    fa = sample_rate / np.pi * np.tan(np.pi * f / sample_rate)
+    fa_1k = sample_rate / np.pi * np.tan(np.pi * 1000.0 / sample_rate)
+    want = iec_a_exact_db(fa) - iec_a_exact_db(fa_1k)
+    np.testing.assert_allclose(a_weighting_db(f, sample_rate), want, atol=0.01)
+
+
+@pytest.mark.parametrize("sample_rate", [48000, 96000])
+def test_a_weighting_filter_is_within_class_1_of_the_iec_table(sample_rate):
+    """Against the printed table and its class-1 limits, at every table frequency: the bilinear
+    transform reads low at the top (48 kHz: 1.2 dB at 10 kHz, 2.6 dB at 12.5 kHz), still inside."""
+    for nominal, (want, plus, minus) in IEC_A_TABLE.items():
+        got = float(a_weighting_db(np.array([exact_base10(nominal)]), sample_rate)[0])
+        assert got <= want + plus, f"{nominal} Hz at {sample_rate} Hz: {got:.2f} dB > {want} + {plus}"
+        if minus is not None:
+            assert got >= want - minus, f"{nominal} Hz at {sample_rate} Hz: {got:.2f} dB < {want} - {minus}"
+    # up to 5 kHz the filter is the table, to its 0.1 dB rounding
+    for nominal, (want, _, _) in IEC_A_TABLE.items():
+        if nominal <= 5000:
+            got = float(a_weighting_db(np.array([exact_base10(nominal)]), sample_rate)[0])
+            assert got == pytest.approx(want, abs=0.1), f"{nominal} Hz at {sample_rate} Hz"
+
+
 @pytest.mark.parametrize("burst_s, drop_db", [(0.125, -1.99), (0.2, -0.98), (0.5, -0.08), (0.05, -4.82)])
 def test_fast_time_weighting_is_exponential_125_ms(burst_s, drop_db):
     """A tone burst of T s reads 10 log10(1 - exp(-T / 0.125 s)) under its steady level (IEC
