@@ -2,8 +2,6 @@
 determinism, the hot-path shortcuts bit for bit equal to the plain path; and, since the same engine
 runs in the live audio callback, no sample-sized allocations block after block (tracemalloc)."""
 
-import tracemalloc
-
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -13,7 +11,7 @@ from sonify.errors import ParameterError
 from sonify.audio.engine import AudioEngine, AudioParams
 from sonify.audio.timbres import TIMBRES
 
-from measure import dominant_freq, rms_db
+from measure import allocations, dominant_freq, rms_db
 
 SR = 48000
 
@@ -233,30 +231,27 @@ def test_engine_reset_puts_its_limiter_at_rest_and_the_count_restarts():
 
 
 def test_steady_state_render_allocates_no_sample_buffers():
+    """Per block of 256 samples the engine's temporaries peak at 2640 B (measured; 2544 B of it
+    in ``_synth``); the bound is that plus about 15 %, so a block-sized float64 temporary (4 KB),
+    or a float32 one (2 KB) alive while another temporary is, fails it. The peak is what is alive
+    at once, so a lone 2 KB float32 temporary stays under it. Nothing may accumulate either."""
     e = AudioEngine(AudioParams(), block=256)
     e.set_cues(Cues(0, [Voice(i, 100.0 * (i + 1), 0.8, -40 + 6 * i) for i in range(15)]))
     for _ in range(50):  # past the glide and any lazy set-up
         e.render(256)
-    tracemalloc.start()
-    before = tracemalloc.take_snapshot()
-    for _ in range(400):
-        e.render(256)
-    after = tracemalloc.take_snapshot()
-    tracemalloc.stop()
-    grown = sum(s.size_diff for s in after.compare_to(before, "filename") if s.size_diff > 0)
-    assert grown < 64 * 1024  # nothing accumulates; a block of samples alone is 2 KB
+    worst, retained = allocations(lambda: e.render(256), 400)
+    assert worst <= 3 * 1024, f"{worst} B of temporaries in one block (measured 2640 B)"
+    assert retained < 1024, f"{retained} B accumulated over 400 blocks"
 
 
 def test_limiting_state_allocates_no_sample_buffers():
+    """Limiting every block: the temporaries peak at 6960 B per block (measured); bound 8 KB."""
     e = AudioEngine(AudioParams(), block=256)
     e.set_cues(Cues(0, [Voice(i, 100.0 + 31 * i, 1.0, 0.0) for i in range(60)]))
     for _ in range(50):
         e.render(256)
     assert e.limited_blocks > 0
-    tracemalloc.start()
-    peak_before = tracemalloc.get_traced_memory()[1]
-    for _ in range(200):
-        e.render(256)
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    assert peak - peak_before < 16 * 1024  # no block-sized temporaries (a 256x2 float64 is 4 KB)
+    worst, retained = allocations(lambda: e.render(256), 200)
+    assert e.limited_blocks > 200  # it limited all along
+    assert worst <= 8 * 1024, f"{worst} B of temporaries in one block (measured 6960 B)"
+    assert retained < 1024, f"{retained} B accumulated over 200 blocks"

@@ -15,6 +15,7 @@ from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.grid import DepthGrid
 from sonify.remote.script import write_midi_script
 
+from measure import allocations
 from livetools import MemoryPort, band_envelope, expected_voices, onset, tone_levels_db, write_scene
 
 pytestmark = pytest.mark.live
@@ -166,9 +167,8 @@ def test_garbage_from_a_live_port_changes_nothing_and_a_valid_press_still_works(
 
 
 def test_the_callback_side_allocates_no_sample_buffers():
-    """Mixer.render + AudioEngine.apply in steady state: no traced allocation as large as a block."""
-    import tracemalloc
-
+    """Mixer.render + AudioEngine.apply in steady state: the peak of the temporaries each block
+    makes (tracemalloc), not only what they leave behind."""
     from sonify.remote.control import ControlState
     from sonify.scene import Scene
     from sonify.session.conductor import Conductor
@@ -191,17 +191,19 @@ def test_the_callback_side_allocates_no_sample_buffers():
     for k in range(200):
         cond.step((now, grids[k % 4]))
         handoffs.append(mixer.handoff)
-    tracemalloc.start()
-    big = 256 * 2 * 4
-    snap0 = tracemalloc.take_snapshot()
-    for k in range(200):
-        mixer.handoff = handoffs[k]
-        mixer.render(256, out, now)
-        now += BLOCK_S
-    snap1 = tracemalloc.take_snapshot()
-    tracemalloc.stop()
-    grown = [s for s in snap1.compare_to(snap0, "traceback") if s.size_diff >= big]
-    assert not grown, grown[:3]
+    k_now = [0, now]
+
+    def block():
+        mixer.handoff = handoffs[k_now[0]]
+        mixer.render(256, out, k_now[1])
+        k_now[0] += 1
+        k_now[1] += BLOCK_S
+
+    # per block the temporaries peak at 2544 B (measured); bound: that plus about 20 %, so a
+    # block-sized float64 temporary (4 KB) fails it; nothing accumulates over 200 blocks
+    worst, retained = allocations(block, 200)
+    assert worst <= 3 * 1024, f"{worst} B of temporaries in one block (measured 2544 B)"
+    assert retained < 1024, f"{retained} B accumulated over 200 blocks"
     assert np.all(np.isfinite(out)) and np.abs(out).max() > 0
 
 
