@@ -479,3 +479,29 @@ def test_half_measured_cell_is_not_free():
     ob[: 2 * ch, 8 * cw + (6 * cw) // 10: 9 * cw] = True         # ... but an obstacle seen there is reported
     g2 = fe._reduce(np.where(ob, np.float32(20.0), d), valid, ob, none, 0.0)   # 20 px: about 0.9 m
     assert np.isfinite(g2.distance[0, 8])
+
+
+def _one_cell(n_near: int, nearest) -> float:
+    """A 10x10-pixel image reduced to one cell (the front end's "nearest" path): 100 matched
+    obstacle pixels, ``n_near`` of them at 40 px and the rest at 10 px. The cell's disparity, px."""
+    d = np.full((10, 10), 10.0)
+    d.ravel()[:n_near] = 40.0
+    ones = np.ones(d.shape, bool)
+    return float(gridmod.reduce_disparity(d, ones, ones, 1, 1, 64 * gridmod.SUBPIX, "nearest",
+                                          nearest).value[0, 0]) / gridmod.SUBPIX
+
+
+@pytest.mark.parametrize("source", ["front end", "grid default"])
+def test_a_surface_needs_eight_pixels_not_a_handful(source):
+    """The support rule max(min_pixels = 8, 5 % of the valid pixels): in a 100-pixel cell 5 % is
+    5 px, so the 8 decides. 6 mismatched pixels 4x nearer do not make a surface (the cell reads
+    the 94-pixel one), 9 do. With min_pixels 1 (or anything up to 6) the 6 would win; above 9, the 9
+    would lose. Both the front end's preset default and the grid module's own default are held to it."""
+    if source == "front end":
+        cal = short_calibration(500.0, 0.1, (320, 240))
+        nearest = FrontEnd(build(FrontEndParams, {}, "test"), cal, ROWS, COLS, 1.2, 10.0).nearest
+    else:
+        nearest = gridmod.NearestSettings()
+    assert _one_cell(6, nearest) == pytest.approx(10.0, abs=0.2)
+    assert _one_cell(9, nearest) == pytest.approx(40.0, abs=0.2)
+    assert _one_cell(0, nearest) == pytest.approx(10.0, abs=0.2)
