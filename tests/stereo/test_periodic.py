@@ -101,3 +101,24 @@ def test_period_longer_than_the_range_is_not_ambiguous():
     res, _, cover = run(1.0, 0.2, 0.8)
     g = res.grid.distance[cover >= 0.9]
     assert np.isfinite(g).mean() >= 0.6 and np.all(np.abs(g[np.isfinite(g)] - 1.0) <= 0.15)
+
+
+@pytest.mark.parametrize("source", ["front end", "detector default"])
+def test_stripes_count_from_six_grey_levels_of_contrast(source):
+    """Square-wave stripes (periods 8 and 12 px) of A grey levels: the image against itself half a
+    period away differs by exactly A, so the contrast the check needs (``min_contrast``, 6 grey
+    levels: above sensor noise on a blank wall) decides alone. 5 grey levels: not periodic (noise);
+    6 and 10: periodic everywhere. Both the front end's detector and the class default are held to it."""
+    if source == "front end":
+        from sonify.stereo.calibration import short_calibration
+
+        fe = FrontEnd(build(FrontEndParams, {}, "test"), short_calibration(500.0, 0.1, (320, 240)), ROWS, COLS,
+                      1.2, 10.0)
+        detect = fe.periodic
+    else:
+        detect = PeriodicDetector(47)
+    x = np.arange(320)
+    for period in (8, 12):
+        for amplitude, flagged in ((5, 0.0), (6, 1.0), (10, 1.0)):
+            grey = np.tile(np.where(x % period < period // 2, 120, 120 + amplitude), (240, 1)).astype(np.uint8)
+            assert detect(grey).mean() == flagged, (period, amplitude)
