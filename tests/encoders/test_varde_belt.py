@@ -32,9 +32,13 @@ DISTANCES = [0.5, 1.0, 1.5, 2.0, 2.4, 2.8, 3.3, 4.5, 5.0, 6.5, 8.0]
 FPS = 10
 
 
-def seed_duty(z: float) -> float:
-    """The seed's table 4 in metres."""
-    return 1.0 if z <= 1.7 else 0.75 if z <= 3.7 else 0.25 if z <= 5.7 else 0.0
+#: The seed's table 4 in metres (docs/architecture.md, Reference behaviours): free distance of the
+#: straight path, (above, up to and including) m -> duty. "<= 1.7 m 100 %, 1.7-3.7 m 75 %,
+#: 3.7-5.7 m 25 %, beyond 0 %" (an unknown path counts as blocked at 0 m: the first band).
+SEED_BANDS = ((-np.inf, 1.7, 1.0), (1.7, 3.7, 0.75), (3.7, 5.7, 0.25), (5.7, np.inf, 0.0))
+#: The same table read off by hand at every scene's wall depth z = D - 1 cm (DISTANCES below).
+SEED_DUTY = {0.49: 1.0, 0.99: 1.0, 1.49: 1.0, 1.99: 0.75, 2.39: 0.75, 2.79: 0.75, 3.29: 0.75, 4.49: 0.25,
+             4.99: 0.25, 6.49: 0.0, 7.99: 0.0}
 
 
 def scene_at(name: str, distance_m: float) -> Scene:
@@ -63,7 +67,7 @@ def run(scene: Scene, params: VardeBeltParams, shape=(12, 16), seconds=1.0, belt
 
 def expected(name: str, z: float) -> tuple[list[float], set[str]]:
     """Truth: per-motor duty (4 motors) and the alert names, from geometry and the seed's rules."""
-    d = seed_duty(z)
+    d = SEED_DUTY[round(z, 2)]
     head = z < 3.0 and name != "free-centre"  # a 3 m wall covers the head band when it blocks the centre
     if name == "free-left":
         return [d, d, 0, 0], {"head_height"} if head else set()
@@ -213,7 +217,13 @@ def test_shipped_preset_builds_and_matches_the_seed():
     p = build(VardeBeltParams, t["encoder"], "varde-belt.toml [encoder]")
     build(BeltParams, t["belt"], "varde-belt.toml [belt]")
     assert (p.no_free_path_m, p.head_alert_m, p.distances_m, p.duties) == (2.6, 3.0, (1.7, 3.7, 5.7), (1.0, 0.75, 0.25))
-    assert [seed_duty(z) for z in (0.5, 1.7, 1.71, 3.7, 3.71, 5.7, 5.71, 9)] == [1, 1, 0.75, 0.75, 0.25, 0.25, 0, 0]
+    # the encoder's intensity against the seed's table, just inside each band's edges (a grid
+    # holds float32 metres: 1.7 itself is stored as 1.70000005 m, past the edge)
+    for z, want in ((0.5, 1.0), (1.69, 1.0), (1.71, 0.75), (3.69, 0.75), (3.71, 0.25), (5.69, 0.25),
+                    (5.71, 0.0), (9.0, 0.0)):
+        enc = VardeBeltEncoder(VardeBeltParams(statistic="p90"))
+        c = enc.encode(_grid(np.inf, z, np.inf), enc.new_state())
+        assert max(c.haptic.duty) == want, f"straight path free to {z} m"
 
 
 def test_region_too_small_for_the_grid_is_a_clear_error():
@@ -292,11 +302,12 @@ def test_decision_rules_for_any_region_values(left, centre, right, statistic):
         if on_right:
             assert dist["right"] > 0 and dist["right"] >= best - 0.3 and dist["right"] > dist["centre"] + 0.3
         if on_left or on_right:
-            assert max(duty) == pytest.approx(seed_duty(dist["centre"]), abs=1e-9) or abs(dist["centre"] - 1.7) < 0.02 \
+            band = [d for lo, hi, d in SEED_BANDS if lo < dist["centre"] <= hi]
+            assert max(duty) in band or abs(dist["centre"] - 1.7) < 0.02 \
                 or abs(dist["centre"] - 3.7) < 0.05 or abs(dist["centre"] - 5.7) < 0.1
         elif dist["centre"] < best - 0.3:
             # the freer side was not taken: only because the centre obstacle is beyond the table
-            assert seed_duty(dist["centre"]) == 0
+            assert dist["centre"] > 5.7
 
 
 @pytest.mark.parametrize("statistic,slack", [("p90", 0.0), ("mode", 0.1)])
@@ -320,3 +331,24 @@ def test_walking_towards_the_wall_steps_up_the_intensity_on_time(tmp_path, stati
     head = [e.t for e in events if e.name == "head_height"]
     assert head[0] == pytest.approx(3.5 + 0.1, abs=slack + 1e-6)  # entered at 3.5 s, held 0.1 s and head[1] == pytest.approx(head[0] + 2.0)
     assert "no_free_path" not in {e.name for e in events}
+
+
+@pytest.mark.parametrize("statistic", ["nearest", "p90", "mode"])
+@pytest.mark.parametrize("where", ["walls", "all-blocked scene"])
+def test_no_free_path_means_every_heading_strictly_nearer(statistic, where):
+    """"Every heading nearer than no_free_path_m": a heading exactly at the threshold is not
+    blocked. The headings' distances are read from the encoder itself (a far threshold), then the
+    threshold is set to exactly the farthest of them: no "no free path"; a micrometre more: all
+    motors on and the alert."""
+    grid = _grid(2.0, 2.2, 2.4) if where == "walls" else scene_at("all-blocked", 2.0).grid(12, 16)
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic, no_free_path_m=50.0))
+    state = enc.new_state()
+    enc.encode(grid, state)
+    far = max(state["distances"][n] for n in ("left", "centre", "right"))
+    assert 1.9 < far < 2.5
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic, no_free_path_m=far))
+    c = enc.encode(grid, enc.new_state())
+    assert "no_free_path" not in {e.name for e in c.events} and c.haptic.duty != (1, 1, 1, 1)
+    enc = VardeBeltEncoder(VardeBeltParams(statistic=statistic, no_free_path_m=far + 1e-6))
+    c = enc.encode(grid, enc.new_state())
+    assert "no_free_path" in {e.name for e in c.events} and c.haptic.duty == (1, 1, 1, 1)
