@@ -3,9 +3,10 @@
 - no import cycles among sonify's modules, counting every import statement wherever it is
   (function-level imports included: they only hide a cycle until the function runs);
 - no module outside tests/ over 500 lines;
-- the dependency rule: the leaves (sonify.grid, .cues, .scene, .params, .errors, .files, .objects) import no
-  other sonify module but each other; sonify.stereo and sonify.encoders import only the leaves
-  (and their own package's modules);
+- the dependency rule: the leaves (sonify.testing.static.LEAVES, the ones docs/architecture.md
+  names) import no other sonify module but each other; sonify.stereo and sonify.encoders import
+  only the leaves (and their own package's modules); only the wiring packages the doc names import
+  those two, and the registry's other users it names import the registry alone;
 - the encoder author's API imports from one place, and every encoder module imports first.
 
 The folders stereo/, encoders/ and presets/ install as sonify.stereo, sonify.encoders and
@@ -16,6 +17,7 @@ before its submodules is Python's order, not a dependency, so it adds no edge.
 
 import ast
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -220,3 +222,73 @@ def test_the_encoder_api_imports_from_one_place_and_the_entry_points_load():
                "assert all(issubclass(c, Encoder) for c in found.values())\n"
                "assert get('tonal').__module__ == 'sonify.encoders.tonal'\n")
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+# --- the dependency rule as docs/architecture.md states it, held to the import graph ---------------
+
+ARCH = (ROOT / "docs" / "architecture.md").read_text()
+PLUGIN_PACKAGES = ("sonify.stereo", "sonify.encoders")
+REGISTRY = "sonify.encoders.registry"
+
+
+def _rule_text(text: str) -> str:
+    return text[text.index("## The dependency rule"):text.index("## User-facing conventions")]
+
+
+def doc_rule(text: str = ARCH) -> tuple[set[str], set[str], set[str]]:
+    """(the leaves, the wiring packages, the registry's other users) as the section names them:
+    "The leaves — `a`, `b` — import …", "Only the wiring (`a`, …) imports …", "Two modules
+    besides it import the registry, …: `a` and `b`, to record …"."""
+    rule = " ".join(_rule_text(text).split())
+    names = lambda part: set(re.findall(r"`(sonify[\w.]*)`", part))  # noqa: E731
+    leaves = names(re.search(r"The leaves — (.*?) — import", rule).group(1))
+    wiring = names(re.search(r"Only the wiring \((.*?)\) imports", rule).group(1))
+    users = names(re.search(r"besides it import the registry.*?nothing else of either: (.*?), to record", rule).group(1))
+    return leaves, wiring, users
+
+
+def rule_breaks(graph: dict[str, set[str]], wiring: set[str], users: set[str]) -> list[str]:
+    """Imports of sonify.stereo / sonify.encoders from outside them that the rule does not allow:
+    only the wiring packages import them, and the registry's named users import the registry only."""
+    inside = lambda m, pkgs: any(m == p or m.startswith(p + ".") for p in pkgs)  # noqa: E731
+    bad = []
+    for m, deps in sorted(graph.items()):
+        if inside(m, PLUGIN_PACKAGES) or inside(m, wiring):
+            continue
+        for d in sorted(deps):
+            if inside(d, PLUGIN_PACKAGES) and not (m in users and d == REGISTRY):
+                bad.append(f"{m} imports {d}")
+    return bad
+
+
+def test_the_leaves_are_the_ones_the_doc_names():
+    leaves, _, _ = doc_rule()
+    assert leaves == {x for x in LEAVES if not any(x.startswith(o + ".") for o in LEAVES)}
+    assert all(x in leaves or any(x.startswith(o + ".") for o in leaves) for x in LEAVES)
+
+
+def test_only_the_wiring_and_the_named_registry_users_import_stereo_and_encoders():
+    """Every module outside sonify.stereo and sonify.encoders that imports either is in a wiring
+    package the doc names, or is one of the registry's users it names and imports nothing else of
+    them; and every name in the doc still does so (no stale entry)."""
+    _, wiring, users = doc_rule()
+    assert {"sonify.pipeline", "sonify.cli"} <= wiring and users, (wiring, users)
+    breaks = rule_breaks(GRAPH, wiring, users)
+    assert not breaks, "docs/architecture.md's dependency rule is broken: " + "; ".join(breaks)
+    for u in users:
+        assert REGISTRY in GRAPH[u], f"{u} is named as a registry user but does not import it"
+    for w in wiring:
+        members = [m for m in GRAPH if m == w or m.startswith(w + ".")]
+        assert any(d.startswith(PLUGIN_PACKAGES) for m in members for d in GRAPH[m]), \
+            f"{w} is named as wiring but imports neither sonify.stereo nor sonify.encoders"
+
+
+def test_the_rule_check_sees_an_unnamed_importer():
+    """Without the doc's registry users, render.sidecar and experiments.prepare break the rule; a
+    registry user that imports more of sonify.encoders than the registry breaks it too."""
+    _, wiring, users = doc_rule()
+    bad = rule_breaks(GRAPH, wiring, set())
+    assert "sonify.render.sidecar imports sonify.encoders.registry" in bad
+    assert "sonify.experiments.prepare imports sonify.encoders.registry" in bad
+    graph = dict(GRAPH, **{"sonify.render.sidecar": GRAPH["sonify.render.sidecar"] | {"sonify.encoders.tonal"}})
+    assert rule_breaks(graph, wiring, users) == ["sonify.render.sidecar imports sonify.encoders.tonal"]
