@@ -36,6 +36,7 @@ from sonify.cues import Cues, VoiceArrays, VoiceLayout
 from sonify.encoders._haptic import Alert
 from sonify.encoders._pulses import HoleAlert
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths
+from sonify.encoders._voices import per_object_gains
 from sonify.encoders.base import Encoder
 from sonify.encoders.tonal import NAMED_SCALES, TonalParams, level_db, row_frequencies, check_ladder_and_law
 from sonify.errors import ParameterError
@@ -178,16 +179,9 @@ class ScanEncoder(Encoder):
 
     def _per_object(self, grid: DepthGrid, idx: np.ndarray, amp: np.ndarray, d: np.ndarray,
                     pitch: np.ndarray) -> np.ndarray:
-        """Gains of the sounding cells ``idx`` scaled so that each object's cells among them sum
-        (same pitch in amplitude, pitches in power) to one voice at the law for their nearest."""
+        """Gains of the sounding cells ``idx`` (law amplitudes ``amp``, depths ``d`` m) scaled so
+        that each object's cells among them sum to one voice at the law for their nearest
+        (:func:`per_object_gains`)."""
         labels, n = label_objects(grid, self._objects)
-        lab = labels.reshape(-1)[idx]
-        npitch = int(pitch.max()) + 1
-        s = np.bincount(lab * npitch + pitch[idx], weights=amp, minlength=(n + 1) * npitch)
-        power = (s * s).reshape(n + 1, npitch).sum(axis=1)
-        nearest = np.full(n + 1, np.inf)
-        np.minimum.at(nearest, lab, d)
-        target = 10.0 ** (level_db(self._tonal, nearest) / 20.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            k = np.where(power > 0, target / np.sqrt(power), 0.0)
-        return amp * k[lab]
+        return per_object_gains(labels.reshape(-1)[idx], pitch[idx], int(pitch.max()) + 1, amp, d, n,
+                                lambda z: level_db(self._tonal, z))

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid  # noqa: F401
+from sonify.encoders._voices import per_object_gains
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
@@ -191,20 +192,10 @@ class TonalEncoder(Encoder):
                     on: np.ndarray) -> np.ndarray:
         """Gains of the sounding voices ``on`` (flat layout indices, law amplitudes ``amp[on]``)
         scaled so that each object (``labels``/``n`` over the grid's cells, at ``distance``) sums
-        to one voice at the law's level for its nearest distance (same-pitch voices add in
-        amplitude, pitches in power)."""
+        to one voice at the law's level for its nearest distance (:func:`per_object_gains`)."""
         cells = on % labels.size
-        lab = labels.reshape(-1)[cells]
-        a = amp[on]
-        pitch, npitch = self._layout[2][on], self._layout[3]
-        s = np.bincount(lab * npitch + pitch, weights=a, minlength=(n + 1) * npitch)
-        power = (s * s).reshape(n + 1, npitch).sum(axis=1)
-        nearest = np.full(n + 1, np.inf)
-        np.minimum.at(nearest, lab, distance[cells])
-        target = 10.0 ** (level_db(self.params, nearest) / 20.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            k = np.where(power > 0, target / np.sqrt(power), 0.0)
-        return a * k[lab]
+        return per_object_gains(labels.reshape(-1)[cells], self._layout[2][on], self._layout[3], amp[on],
+                                distance[cells], n, lambda z: level_db(self.params, z))
 
     def unknown_depths(self, grid: DepthGrid, state: dict | None = None) -> np.ndarray:
         """Per cell (flat): the depth (m) at which an unknown cell sounds, NaN where it does not
