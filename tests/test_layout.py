@@ -212,13 +212,19 @@ def test_every_encoder_module_imports_first_in_a_fresh_interpreter():
 
 
 def test_the_encoder_api_imports_from_one_place_and_the_entry_points_load():
+    import tomllib
+
+    builtins = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]["sonify.encoders"]
+    assert len(builtins) == 8, builtins
     r = _fresh("from sonify.encoders import (Cues, DepthGrid, Encoder, Event, HapticFrame, ParameterError, Voice,"
                " VoiceArrays, VoiceLayout, available, get, param)\n"
                "import sonify.params, sonify.errors, sonify.grid, sonify.cues, sonify.encoders.base as b\n"
                "assert param is sonify.params.param and ParameterError is sonify.errors.ParameterError\n"
                "assert Encoder is b.Encoder and DepthGrid is sonify.grid.DepthGrid and Cues is sonify.cues.Cues\n"
                "found = available()\n"
-               "assert {'tonal', 'varde-belt', 'ring-belt', 'lechal'} <= set(found), found\n"
+               f"builtins = {dict(builtins)!r}\n"
+               "assert set(builtins) <= set(found), (builtins, found)\n"
+               "assert all(f'{found[n].__module__}:{found[n].__name__}' == v for n, v in builtins.items())\n"
                "assert all(issubclass(c, Encoder) for c in found.values())\n"
                "assert get('tonal').__module__ == 'sonify.encoders.tonal'\n")
     assert r.returncode == 0, r.stderr[-2000:]
