@@ -1,6 +1,7 @@
 """The [render] benchmark: real ``sonify render`` children on generated sequences, their peak RSS
 measured, the engine and naive baselines from the same cues."""
 
+import pytest
 import numpy as np
 
 from sonify.bench.gridseq import write_grid_sequence
@@ -26,5 +27,6 @@ def test_the_section_reports_marginal_speed_baselines_and_rss_for_both_durations
     r = bench_render(short_s=2.0, long_s=6.0, memory_s=None)
     assert r["end_to_end_marginal_x_realtime"] > 0
     assert r["engine_x_realtime"] > r["naive_x_realtime"] > 0
-    assert r["end_to_end_vs_engine"] == round(r["end_to_end_marginal_x_realtime"] / r["engine_x_realtime"], 3)
+    # (the report rounds each figure after dividing the unrounded ones: equal to 0.002)
+    assert r["end_to_end_vs_engine"] == pytest.approx(r["end_to_end_marginal_x_realtime"] / r["engine_x_realtime"], abs=0.002)
     assert r["peak_rss_mib_2s"] > 20 and r["peak_rss_mib_6s"] > 20

@@ -121,9 +121,11 @@ def test_motorcycle_answered(rows, cols):
 #: The requirement is p95 <= 3 %; at half resolution it is not met (SGBM's values, not the masks or
 #: the statistic: the exact disparity at the front end's own valid pixels gives p95 0.5 %; ~15 mixed
 #: cells where a 2-3 px thin structure gets the background's disparity or the foreground is fattened
-#: 2-6 px into the cell; full-resolution matching 2.5 % / 3.4 %). Measured 11.2 % (12x16) and 5.1 %
-#: (16x15): the bounds hold those, so a regression fails here.
-P95_MEASURED = {(12, 16): 0.12, (16, 15): 0.056}
+#: 2-6 px into the cell; full-resolution matching 2.5 % / 3.4 %). Measured 11.1 % (12x16) and 5.6 %
+#: (16x15) with the right view's levels matched to the left's (without: 11.2 % and 5.1 %; the
+#: 16x15 p95 is about the 7th worst of ~150 cells, so a few cells move it): the bounds hold those,
+#: so a regression fails here.
+P95_MEASURED = {(12, 16): 0.12, (16, 15): 0.058}
 
 
 @pytest.mark.parametrize("rows, cols", [(12, 16), (16, 15)])
