@@ -66,7 +66,7 @@ from typing import Any, Iterator
 from sonify.errors import InputError, SonifyError  # noqa: F401 (InputError: OutputError's base)
 from sonify.outnames import (OutputError, check_name, clean_stale, pid_alive,  # noqa: F401 (re-exported)
                              temp_prefix)
-from sonify.reading import (open_regular, read_bytes, read_image_bytes, read_json, read_text,  # noqa: F401
+from sonify.reading import (folder_files, open_regular, read_bytes, read_image_bytes, read_json, read_text,  # noqa: F401
                             read_toml, regular_file, sha256_file)  # (re-exported)
 
 
@@ -114,6 +114,7 @@ class OutputSet:
     def __init__(self) -> None:
         self.outputs: dict[Path, str] = {}  # final path -> role ("the output", "--png", ...)
         self.inputs: list[tuple[Path, str]] = []
+        self._folders: list[tuple[Path, str, dict[tuple[int, int], Path]]] = []  # folder inputs' files
         self._temps: dict[Path, Path] = {}
         self._dropped: set[Path] = set()
         self._last: Path | None = None
@@ -130,6 +131,11 @@ class OutputSet:
         for out, orole in self.outputs.items():
             self._check_pair(out, orole, p, role)
         self.inputs.append((p, role))
+        if p.is_dir():  # a folder of frames: every file in it (at any depth) is read, so is an input
+            files = folder_files(p)
+            self._folders.append((p, role, files))
+            for out, orole in self.outputs.items():
+                self._check_folder(out, orole, p, role, files)
         return p
 
     def output(self, path: str | os.PathLike, role: str, *, suffix: str | None = None) -> Path:
@@ -150,6 +156,8 @@ class OutputSet:
                 raise OutputError(f"{p}: {role} would be the same file as {orole} ({other})")
         for inp, irole in self.inputs:
             self._check_pair(p, role, inp, irole)
+        for folder, irole, files in self._folders:
+            self._check_folder(p, role, folder, irole, files)
         self.outputs[p] = role
         return p
 
@@ -157,6 +165,19 @@ class OutputSet:
     def _check_pair(out: Path, orole: str, inp: Path, irole: str) -> None:
         if _same(out, inp):
             raise OutputError(f"{out}: {orole} would overwrite the input {irole} ({inp})")
+
+    @staticmethod
+    def _check_folder(out: Path, orole: str, folder: Path, irole: str, files: dict[tuple[int, int], Path]) -> None:
+        """An output that is (by inode: names, symlinks and hard links alike) a file the folder
+        input holds; a new name in the folder is allowed."""
+        try:
+            st = os.stat(out)
+        except OSError:
+            return
+        hit = files.get((st.st_dev, st.st_ino))
+        if hit is not None:
+            raise OutputError(f"{out}: {orole} would overwrite {hit}, a file of the input {irole} ({folder}); "
+                              "choose a name outside its files")
 
     def discard(self, path: str | os.PathLike) -> None:
         """An output that turned out not to be needed (e.g. no picture for an empty render): it
@@ -298,16 +319,22 @@ class OutputSet:
                 final = p
         if final is None and self.outputs:
             final = next(iter(self.outputs))
-        if isinstance(e, OSError):
-            reason = e.strerror or str(e)
-        elif isinstance(e, MemoryError):
-            reason = "out of memory"
-        else:  # libsndfile says "System error." for a full disk: find out
-            reason = str(e).strip() or type(e).__name__
-            with contextlib.suppress(OSError, TypeError):
-                if final is not None and _free_bytes(final.parent) < 65536:
-                    reason = "No space left on device"
-        return OutputError(f"{final}: cannot write ({reason}); nothing was written")
+        return write_error(final, e)
+
+
+def write_error(final: Path | None, e: BaseException) -> OutputError:
+    """An OSError/MemoryError/libsndfile error met while writing ``final``, as one line naming
+    it: libsndfile says "System error." for a full disk, so little free space says so instead."""
+    if isinstance(e, OSError):
+        reason = e.strerror or str(e)
+    elif isinstance(e, MemoryError):
+        reason = "out of memory"
+    else:
+        reason = str(e).strip() or type(e).__name__
+        with contextlib.suppress(OSError, TypeError):
+            if final is not None and _free_bytes(Path(final).parent) < 65536:
+                reason = "No space left on device"
+    return OutputError(f"{final}: cannot write ({reason}); nothing was written")
 
 
 @contextlib.contextmanager

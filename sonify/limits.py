@@ -31,6 +31,13 @@ MAX_SCENE_OBJECTS = 4096
 #: Supersampled rays of one scene frame (rows x cols x supersample^2): 2^21, about 370 MB of ray
 #: state (~176 bytes a ray measured: 32 x 32 supersampling of 256 x 256 took 11.8 GB).
 MAX_RAYS_PER_FRAME = 2 ** 21
+#: Longest WAV prompt of a remote map, s, at the engine's rate after resampling: 10 minutes
+#: (a prompt says a preset's name in a second or two; an 80 kB WAV declared at 1 Hz would have
+#: resampled to 23.9 GB). Checked from the WAV header before it is decoded or resampled.
+MAX_PROMPT_S = 600.0
+#: Samples (frames x channels) a WAV prompt may decode to before it is mixed to mono: 2^25,
+#: 256 MiB of float64.
+MAX_PROMPT_SAMPLES = 2 ** 25
 #: Inner corners of a calibration chessboard, per side: 3 (OpenCV's minimum) to 64.
 PATTERN_SIDE = (3, 64)
 
@@ -106,3 +113,30 @@ def check_grid_file(path: str | os.PathLike) -> None:
         if math.prod(shape) > MAX_GRID_VALUES:
             raise InputError(f"{path}: {shape[0]} grids of {shape[1]}x{shape[2]} are {math.prod(shape)} values: "
                              f"more than the {MAX_GRID_VALUES} limit")
+
+
+def check_prompt(path, frames: int, channels: int, rate: float, sr: int) -> None:
+    """A WAV prompt's size from its header (``frames`` at ``rate`` Hz, ``channels``) against
+    :data:`MAX_PROMPT_SAMPLES` decoded and :data:`MAX_PROMPT_S` seconds once resampled to the
+    engine's ``sr`` Hz, before anything is decoded or resampled."""
+    if not (rate >= 1 and math.isfinite(rate)):
+        raise InputError(f"{path}: the WAV prompt declares {rate:g} Hz; a prompt needs a rate of at least 1 Hz")
+    if frames * channels > MAX_PROMPT_SAMPLES:
+        raise InputError(f"{path}: the WAV prompt holds {frames} frames x {channels} channels: more than the "
+                         f"{MAX_PROMPT_SAMPLES} samples a prompt may hold")
+    seconds = frames / rate
+    if seconds > MAX_PROMPT_S:
+        raise InputError(f"{path}: the WAV prompt lasts {seconds:g} s at its declared {rate:g} Hz "
+                         f"({math.ceil(frames * sr / rate)} samples at {sr} Hz): more than the "
+                         f"{MAX_PROMPT_S:g} s a prompt may last")
+
+
+def check_grid_sequence(frames: int, shape: tuple[int, int], what: str = "the grid sequence") -> None:
+    """A grid sequence ``sonify grid`` would hold and write (``frames`` grids of ``shape``) within
+    :data:`MAX_GRID_VALUES` values per array, as a grid file read back must be (checked from the
+    duration and frame rate before the first frame is made)."""
+    total = int(frames) * int(shape[0]) * int(shape[1])
+    if total > MAX_GRID_VALUES:
+        raise ParameterError(f"{what} would be {frames} grids of {shape[0]}x{shape[1]} = {total} values: more "
+                             f"than the {MAX_GRID_VALUES} limit of a grid file; use a lower --fps or a shorter "
+                             "--duration")

@@ -16,6 +16,7 @@ A leaf: imports only :mod:`sonify.errors` and the standard library.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import json
@@ -37,6 +38,26 @@ except ModuleNotFoundError:  # Python 3.10
 MAX_DEPTH = 32
 #: Largest picture (width x height, from its header) any image input may claim: 100 megapixels.
 MAX_IMAGE_PIXELS = 100_000_000
+
+
+#: Most files a folder input may hold (frames of a pairs or depth folder): 1 M, a day at 10 fps.
+MAX_FOLDER_FILES = 1_000_000
+
+
+def folder_files(folder: Path) -> dict[tuple[int, int], Path]:
+    """(device, inode) -> path of every regular file under ``folder`` (symlinks followed to
+    files, as the readers do), for the clash check of a folder input; more than
+    :data:`MAX_FOLDER_FILES` is a one-line error (a folder of frames is not a disk)."""
+    found: dict[tuple[int, int], Path] = {}
+    for top, _dirs, names in os.walk(folder):
+        for n in names:
+            q = Path(top) / n
+            with contextlib.suppress(OSError):
+                st = os.stat(q)
+                found.setdefault((st.st_dev, st.st_ino), q)
+        if len(found) > MAX_FOLDER_FILES:
+            raise InputError(f"{folder}: an input folder of more than {MAX_FOLDER_FILES} files")
+    return found
 
 
 def _os_reason(e: OSError) -> str:

@@ -39,6 +39,18 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
     Both appear together or not at all. PCM output refuses samples beyond full scale instead of
     clipping them.
     """
+    audio = _checked(path, audio, subtype)
+    targets = [path] + ([sidecar_path(path)] if sidecar is not None else [])
+    with atomic_paths(*targets) as temps:
+        write_samples(temps[0], audio, sample_rate, subtype)
+        if sidecar is not None:
+            temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=jsonable) + "\n",
+                                encoding="utf-8")
+
+
+def _checked(path, audio: np.ndarray, subtype: str) -> np.ndarray:
+    """``audio`` as (frames, channels), refused when it cannot be written as it is: an unknown
+    subtype, a non-finite sample, or (PCM) a peak beyond full scale, which would clip."""
     if subtype not in SUBTYPES:
         raise ParameterError(f"WAV subtype {subtype!r} is not allowed: must be one of {', '.join(SUBTYPES)}")
     audio = np.asarray(audio)
@@ -49,15 +61,17 @@ def write_wav(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, *, s
     peak = float(np.max(np.abs(audio))) if audio.size else 0.0
     if subtype.startswith("PCM") and peak > 1.0:
         raise ParameterError(f"{path}: peak {peak:.3f} exceeds full scale; {subtype} would clip (use FLOAT)")
+    return audio
+
+
+def write_samples(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, subtype: str = "FLOAT") -> None:
+    """``audio`` (frames, channels) written to ``path`` as given (e.g. an output set's
+    temporary), checked as :func:`write_wav` checks it; WAVEX above 2 channels, no PEAK chunk."""
+    audio = _checked(path, audio, subtype)
     fmt = "WAVEX" if audio.shape[1] > 2 else "WAV"
-    targets = [path] + ([sidecar_path(path)] if sidecar is not None else [])
-    with atomic_paths(*targets) as temps:
-        with sf.SoundFile(str(temps[0]), "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
-            _no_peak_chunk(f)
-            f.write(audio)
-        if sidecar is not None:
-            temps[1].write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
-                                encoding="utf-8")
+    with sf.SoundFile(str(path), "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
+        _no_peak_chunk(f)
+        f.write(audio)
 
 
 class WavBlocks:
@@ -171,16 +185,21 @@ class WavStream(WavBlocks):
                 os.replace(self._tmp, self.path)
                 return
             with atomic_paths(sidecar_path(self.path)) as (jtmp,):
-                jtmp.write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=_jsonable) + "\n",
+                jtmp.write_text(json.dumps(sidecar, indent=2, allow_nan=False, default=jsonable) + "\n",
                                 encoding="utf-8")
                 os.replace(self._tmp, self.path)  # the sidecar follows as the block closes
         finally:
             self._tmp.unlink(missing_ok=True)
 
     def abort(self) -> None:
-        if not self._f.closed:
-            self._f.close()
-        self._tmp.unlink(missing_ok=True)
+        """Remove the temporary; a close that fails too (a full disk) does not keep it."""
+        try:
+            if not self._f.closed:
+                self._f.close()
+        except Exception:  # noqa: BLE001 - the file is being thrown away
+            pass
+        finally:
+            self._tmp.unlink(missing_ok=True)
 
 
 #: libsndfile's SFC_SET_ADD_PEAK_CHUNK (sndfile.h); python-soundfile does not name it.
@@ -193,7 +212,7 @@ def _no_peak_chunk(f: sf.SoundFile) -> None:
     sf._snd.sf_command(f._file, _SFC_SET_ADD_PEAK_CHUNK, sf._ffi.NULL, 0)
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):

@@ -145,6 +145,22 @@ def declare_inputs(outs, args) -> None:
             if p.exists() and not (attr in ("input", "depth") and p.is_dir()):
                 regular_file(p, role)
             outs.input(p, role)
+            if attr == "remote_map" and p.is_file():
+                declare_remote_map(outs, p)
+
+
+def declare_remote_map(outs, path: Path) -> None:
+    """The files a remote map makes a command read, declared as inputs: each WAV prompt it names
+    and each preset it lists that is a file (a ``.toml``), so ``-o PROMPT.wav`` or ``--record
+    PROMPT.wav`` is refused before anything is written."""
+    from sonify.remote.map import RemoteMap
+
+    rmap = RemoteMap.load(path)
+    for name, prompt in rmap.prompts.items():
+        outs.input(prompt, f"the prompt {name!r} of --remote-map {path}")
+    for preset in rmap.presets:
+        if preset.endswith(".toml") or Path(preset).is_file():
+            outs.input(preset, f"the preset {preset} of --remote-map {path}")
 
 
 def check_input(spec: str) -> None:
@@ -290,7 +306,8 @@ def stimuli_options(args, out: str):
     cal = load_calibration(args.calibration) if args.calibration else None
     return Options(out_dir=Path(out), calibration=cal, ceiling_spl=check_ceiling(args.ceiling_spl),
                    subtype=getattr(args, "subtype", "FLOAT"), png=getattr(args, "png", False),
-                   force=getattr(args, "force", False), prune=getattr(args, "prune", False))
+                   force=getattr(args, "force", False), prune=getattr(args, "prune", False),
+                   yes=getattr(args, "yes", False))
 
 
 def check_trial_inputs(trials) -> None:
@@ -342,6 +359,8 @@ def plan_stimuli(trials, out: Path, *, png: bool, sheet: str | None, args=None):
         for col in ("scene", "grid", "left", "right", "calib"):
             if getattr(t, col, None):
                 outs.input(getattr(t, col), f"the {col} of {t.where()}")
+        if t.preset.endswith(".toml"):
+            outs.input(t.preset, f"the preset of {t.where()}")
     names: dict[str, str] = {}
     for t in trials:
         s = t.trial_id
@@ -357,14 +376,9 @@ def plan_stimuli(trials, out: Path, *, png: bool, sheet: str | None, args=None):
             outs.output(out / n, role)
         outs.output(out / "manifest.csv", "the manifest")
     if sheet and Path(sheet).parent.is_dir():
-        outs.output(sheet, "--sheet", suffix=".png")
-    return outs
-    for t in trials:
-        s = t.trial_id
-        names = [f"{s}.wav", f"{s}.json", f"{s}.belt.csv", f"{s}.belt.wav", f"{s}.belt.json"] + ([f"{s}.png"] if png else [])
-        for n in names:
-            outs.output(out / n, f"{n} of {t.where()}")
-    outs.output(out / "manifest.csv", "the manifest")
-    if sheet:
-        outs.output(sheet, "--sheet", suffix=".png")
+        from sonify.experiments.pictures import all_sheet_pages
+
+        for page in all_sheet_pages(Path(sheet), len(trials)):  # every page it may have, up front
+            outs.output(page, "--sheet" if page == Path(sheet) else f"the contact-sheet page {page.name}",
+                        suffix=".png")
     return outs

@@ -48,6 +48,13 @@ def run(args) -> int:
     timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration,
                           fusion=fusion_arg(args, args.fps), **kw)
     check_budgets(timeline, resolved, png=False)
+    if timeline.frames is None:  # every grid is held until the .npz is written: bounded before the first
+        import math
+
+        from sonify.limits import check_grid_sequence
+
+        check_grid_sequence(math.ceil(timeline.duration_s * timeline.fps - 1e-9),
+                            (resolved.grid.rows, resolved.grid.cols), f"{spec} at {timeline.fps:g} fps")
     if png is not None:
         check_picture(timeline.frames[0].shape if timeline.frames else (resolved.grid.rows, resolved.grid.cols), 1)
     grids = timeline.frames if timeline.frames is not None else list(timeline.grids())

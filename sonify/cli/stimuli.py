@@ -28,7 +28,10 @@ def register(sub) -> None:
     p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
     p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
     p.add_argument("--prune", action="store_true",
-                   help="remove the files of trials no longer in the table (else they are listed at the end)")
+                   help="remove the files of trials no longer in the table (else they are listed at the end); "
+                        "their count is confirmed first: with --yes, or typed at the prompt")
+    p.add_argument("--yes", action="store_true",
+                   help="with --prune: remove those files without asking (without a terminal --prune needs it)")
     add_budget_option(p)
 
 
@@ -36,6 +39,8 @@ def check_args(args) -> None:
     """The argument combinations refused before anything is read: table xor battery, -o, --sheet."""
     if bool(args.table) == bool(args.battery):
         raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
+    if args.yes and not args.prune:
+        raise SonifyError("--yes confirms --prune: give both, or neither")
     if not args.out:
         raise SonifyError("sonify stimuli needs -o DIR (the output folder)")
     if args.sheet and Path(args.sheet).parent.resolve() != Path(args.out).resolve():
@@ -66,5 +71,6 @@ def run(args) -> int:
           f"{len(res.failures)} failed; {cal}; {limited} touched the limiter; manifest {res.manifest} "
           f"({res.seconds:.1f} s)")
     if res.failures:
-        raise SonifyError(f"{len(res.failures)} of {res.total} trials failed; first: {res.failures[0]}")
+        raise SonifyError(f"{len(res.failures)} of {res.total} trials failed, nothing of them written (the other "
+                          f"trials and the manifest are in {args.out}); first: {res.failures[0]}")
     return 0

@@ -4,7 +4,8 @@ Every trial is checked first (sonify.experiments.prepare): one bad row and nothi
 re-run skips every trial whose sidecar carries the same ``spec_sha256`` and whose files are all
 there (sonify.experiments.manifest.done_row), so an interrupted batch resumes and a finished one
 renders nothing. One batch at a time writes a folder (an advisory lock); the temporary files a
-killed run left are removed. Rendering is deterministic: the same table (and inputs, preset,
+killed run left are removed (only sonify's own, of a process that is gone: sonify.files.clean_stale).
+Each trial's files are published together (sonify.experiments.rendering.write_trial): whole or absent. Rendering is deterministic: the same table (and inputs, preset,
 calibration) gives byte-identical files with any number of ``jobs`` (forked worker processes).
 """
 
@@ -104,16 +105,30 @@ def _open_lock(path: Path):
     return os.fdopen(fd, "r+", encoding="ascii", errors="replace")
 
 
-def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
-    """Remove the temporary files (``.NAME.XXXX.tmp``, sonify.files.atomic_paths) a killed run left
-    for this batch's outputs. Called with the folder lock held, so no live writer owns them."""
-    prefixes = tuple(f".{s}." for s in stems) + (f".{MANIFEST}.",)
-    n = 0
-    for p in out.glob(".*.tmp"):
-        if p.name.startswith(prefixes):
-            p.unlink(missing_ok=True)
-            n += 1
-    return n
+def confirm_prune(out: Path, found, yes: bool, stream=None) -> set[str]:
+    """The files ``--prune`` may remove (``found``: :func:`orphans`), confirmed by their count
+    before the batch renders anything: with ``yes``; else, at a terminal (stdin and stderr), by
+    typing the count at a prompt; else they are listed on stdout and a one-line InputError says to
+    add --yes. Nothing is removed or rendered when it is not confirmed."""
+    names = [n for _tid, mine, _foreign in found for n in mine]
+    if not names or yes:
+        return set(names)
+    err = stream or sys.stderr
+    listed = f"{len(names)} file{'s' * (len(names) != 1)} of {len(found)} trial{'s' * (len(found) != 1)} " \
+             "no longer in the table"
+    if sys.stdin.isatty() and getattr(err, "isatty", lambda: False)():
+        err.write(f"--prune would remove {listed} from {out}: {', '.join(names)}\n"
+                  f"type {len(names)} and Enter to remove them, anything else to stop: ")
+        err.flush()
+        answer = sys.stdin.readline().strip()
+        if answer == str(len(names)):
+            return set(names)
+        raise InputError(f"{out}: --prune not confirmed ({answer!r} is not {len(names)}); nothing was removed "
+                         "or rendered")
+    for n in names:
+        print(f"would remove {out / n}")
+    raise InputError(f"{out}: --prune would remove the {listed} (listed above); add --yes to remove them "
+                     "(nothing was removed or rendered)")
 
 
 def orphans(out: Path, stems: set[str]) -> list[tuple[str, list[str], list[str]]]:
@@ -283,8 +298,11 @@ def run_batch(trials: Sequence[Trial], opts: Options, *, jobs: int = 1, progress
 
 def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> BatchResult:
     global _JOBS, _OPTS
+    from sonify.files import clean_stale
+
     out = opts.out_dir
-    clean_stale_temps(out, [p.stem for p in preps])
+    clean_stale(out)  # only temporaries named as sonify names them whose process is gone
+    confirmed = confirm_prune(out, orphans(out, {p.stem for p in preps}), opts.yes, stream) if opts.prune else set()
     rows: dict[int, dict[str, Any]] = {}
     bar = Progress(progress, len(preps), stream)
     todo = []
@@ -326,7 +344,7 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
     ordered = [rows[i] for i in sorted(rows)]
     warnings = moved_levels(ordered)
     for tid, names, foreign in orphans(out, {p.stem for p in preps}):
-        if opts.prune:
+        if opts.prune and set(names) <= confirmed:
             for n in names:
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(out / n)
@@ -340,7 +358,14 @@ def _run_locked(preps, opts, jobs, progress, sheet, title, stream, start) -> Bat
     for line in warnings:
         print(line, file=stream or sys.stderr)
     manifest = out / MANIFEST
-    write_manifest(manifest, ordered)
+    try:
+        write_manifest(manifest, ordered)
+    except SonifyError as e:  # e.g. a full disk: say what is there (the trials before), not "nothing"
+        reason = str(e).partition("cannot write (")[2].partition(")")[0] or str(e)
+        done = len(todo) - len(failures)
+        raise type(e)(f"{manifest}: cannot write the manifest ({reason}); {done} trial{'s' * (done != 1)} "
+                      f"rendered now are in {out}, each whole; {len(failures)} failed, nothing of them "
+                      "written") from None
     if sheet is not None and ordered:
         done = {r["trial_id"] for r in ordered}
         pages = write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")

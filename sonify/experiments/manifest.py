@@ -76,18 +76,14 @@ def _file_record(path: Path) -> dict[str, Any]:
     return {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
 
 
-def seal(wav: Path, side: dict[str, Any]) -> None:
-    """Record in ``side`` (as ``files``: name -> bytes, sha256) the WAV and each side file just
-    written next to it, and publish the sidecar again (atomically): a re-run calls the trial
-    unchanged only when every file still has that length and hash (:func:`done_row`). A sidecar
-    without ``files`` (a kill between the two writes, or an older sonify) means "render again"."""
+def seal(wav: Path, side: dict[str, Any], written: dict[str, Path]) -> None:
+    """Record in ``side`` (as ``files``: name -> bytes, sha256) the WAV and each side file of the
+    trial, from ``written`` (final name -> the file holding its bytes: the trial's temporaries,
+    before they are published with this sidecar): a re-run calls the trial unchanged only when
+    every file still has that length and hash (:func:`done_row`). A sidecar without ``files`` (an
+    older sonify) means "render again"."""
     names = [wav.name] + [n for n in side.get("outputs", {}).values()]
-    side["files"] = {n: _file_record(wav.parent / n) for n in names}
-    path = sidecar_path(wav)
-    written = json.loads(path.read_text(encoding="utf-8"))  # as write_wav made it JSON, numbers and all
-    written["files"] = side["files"]
-    with atomic_paths(path) as (tmp,):
-        tmp.write_text(json.dumps(written, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    side["files"] = {n: _file_record(written[n]) for n in names}
 
 
 def _files_match(out: Path, files: dict[str, Any]) -> bool:

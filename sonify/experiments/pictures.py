@@ -108,6 +108,18 @@ def sheet_pages(path: Path, n_trials: int, per_page: int = SHEET_PAGE) -> list[P
     return [path.with_name(f"{path.stem}-p{k:0{width}d}{path.suffix}") for k in range(1, pages + 1)]
 
 
+def all_sheet_pages(path: Path, n_trials: int, per_page: int = SHEET_PAGE) -> list[Path]:
+    """Every file a contact sheet of up to ``n_trials`` may be written to (trials that fail make
+    it shorter): ``path`` itself and the pages of each possible page count, for declaring them
+    before the batch starts (a page must not replace an input)."""
+    most = max(1, -(-n_trials // per_page))
+    found = {path: None}
+    for pages in sorted({min(most, 10 ** w - 1) for w in range(2, len(str(most)) + 1)} | {most}):
+        for p in sheet_pages(path, pages * per_page, per_page):
+            found[p] = None
+    return list(found)
+
+
 def write_sheet(preps: Sequence[Prepared], path: Path, title: str, columns: int = 4,
                 per_page: int = SHEET_PAGE) -> list[Path]:
     """The contact sheet: a tile per trial (its grid and cue map at the middle, the loudest voices

@@ -41,7 +41,8 @@ class Options:
     """How a batch renders: the output folder, the headphone calibration (None: dBFS only), the
     ceiling (LAFmax per ear, dB(A)), the WAV subtype, whether each trial also gets a PNG, whether
     trials already rendered with the same spec are rendered again (``force``), and whether the files
-    of trials no longer in the table are removed at the end (``prune``; else they are listed)."""
+    of trials no longer in the table are removed at the end (``prune``; else they are listed) and
+    whether that removal is confirmed (``yes``; else it is asked for, or refused without a terminal)."""
 
     out_dir: Path
     calibration: Calibration | None = None
@@ -50,6 +51,7 @@ class Options:
     png: bool = False
     force: bool = False
     prune: bool = False
+    yes: bool = False
 
 
 @dataclass

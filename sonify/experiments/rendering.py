@@ -76,7 +76,7 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
 def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
     """Render, check and write one trial; returns its manifest row. Raises SonifyError (one line)."""
     from sonify.render.sidecar import make_sidecar
-    from sonify.audio.wav import rms_dbfs, write_wav
+    from sonify.audio.wav import rms_dbfs
 
     t, r, cal = prep.trial, prep.resolved, opts.calibration
     timeline = timeline_for(prep)
@@ -123,33 +123,65 @@ def render_trial(prep: Prepared, opts: Options) -> dict[str, Any]:
         "level_law": level_law(r, t.distance_m, prep.reference_dbfs, cal),
         "left_rms_dbfs": _round(rms_dbfs(audio[:, 0])), "right_rms_dbfs": _round(rms_dbfs(audio[:, 1])),
     })
+    return write_trial(prep, opts, audio, sr, side, schedule, kept)
+
+
+def write_trial(prep: Prepared, opts: Options, audio: np.ndarray, sr: int, side: dict[str, Any], schedule,
+                kept: list) -> dict[str, Any]:
+    """Publish one trial's files as one set (sonify.files.OutputSet): ``ID.wav`` and its sidecar,
+    the belt's ``ID.belt.csv/.wav/.json`` when its preset drives motors, ``ID.png`` with --png.
+    All are written under temporaries, the sidecar last with the length and sha256 of each
+    (sonify.experiments.manifest.seal), then renamed into place together: a full disk or a signal
+    leaves the trial whole (as before) or absent, never a part of it. Returns the manifest row."""
+    from sonify.audio.wav import jsonable
+    from sonify.files import OutputSet, sidecar_path
+
     out = opts.out_dir
-    wav = out / f"{prep.stem}.wav"
+    outs = OutputSet()
+    wav = outs.output(out / f"{prep.stem}.wav", f"the stimulus of {prep.trial.where()}")
+    side_path = outs.output(sidecar_path(wav), f"the sidecar of {wav.name}")
     extra: dict[str, str] = {}
+    belt = None
     if schedule.motors > 0:
-        extra.update(write_belt(prep, schedule, side, out))
-    if opts.png:
-        png = out / f"{prep.stem}.png"
-        write_trial_png(prep, kept, png)
+        belt = (outs.output(out / f"{prep.stem}.belt.csv", f"the belt schedule of {wav.name}"),
+                outs.output(out / f"{prep.stem}.belt.wav", f"the belt WAV of {wav.name}"),
+                outs.output(out / f"{prep.stem}.belt.json", f"the belt JSON of {wav.name}"))
+        extra.update(belt_csv=belt[0].name, belt_wav=belt[1].name, belt_json=belt[2].name)
+    png = outs.output(out / f"{prep.stem}.png", f"the picture of {wav.name}") if opts.png else None
+    if png is not None:
         extra["png"] = png.name
     side["outputs"] = extra
-    write_wav(wav, audio, sr, subtype=opts.subtype, sidecar=side)
-    seal(wav, side)
+    with outs:
+        write_wav_file(outs.temp(wav), audio, sr, opts.subtype)
+        if belt is not None:
+            write_belt(prep, schedule, side, belt, outs)
+        if png is not None:
+            write_trial_png(prep, kept, outs.temp(png))
+        seal(wav, side, {p.name: outs.temp(p) for p in outs.outputs if p != side_path})
+        outs.write_json(side_path, side, default=jsonable)
     return manifest_row(prep, wav, side)
+
+
+def write_wav_file(path: Path, audio: np.ndarray, sr: int, subtype: str) -> None:
+    """The stimulus WAV itself, into ``path`` as given (the trial's temporary)."""
+    from sonify.audio.wav import write_samples
+
+    write_samples(path, audio, sr, subtype)
 
 
 def _round(x: float) -> float | None:
     return round(x, 3) if math.isfinite(x) else None
 
 
-def write_belt(prep: Prepared, schedule, side: dict[str, Any], out: Path) -> dict[str, str]:
+def write_belt(prep: Prepared, schedule, side: dict[str, Any], paths, outs) -> None:
     """A preset whose encoder drives belt motors also gets ``ID.belt.csv`` (the schedule,
     ``t_s,motor,duty``) and ``ID.belt.wav`` (one channel per motor, PWM or carrier from ``[belt]``)
-    with ``ID.belt.json`` (the schedule as JSON, the WAV's format and the trial)."""
+    with ``ID.belt.json`` (the schedule as JSON, the WAV's format and the trial); ``paths`` are
+    those three finals of the trial's output set ``outs``, written into its temporaries."""
     t = prep.trial
-    csv_path, wav_path = out / f"{prep.stem}.belt.csv", out / f"{prep.stem}.belt.wav"
+    csv_path, wav_path, json_path = paths
     meta = {"audio_wav": f"{prep.stem}.wav", "trial_id": t.trial_id, "spec_sha256": prep.spec_sha256,
             "preset": side["preset"], "input": side["input"], "events": side["events"]}
-    schedule.write_csv(csv_path)
-    schedule.write_wav(wav_path, sidecar=meta)
-    return {"belt_csv": csv_path.name, "belt_wav": wav_path.name, "belt_json": wav_path.with_suffix(".json").name}
+    outs.write_text(csv_path, schedule.csv_text())
+    schedule.write_wav_files(outs.temp(wav_path), outs.temp(json_path), sidecar=meta, name=wav_path.name)
+

@@ -6,7 +6,8 @@ removed if it fails.
 
 If the disk stalls longer than the ring holds (:data:`RING_S` seconds), the oldest samples are
 lost: the file gets that many zeros in their place (its length stays the audio's), and
-:attr:`Recorder.overflow` counts them.
+:attr:`Recorder.overflow` counts them. If a write fails (a full disk) the recording stops there,
+the session plays on, and at the end one line names the file and the reason; nothing of it is kept.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class Recorder:
         self.overflow = 0  # samples lost because the ring was full
         self.overflows = 0  # drains that found the ring overrun (each lost some samples)
         self.writer: WavStream | None = None
+        self.error: BaseException | None = None  # the write that failed in the recorder thread
 
     def open(self) -> None:
         """Start the WAV (under its temporary name): called once the audio device is open, so a
@@ -71,10 +73,16 @@ class Recorder:
         self.drained = r
 
     def run(self, stop: threading.Event, poll_s: float = 0.05) -> None:
-        """The recorder thread: drain every ``poll_s`` seconds until ``stop``, then once more."""
+        """The recorder thread: drain every ``poll_s`` seconds until ``stop``, then once more. A
+        write that fails (a full disk) ends the recording, not the session: the error is kept
+        for :meth:`finish` to say in one line, and playing goes on."""
         while True:
             stopping = stop.is_set()
-            self.drain()
+            try:
+                self.drain()
+            except Exception as e:  # noqa: BLE001 - said by finish(), naming the file
+                self.error = e
+                return
             if stopping:
                 return
             stop.wait(poll_s)
@@ -87,9 +95,21 @@ class Recorder:
     def finish(self, sidecar: dict[str, Any]) -> None:
         """Publish the WAV with ``sidecar`` plus its channels and measured peak/RMS (dBFS; None
         for silence)."""
+        from sonify.errors import SonifyError
+        from sonify.files import write_error
+
         w = self.writer
-        sidecar.update(channels=2, peak_dbfs=_db_or_none(w.peak_dbfs()), rms_dbfs=_db_or_none(w.rms_dbfs()))
-        w.finish(sidecar)
+        try:
+            if self.error is not None:
+                raise self.error
+            sidecar.update(channels=2, peak_dbfs=_db_or_none(w.peak_dbfs()), rms_dbfs=_db_or_none(w.rms_dbfs()))
+            w.finish(sidecar)
+        except SonifyError:
+            self.abort()
+            raise
+        except Exception as e:  # an OSError, libsndfile's "System error." (a full disk): one line
+            self.abort()
+            raise write_error(self.path, e) from None
 
     def abort(self) -> None:
         """Remove the half-written WAV: no partial recording is left behind."""

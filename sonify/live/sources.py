@@ -121,6 +121,9 @@ class RecordingSource(_Regular):
         path = Path(path)
         if path.suffix.lower() != ".npz":
             raise InputError(f"{path}: a recording is a grid file (.npz)")
+        from sonify.limits import check_grid_file
+
+        check_grid_file(path)  # the budget render applies, from the header, before loading
         self.grids = load_grids(path)
         self.fps, self.duration_s = fps, duration_s
         self.identity = {"kind": "recording", "path": str(path), "sha256": sha256_file(path),

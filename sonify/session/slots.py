@@ -54,8 +54,12 @@ def load_prompt(path: str | Path, sr: int) -> np.ndarray:
 
     from sonify.reading import read_bytes
 
+    from sonify.limits import check_prompt
+
     data = read_bytes(path, "WAV prompt", 256 << 20)  # a regular file: a FIFO would block the read
     try:
+        info = sf.info(io.BytesIO(data))
+        check_prompt(path, info.frames, info.channels, info.samplerate, sr)  # before decoding, resampling
         x, fs = sf.read(io.BytesIO(data), dtype="float64", always_2d=True)
     except (OSError, RuntimeError, sf.LibsndfileError) as e:
         raise InputError(f"{path}: not a readable WAV prompt ({e})") from None

@@ -79,10 +79,21 @@ def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder
     trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
     out = tmp_path / "o"
     out.mkdir()
-    (out / ".a.wav.k3j2h1.tmp").write_bytes(b"half a wav")
-    (out / ".someone-else.tmp").write_bytes(b"not ours")
+    import subprocess
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()  # a process that no longer runs (its pid is dead)
+    killed = out / f".a.wav.~{gone.pid}.k3j2h1ab.tmp"          # what a killed sonify left
+    killed.write_bytes(b"half a wav")
+    live = out / f".a.json.~{os.getppid()}.zz9y8x7w.tmp"       # a running process's (say, a render)
+    live.write_bytes(b"being written")
+    users = [out / ".someone-else.tmp", out / ".a.wav.k3j2h1.tmp", out / f".a.wav.~{gone.pid}.short.tmp",
+             out / f".a.notes.~{gone.pid}.k3j2h1ab.tmp.bak"]   # the user's, not named as sonify names them
+    for p in users:
+        p.write_bytes(b"not ours")
     run_batch(trials, Options(out_dir=out), progress="none")
-    assert not (out / ".a.wav.k3j2h1.tmp").exists() and (out / ".someone-else.tmp").exists()
+    assert not killed.exists()
+    assert live.read_bytes() == b"being written" and all(p.read_bytes() == b"not ours" for p in users)
     with open(out / LOCK_NAME, "a+") as f:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(InputError, match="another sonify stimuli run is writing to this folder"):
@@ -149,7 +160,7 @@ def test_rows_removed_from_the_table_have_their_files_listed_or_pruned(tmp_path)
     assert err.getvalue().splitlines() == [want] and res.warnings == [want]
     assert (out / "b.wav").exists() and [r["trial_id"] for r in manifest(out)] == ["a"]
     err = io.StringIO()
-    run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True, prune=True), progress="none", stream=err)
+    run_batch(table(tmp_path, head + a), Options(out_dir=out, png=True, prune=True, yes=True), progress="none", stream=err)
     assert err.getvalue().splitlines() == ["removed trial b, no longer in the table: b.wav, b.json, b.png"]
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["a.json", "a.png", "a.wav", "manifest.csv"]
 
@@ -180,7 +191,7 @@ def test_prune_removes_nothing_a_crafted_sidecar_names_outside_its_own_files(tmp
     _orphan_sidecar(out, "zz", {"a": "../victim.txt", "b": str(csv_path), "c": "zz.notes.txt", "d": "zz.png",
                                 "e": "a.wav", "f": ".", "g": ""})
     err = io.StringIO()
-    res = run_batch(trial_table, Options(out_dir=out, prune=True), progress="none", stream=err)
+    res = run_batch(trial_table, Options(out_dir=out, prune=True, yes=True), progress="none", stream=err)
     assert victim.read_text() == "precious" and csv_path.read_text() == head
     assert (out / "zz.notes.txt").read_text() == "the user's own notes" and os.path.islink(out / "zz.png")
     assert (out / "a.wav").is_file()  # another trial's file is not this orphan's to remove
@@ -196,7 +207,7 @@ def test_prune_removes_a_recorded_file_only_while_it_is_as_the_batch_wrote_it(tm
     run_batch(table(tmp_path, head + "a,visual-system,2,0,1\nb,visual-system,2,0,2\n"), Options(out_dir=out, png=True),
               progress="none")
     (out / "b.png").write_bytes(b"edited by the user")
-    res = run_batch(table(tmp_path, head + "a,visual-system,2,0,1\n"), Options(out_dir=out, png=True, prune=True),
+    res = run_batch(table(tmp_path, head + "a,visual-system,2,0,1\n"), Options(out_dir=out, png=True, prune=True, yes=True),
                     progress="none")
     assert not (out / "b.wav").exists() and (out / "b.png").read_bytes() == b"edited by the user"
     assert res.warnings[0] == "removed trial b, no longer in the table: b.wav, b.json"
