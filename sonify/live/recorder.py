@@ -108,8 +108,9 @@ class Recorder:
             self.abort()
             raise
         except Exception as e:  # an OSError, libsndfile's "System error." (a full disk): one line
+            err = write_error(self.path, e)  # (before abort: the space it frees tells a full disk apart)
             self.abort()
-            raise write_error(self.path, e) from None
+            raise err from None
 
     def abort(self) -> None:
         """Remove the half-written WAV: no partial recording is left behind."""
