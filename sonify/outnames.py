@@ -28,7 +28,9 @@ class OutputError(InputError, OSError):
     missing or unwritable, or writing it failed (disk full, read-only). One line, exit 2."""
 
 
-_TEMP_RE = re.compile(r"^\..+\.~(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
+#: A temporary exactly as sonify names one: ``.NAME.~PID.`` then 8 of mkstemp's characters
+#: (lowercase letters, digits, ``_``; a rollback copy uses 8 hex digits), then ``.tmp``.
+_TEMP_RE = re.compile(r"^\..+\.~([1-9]\d{0,9})\.[a-z0-9_]{8}\.tmp$")
 
 
 def check_name(path: Path, role: str) -> None:

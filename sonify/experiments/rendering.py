@@ -9,10 +9,12 @@
 3. calibrated, LZFmax and LAFmax (dB SPL, per ear and binaural: sonify.experiments.levels) are
    measured on the signal as it goes to the headphone, and a stimulus whose LAFmax in either ear
    exceeds the ceiling (dB(A)) refused; the sidecar states the level law (reference, distance law);
-4. the WAV (FLOAT or PCM_24) and its sidecar appear together, atomically, with the belt files
-   and the PNG when there are any. The sidecar records ``spec_sha256`` (sonify.experiments.prepare).
-   Then the sidecar is rewritten with the length and sha256 of the WAV and of each side file
-   (sonify.experiments.manifest.seal), which a re-run checks before calling a trial unchanged.
+4. the WAV (FLOAT or PCM_24), its sidecar, the belt files and the PNG (when there are any) are
+   one output set (:func:`write_trial`): written under temporaries, then renamed into place
+   together, so a full disk or a signal leaves the trial whole or absent. The sidecar records
+   ``spec_sha256`` (sonify.experiments.prepare) and the length and sha256 of the WAV and of each
+   side file (sonify.experiments.manifest.seal), which a re-run checks before calling a trial
+   unchanged.
 """
 
 from __future__ import annotations
