@@ -88,7 +88,8 @@ def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder
     live = out / f".a.json.~{os.getppid()}.zz9y8x7w.tmp"       # a running process's (say, a render)
     live.write_bytes(b"being written")
     users = [out / ".someone-else.tmp", out / ".a.wav.k3j2h1.tmp", out / f".a.wav.~{gone.pid}.short.tmp",
-             out / f".a.notes.~{gone.pid}.k3j2h1ab.tmp.bak", out / f".a.wav.~{gone.pid}.ABCDEFGH.tmp"]   # the user's, not named as sonify names them
+             out / f".a.notes.~{gone.pid}.k3j2h1ab.tmp.bak",
+             out / f".a.wav.~{gone.pid}.ABCDEFGH.tmp"]  # the user's: not named as sonify names them
     for p in users:
         p.write_bytes(b"not ours")
     run_batch(trials, Options(out_dir=out), progress="none")
