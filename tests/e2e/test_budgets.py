@@ -5,6 +5,7 @@ one line, exit 2, nothing written, with the subprocess's peak resident memory (`
 
 import io
 import os
+import signal
 import subprocess
 import sys
 import zipfile
@@ -22,28 +23,28 @@ SCENE = '[scene]\nduration_s = 0.3\n[[object]]\nkind = "pole"\nx_m = 0.3\ny_m = 
 PEAK_MB = 200
 
 
-def measured(*argv, cwd: Path, timeout: float = 120):
-    """(exit status, stdout, stderr, peak RSS MB) of ``python -m sonify ARGV`` (wait4's rusage)."""
-    import tempfile
-    import threading
+#: Runs sonify as its own child and writes that child's peak RSS (kB) to argv[1]: the measuring
+#: process is small, so the number is sonify's (Linux carries a process's high-water RSS across
+#: exec, so a child forked straight from a big pytest process would report pytest's).
+WRAPPER = ("import resource, subprocess, sys\n"
+           "code = subprocess.call([sys.executable, '-m', 'sonify', *sys.argv[2:]])\n"
+           "open(sys.argv[1], 'w').write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss))\n"
+           "sys.exit(code)\n")
 
+
+def measured(*argv, cwd: Path, timeout: float = 120):
+    """(exit status, stdout, stderr, peak RSS MB) of ``python -m sonify ARGV``."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    with tempfile.TemporaryFile("w+") as o, tempfile.TemporaryFile("w+") as e:
-        proc = subprocess.Popen([sys.executable, "-m", "sonify", *map(str, argv)], cwd=cwd, env=env,
-                                stdout=o, stderr=e, text=True)
-        timer = threading.Timer(timeout, proc.kill)
-        timer.start()
-        try:
-            _pid, status, usage = os.wait4(proc.pid, 0)
-        finally:
-            timer.cancel()
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        o.seek(0)
-        e.seek(0)
-        out, err = o.read(), e.read()
-    if proc.returncode == -9:
+    rss = cwd.parent / f"{cwd.name}.rss"
+    proc = subprocess.Popen([sys.executable, "-c", WRAPPER, str(rss), *map(str, argv)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the wrapper and sonify under it (their own session)
+        proc.communicate()
         pytest.fail(f"sonify {' '.join(map(str, argv))} was still running after {timeout} s (not refused up front)")
-    return proc.returncode, out, err, usage.ru_maxrss / 1024
+    return proc.returncode, out, err, int(rss.read_text()) / 1024
 
 
 def refused_small(d: Path, argv, needle: str):
