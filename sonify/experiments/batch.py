@@ -4,7 +4,9 @@ Every trial is checked first (sonify.experiments.prepare): one bad row and nothi
 re-run skips every trial whose sidecar carries the same ``spec_sha256`` and whose files are all
 there (sonify.experiments.manifest.done_row), so an interrupted batch resumes and a finished one
 renders nothing. One batch at a time writes a folder (an advisory lock); the temporary files a
-killed run left are removed. Rendering is deterministic: the same table (and inputs, preset,
+killed run left are removed (only sonify's own, of a process that is gone: sonify.files.clean_stale).
+Each trial's files are published together (sonify.experiments.rendering.publish_trial): whole or absent.
+Rendering is deterministic: the same table (and inputs, preset,
 calibration) gives byte-identical files with any number of ``jobs`` (forked worker processes).
 Rows with the same ``stimulus_sha256`` (sonify.experiments.prepare.stimulus_digest) are one job:
 rendered once, then written as each row's own WAV and sidecar, across every table of the batch
@@ -108,16 +110,30 @@ def _open_lock(path: Path):
     return os.fdopen(fd, "r+", encoding="ascii", errors="replace")
 
 
-def clean_stale_temps(out: Path, stems: Sequence[str]) -> int:
-    """Remove the temporary files (``.NAME.XXXX.tmp``, sonify.files.atomic_paths) a killed run left
-    for this batch's outputs. Called with the folder lock held, so no live writer owns them."""
-    prefixes = tuple(f".{s}." for s in stems) + (f".{MANIFEST}.",)
-    n = 0
-    for p in out.glob(".*.tmp"):
-        if p.name.startswith(prefixes):
-            p.unlink(missing_ok=True)
-            n += 1
-    return n
+def confirm_prune(out: Path, found, yes: bool, stream=None) -> set[str]:
+    """The files ``--prune`` may remove (``found``: :func:`orphans`), confirmed by their count
+    before the batch renders anything: with ``yes``; else, at a terminal (stdin and stderr), by
+    typing the count at a prompt; else they are listed on stdout and a one-line InputError says to
+    add --yes. Nothing is removed or rendered when it is not confirmed."""
+    names = [n for _tid, mine, _foreign in found for n in mine]
+    if not names or yes:
+        return set(names)
+    err = stream or sys.stderr
+    listed = f"{len(names)} file{'s' * (len(names) != 1)} of {len(found)} trial{'s' * (len(found) != 1)} " \
+             "no longer in the table"
+    if sys.stdin.isatty() and getattr(err, "isatty", lambda: False)():
+        err.write(f"--prune would remove {listed} from {out}: {', '.join(names)}\n"
+                  f"type {len(names)} and Enter to remove them, anything else to stop: ")
+        err.flush()
+        answer = sys.stdin.readline().strip()
+        if answer == str(len(names)):
+            return set(names)
+        raise InputError(f"{out}: --prune not confirmed ({answer!r} is not {len(names)}); nothing was removed "
+                         "or rendered")
+    for n in names:
+        print(f"would remove {out / n}")
+    raise InputError(f"{out}: --prune would remove the {listed} (listed above); add --yes to remove them "
+                     "(nothing was removed or rendered)")
 
 
 def orphans(out: Path, stems: set[str]) -> list[tuple[str, list[str], list[str]]]:
@@ -307,9 +323,14 @@ def run_batches(parts: Sequence[tuple[Sequence[Trial], Options]], *, jobs: int =
 
 def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchResult:
     global _JOBS, _OPTS, _GROUPS
+    from sonify.files import clean_stale
+
     units = [(p, opts, k) for k, (preps, opts) in enumerate(prepared) for p in preps]
-    for preps, opts in prepared:
-        clean_stale_temps(opts.out_dir, [p.stem for p in preps])
+    confirmed: dict[int, set[str]] = {}
+    for k, (preps, opts) in enumerate(prepared):
+        clean_stale(opts.out_dir)  # only temporaries named as sonify names them whose process is gone
+        confirmed[k] = (confirm_prune(opts.out_dir, orphans(opts.out_dir, {p.stem for p in preps}), opts.yes, stream)
+                        if opts.prune else set())
     rows: dict[int, dict[str, Any]] = {}
     bar = Progress(progress, len(units), stream)
     groups: dict[str, list[int]] = {}
@@ -358,7 +379,7 @@ def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchR
         results.append(_finish(preps, opts, [rows[i] for i in mine if i in rows],
                                [failures[i] for i in mine if i in failures],
                                sum(1 for i in mine if i in rows and i in todo),
-                               sheet if len(prepared) == 1 else None, title, stream, start))
+                               sheet if len(prepared) == 1 else None, title, stream, start, confirmed[k]))
     renders = len(_GROUPS)
     for line in dict.fromkeys(w for r in results for w in r.warnings):  # a factor moved in every table: once
         print(line, file=stream or sys.stderr)
@@ -372,12 +393,13 @@ def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchR
                        renders=renders, parts=results)
 
 
-def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start) -> BatchResult:
+def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start,
+            confirmed: set[str]) -> BatchResult:
     """One folder's end of a batch: the orphans listed or pruned, its manifest, its sheet."""
     out = opts.out_dir
     warnings = moved_levels(ordered)
     for tid, names, foreign in orphans(out, {p.stem for p in preps}):
-        if opts.prune:
+        if opts.prune and set(names) <= confirmed:
             for n in names:
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(out / n)
@@ -389,8 +411,14 @@ def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start
             warnings.append(f"warning: trial {tid}'s sidecar also names {', '.join(map(repr, foreign))}: not files "
                             "this batch wrote in the folder (or changed since), left alone")
     manifest = out / MANIFEST
-    write_manifest(manifest, ordered)
-    write_methods(out, ordered, opts)
+    try:
+        write_manifest(manifest, ordered)
+        write_methods(out, ordered, opts)
+    except SonifyError as e:  # e.g. a full disk: say what is there (the trials before), not "nothing"
+        reason = str(e).partition("cannot write (")[2].partition(")")[0] or str(e)
+        raise type(e)(f"{manifest}: cannot write the manifest ({reason}); {written} trial{'s' * (written != 1)} "
+                      f"rendered now are in {out}, each whole; {len(failures)} failed, nothing of them "
+                      "written") from None
     if sheet is not None and ordered:
         done = {r["trial_id"] for r in ordered}
         pages = write_sheet([p for p in preps if p.trial.trial_id in done], sheet, title or f"{len(ordered)} stimuli")
