@@ -44,7 +44,7 @@ def check_args(args) -> None:
     args.table = list(args.table or [])
     if bool(args.table) == bool(args.battery):
         raise SonifyError("sonify stimuli needs a trial table or --battery NAME (not both)")
-    if args.yes and not args.prune:
+    if getattr(args, "yes", False) and not getattr(args, "prune", False):
         raise SonifyError("--yes confirms --prune: give both, or neither")
     if not args.out:
         raise SonifyError("sonify stimuli needs -o DIR (the output folder)")

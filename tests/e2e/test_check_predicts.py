@@ -17,7 +17,7 @@ def write(tmp_path, text, name="t.csv"):
 def refusal(err):
     """The row's line of a one-line error, without the leading 'sonify: error: '."""
     line = err.strip().splitlines()[-1]
-    return re.sub(r"^sonify: error: (\d+ of \d+ trials failed; first: )?", "", line)
+    return re.sub(r"^sonify: error: (\d+ of \d+ trials failed[^;]*; first: )?", "", line)
 
 
 def test_a_table_stimuli_refuses_for_the_ceiling_is_refused_by_check_with_the_same_row(tmp_path, run_cli):
