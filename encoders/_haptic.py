@@ -16,6 +16,7 @@ import numpy as np
 from sonify.cues import Event
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
+from sonify.walkable import Alert
 
 
 def check_table(distances: Sequence[float], duties: Sequence[float], dname: str = "distances_m",
@@ -71,23 +72,13 @@ def relax_array(prev: np.ndarray | None, distance_m: np.ndarray, hysteresis_m: f
     return np.where(raw >= prev, raw, np.where(near < prev, near, prev))
 
 
-class Alert:
-    """A condition that raises an Event on entering it and every ``repeat_s`` while it lasts."""
-
-    def __init__(self, name: str, repeat_s: float) -> None:
-        self.name, self.repeat_s = name, repeat_s
-        self.active = False
-        self.last_t: float | None = None
-
-    def update(self, active: bool, t: float, data: dict, events: list) -> None:
-        if active:
-            if (not self.active or self.last_t is None
-                    or (self.repeat_s > 0 and t - self.last_t >= self.repeat_s - 1e-9)):
-                events.append(Event(self.name, t, data))
-                self.last_t = t
-        else:
-            self.last_t = None
-        self.active = active
+def entering_alert(name: str, repeat_s: float) -> Alert:
+    """The sound presets' alert timing (``no_depth``, ``hole`` in tonal, objects and scan): an
+    Event on the first frame of the condition and every ``repeat_s`` while it lasts, and again at
+    once when it comes back: :class:`sonify.walkable.Alert` with no hold and no re-arm time (the
+    guidance encoders hold 0.1 s and re-arm after 0.5 s clear). One implementation of "repeat an
+    event while it lasts" for every encoder."""
+    return Alert(name, repeat_s, hold_s=0.0, rearm_s=0.0)
 
 
 def check_region(name: str, r: Sequence[float]) -> None:

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.cues import Cues, Voice
-from sonify.encoders._haptic import Alert
+from sonify.encoders._haptic import entering_alert
 from sonify.encoders._pulses import HoleAlert, level_gain
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid
 from sonify.encoders.base import Encoder
@@ -131,7 +131,7 @@ class ObjectsEncoder(Encoder):
         p = self.params
         return {"tracker": Tracker(self._tracking), "unknown_tracker": Tracker(self._tracking), "voiced": (),
                 "objects": [], "steps": {}, "hole": HoleAlert(p.hole_repeat_s),
-                "no_depth": Alert("no_depth", p.no_depth_repeat_s)}
+                "no_depth": entering_alert("no_depth", p.no_depth_repeat_s)}
 
     def ranked(self, grid: DepthGrid, state: dict) -> list[tuple[GridObject, float, str]]:
         """The frame's candidate objects (tracked, not holes, within range) with their importance

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.cues import Cues, VoiceArrays, VoiceLayout
-from sonify.encoders._haptic import Alert
+from sonify.encoders._haptic import entering_alert
 from sonify.encoders._pulses import HoleAlert
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths
 from sonify.encoders._voices import per_object_gains
@@ -133,7 +133,7 @@ class ScanEncoder(Encoder):
     def new_state(self) -> dict:
         p = self.params
         return {"t0": None, "last_t": None, "frame_s": _DEFAULT_FRAME_S, "scan": None,
-                "hole": HoleAlert(p.hole_repeat_s), "no_depth": Alert("no_depth", p.no_depth_repeat_s)}
+                "hole": HoleAlert(p.hole_repeat_s), "no_depth": entering_alert("no_depth", p.no_depth_repeat_s)}
 
     def encode(self, grid: DepthGrid, state: dict) -> Cues:
         p = self.params

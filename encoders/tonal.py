@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid  # noqa: F401
+from sonify.encoders._haptic import entering_alert
 from sonify.encoders._voices import per_object_gains
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
@@ -243,26 +244,18 @@ class TonalEncoder(Encoder):
         on, gain = on[keep], gain[keep]
         events = []
         unknown = float(np.mean(grid.unknown))
-        if unknown >= p.no_depth_fraction:
-            last = state.get("no_depth_t")
-            if last is None or grid.t - last >= p.no_depth_repeat_s - 1e-9:
-                events.append(Event("no_depth", grid.t, {"unknown_fraction": round(unknown, 3)}))
-                state["no_depth_t"] = grid.t
-        else:
-            state.pop("no_depth_t", None)
+        state.setdefault("no_depth", entering_alert("no_depth", p.no_depth_repeat_s)).update(
+            unknown >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(unknown, 3)}, events)
         state["unknown_cells"] = int(np.count_nonzero(grid.unknown))
         hole = grid.mask("hole")
+        alert = state.setdefault("hole", entering_alert("hole", p.hole_repeat_s))
         if p.hole_alert and hole.any():
-            last = state.get("hole_t")
-            if last is None or grid.t - last >= p.hole_repeat_s - 1e-9:
-                r, c = np.nonzero(hole)
-                near = float(np.nanmin(grid.distance[hole])) if np.isfinite(grid.distance[hole]).any() else None
-                az = float(np.mean(grid.azimuths_deg()[c]))
-                events.append(Event("hole", grid.t, {"cells": int(hole.sum()), "distance_m": near,
-                                                     "azimuth_deg": round(az, 1)}))
-                state["hole_t"] = grid.t
+            r, c = np.nonzero(hole)
+            near = float(np.nanmin(grid.distance[hole])) if np.isfinite(grid.distance[hole]).any() else None
+            alert.update(True, grid.t, {"cells": int(hole.sum()), "distance_m": near,
+                                        "azimuth_deg": round(float(np.mean(grid.azimuths_deg()[c])), 1)}, events)
         else:
-            state.pop("hole_t", None)
+            alert.update(False, grid.t, {}, events)
         return Cues(grid.t, VoiceArrays.from_layout(layout, on, gain), None, events)
 
 
