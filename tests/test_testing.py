@@ -5,6 +5,7 @@ import importlib.util
 import itertools
 import sys
 
+import numpy as np
 import pytest
 
 from sonify.encoders import available
@@ -160,3 +161,59 @@ def test_each_rule_fails_on_an_encoder_that_breaks_it(tmp_path, case):
     rule = case.partition("/")[0]
     with pytest.raises(AssertionError, match=rf"check_encoder\(.*\): rule '{rule}': "):
         check_encoder(load_toy(tmp_path, source))
+
+
+ARGMIN = '''"""A nearest-obstacle tone that takes np.argmin over the raw distances."""
+from dataclasses import dataclass
+
+import numpy as np
+
+from sonify.encoders import Cues, Encoder, Event, Voice, param
+
+
+@dataclass(frozen=True)
+class ArgminParams:
+    far_m: float = param(4.0, gt=0, max=50, doc="silent beyond this, m")
+
+
+class ToyEncoder(Encoder):
+    name = "argmin"
+    description = "One tone toward the nearest cell, louder when nearer"
+    Params = ArgminParams
+
+    def encode(self, grid, state):
+        d = grid.distance
+        events = [Event("no_depth", grid.t)] if np.isnan(d).all() else []
+        i = int(np.argmin(d))   # NEAREST
+        nearest = float(d.flat[i])
+        voices = []
+        if nearest <= self.params.far_m:
+            az = float(grid.azimuths_deg()[i % grid.cols])
+            voices.append(Voice("nearest", 660.0, 1.0 / (1.0 + nearest), az))
+        return Cues(grid.t, voices, None, events)
+'''
+
+
+def test_an_encoder_silenced_by_one_unknown_cell_fails_and_its_nan_safe_twin_passes(tmp_path):
+    """np.argmin over distances with NaN returns a NaN cell: the tone goes silent for a 1 m wall as
+    soon as one cell is unknown. The clean wall and pole still sound, so only the views with
+    unknown cells beside the obstacle catch it; ignoring NaN (np.nanargmin) passes every rule."""
+    with pytest.raises(AssertionError, match=r"rule 'obstacle': the 'wall-1m-one-unknown' view gives no cue"):
+        check_encoder(load_toy(tmp_path, ARGMIN))
+    safe = ARGMIN.replace("int(np.argmin(d))   # NEAREST",
+                          "int(np.argmin(np.where(np.isnan(d), np.inf, d)))")
+    assert safe != ARGMIN
+    check_encoder(load_toy(tmp_path, safe))
+
+
+def test_the_unknown_beside_views_keep_their_obstacle_and_an_unknown_cell():
+    from sonify.testing.views import ODD_SHAPES, STANDARD_SHAPES, content_grids
+
+    for shape in STANDARD_SHAPES + ODD_SHAPES:
+        views = content_grids(shape, (60.0, 45.0))
+        wall, pole = views["wall-1m-one-unknown"].distance, views["pole-0.5m-unknown-beside"].distance
+        assert np.nanmin(wall) == 1.0 and np.nanmin(pole) == 0.5
+        if shape[0] * shape[1] > 1:
+            assert np.isnan(wall).sum() == 1
+        if shape[1] >= 3:
+            assert np.isnan(pole).any()

@@ -24,7 +24,7 @@ The rules, in the order they are checked:
                    refused, but only with a one-line ParameterError (a grid too coarse for a region).
 ``cues``           a Cues at the grid's time, for every grid: all unknown (NaN), all free (+inf),
                    a wall at 1 m, a pole at 0.5 m, a ground ramp, random mixes (one with random
-                   confidence), a hole mask, far (50 m) and tiny (1 cm) distances, at three fields
+                   confidence), a hole mask, the wall and the pole with unknown cells beside them, far (50 m) and tiny (1 cm) distances, at three fields
                    of view (60x45, 120x90 and 10x8 degrees).
 ``voices``         every voice's frequency finite and within 20 Hz..20 kHz, its gain within 0..1
                    (1 = the engine's reference level: louder only drives the limiter).
@@ -37,7 +37,9 @@ The rules, in the order they are checked:
                    most ``max_oscillators`` (256) oscillators (distinct partial pitches) for it.
 ``unknown``        unknown is never free: an all-unknown view does not give the cues of a free one.
 ``obstacle``       a wall at 1 m and a pole at 0.5 m straight ahead each give some cue (a voice, a
-                   vibration or an event).
+                   vibration or an event), also with unknown (NaN) cells beside them (the wall with
+                   one cell unknown, the pole with an unknown column either side): an encoder that
+                   takes ``np.argmin`` over distances with NaN gets NaN and goes silent there.
 ``state``          ``new_state()`` gives independent states: two 60-frame walks interleaved on one
                    encoder give what each gives alone.
 ``deterministic``  a second instance, fed the same frames, gives the same cues bit for bit.
@@ -314,7 +316,7 @@ def check_encoder(encoder: Any, *, table: Mapping[str, Any] | None = None,
     free = canonical(enc.encode(views["free"], enc.new_state()), with_time=False)
     ck.require(unknown != free, "unknown", "an all-unknown (NaN) view gives the same cues as an all-free one: "
                "unknown is never free (raise no_depth, or warn otherwise)")
-    for view in ("wall-1m", "pole-0.5m"):
+    for view in ("wall-1m", "pole-0.5m", "wall-1m-one-unknown", "pole-0.5m-unknown-beside"):
         ck.require(audible(enc.encode(views[view], enc.new_state())), "obstacle",
                    f"the '{view}' view gives no cue at all (no voice, no vibration, no event)")
 

@@ -47,12 +47,32 @@ def content_grids(shape: tuple[int, int], fov: tuple[float, float], t: float = 0
     out = {"unknown": np.full(shape, np.nan), "free": np.full(shape, np.inf), "wall-1m": np.full(shape, 1.0),
            "pole-0.5m": pole, "ground": ramp, "mixed": mixed, "far": np.full(shape, 50.0),
            "tiny": np.full(shape, 0.01)}
+    out.update(unknown_beside(shape))
     grids = {k: grid(v, fov, t) for k, v in out.items()}
     conf = rng.uniform(0.0, 1.0, shape).astype(np.float32)
     conf[np.isnan(mixed)] = 0.0
     grids["mixed-confidence"] = DepthGrid(mixed.astype(np.float32), conf, fov[0], fov[1], t=t)
     grids["hole"] = grid(holed, fov, t, {"hole": hole_mask})
     return grids
+
+
+def unknown_beside(shape: tuple[int, int]) -> dict[str, np.ndarray]:
+    """Near obstacles with unknown (NaN) cells beside them, as a stereo front end leaves them (the
+    blind strip left of a near object, a texture-less patch): a wall at 1 m with its centre cell
+    unknown, and a pole at 0.5 m with unknown columns either side (the rest free). Unknown is
+    never free, and never hides a near obstacle: an encoder that takes ``np.argmin`` (or ``min``)
+    over distances with NaN in them gets NaN and goes silent here. A 1-cell grid keeps its wall
+    (one unknown cell would make it all unknown); distances in metres."""
+    rows, cols = shape
+    wall = np.full(shape, 1.0)
+    if rows * cols > 1:
+        wall[rows // 2, cols // 2] = np.nan
+    c0, c1 = cols // 3, max(cols // 3 + 1, (2 * cols + 2) // 3)
+    pole = np.full(shape, np.inf)
+    pole[:, c0:c1] = 0.5
+    pole[:, max(0, c0 - 1):c0] = np.nan
+    pole[:, c1:c1 + 1] = np.nan
+    return {"wall-1m-one-unknown": wall, "pole-0.5m-unknown-beside": pole}
 
 
 def stream(n: int = 60, shape: tuple[int, int] = (15, 16), seed: int = 0) -> list[DepthGrid]:
