@@ -140,3 +140,26 @@ def check_grid_sequence(frames: int, shape: tuple[int, int], what: str = "the gr
         raise ParameterError(f"{what} would be {frames} grids of {shape[0]}x{shape[1]} = {total} values: more "
                              f"than the {MAX_GRID_VALUES} limit of a grid file; use a lower --fps or a shorter "
                              "--duration")
+
+
+def check_input_file(spec: str) -> None:
+    """INPUT's own budget from its header: a grid file's frames and cells (nothing decompressed)."""
+    if spec.lower().endswith(".npz") and os.path.isfile(spec):
+        check_grid_file(spec)
+
+
+def check_timeline(timeline, resolved, png: bool = False) -> None:
+    """Refuse (one line) a render whose size taken from the input would exhaust memory, before
+    any allocation: the duration (24 h, as --duration), the grid and picture sizes. ``timeline``:
+    a :class:`sonify.inputs.timeline.Timeline`, ``resolved`` a :class:`sonify.pipeline.Resolved`
+    (read by attribute only, so this module stays a leaf of theirs)."""
+    check_duration(timeline.duration_s, "the input's duration")
+    shape = (resolved.grid.rows, resolved.grid.cols)
+    if timeline.frames:
+        shape = timeline.frames[0].shape
+    check_grid_cells(shape, "the grid")
+    if timeline.scene is not None:
+        check_scene_objects(len(timeline.scene.objects), f"scene {timeline.identity.get('path', '')}".strip())
+        check_rays(resolved.grid.rows, resolved.grid.cols, resolved.grid.supersample)
+    if png:
+        check_picture(shape)

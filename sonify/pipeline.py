@@ -57,12 +57,15 @@ class Resolved:
         return guard.encode(self.encoder, self.preset.encoder, self.origin, self.modify(grid), state, budget_s)
 
     def as_json(self) -> dict[str, Any]:
-        return {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
-                "overrides": list(self.preset.overrides),
-                "parameters": {"grid": to_table(self.grid), "camera": to_table(self.camera),
-                               "encoder": to_table(self.encoder.params), "audio": to_table(self.audio),
-                               "belt": to_table(self.belt)},
-                "modifiers": [m.as_json() for m in self.modifiers]}
+        out = {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
+               "overrides": list(self.preset.overrides),
+               "parameters": {"grid": to_table(self.grid), "camera": to_table(self.camera),
+                              "encoder": to_table(self.encoder.params), "audio": to_table(self.audio),
+                              "belt": to_table(self.belt)},
+               "modifiers": [m.as_json() for m in self.modifiers]}
+        if self.preset.package is not None:  # a plug-in's preset: the distribution that ships it
+            out["package"] = dict(self.preset.package)
+        return out
 
 
 def resolve(preset: Preset) -> Resolved:

@@ -46,12 +46,19 @@ class Preset:
     origin: str
     overrides: list[str] = field(default_factory=list)
     modifiers: list[dict[str, Any]] = field(default_factory=list)
+    #: the plug-in distribution that ships this preset ({"name", "version"}), None for a shipped
+    #: preset, a file or an encoder's defaults (recorded in sidecars only when set)
+    package: dict[str, str] | None = None
 
     def section(self, name: str) -> dict[str, Any]:
         return dict(self.tables.get(name, {}))
 
     def with_overrides(self, assignments: Iterable[str]) -> "Preset":
-        """A copy with ``section.key=value`` assignments applied (values parsed as TOML)."""
+        """A copy with ``section.key=value`` assignments applied (values parsed as TOML).
+
+        ``preset.encoder=NAME`` naming another encoder swaps it: the preset's own ``[encoder]``
+        table was written for the old one, so the new encoder starts from its defaults, plus the
+        ``encoder.key=value`` assignments given here (in any order)."""
         tables = copy.deepcopy(self.tables)
         modifiers = copy.deepcopy(self.modifiers)
         applied = list(self.overrides)
@@ -79,15 +86,24 @@ class Preset:
             else:
                 tables.setdefault(section, {})[leaf] = value
             applied.append(text)
-        return Preset(self.name, encoder, self.description, tables, self.origin, applied, modifiers)
+        if encoder != self.encoder:
+            own = [t for t in assignments if t.partition("=")[0].strip().partition(".")[0] == "encoder"]
+            tables["encoder"] = {}
+            for text in own:
+                key, _, raw = text.partition("=")
+                tables["encoder"][key.strip().partition(".")[2]] = parse_value(raw.strip())
+        return Preset(self.name, encoder, self.description, tables, self.origin, applied, modifiers, self.package)
 
     def as_json(self) -> dict[str, Any]:
-        return {"name": self.name, "encoder": self.encoder, "origin": self.origin,
-                "overrides": list(self.overrides), "tables": copy.deepcopy(self.tables),
-                "modifiers": copy.deepcopy(self.modifiers)}
+        out = {"name": self.name, "encoder": self.encoder, "origin": self.origin,
+               "overrides": list(self.overrides), "tables": copy.deepcopy(self.tables),
+               "modifiers": copy.deepcopy(self.modifiers)}
+        if self.package is not None:
+            out["package"] = dict(self.package)
+        return out
 
 
-def _from_table(table: dict[str, Any], origin: str) -> Preset:
+def _from_table(table: dict[str, Any], origin: str, default_name: str | None = None) -> Preset:
     modifiers = table.get("modifier", [])
     if not isinstance(modifiers, list) or not all(isinstance(m, dict) for m in modifiers):
         raise ParameterError(f"{origin}: 'modifier' must be an array of tables ([[modifier]] with name = ...)")
@@ -102,7 +118,7 @@ def _from_table(table: dict[str, Any], origin: str) -> Preset:
     for key in head:
         if key not in ("name", "description", "encoder"):
             raise ParameterError(f"{origin} [preset]: unknown key {key!r}; allowed keys: description, encoder, name")
-    name = head.get("name", Path(origin).stem)
+    name = head.get("name", default_name or Path(origin).stem)
     encoder = head.get("encoder")
     description = head.get("description", "")
     for key, value in (("name", name), ("encoder", encoder), ("description", description)):
@@ -113,13 +129,48 @@ def _from_table(table: dict[str, Any], origin: str) -> Preset:
                   modifiers=[dict(m) for m in modifiers])
 
 
+#: ``load_preset(ENCODER_PREFIX + NAME)``: encoder NAME with its defaults and no preset file (``--encoder``).
+ENCODER_PREFIX = "encoder:"
+
+
+def encoder_preset(encoder: str) -> Preset:
+    """Encoder ``encoder`` with its defaults and every other table at its defaults (a 15x16 grid,
+    the default camera and audio): what ``--encoder NAME`` runs. Named after the encoder; whether
+    it is registered is checked by :func:`sonify.pipeline.resolve`."""
+    if not encoder:
+        raise ParameterError("--encoder needs an encoder name (see sonify encoders)")
+    return Preset(name=encoder, encoder=encoder, description=f"encoder {encoder} with its defaults", tables={},
+                  origin=f"--encoder {encoder}")
+
+
 def load_preset(name_or_path: str | Path) -> Preset:
-    """A shipped preset by name, or a preset file by path (anything ending in .toml or existing)."""
+    """A preset file by path (anything ending in .toml or existing), a shipped preset by name, then
+    a plug-in's preset by name (entry-point group ``sonify.presets``: :mod:`sonify.presets`), or
+    ``encoder:NAME`` (:func:`encoder_preset`)."""
     text = str(name_or_path)
     candidate = Path(text)
     if text.endswith(".toml") or candidate.exists():
         return _from_table(read_toml(candidate), str(candidate))
+    if text.startswith(ENCODER_PREFIX):
+        return encoder_preset(text[len(ENCODER_PREFIX):])
     found = shipped.path(text)
     if found is None:
+        plug = plugin_preset(text)
+        if plug is not None:
+            return plug
         raise ParameterError(f"unknown preset {text!r}; shipped presets: {', '.join(shipped.names())} (or give a .toml file)")
     return _from_table(read_toml(found), text)
+
+
+def plugin_preset(name: str) -> Preset | None:
+    """The preset a plug-in ships as ``name`` (entry-point group ``sonify.presets``), named so
+    unless its file names itself, its origin naming the distribution; None when no plug-in
+    claims ``name``; a one-line ParameterError when one does but its entry point is unusable."""
+    plug, problem = shipped.plugin(name)
+    if problem:
+        raise ParameterError(problem)
+    if plug is None:
+        return None
+    pre = _from_table(read_toml(plug.path), f"{name} (plug-in preset from {plug.label()})", default_name=name)
+    pre.package = {"name": plug.distribution, "version": plug.version}
+    return pre

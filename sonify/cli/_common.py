@@ -101,12 +101,12 @@ def input_args(args) -> tuple[str, dict]:
     return args.input, {"calib": args.calib}
 
 
-def resolve_preset(preset_name: str, overrides: list[str]):
-    """The named (or file) preset with ``--set`` overrides, every section checked."""
-    from sonify.pipeline import resolve
-    from sonify.preset import load_preset
+def resolve_preset(preset_name: str | None, overrides: list[str], encoder: str | None = None):
+    """The named (or file) preset with ``--set`` overrides, every section checked; ``encoder``
+    (``--encoder``): that encoder with its defaults instead (:func:`sonify.api.resolve_preset`)."""
+    from sonify.api import resolve_preset as resolve
 
-    return resolve(load_preset(preset_name).with_overrides(overrides))
+    return resolve(preset_name, overrides, encoder=encoder)
 
 
 def check_out(path: str, suffix: str, what: str) -> Path:
@@ -164,11 +164,10 @@ def declare_remote_map(outs, path: Path) -> None:
 
 
 def check_input(spec: str) -> None:
-    """INPUT's own budget from its header: a grid file's frames and cells (nothing decompressed)."""
-    from sonify.limits import check_grid_file
+    """INPUT's own budget from its header (:func:`sonify.limits.check_input_file`)."""
+    from sonify.limits import check_input_file
 
-    if spec.lower().endswith(".npz") and Path(spec).is_file():
-        check_grid_file(spec)
+    check_input_file(spec)
 
 
 @dataclass
@@ -213,20 +212,11 @@ def plan_render(out: str, png: str | None = None, belt: str | None = None, belt_
 
 
 def check_budgets(timeline, resolved, png: bool = False) -> None:
-    """Refuse (one line) a render whose size taken from the input would exhaust memory, before
-    any allocation: the duration (24 h, as --duration), the grid and picture sizes."""
-    from sonify.limits import check_duration, check_grid_cells, check_picture, check_rays, check_scene_objects
+    """Refuse (one line) a render too big for memory, before any allocation
+    (:func:`sonify.limits.check_timeline`)."""
+    from sonify.limits import check_timeline
 
-    check_duration(timeline.duration_s, "the input's duration")
-    shape = (resolved.grid.rows, resolved.grid.cols)
-    if timeline.frames:
-        shape = timeline.frames[0].shape
-    check_grid_cells(shape, "the grid")
-    if timeline.scene is not None:
-        check_scene_objects(len(timeline.scene.objects), f"scene {timeline.identity.get('path', '')}".strip())
-        check_rays(resolved.grid.rows, resolved.grid.cols, resolved.grid.supersample)
-    if png:
-        check_picture(shape)
+    check_timeline(timeline, resolved, png)
 
 
 def _jsonable(value: Any) -> Any:

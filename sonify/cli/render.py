@@ -5,9 +5,8 @@ presets as a scripted remote would."""
 from __future__ import annotations
 
 import argparse
-from sonify.cli._common import (add_budget_option, add_fusion_options, add_stereo_options, check_budgets, check_input, fusion_arg,
-                                input_args, plan_render, report,
-                                resolve_preset, write_outputs)
+from sonify.cli._common import (add_budget_option, add_fusion_options, add_stereo_options, fusion_arg,
+                                input_args, plan_render, report, write_outputs)
 from sonify.errors import SonifyError
 
 NAME = "render"
@@ -15,7 +14,9 @@ NAME = "render"
 
 def add_render_options(p: argparse.ArgumentParser) -> None:
     """Preset, overrides, timing, WAV format and the optional extra outputs."""
-    p.add_argument("--preset", default="visual-system", help="shipped preset name or a preset .toml file")
+    p.add_argument("--preset", default=None, help="shipped preset name or a preset .toml file")
+    p.add_argument("--encoder", default=None, metavar="NAME",
+                   help="run this encoder (see sonify encoders) with its defaults and no preset file, instead of --preset")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one preset value, e.g. --set encoder.max_distance_m=4 (repeatable)")
     p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene and single-grid inputs (default 15)")
@@ -51,18 +52,21 @@ def check_outputs(args):
 
 
 def run(args) -> int:
-    from sonify.inputs.open import open_input
+    """The preset and the timeline through :mod:`sonify.api` (what ``sonify.api.render`` does in
+    memory), the samples streamed to the WAV's temporary."""
+    from sonify.api import open_timeline, resolve_preset
     from sonify.render.offline import render_offline
 
     plan = check_outputs(args)
     if args.remote_map and not args.remote_script:
         raise SonifyError("--remote-map needs --remote-script FILE.mid (the presses to render)")
-    resolved = resolve_preset(args.preset, args.overrides)
+    if args.encoder is not None and args.preset is not None:
+        raise SonifyError(f"give --preset {args.preset} or --encoder {args.encoder}, not both")
+    resolved = resolve_preset(args.preset, args.overrides, encoder=args.encoder)
     spec, kw = input_args(args)
-    check_input(spec)
-    timeline = open_input(spec, resolved, fps=args.fps, duration_s=args.duration,
-                          fusion=fusion_arg(args, args.fps), **kw)
-    check_budgets(timeline, resolved, png=bool(args.png))
+    source = spec if kw.get("right") is None else (spec, kw["right"])
+    timeline = open_timeline(source, resolved, fps=args.fps, duration=args.duration, calib=kw["calib"],
+                             fusion=fusion_arg(args, args.fps), png=bool(args.png))
     if args.remote_script:
         from sonify.render.scripted import render_offline_remote
         from sonify.remote.map import RemoteMap

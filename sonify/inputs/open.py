@@ -18,16 +18,22 @@ from sonify.pipeline import Resolved
 from sonify.scene import Scene
 
 
+def check_timing(fps: float, duration_s: float | None) -> None:
+    """--fps (frames per second, > 0 and <= 1000) and --duration (s, > 0 and <= 24 h, or None:
+    the input's own), one line each when out of range."""
+    if not (math.isfinite(fps) and 0 < fps <= 1000):
+        raise ParameterError(f"--fps {fps} is not allowed: must be > 0 and <= 1000")
+    if duration_s is not None and not (math.isfinite(duration_s) and 0 < duration_s <= 24 * 3600):
+        raise ParameterError(f"--duration {duration_s} is not allowed: must be > 0 s and <= 24 h")
+
+
 def open_input(spec: str, resolved: Resolved, fps: float = DEFAULT_FPS, duration_s: float | None = None,
                *, right: str | None = None, calib: str | None = None, fusion: Fusion | None = None) -> Timeline:
     """An INPUT of ``sonify render``/``grid``: a grid file (.npz), a scene file (.toml), or a stereo
     input (a left image with ``right``, a directory of pairs or a recording, a side-by-side
     video, or a prefixed ``pairs:``/``video:``/``recording:`` spec) with ``calib``, and for a stereo
     input only, ``fusion`` (``--depth``/``--range``: :mod:`sonify.inputs.fusion_input`)."""
-    if not (math.isfinite(fps) and 0 < fps <= 1000):
-        raise ParameterError(f"--fps {fps} is not allowed: must be > 0 and <= 1000")
-    if duration_s is not None and not (math.isfinite(duration_s) and 0 < duration_s <= 24 * 3600):
-        raise ParameterError(f"--duration {duration_s} is not allowed: must be > 0 s and <= 24 h")
+    check_timing(fps, duration_s)
     path = Path(spec)
     kind = spec.partition(":")[0]
     if right is not None or (not path.exists() and kind in ("pairs", "video", "recording", "camera")):
