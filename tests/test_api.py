@@ -120,3 +120,32 @@ def test_the_examples_run_and_write_what_they_say(tmp_path, example, outputs):
     else:
         levels = [float(x) for x in r.stdout.split("rms per half second:")[1].split()]
         assert len(levels) == 6 and all(b > a for a, b in zip(levels, levels[1:]))   # nearer is louder
+
+
+def test_set_preset_encoder_swaps_the_encoder_from_its_defaults(tmp_path, capsys):
+    """The preset's own [encoder] table was written for its encoder: --set preset.encoder=NAME
+    starts NAME from its defaults (and the encoder.* sets given with it), in any order."""
+    from sonify.encoders import get
+    from sonify.params import to_table
+    from sonify.preset import load_preset
+
+    base = load_preset("visual-system")
+    assert "a4_hz" in base.tables["encoder"]                       # a tonal key, unknown to varde-belt
+    for sets in (["preset.encoder=varde-belt", "encoder.motors=4"], ["encoder.motors=4", "preset.encoder=varde-belt"]):
+        pre = base.with_overrides(sets)
+        assert pre.encoder == "varde-belt" and pre.tables["encoder"] == {"motors": 4} and pre.overrides == sets
+        r = api.resolve_preset("visual-system", sets)
+        assert to_table(r.encoder.params) == {**to_table(get("varde-belt").Params()), "motors": 4}
+    same = base.with_overrides(["preset.encoder=tonal", "encoder.octave_low=3"])
+    assert same.tables["encoder"] == {**base.tables["encoder"], "octave_low": 3}   # the same encoder keeps its table
+    assert main(["render", str(api.demo_scene()), "-o", str(tmp_path / "v.wav"), "--duration", "1",
+                 "--set", "preset.encoder=varde-belt", "--belt", str(tmp_path / "v.belt.csv")]) == 0
+    assert (tmp_path / "v.belt.csv").read_text().startswith("t_s,motor,duty\n")
+
+
+def test_encoder_and_preset_together_is_one_line_and_exit_2(tmp_path, capsys):
+    code = main(["render", str(api.demo_scene()), "-o", str(tmp_path / "x.wav"), "--preset", "scan",
+                 "--encoder", "tonal"])
+    err = capsys.readouterr().err
+    assert code == 2 and err == "sonify: error: give --preset scan or --encoder tonal, not both\n"
+    assert not (tmp_path / "x.wav").exists()

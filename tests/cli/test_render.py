@@ -11,8 +11,8 @@ def parse(*argv):
 
 def test_defaults():
     a = parse("in.npz", "-o", "o.wav")
-    assert (a.input, a.out, a.preset, a.overrides, a.fps, a.duration, a.subtype) == \
-        ("in.npz", "o.wav", "visual-system", [], 15.0, None, "FLOAT")
+    assert (a.input, a.out, a.preset, a.encoder, a.overrides, a.fps, a.duration, a.subtype) == \
+        ("in.npz", "o.wav", None, None, [], 15.0, None, "FLOAT")   # no --preset: visual-system (sonify.api)
     assert (a.png, a.belt, a.belt_wav, a.seed, a.left, a.right, a.calib, a.remote_script, a.remote_map) == (None,) * 9
 
 
