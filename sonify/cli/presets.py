@@ -1,4 +1,5 @@
-"""``sonify presets``: list the shipped presets, show one with every key (its value, type, unit and
+"""``sonify presets``: list the shipped presets (then the plug-ins' presets, each with its
+distribution), show one with every key (its value, type, unit and
 allowed range), or check a preset file without rendering.
 
 ``show`` prints one plain-text line per key under its ``[section]``, in data-flow order: grid,
@@ -80,6 +81,9 @@ def run(args) -> int:
         for name in shipped.names():
             pre = load_preset(name)
             print(f"{name}: {pre.description} (encoder {pre.encoder})")
+        for name, plug in shipped.plugins().items():  # after the shipped ones, as --preset finds them
+            pre = load_preset(name)
+            print(f"{name}: {pre.description} (encoder {pre.encoder}; from plug-in {plug.label()})")
         return 0
     if not args.name:
         raise SonifyError(f"sonify presets {args.action} needs a preset {'name' if args.action == 'show' else 'file'}")
