@@ -100,7 +100,8 @@ def missing_files(text: str, where: Path) -> list[str]:
     return sorted(set(missing))
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/architecture.md", "docs/encoders.md", "docs/reliability.md"])
+@pytest.mark.parametrize("doc", ["README.md", "docs/architecture.md", "docs/encoders.md", "docs/reliability.md",
+                                 "docs/api.md"])
 def test_docs_point_only_at_files_in_the_repository(doc):
     """Markdown links resolve, and every file or folder of the repository a document names
     (samples/..., presets/..., DESIGN.md) exists."""
