@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 
 from sonify.encoders.base import Encoder
-from sonify.errors import ParameterError
+from sonify.errors import ParameterError, did_you_mean
 
 GROUP = "sonify.encoders"
 #: the distribution whose entry points are the built-ins: it wins a name a plug-in also claims
@@ -121,7 +121,8 @@ def get(name: str) -> type[Encoder]:
     if not claims:
         raise ParameterError("no encoders are registered: install sonify (pip install -e .) so its entry points exist")
     if name not in claims:
-        raise ParameterError(f"unknown encoder {name!r}; registered encoders: {', '.join(sorted(claims))}")
+        raise ParameterError(f"unknown encoder {name!r}{did_you_mean(name, claims)}; "
+                             f"registered encoders: {', '.join(sorted(claims))}")
     cls, problems = _lookup(name, claims[name])
     if cls is None:
         raise ParameterError(problems[-1].replace(" skipped: ", " cannot be used: ", 1))

@@ -26,3 +26,13 @@ class PluginError(SonifyError, RuntimeError):
     """An encoder plug-in broke its contract (raised, returned something that is not valid Cues,
     changed its input grid, or took longer than the per-frame budget); the message names its
     distribution and version and what it broke (sonify.guard)."""
+
+
+def did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'x'?)`` for the choice closest to a misspelt ``word``, case aside (difflib's
+    ratio at least 0.6, its default), else ``""``: appended to an error line naming an unknown name."""
+    import difflib
+
+    by_lower = {str(c).lower(): str(c) for c in choices}
+    close = difflib.get_close_matches(str(word).lower(), list(by_lower), n=1)
+    return f" (did you mean {by_lower[close[0]]!r}?)" if close else ""

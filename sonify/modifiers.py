@@ -56,7 +56,7 @@ from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
-from sonify.errors import ParameterError
+from sonify.errors import ParameterError, did_you_mean
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
 from sonify.params import build, param, to_table
@@ -191,7 +191,8 @@ def build_chain(tables: Sequence[Mapping[str, Any]], where: str) -> tuple[Modifi
         rest = dict(table)
         name = rest.pop("name", None)
         if name not in MODIFIERS:
-            raise ParameterError(f"{at}: name = {name!r} is not allowed: must be one of {', '.join(MODIFIERS)}")
+            raise ParameterError(f"{at}: name = {name!r} is not allowed{did_you_mean(name or '', MODIFIERS)}: must be "
+                                 f"one of {', '.join(MODIFIERS)}")
         cls = MODIFIERS[name]
         chain.append(cls(build(cls.Params, rest, f"{at} ({name})")))
     return tuple(chain)

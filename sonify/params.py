@@ -19,7 +19,7 @@ import typing
 from pathlib import Path
 from typing import Any, Mapping
 
-from sonify.errors import InputError, ParameterError
+from sonify.errors import InputError, ParameterError, did_you_mean
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -133,7 +133,8 @@ def build(cls: type, table: Mapping[str, Any] | None, where: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(k for k in table if k not in fields)
     if unknown:
-        raise ParameterError(f"{where}: unknown key {unknown[0]!r}; allowed keys: {', '.join(sorted(fields))}")
+        raise ParameterError(f"{where}: unknown key {unknown[0]!r}{did_you_mean(unknown[0], fields)}; "
+                             f"allowed keys: {', '.join(sorted(fields))}")
     values = {k: coerce(fields[k], hints[k], v, where) for k, v in table.items()}
     obj = cls(**values)
     check = getattr(obj, "validate", None)

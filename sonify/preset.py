@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import sonify.presets as shipped
-from sonify.errors import ParameterError
+from sonify.errors import ParameterError, did_you_mean
 from sonify.params import param, parse_value, read_toml
 
 SECTIONS = ("preset", "grid", "camera", "encoder", "audio", "frontend", "belt")
@@ -70,7 +70,8 @@ class Preset:
                 applied.append(text)
                 continue
             if section not in SECTIONS:
-                raise ParameterError(f"--set {text!r}: unknown section {section!r}; allowed: {', '.join(SECTIONS)}")
+                raise ParameterError(f"--set {text!r}: unknown section {section!r}{did_you_mean(section, SECTIONS)}; "
+                                     f"allowed: {', '.join(SECTIONS)}")
             value = parse_value(raw.strip())
             if section == "preset":
                 if leaf != "encoder" or not isinstance(value, str):
@@ -121,5 +122,6 @@ def load_preset(name_or_path: str | Path) -> Preset:
         return _from_table(read_toml(candidate), str(candidate))
     found = shipped.path(text)
     if found is None:
-        raise ParameterError(f"unknown preset {text!r}; shipped presets: {', '.join(shipped.names())} (or give a .toml file)")
+        raise ParameterError(f"unknown preset {text!r}{did_you_mean(text, shipped.names())}; shipped presets: "
+                             f"{', '.join(shipped.names())} (or give a .toml file)")
     return _from_table(read_toml(found), text)

@@ -21,7 +21,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import cv2
 import numpy as np
@@ -361,7 +361,7 @@ def find_corners(grey: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | Non
 
 def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str | os.PathLike],
               pattern: tuple[int, int] = (9, 6), square_mm: float = 25.0, *,
-              min_views: int = MIN_VIEWS) -> Calibration:
+              min_views: int = MIN_VIEWS, on_pair: Callable[[int], None] | None = None) -> Calibration:
     """Calibrate a stereo rig from chessboard views, paired in the order given.
 
     ``pattern`` = (columns, rows) of *inner* corners; ``square_mm`` the square size. Each camera is
@@ -369,6 +369,8 @@ def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str
     then rectified (stereoRectify, zero disparity at infinity, alpha 0). The returned calibration's
     ``rms_px`` is the stereo reprojection error. Refuses (InputError) unequal lists, unreadable or
     mismatched images, and fewer than ``min_views`` pairs in which the pattern is found in both.
+    ``on_pair(n)``, if given, is called after the n-th pair is searched (for a caller's progress:
+    finding the corners is the slow part, about a second a pair at full resolution).
     """
     left_paths, right_paths = list(left_paths), list(right_paths)
     if len(pattern) != 2 or min(pattern) < 2:
@@ -382,7 +384,7 @@ def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str
     obj = board_points(pattern, square_mm / 1000.0)
     size = None
     obj_pts, left_pts, right_pts, failed = [], [], [], []
-    for lp, rp in zip(left_paths, right_paths):
+    for n, (lp, rp) in enumerate(zip(left_paths, right_paths), 1):
         gl, gr = _read_grey(lp), _read_grey(rp)
         if gl.shape != gr.shape:
             raise InputError(f"{rp}: is {gr.shape[1]}x{gr.shape[0]} but its left view {lp} is {gl.shape[1]}x{gl.shape[0]}")
@@ -391,6 +393,8 @@ def calibrate(left_paths: Sequence[str | os.PathLike], right_paths: Sequence[str
         elif size != (gl.shape[1], gl.shape[0]):
             raise InputError(f"{lp}: is {gl.shape[1]}x{gl.shape[0]} but the first view is {size[0]}x{size[1]}")
         cl, cr = find_corners(gl, pattern), find_corners(gr, pattern)
+        if on_pair is not None:
+            on_pair(n)
         if cl is None or cr is None:
             failed.append(str(lp if cl is None else rp))
             continue

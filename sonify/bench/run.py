@@ -10,7 +10,7 @@ output on a paced JACK dummy server and the ALSA null device (:mod:`sonify.bench
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Callable
 
 from sonify.bench.audio import bench_audio
 from sonify.bench.belt import bench_belt
@@ -21,22 +21,26 @@ from sonify.bench.render import bench_render
 from sonify.bench.stimuli import bench_stimuli
 
 
-def run_all(seconds: float = 60.0, live: bool = False) -> dict[str, Any]:
-    """Every benchmark, one section each; ``seconds`` is the audio timeline (and each live run)."""
+def run_all(seconds: float = 60.0, live: bool = False,
+            on_stage: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+    """Every benchmark, one section each; ``seconds`` is the audio timeline (and each live run).
+    ``on_stage(name, n, total)`` is called before each section (for the caller's progress)."""
     from sonify.stereo.bench import bench_frontend  # OpenCV: loaded only when the benchmark runs
 
     results: dict[str, Any] = {"environment": {
         "unset_for_this_run": os.environ.get(UNSET_NOTE, ""),
         "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
     }}
-    results["audio"] = bench_audio(seconds)
-    results["belt"] = flatten(bench_belt())
-    results["encoders"] = flatten(bench_encoders())
-    results["stimuli"] = bench_stimuli()
-    results["render"] = bench_render()
-    results["frontend"] = bench_frontend(frames=10)
+    stages: list[tuple[str, Callable[[], Any]]] = [
+        ("audio", lambda: bench_audio(seconds)), ("belt", lambda: flatten(bench_belt())),
+        ("encoders", lambda: flatten(bench_encoders())), ("stimuli", bench_stimuli), ("render", bench_render),
+        ("frontend", lambda: bench_frontend(frames=10))]
     if live:
-        results["live"] = flatten(bench_live(seconds=seconds))
+        stages.append(("live", lambda: flatten(bench_live(seconds=seconds))))
+    for n, (name, bench) in enumerate(stages, 1):
+        if on_stage is not None:
+            on_stage(name, n, len(stages))
+        results[name] = bench()
     return results
 
 

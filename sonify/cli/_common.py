@@ -28,6 +28,15 @@ class Parser(argparse.ArgumentParser):
         sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
         raise SystemExit(EXIT_USER_ERROR)
 
+    def _check_value(self, action, value) -> None:  # argparse's hook for choices (commands too)
+        """A value outside ``choices`` (a misspelt command, action or format) names the nearest one."""
+        if action.choices is not None and value not in action.choices:
+            from sonify.errors import did_you_mean
+
+            raise argparse.ArgumentError(action, f"invalid choice: {value!r}{did_you_mean(value, action.choices)}; "
+                                                 f"choose from {', '.join(map(str, action.choices))}")
+        super()._check_value(action, value)
+
 
 def add_stereo_options(p: argparse.ArgumentParser) -> None:
     """--left/--right (one stereo pair instead of INPUT) and --calib."""

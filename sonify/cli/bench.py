@@ -8,16 +8,21 @@ from __future__ import annotations
 
 import sys
 
+from sonify.cli.progress import Progress, add_quiet_option, clock_text
+
 NAME = "bench"
 
 
 def register(sub) -> None:
     p = sub.add_parser(NAME, help="measure rendering speed against naive baselines in the same run")
-    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--json", action="store_true", help="print the results as JSON (default: plain text)")
     p.add_argument("--seconds", type=float, default=60.0,
-                   help=f"length of the benchmark timeline, more than 0 and at most {MAX_SECONDS:.0f} s (default 60)")
+                   help=f"length of the benchmark timeline, more than 0 and at most {MAX_SECONDS:.0f} s "
+                        "(default %(default)g)")
     p.add_argument("--live", action="store_true",
-                   help="also run live output for --seconds on a paced JACK dummy server and the ALSA null device")
+                   help="also run live output for --seconds on a paced JACK dummy server and the ALSA null device "
+                        "(default: not)")
+    add_quiet_option(p)
 
 
 #: Longest benchmark timeline (s): a budget, not a measurement; one hour already takes hours to run.
@@ -39,13 +44,29 @@ def check_seconds(value: float) -> float:
 def child_command(args) -> list[str]:
     """The same ``sonify bench`` command line, for the clean child process."""
     return ([sys.executable, "-m", "sonify", "bench", "--seconds", str(args.seconds)]
-            + (["--json"] if args.json else []) + (["--live"] if args.live else []))
+            + (["--json"] if args.json else []) + (["--live"] if args.live else [])
+            + (["--quiet"] if getattr(args, "quiet", False) else []))
+
+
+#: Wall seconds the benchmarks took on the reference machine (2 cores, 2024 x86-64): the sections
+#: that do not depend on --seconds, and per second of --seconds timeline (the audio section).
+FIXED_S, PER_TIMELINE_S = 70.0, 0.5
+
+
+def estimate_s(seconds: float, live: bool) -> float:
+    """About how long ``sonify bench`` runs (wall s): the fixed sections, the audio timeline and,
+    with --live, two live runs of ``seconds`` each (JACK dummy and ALSA null) in real time."""
+    return FIXED_S + PER_TIMELINE_S * seconds + (2 * seconds + 5 if live else 0)
 
 
 def run(args) -> int:
     from sonify.bench.env import CHILD_FLAG, UNSET_NOTE, clean_env, needs_clean_rerun
 
     check_seconds(args.seconds)
+    if not args.quiet and not needs_clean_rerun():  # said once, in the process that measures
+        sys.stderr.write(f"bench: about {clock_text(estimate_s(args.seconds, args.live))} (minutes:seconds) on 2 "
+                         "cores; progress below, --quiet for none\n")
+        sys.stderr.flush()
     if needs_clean_rerun():
         # These variables are read when numpy loads its BLAS: re-run this command without them,
         # on one thread, and say so in the output.
@@ -59,6 +80,13 @@ def run(args) -> int:
 
     from sonify.bench.run import format_results, run_all
 
-    results = run_all(seconds=args.seconds, live=args.live)
+    progress = Progress("bench", 7 if args.live else 6, "benchmarks done", quiet=args.quiet)
+
+    def stage(name: str, n: int, total: int) -> None:
+        progress.what = f"bench, running {name}"
+        progress.update(n - 1)
+
+    with progress:
+        results = run_all(seconds=args.seconds, live=args.live, on_stage=stage)
     print(json.dumps(results, indent=2) if args.json else format_results(results))
     return 0

@@ -6,6 +6,7 @@ import math
 import re
 
 from sonify.cli._common import declare_inputs
+from sonify.cli.progress import Progress, add_quiet_option
 from sonify.errors import SonifyError
 
 NAME = "calibrate"
@@ -15,9 +16,10 @@ def register(sub) -> None:
     p = sub.add_parser(NAME, help="stereo calibration from chessboard views -> CALIB.json")
     p.add_argument("--left", nargs="+", required=True, metavar="IMAGE", help="left views, in order")
     p.add_argument("--right", nargs="+", required=True, metavar="IMAGE", help="right views, same order")
-    p.add_argument("--pattern", default="9x6", help="inner corners per row x per column (default 9x6)")
-    p.add_argument("--square-mm", type=float, default=25.0, help="chessboard square size in mm (default 25)")
+    p.add_argument("--pattern", default="9x6", help="inner corners per row x per column (default %(default)s)")
+    p.add_argument("--square-mm", type=float, default=25.0, help="chessboard square size in mm (default %(default)g)")
     p.add_argument("-o", "--out", required=True, help="output calibration JSON")
+    add_quiet_option(p)
 
 
 def parse_pattern(text: str) -> tuple[int, int]:
@@ -44,7 +46,9 @@ def run(args) -> int:
     out = outs.output(args.out, "the calibration file", suffix=".json")
     if not (math.isfinite(args.square_mm) and 0 < args.square_mm <= 1000):
         raise SonifyError(f"--square-mm {args.square_mm} is not allowed: must be > 0 and <= 1000")
-    cal = stereo.calibrate(args.left, args.right, pattern=pattern, square_mm=args.square_mm)
+    with Progress("calibrate", len(args.left), "pairs searched", quiet=args.quiet) as progress:
+        cal = stereo.calibrate(args.left, args.right, pattern=pattern, square_mm=args.square_mm,
+                               on_pair=progress.update)
     with outs:
         cal.save(outs.temp(out))
     print(f"wrote {out}: {cal.summary()}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sonify.cli._common import plan_render, report, resolve_preset, write_outputs
+from sonify.cli.progress import Progress, ProgressWriter, add_quiet_option
 from sonify.errors import SonifyError
 
 NAME = "demo"
@@ -14,7 +15,8 @@ NAME = "demo"
 def register(sub) -> None:
     p = sub.add_parser(NAME, help="render the built-in street scene (no input needed)")
     p.add_argument("-o", "--out", default=".", help="output folder (created if missing; default .)")
-    p.add_argument("--preset", default="visual-system", help="preset name or file (default visual-system)")
+    p.add_argument("--preset", default="visual-system", help="preset name or file (default %(default)s)")
+    add_quiet_option(p)
 
 
 def describe(obj) -> str:
@@ -60,12 +62,14 @@ def run(args) -> int:
     belt_result = render_offline(scene_timeline(scene, belt_preset, 15.0, None, identity), belt_preset)
 
     def render(wav_out):
-        result = render_offline(timeline, resolved, snapshots=4, wav=wav_out)
+        result = render_offline(timeline, resolved, snapshots=4, wav=ProgressWriter(wav_out, progress))
         result.schedule = belt_result.schedule
         result.sidecar["belt"] = {"preset": belt_preset.preset.name, "events": belt_result.sidecar["events"]}
         return result
 
-    result = write_outputs(render, resolved, plan, "FLOAT", f"sonify demo - {scene.name} - preset {resolved.preset.name}")
+    with Progress("demo", timeline.duration_s, "s", quiet=args.quiet) as progress:
+        result = write_outputs(render, resolved, plan, "FLOAT",
+                               f"sonify demo - {scene.name} - preset {resolved.preset.name}")
     report(result, plan)
     print(f"belt preset {belt_preset.preset.name} on the same scene: {result.schedule.motors} motors, "
           f"{len(result.schedule)} changes")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from sonify.cli._common import (add_fusion_options, add_stereo_options, check_budgets, check_input, declare_inputs,
                                 fusion_arg, input_args, resolve_preset)
+from sonify.cli.progress import Progress, add_quiet_option
+from sonify.cli.render import FPS
 
 NAME = "grid"
 
@@ -13,13 +15,18 @@ def register(sub) -> None:
     p = sub.add_parser(NAME, help="front end only: write the DepthGrid(s) of an input as .npz")
     p.add_argument("input", nargs="?", help="as for render")
     p.add_argument("-o", "--out", required=True, help="output grid file (.npz); a sequence when there are frames")
-    p.add_argument("--png", default=None, help="also draw the input, disparity, ground and grid to this PNG")
-    p.add_argument("--preset", default="visual-system", help="preset whose [grid], [camera], [frontend] apply")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene inputs and pair directories")
-    p.add_argument("--duration", type=float, default=None, help="seconds of input to process")
+    p.add_argument("--png", default=None, help="also draw the input, disparity, ground and grid to this PNG "
+                                               "(default: none)")
+    p.add_argument("--preset", default="visual-system",
+                   help="preset whose [grid], [camera], [frontend] apply (default %(default)s)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one preset value, e.g. --set grid.rows=12 (repeatable; default none)")
+    p.add_argument("--fps", type=float, default=FPS,
+                   help="frames per second of scene inputs and pair directories (default %(default)g)")
+    p.add_argument("--duration", type=float, default=None, help="seconds of input to process (default: all of it)")
     add_stereo_options(p)
     add_fusion_options(p)
+    add_quiet_option(p)
 
 
 def summary(grids) -> str:
@@ -57,7 +64,14 @@ def run(args) -> int:
                             (resolved.grid.rows, resolved.grid.cols), f"{spec} at {timeline.fps:g} fps")
     if png is not None:
         check_picture(timeline.frames[0].shape if timeline.frames else (resolved.grid.rows, resolved.grid.cols), 1)
-    grids = timeline.frames if timeline.frames is not None else list(timeline.grids())
+    if timeline.frames is not None:
+        grids = timeline.frames
+    else:  # gridding a scene or matching stereo frames can take minutes: frames made, on stderr
+        import math
+
+        total = math.ceil(timeline.duration_s * timeline.fps - 1e-9)
+        with Progress("grid", total, "frames", quiet=args.quiet) as progress:
+            grids = list(progress.iterate(timeline.grids()))
     with outs:
         save_grids(outs.temp(out), grids)
         if png is not None:

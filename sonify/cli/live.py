@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from sonify.cli.render import FPS
 from sonify.errors import SonifyError
 
 NAME = "live"
@@ -29,7 +30,8 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
     p.add_argument("--record", default=None, metavar="OUT.wav", help="also write exactly what was played (+ sidecar)")
     p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
-    p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
+    p.add_argument("--fps", type=float, default=FPS,
+                   help="frames per second of scene and single-grid sources (default %(default)g, as sonify render)")
     p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
     from sonify.cli._common import add_fusion_options
 

@@ -2,7 +2,7 @@
 allowed range), or check a preset file without rendering.
 
 ``show`` prints one plain-text line per key under its ``[section]``, in data-flow order: grid,
-camera, frontend, encoder, audio, belt. The unit is read from the key's name (``_m`` metres,
+camera, frontend, encoder, audio, belt, then each ``[[modifier]]`` table with its keys. The unit is read from the key's name (``_m`` metres,
 ``_ms`` milliseconds, ``_hz`` Hz, ...) or, for the few keys whose name does not carry it, from
 :data:`NAMED_UNITS`; a key without a unit (a count, a fraction, a choice) gets none.
 """
@@ -31,7 +31,8 @@ NAMED_UNITS = {
 
 def register(sub) -> None:
     p = sub.add_parser(NAME, help="list, show or check presets")
-    p.add_argument("action", nargs="?", default="list", choices=("list", "show", "check"))
+    p.add_argument("action", nargs="?", default="list", choices=("list", "show", "check"),
+                   help="list the shipped presets, show one with every key, or check a preset file (default %(default)s)")
     p.add_argument("name", nargs="?", help="preset name (show) or file (check)")
 
 
@@ -93,4 +94,20 @@ def run(args) -> int:
         print(f"[{section}]")
         for line in key_lines(obj):
             print(line)
+    for line in modifier_lines(resolved.modifiers):
+        print(line)
     return 0
+
+
+def modifier_lines(modifiers) -> list[str]:
+    """The preset's ``[[modifier]]`` tables, in the order they apply (before the encoder): a header
+    naming the ``--set modifier.N.key`` that changes it, its name and what it does, then its keys
+    as for the other tables; ``[[modifier]]: none`` when the preset has none."""
+    if not modifiers:
+        return ["[[modifier]]: none (the encoder sees the whole grid)"]
+    lines = []
+    for i, m in enumerate(modifiers, 1):
+        lines.append(f"[[modifier]] {i} of {len(modifiers)} (--set modifier.{i}.KEY=VALUE)")
+        lines.append(f'  name = "{m.name}"  ({m.description})')
+        lines.extend(key_lines(m.params))
+    return lines

@@ -8,26 +8,36 @@ import argparse
 from sonify.cli._common import (add_budget_option, add_fusion_options, add_stereo_options, check_budgets, check_input, fusion_arg,
                                 input_args, plan_render, report,
                                 resolve_preset, write_outputs)
+from sonify.cli.progress import Progress, ProgressWriter, add_quiet_option
 from sonify.errors import SonifyError
 
 NAME = "render"
 
+#: The one default frame rate of render, grid and live (frames per second): that of the inputs
+#: (sonify.inputs.timeline.DEFAULT_FPS) and of the live sources (sonify.live.sources.DEFAULT_FPS).
+FPS = 15.0
+
 
 def add_render_options(p: argparse.ArgumentParser) -> None:
     """Preset, overrides, timing, WAV format and the optional extra outputs."""
-    p.add_argument("--preset", default="visual-system", help="shipped preset name or a preset .toml file")
+    p.add_argument("--preset", default="visual-system",
+                   help="shipped preset name or a preset .toml file (default %(default)s)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one preset value, e.g. --set encoder.max_distance_m=4 (repeatable)")
-    p.add_argument("--fps", type=float, default=15.0, help="frame rate of scene and single-grid inputs (default 15)")
+                   help="override one preset value, e.g. --set encoder.max_distance_m=4 (repeatable; default none)")
+    p.add_argument("--fps", type=float, default=FPS,
+                   help="frames per second of scene inputs, pair directories and single grids (default %(default)g, "
+                        "as sonify live)")
     p.add_argument("--duration", type=float, default=None, help="seconds to render (default: the input's own)")
-    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"), help="WAV sample format")
-    p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"),
+                   help="WAV sample format (default %(default)s)")
+    p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG (default: none)")
     p.add_argument("--belt", default=None, metavar="OUT.csv",
                    help="also write the belt schedule (t_s,motor,duty) and its JSON beside it")
     p.add_argument("--belt-wav", default=None, metavar="OUT.wav",
                    help="also write the belt as a WAV, one channel per motor (PWM or carrier, from [belt])")
-    p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it)")
+    p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it; default: none)")
     add_budget_option(p)
+    add_quiet_option(p)
 
 
 def register(sub) -> None:
@@ -73,10 +83,14 @@ def run(args) -> int:
 
         def render(wav):
             return render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
-                                         snapshots=4 if args.png else 0, seed=args.seed, wav=wav)
+                                         snapshots=4 if args.png else 0, seed=args.seed,
+                                         wav=ProgressWriter(wav, progress))
     else:
         def render(wav):
-            return render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed, wav=wav)
-    result = write_outputs(render, resolved, plan, args.subtype, f"{spec} - preset {resolved.preset.name}")
+            return render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed,
+                                  wav=ProgressWriter(wav, progress))
+    # seconds of audio written, on stderr (sonify.cli.progress): a long render shows it is moving
+    with Progress("render", timeline.duration_s, "s", quiet=args.quiet) as progress:
+        result = write_outputs(render, resolved, plan, args.subtype, f"{spec} - preset {resolved.preset.name}")
     report(result, plan)
     return 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sonify.cli._common import add_budget_option, check_out, check_trial_inputs, plan_stimuli, stimuli_options
+from sonify.cli.progress import add_quiet_option
 from sonify.errors import SonifyError
 
 NAME = "stimuli"
@@ -16,18 +17,22 @@ def register(sub) -> None:
     p.add_argument("table", nargs="*", help="trial table (.csv); see sonify.experiments.trials for the columns. "
                    "Several tables (e.g. the participants' trials_P01.csv ...) go to DIR/STEM/ each, every "
                    "distinct stimulus rendered once for all of them")
-    p.add_argument("-o", "--out", help="output folder (created if missing)")
-    p.add_argument("--battery", help="a shipped battery instead of a table; 'list' lists them")
-    p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default 1)")
-    p.add_argument("--calibration", help="headphone calibration JSON (dB SPL at 0 dBFS per channel)")
+    p.add_argument("-o", "--out", help="output folder (created if missing; required)")
+    p.add_argument("--battery", help="a shipped battery instead of a table; 'list' lists them (default: none)")
+    p.add_argument("--jobs", type=int, default=1, help="parallel rendering processes (default %(default)s)")
+    p.add_argument("--calibration", help="headphone calibration JSON (dB SPL at 0 dBFS per channel; default: "
+                                         "none, levels in dBFS only)")
     p.add_argument("--ceiling-spl", type=float, default=80.0,
-                   help="refuse stimuli whose LAFmax in either ear exceeds this, dB(A) (default 80: ITU-T H.870, 40 h/week)")
-    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format")
+                   help="refuse stimuli whose LAFmax in either ear exceeds this, dB(A) (default %(default)g: "
+                        "ITU-T H.870, 40 h/week)")
+    p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24"), help="WAV sample format (default %(default)s)")
     p.add_argument("--png", action="store_true", help="also draw each trial's grid and cue map to ID.png")
-    p.add_argument("--sheet", help="contact sheet PNG of the batch (over 25 trials: pages NAME-p01.png, NAME-p02.png, ...)")
+    p.add_argument("--sheet", help="contact sheet PNG of the batch (over 25 trials: pages NAME-p01.png, NAME-p02.png, "
+                                   "...; default: none)")
     p.add_argument("--progress", default="auto", choices=("auto", "bar", "plain", "none"),
-                   help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none")
-    p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table")
+                   help="stderr progress: a text bar, plain (one line per trial, for screen readers) or none "
+                        "(default %(default)s: the bar on a terminal, else plain)")
+    p.add_argument("--limit", type=int, default=None, help="only the first N trials of the table (default: all)")
     p.add_argument("--force", action="store_true", help="render every trial, even unchanged ones")
     p.add_argument("--prune", action="store_true",
                    help="remove the files of trials no longer in the table (else they are listed at the end); "
@@ -35,6 +40,7 @@ def register(sub) -> None:
     p.add_argument("--yes", action="store_true",
                    help="with --prune: remove those files without asking (without a terminal --prune needs it)")
     add_budget_option(p)
+    add_quiet_option(p)
 
 
 def check_args(args) -> None:
@@ -89,7 +95,7 @@ def run(args) -> int:
         parts.append((trials, opts))
         names.append(name)
     name = names[0] if len(names) == 1 else f"{len(names)} tables"
-    res = run_batches(parts, jobs=args.jobs, progress=args.progress,
+    res = run_batches(parts, jobs=args.jobs, progress="none" if args.quiet else args.progress,
                       sheet=Path(args.sheet) if args.sheet else None, title=f"sonify stimuli: {name}")
     cal = "uncalibrated (dBFS only)" if opts.calibration is None else \
         f"calibrated, ceiling LAFmax {opts.ceiling_spl:g} dB(A) per ear"

@@ -26,8 +26,9 @@ from sonify.grid import DepthGrid, load_grids
 from sonify.scene import Scene
 
 SOURCE_KINDS = ("camera", "video", "pairs", "scene", "recording")
-#: Frames per second of a scene source and of a single repeated grid.
-DEFAULT_FPS = 30.0
+#: Frames per second of a scene source and of a single repeated grid: the same default as
+#: ``sonify render`` (sonify.inputs.timeline.DEFAULT_FPS), so live and offline grid a scene alike.
+DEFAULT_FPS = 15.0
 
 
 class _Paced:

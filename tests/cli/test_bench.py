@@ -31,7 +31,7 @@ def no_benchmarks(monkeypatch):
     """run_all replaced: records its arguments, returns a tiny result."""
     calls = []
 
-    def fake(seconds, live):
+    def fake(seconds, live, on_stage=None):
         calls.append((seconds, live))
         return {"environment": {"unset_for_this_run": ""}, "audio": {"engine_x_realtime": 42.0}}
 
