@@ -16,7 +16,7 @@ def register(sub) -> None:
     p = sub.add_parser(NAME, help="live earphone guidance from a camera or a file source")
     p.add_argument("--source", default=None, metavar="SRC",
                    help="camera:N, video:FILE, pairs:DIR, scene:FILE.toml or recording:FILE.npz")
-    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml)")
+    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml; default %(default)s)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one preset value in every preset (repeatable)")
     p.add_argument("--midi", default=None, metavar="PORT", help="MIDI remote input port (name or part of it)")

@@ -46,15 +46,15 @@ class Progress:
     so the error stands on a line of its own. ``tty`` defaults to ``stream.isatty()``."""
 
     def __init__(self, what: str, total: float, unit: str, *, quiet: bool = False, stream: Any = None,
-                 tty: bool | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+                 tty: bool | None = None, clock: Callable[[], float] | None = None) -> None:
         self.what, self.total, self.unit = what, float(total), unit
         self.stream = stream if stream is not None else sys.stderr
         self.quiet = quiet
         if tty is None:
             tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.tty = tty
-        self.clock = clock
-        self.start = clock()
+        self.clock = clock or time.monotonic
+        self.start = self.clock()
         self.every = TTY_EVERY_S if tty else PLAIN_EVERY_S
         self.last: float | None = None if tty else self.start  # a terminal shows the start at once
         self.done = 0.0

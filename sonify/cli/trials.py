@@ -19,7 +19,7 @@ def register(sub) -> None:
                    help="a factor and its levels, e.g. distance_m=0.3,1,2,3 (repeatable)")
     m.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
                    help="a column with the same value in every trial, e.g. elevation_deg=0 (repeatable)")
-    m.add_argument("--preset", default="visual-system", help="preset column unless a factor/const sets it")
+    m.add_argument("--preset", default="visual-system", help="preset column unless a factor/const sets it (default %(default)s)")
     m.add_argument("--reps", type=int, default=1, help="repetitions of the factorial (default 1)")
     m.add_argument("--seed", type=int, default=None,
                    help="seed for the shuffle and the per-trial seeds (required with --shuffle/--shuffle-blocks; "
@@ -35,11 +35,13 @@ def register(sub) -> None:
     m.add_argument("--prefix", default="t", help="trial_id prefix (default t)")
     m.add_argument("-o", "--out", required=True, help="output table (.csv)")
     c = tsub.add_parser("check", help="check a trial table against its presets without rendering")
-    c.add_argument("table")
-    c.add_argument("--calibration", help="headphone calibration JSON")
-    c.add_argument("--ceiling-spl", type=float, default=80.0)
+    c.add_argument("table", help="the trial table (.csv) to check")
+    c.add_argument("--calibration", help="headphone calibration JSON (default: none, levels in dBFS only)")
+    c.add_argument("--ceiling-spl", type=float, default=80.0,
+                   help="refuse stimuli whose LAFmax in either ear exceeds this, dB(A), as sonify stimuli "
+                        "(default %(default)g)")
     e = tsub.add_parser("export", help="a conditions file PsychoPy and jsPsych load as it is")
-    e.add_argument("table")
+    e.add_argument("table", help="the trial table (.csv) the stimuli were rendered from")
     e.add_argument("--psychopy", action="store_true",
                    help="the format: plain headers (meta.rep -> meta_rep), one row per trial, sound_file (required)")
     e.add_argument("--stimuli", help="the folder the table was rendered into (default: the conditions file's folder)")
