@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from sonify.cli.progress import Progress, add_quiet_option, clock_text
+from sonify.cli.progress import Progress, add_quiet_option
 
 NAME = "bench"
 
@@ -48,9 +48,14 @@ def child_command(args) -> list[str]:
             + (["--quiet"] if getattr(args, "quiet", False) else []))
 
 
-#: Wall seconds the benchmarks took on the reference machine (2 cores, 2024 x86-64): the sections
-#: that do not depend on --seconds, and per second of --seconds timeline (the audio section).
-FIXED_S, PER_TIMELINE_S = 70.0, 0.5
+#: Wall seconds of the benchmarks on the reference machine (2 shared cores, where the default run
+#: took 8.6 minutes): the sections that do not depend on --seconds, and per second of timeline.
+FIXED_S, PER_TIMELINE_S = 450.0, 1.0
+
+
+def duration_text(seconds: float) -> str:
+    """``about 9 minutes`` (whole minutes from 90 s, else seconds): read out as it is written."""
+    return f"about {round(seconds / 60)} minutes" if seconds >= 90 else f"about {round(seconds)} seconds"
 
 
 def estimate_s(seconds: float, live: bool) -> float:
@@ -64,8 +69,9 @@ def run(args) -> int:
 
     check_seconds(args.seconds)
     if not args.quiet and not needs_clean_rerun():  # said once, in the process that measures
-        sys.stderr.write(f"bench: about {clock_text(estimate_s(args.seconds, args.live))} (minutes:seconds) on 2 "
-                         "cores; progress below, --quiet for none\n")
+        sys.stderr.write(f"bench: runs {duration_text(estimate_s(args.seconds, args.live))} on 2 cores "
+                         f"({7 if args.live else 6} benchmarks, a {args.seconds:g} s timeline); --quiet hides "
+                         "the progress\n")
         sys.stderr.flush()
     if needs_clean_rerun():
         # These variables are read when numpy loads its BLAS: re-run this command without them,

@@ -12,7 +12,7 @@ def test_defaults():
     assert (a.source, a.preset, a.overrides, a.midi, a.remote_map, a.remote_script, a.calib, a.device) == \
         (None, "visual-system", [], None, None, None, None, None)
     assert (a.block, a.duration, a.record, a.stats, a.fps, a.timeout, a.list_devices, a.list_midi) == \
-        (256, None, None, None, 30.0, 0.5, False, False)
+        (256, None, None, None, 15.0, 0.5, False, False)
 
 
 def test_every_flag():

@@ -200,7 +200,7 @@ def test_bench_says_how_long_it_runs_and_counts_its_sections(run_cli, monkeypatc
     code, out, err = run_cli("bench", "--seconds", "60")
     lines = err.splitlines()
     assert code == 0 and out.splitlines() == ["[audio]", "  engine_x_realtime: 42"]
-    assert lines[0].startswith("bench: about ") and "(minutes:seconds)" in lines[0]
+    assert lines[0] == "bench: runs about 8 minutes on 2 cores (6 benchmarks, a 60 s timeline); --quiet hides the progress"
     assert lines[1:] == ["bench, running audio: 0 of 6 benchmarks done (0 %)",
                          "bench, running belt: 1 of 6 benchmarks done (16 %)"]
     _, _, longer = run_cli("bench", "--seconds", "3600", "--live")

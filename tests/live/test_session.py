@@ -13,6 +13,7 @@ import soundfile as sf
 
 from sonify.encoders.tonal import TonalParams, row_frequencies
 from sonify.grid import DepthGrid
+from sonify.live.sources import DEFAULT_FPS
 from sonify.remote.script import write_midi_script
 
 from measure import allocations
@@ -46,7 +47,7 @@ def test_scene_live_recording_carries_the_scene_tones(tmp_path, jack_server):
     st = session(tmp_path, duration_s=2.5).run()
     x, sr, side, stats = read(tmp_path)
     assert sr == SR and abs(len(x) / sr - 2.5) < 0.5
-    assert stats["frames"]["applied"] > 30 and stats["callbacks"] > 300
+    assert stats["frames"]["applied"] > 0.8 * 2.5 * 15 and stats["callbacks"] > 300  # 15 fps, the default
     assert stats["callback_load"]["p99"] is not None and stats["latency_s"]["p50"] > 0
     assert side["live"]["stats"]["underruns"] == st["underruns"]  # reported, never asserted zero
     voices = expected_voices(tmp_path / "scene.toml")
@@ -70,7 +71,7 @@ def test_scripted_program_change_switches_on_time_with_its_earcon(tmp_path, jack
     session(tmp_path, duration_s=3.0, remote_script=str(script), remote_map=str(rmap)).run()
     x, sr, side, stats = read(tmp_path)
     assert stats["preset"] == {"start": "visual-system", "end": "quiet", "switches": 1}
-    frame = 1 / 30
+    frame = 1 / DEFAULT_FPS  # the scene source's frame period
     ev = [e for e in side["events"] if e["name"] == "preset"]
     assert len(ev) == 1 and ev[0]["index"] == 2
     assert t_switch - frame <= ev[0]["t"] <= t_switch + frame + 2 * BLOCK_S
