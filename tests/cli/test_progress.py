@@ -217,3 +217,17 @@ def test_calibrate_counts_the_pairs_searched(run_cli, monkeypatch, tmp_path):
     assert code == 2 and lines[:2] == ["calibrate: 1 of 2 pairs searched (50 %)",
                                        "calibrate: 2 of 2 pairs searched (100 %)"]
     assert len(lines) == 3 and lines[2].startswith("sonify: error: ")
+
+
+def test_demo_and_stimuli_progress_and_quiet(run_cli, monkeypatch, tmp_path):
+    monkeypatch.setattr(progress_mod, "PLAIN_EVERY_S", 0.0)
+    code, out, err = run_cli("demo", "-o", tmp_path / "d1")
+    assert code == 0 and err.splitlines()[0].startswith("demo: ") and " of 8.0 s (" in err
+    code, out, err = run_cli("demo", "-o", tmp_path / "d2", "--quiet")
+    assert code == 0 and err == "" and "wrote" in out
+    battery = ["stimuli", "--battery", "visual-system-distance", "--limit", "1"]
+    code, _, err = run_cli(*battery, "-o", tmp_path / "s1")
+    lines = err.splitlines()
+    assert code == 0 and len(lines) == 1 and lines[0].startswith("[1/1] dist-001: rendered")
+    code, _, err = run_cli(*battery, "-o", tmp_path / "s2", "--quiet")
+    assert code == 0 and err == ""
