@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from sonify.cli.render import FPS
 from sonify.errors import SonifyError
 
 NAME = "live"
@@ -15,7 +16,7 @@ def register(sub) -> None:
     p = sub.add_parser(NAME, help="live earphone guidance from a camera or a file source")
     p.add_argument("--source", default=None, metavar="SRC",
                    help="camera:N, video:FILE, pairs:DIR, scene:FILE.toml or recording:FILE.npz")
-    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml)")
+    p.add_argument("--preset", default="visual-system", help="preset to start with (name or .toml; default %(default)s)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one preset value in every preset (repeatable)")
     p.add_argument("--midi", default=None, metavar="PORT", help="MIDI remote input port (name or part of it)")
@@ -29,7 +30,8 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
     p.add_argument("--record", default=None, metavar="OUT.wav", help="also write exactly what was played (+ sidecar)")
     p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
-    p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
+    p.add_argument("--fps", type=float, default=FPS,
+                   help="frames per second of scene and single-grid sources (default %(default)g, as sonify render)")
     p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
     from sonify.cli._common import add_fusion_options
 
