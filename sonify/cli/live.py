@@ -28,6 +28,17 @@ def register(sub) -> None:
     p.add_argument("--block", type=int, default=256, help="audio block size in samples (default 256)")
     p.add_argument("--duration", type=float, default=None, help="seconds to run (default: until the source ends or Ctrl-C)")
     p.add_argument("--record", default=None, metavar="OUT.wav", help="also write exactly what was played (+ sidecar)")
+    p.add_argument("--belt-out", default=None, metavar="OUT",
+                   help="drive a vibration belt: serial:PORT[,baud] (a microcontroller, docs/belt-protocol.md; "
+                        "pip install 'sonify[belt-serial]') or gpio:PIN,PIN,... (Raspberry Pi PWM pins, motor 0 "
+                        "on the first; pip install 'sonify[belt-gpio]')")
+    p.add_argument("--belt-record", default=None, metavar="OUT.csv",
+                   help="write the belt schedule as sent (the CSV of sonify render --belt)")
+    p.add_argument("--record-grids", default=None, metavar="OUT.npz",
+                   help="write the grids as perceived with their times (replay: sonify render OUT.npz)")
+    p.add_argument("--allow-unpaced", action="store_true",
+                   help="play on an audio device that is not paced (e.g. ALSA's null device) instead of "
+                        "refusing it; the recording is cut to the wall-clock length")
     p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of scene and single-grid sources (default 30)")
     p.add_argument("--timeout", type=float, default=0.5, help="seconds without a frame before the sensor-lost cue (default 0.5)")
@@ -57,7 +68,7 @@ def summary(st: dict) -> str:
 
 
 def check_live_outputs(args) -> None:
-    """--record (and its sidecar) and --stats declared against each other and every input (the
+    """--record (and its sidecar), --stats, --belt-record and --record-grids declared against each other and every input (the
     source's file, --calib, --remote-script, --remote-map, a preset file): a clash is one line
     before the device opens; stale temporaries of a killed recording in those folders are removed."""
     from sonify.cli._common import declare_inputs
@@ -73,6 +84,10 @@ def check_live_outputs(args) -> None:
         outs.output(sidecar_path(rec), f"the sidecar of --record {rec}")
     if args.stats:
         outs.output(args.stats, "--stats", suffix=".json")
+    if args.belt_record:
+        outs.output(args.belt_record, "--belt-record", suffix=".csv")
+    if args.record_grids:
+        outs.output(args.record_grids, "--record-grids", suffix=".npz")
     for folder in {p.parent for p in outs.outputs}:
         clean_stale(folder)
 
@@ -118,7 +133,9 @@ def run(args) -> int:
     opts = LiveOptions(source=args.source, preset=args.preset, overrides=args.overrides, midi=args.midi,
                        remote_map=args.remote_map, remote_script=args.remote_script, device=device_arg(args.device),
                        block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,
-                       fps=args.fps, timeout_s=args.timeout, calib=args.calib)
+                       fps=args.fps, timeout_s=args.timeout, calib=args.calib, belt_out=args.belt_out,
+                       belt_record=args.belt_record, record_grids=args.record_grids,
+                       allow_unpaced=args.allow_unpaced)
 
     def started(session) -> None:
         presets = ", ".join(f"{s.number} {s.name}" for s in session.slots)
@@ -130,6 +147,12 @@ def run(args) -> int:
     if args.record:
         print(f"wrote {args.record}")
         print(f"wrote {Path(args.record).with_suffix('.json')} (sidecar)")
+    if args.belt_record:
+        print(f"wrote {args.belt_record} ({st['belt']['rows']} belt rows)")
+    if args.record_grids:
+        n = st["record_grids"]["frames"]
+        print(f"wrote {args.record_grids} ({n} grids)" if n else
+              f"{args.record_grids}: no frame was perceived; nothing written")
     if args.stats:
         print(f"wrote {args.stats}")
     return stop_status(st.get("signals") or [])

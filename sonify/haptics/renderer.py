@@ -143,6 +143,13 @@ class BeltRenderer:
         return BeltSchedule(t_s, motor, duty, self.motors,
                             self._first_layout(), float(self._t_first), final, p, tuple(self._layout_changes))
 
+    def close(self, end_t: float | None = None) -> list[tuple[float, int, float]]:
+        """:meth:`finish` for a live driver: the rows finishing added (the motors switched off at
+        ``end_t``, held to their minimum on-time), in the order decided."""
+        start = len(self._rows)
+        self.finish(end_t)
+        return self._rows[start:]
+
     def render(self, frames: Iterable[tuple[float, HapticFrame | None]] | Iterable[Cues],
                end_t: float | None = None) -> BeltSchedule:
         """Feed a whole stream ((t, frame) pairs or Cues) and finish it."""

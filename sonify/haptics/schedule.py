@@ -108,7 +108,7 @@ class BeltSchedule:
     # --- text forms ---------------------------------------------------------------------------
     def csv_text(self) -> str:
         lines = ["t_s,motor,duty"]
-        lines += [f"{t:.6f},{m},{_fmt_duty(d)}" for t, m, d in zip(self.t_s, self.motor, self.duty)]
+        lines += [row_text(t, m, d) for t, m, d in zip(self.t_s, self.motor, self.duty)]
         return "\n".join(lines) + "\n"
 
     def as_json(self, meta: Mapping[str, Any] | None = None) -> dict:
@@ -273,6 +273,12 @@ def _set_channel_mask(path: Path, mask: int) -> None:
             raise ParameterError(f"{path}: not a WAVE_FORMAT_EXTENSIBLE file, cannot set its channel mask")
         f.seek(i + 8 + 20)
         f.write(int(mask).to_bytes(4, "little"))
+
+
+def row_text(t_s: float, motor: int, duty: float) -> str:
+    """One schedule row as the CSV holds it (and the live belt protocol sends it): seconds to the
+    microsecond, the motor's number, the duty 0..1 with no trailing zeros."""
+    return f"{t_s:.6f},{int(motor)},{_fmt_duty(duty)}"
 
 
 def _fmt_duty(d: float) -> str:

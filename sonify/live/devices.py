@@ -36,6 +36,21 @@ def list_devices() -> list[str]:
     return lines
 
 
+def device_error(device: Any, e: BaseException) -> DeviceError:
+    """PortAudio's refusal in plain words: no output device at all (PortAudio says "Error querying
+    device -1"), a name that matches none, or the device's own reason."""
+    text = str(e)
+    if "device -1" in text or "No Default" in text or "no default" in text.lower():
+        return DeviceError("no audio output device found" + (f" for --device {device}" if device is not None else "")
+                           + ": connect earphones or a sound card (or start the sound server), choose one with "
+                           "--device (see sonify live --list-devices), or render offline with sonify render")
+    if "No output device matching" in text or "No device matching" in text:
+        return DeviceError(f"no audio output device matches --device {device!r}: "
+                           "see sonify live --list-devices for the ones there are")
+    return DeviceError(f"audio device {device if device is not None else '(default)'}: {text}; "
+                       "see sonify live --list-devices")
+
+
 def open_output(sd: Any, sample_rate: int, block: int, device: Any, latency: Any,
                 callback: Callable[..., None]) -> tuple[Any, str]:
     """A stereo float32 OutputStream (not started) asking for ``block`` frames per callback at
@@ -46,7 +61,6 @@ def open_output(sd: Any, sample_rate: int, block: int, device: Any, latency: Any
         stream = sd.OutputStream(samplerate=sample_rate, blocksize=block, device=device, channels=2,
                                  dtype="float32", callback=callback, latency=latency)
     except (sd.PortAudioError, ValueError, TypeError) as e:
-        raise DeviceError(f"audio device {device if device is not None else '(default)'}: {e}; "
-                          "see sonify live --list-devices") from None
+        raise device_error(device, e) from None
     info = sd.query_devices(stream.device)
     return stream, f"{info['name']} [{sd.query_hostapis(info['hostapi'])['name']}]"

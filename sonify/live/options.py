@@ -23,7 +23,10 @@ class LiveOptions:
     (None: until the source ends or Ctrl-C); ``record`` a ``.wav`` (with its ``.json`` sidecar),
     ``stats`` a ``.json``; ``fps`` frames per second of scene and single-grid sources;
     ``timeout_s`` seconds without a frame before the sensor-lost cue; ``latency`` PortAudio's
-    output latency (seconds, or "low"/"high")."""
+    output latency (seconds, or "low"/"high"). ``belt_out`` a ``--belt-out`` spec
+    (:mod:`sonify.live.belt_out`), ``belt_record`` a ``.csv`` of the rows sent, ``record_grids`` a
+    ``.npz`` of the grids perceived; ``allow_unpaced`` plays on a device that is not paced
+    (the recording then cut to the wall-clock length) instead of refusing it."""
 
     source: str = ""
     preset: str = "visual-system"
@@ -40,6 +43,10 @@ class LiveOptions:
     fps: float = DEFAULT_FPS
     timeout_s: float = DEFAULT_TIMEOUT_S
     latency: Any = "low"
+    belt_out: str | None = None
+    belt_record: str | None = None
+    record_grids: str | None = None
+    allow_unpaced: bool = False
 
     @property
     def remote(self) -> bool:
@@ -57,7 +64,13 @@ class LiveOptions:
             raise ParameterError(f"--duration {d} is not allowed: must be > 0 s and <= 24 h")
         if not (math.isfinite(self.fps) and 0 < self.fps <= 240):
             raise ParameterError(f"--fps {self.fps} is not allowed: must be > 0 and <= 240")
-        for path, suffix, what in ((self.record, ".wav", "--record"), (self.stats, ".json", "--stats")):
+        if self.belt_out is not None:
+            from sonify.live.belt_out import parse_belt_out
+
+            parse_belt_out(self.belt_out)
+        for path, suffix, what in ((self.record, ".wav", "--record"), (self.stats, ".json", "--stats"),
+                                   (self.belt_record, ".csv", "--belt-record"),
+                                   (self.record_grids, ".npz", "--record-grids")):
             if path is not None:
                 p = Path(path)
                 if p.suffix.lower() != suffix:

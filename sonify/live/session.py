@@ -14,6 +14,9 @@ Threads and what each may do:
   for ``--record`` (:class:`sonify.live.recorder.Recorder`) and note the callback's load. No
   allocation of sample buffers, no lock, no logging, no I/O.
 - **recorder** (``sonify-record``): drains the recording's ring to disk as it fills.
+- **belt** (``sonify-belt``, with ``--belt-out``/``--belt-record``): the offline belt renderer fed
+  by the pipeline, rows sent to the driver as they fall due, motors off on a sensor timeout and at
+  once on any stop (:mod:`sonify.live.belt`).
 - **remote** (``sonify-midi``/``sonify-midi-script``): feeds MIDI messages to the RemoteControl
   (:mod:`sonify.remote.ports`, :mod:`sonify.remote.script`).
 
@@ -38,11 +41,14 @@ import numpy as np
 
 from sonify.audio.engine import oscillator_limits
 from sonify.audio.limiter import limiter_stats
+from sonify.errors import DeviceError
 from sonify.files import write_json
 from sonify.grid import DepthGrid
 from sonify.interrupts import held, take_pending
 from sonify.interrupts import name as signal_name
+from sonify.live.belt import LiveBelt
 from sonify.live.devices import import_sounddevice, open_output
+from sonify.live.grid_record import GridRecorder
 from sonify.live.options import LiveOptions
 from sonify.live.realtime import realtime_main_thread
 from sonify.live.recorder import Recorder
@@ -63,6 +69,9 @@ _LOADS = 1 << 18
 #: consumes ~250 s of audio per second; a paced device stays within its latency of 1x.
 UNPACED_RATIO = 2.0
 UNPACED_SLACK_S = 0.5
+#: Seconds of wall time within which an unpaced device is refused (without ``--allow-unpaced``);
+#: the ALSA null device shows itself within milliseconds, a paced one never does.
+UNPACED_REFUSE_S = 1.0
 
 
 class LiveSession:
@@ -117,6 +126,9 @@ class LiveSession:
         self.loads = np.zeros(_LOADS)
         self._inv_period = self.sr / o.block
         self.recorder = Recorder(o.record, self.sr, o.block) if o.record is not None else None
+        self._rec_cap: float | None = None  # --allow-unpaced: samples teed ahead of the wall clock at most
+        self.grid_rec = GridRecorder(o.record_grids) if o.record_grids is not None else None
+        self.belt: LiveBelt | None = None
         self._out_delay = 0.0
         # the other threads
         self._stop = threading.Event()
@@ -154,8 +166,10 @@ class LiveSession:
             outdata.fill(0.0)
             self.callback_errors += 1
             self.last_callback_error = e
-        if self.recorder is not None:
-            self.recorder.tee(outdata, frames)
+        rec = self.recorder
+        if rec is not None and (self._rec_cap is None or rec.written + frames <= (t - self.t_start) * self.sr
+                                + self._rec_cap):
+            rec.tee(outdata, frames)  # (unpaced and allowed: cut to the wall clock's length)
         k = self.callbacks
         self.loads[k % _LOADS] = (time.perf_counter() - t) * self._inv_period * (block / frames if frames else 1.0)
         self.callbacks = k + 1
@@ -188,12 +202,25 @@ class LiveSession:
             try:
                 if item is not None:
                     self._last_frame_wall = time.perf_counter()
-                    self.conductor.step(item)
+                    if self.conductor.step(item) is not None:  # (a failed frame keeps the last belt)
+                        self._perceived(item)
                 elif time.perf_counter() - self._last_frame_wall >= 0.1:
                     self.conductor.step(None)  # no frames: remote actions still take effect
             except Exception as e:  # Conductor already catches encoder errors; this is the last net
                 self.counts["pipeline_errors"] += 1
                 self.log(f"sonify: pipeline error ({type(e).__name__}: {e}); audio continues")
+            if self.source_ended and self._latest is None and self.belt is not None:
+                self.belt.end_of_source()
+
+    def _perceived(self, item: tuple[float, DepthGrid]) -> None:
+        """A frame the pipeline encoded: to the belt (with the current preset's [belt]) and to
+        ``--record-grids`` (at its capture time on the session clock)."""
+        capture_t, grid = item
+        if self.belt is not None:
+            r = self.slots[self.state.index].resolved
+            self.belt.feed(capture_t, self.conductor.haptic, r.belt if r is not None else None)
+        if self.grid_rec is not None and self.t_start is not None:
+            self.grid_rec.add(capture_t - self.t_start, grid)
 
     def _clock(self) -> float:
         return time.perf_counter() - self.t_start if self.t_start is not None else -1.0
@@ -215,21 +242,53 @@ class LiveSession:
         sd = self.sd
         o = self.opts
         self._reader = None
-        stream, self.device_name = open_output(sd, self.sr, o.block, o.device, o.latency, self._callback)
+        self._open_belt()
+        try:
+            stream, self.device_name = open_output(sd, self.sr, o.block, o.device, o.latency, self._callback)
+        except BaseException:
+            self._belt_off()
+            raise
         self._out_delay = float(stream.latency)
+        if o.allow_unpaced:
+            self._rec_cap = (self._out_delay + UNPACED_SLACK_S / 5) * self.sr + 2 * o.block
         if self.recorder is not None:
             self.recorder.open()
         try:
             return self._run(stream)
         except BaseException:
+            self._belt_off()
+            self._stop.set()
+            if hasattr(self.source, "close"):
+                self.source.close()
             if self.recorder is not None:
                 self.recorder.abort()
             raise
+
+    def _open_belt(self) -> None:
+        """The belt's driver (``--belt-out``; a port that cannot open is one line, before any
+        sound) and renderer, with the starting preset's [belt]."""
+        o = self.opts
+        if o.belt_out is None and o.belt_record is None:
+            return
+        first = next((s.resolved for s in self.slots[self.start:] + self.slots if s.resolved is not None), None)
+        params = first.belt if first is not None else None
+        driver = None
+        if o.belt_out is not None:
+            from sonify.live.belt_out import open_belt_out
+
+            driver = open_belt_out(o.belt_out, params.pwm_hz if params is not None else 200.0)
+        self.belt = LiveBelt(driver, params, o.belt_record, o.timeout_s, self.log)
+
+    def _belt_off(self) -> None:
+        if self.belt is not None:
+            self.belt.stop()
 
     def _run(self, stream) -> dict[str, Any]:
         loops = [(self._source_loop, (), "sonify-source"), (self._pipeline_loop, (), "sonify-pipeline")]
         if self.recorder is not None:
             loops.append((self.recorder.run, (self._stop,), "sonify-record"))
+        if self.belt is not None:
+            loops.append((self.belt.run, (self._stop,), "sonify-belt"))
         for target, args, name in loops:
             self._threads.append(threading.Thread(target=target, args=args, name=name, daemon=True))
         if self.on_start is not None:
@@ -293,6 +352,8 @@ class LiveSession:
             except KeyboardInterrupt as e:
                 self._interrupted = True
                 self._note(e)
+            finally:
+                self._belt_off()  # the motors first, at once: the sound fades after
             # fade out, then stop: nothing ends on a click
             try:
                 at = self.mixer.pos
@@ -310,6 +371,11 @@ class LiveSession:
         of a WAV that is mostly zero-fill. Main thread; reads counters the others write."""
         audio = self.mixer.pos / self.sr
         if not self.warnings["unpaced"] and wall > 0 and audio > UNPACED_RATIO * wall + UNPACED_SLACK_S:
+            if not self.opts.allow_unpaced and wall < UNPACED_REFUSE_S:
+                raise DeviceError(
+                    f"the audio device {getattr(self, 'device_name', '')!r} is not paced ({audio:.1f} s of audio "
+                    f"played in {wall:.2f} s): nothing on it is heard live; choose an output with --device "
+                    "(see sonify live --list-devices), render offline with sonify render, or add --allow-unpaced")
             self.warnings["unpaced"] += 1
             self.log(f"sonify: warning: the audio device {getattr(self, 'device_name', '')!r} is not paced: "
                      f"{audio:.1f} s of audio played in {wall:.2f} s of wall time ({audio / wall:.0f}x real "
@@ -354,17 +420,29 @@ class LiveSession:
             "record_overflows": self.recorder.overflows if self.recorder is not None else 0,
             "oscillator_limit": oscillator_limit(self.slots),
             "events": self.mixer.events(),
+            "belt": self.belt.stats() if self.belt is not None else None,
+            "record_grids": self.grid_rec.stats() if self.grid_rec is not None else None,
             "interrupted": interrupted,
             "signals": [signal_name(s) for s in self.signals],
         }
 
     def _write(self, stats: dict[str, Any]) -> None:
-        try:
-            if self.recorder is not None:
-                self.recorder.finish(self._sidecar(stats))
-        finally:  # a recording that cannot be written (a full disk) must not lose the stats too
-            if self.opts.stats is not None:
-                write_json(self.opts.stats, stats)
+        """The outputs, each whole or absent; one that cannot be written loses none of the others
+        (the first error is raised after all were tried)."""
+        jobs = [(lambda: self.recorder.finish(self._sidecar(stats))) if self.recorder is not None else None,
+                self.belt.write_record if self.belt is not None else None,
+                self.grid_rec.finish if self.grid_rec is not None else None,
+                (lambda: write_json(self.opts.stats, stats)) if self.opts.stats is not None else None]
+        first: BaseException | None = None
+        for job in jobs:
+            if job is None:
+                continue
+            try:
+                job()
+            except Exception as e:  # noqa: BLE001 - raised below, after the other files
+                first = first or e
+        if first is not None:
+            raise first
 
     def _sidecar(self, stats: dict[str, Any]) -> dict[str, Any]:
         """The recording's sidecar: an offline render's for the starting preset (the next one
