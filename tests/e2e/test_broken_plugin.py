@@ -144,7 +144,7 @@ def test_stimuli_still_work(plugged, tmp_path):
 def test_live_on_the_alsa_null_device_still_works(plugged, tmp_path):
     work, env = plugged
     home = alsa_null_home(tmp_path)      # skips without PortAudio
-    r = run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{work / 'scene.toml'}", "--device", "default",
+    r = run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{work / 'scene.toml'}", "--device", "default", "--allow-unpaced",
              "--duration", "0.5", "--stats", tmp_path / "st.json"], dict(env, HOME=str(home)), work, timeout=60)
     if r.returncode == 2 and "audio device" in r.stderr:
         pytest.skip(f"no ALSA null device here: {r.stderr.strip()}")

@@ -121,7 +121,7 @@ def test_live_accepts_depth_and_range_and_records_them(wall, tmp_path):
                HOME=str(home), JACK_NO_START_SERVER="1")
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"pairs:{pairs}", "--calib",
                         str(wall["calib"]), "--preset", "lechal", "--depth", str(wall["depth_dir"]), "--range",
-                        str(csv), "--device", "default", "--duration", "0.5", "--record", str(tmp_path / "l.wav")],
+                        str(csv), "--device", "default", "--allow-unpaced", "--duration", "0.5", "--record", str(tmp_path / "l.wav")],
                        env=env, capture_output=True, text=True, timeout=120)
     if r.returncode == 2 and "audio device" in r.stderr:
         pytest.skip(f"no ALSA null device here: {r.stderr.strip()}")

@@ -126,7 +126,7 @@ def test_list_devices_shows_the_jack_output(run_cli, jack_server):
 def test_alsa_null_device_runs_unpaced(tmp_path):
     home = alsa_null_home(tmp_path)      # skips without PortAudio
     scene = write_scene(tmp_path / "scene.toml", duration=1.0)
-    r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default",
+    r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default", "--allow-unpaced",
                         "--duration", "0.5", "--stats", str(tmp_path / "st.json")],
                        env=env_for(HOME=str(home), JACK_NO_START_SERVER="1"), capture_output=True, text=True,
                        timeout=60)

@@ -80,7 +80,7 @@ def test_each_new_preset_plays_live_on_the_alsa_null_device(tmp_path, preset):
     env = dict(os.environ, HOME=str(home), JACK_NO_START_SERVER="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{ROOT / 'samples/scenes/street.toml'}",
-                        "--preset", preset, "--device", "default", "--duration", "0.5",
+                        "--preset", preset, "--device", "default", "--allow-unpaced", "--duration", "0.5",
                         "--stats", str(tmp_path / "st.json")], env=env, capture_output=True, text=True, timeout=90)
     if r.returncode == 2 and "audio device" in r.stderr:
         pytest.skip(f"no ALSA null device here: {r.stderr.strip()}")

@@ -205,7 +205,7 @@ def test_live_keeps_playing_warns_once_and_counts(hostile, tmp_path):
     work, env = hostile
     home = alsa_null_home(tmp_path)      # skips without PortAudio
     scene = write_scene(tmp_path / "scene.toml", duration=1.0)
-    r = sonify({**env, "HOME": str(home)}, work, "live", "--source", f"scene:{scene}", "--device", "default",
+    r = sonify({**env, "HOME": str(home)}, work, "live", "--source", f"scene:{scene}", "--device", "default", "--allow-unpaced",
                "--preset", work / "raises.toml", "--duration", "0.6", "--stats", tmp_path / "st.json", timeout=60)
     if r.returncode == 2 and "audio device" in r.stderr:
         pytest.skip(f"no ALSA null device here: {r.stderr.strip()}")

@@ -163,7 +163,7 @@ def test_live_record_on_a_full_disk_is_one_line_naming_the_file(tmp_path):
     full = tmp_path / "full"
     env = dict(os.environ, HOME=str(home), JACK_NO_START_SERVER="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    argv = [sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default",
+    argv = [sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default", "--allow-unpaced",
             "--record", str(full / "rec.wav"), "--stats", str(tmp_path / "st.json")]
     if _tmpfs(full, "1m"):
         try:

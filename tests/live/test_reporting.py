@@ -37,7 +37,7 @@ def test_an_unpaced_device_and_a_lagging_recording_are_said_and_counted(tmp_path
     rmap.write_text('[remote]\npresets = ["visual-system", "quiet"]\n')
     env = dict(os.environ, HOME=str(home), JACK_NO_START_SERVER="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default",
+    r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", "default", "--allow-unpaced",
                         "--duration", "1.0", "--record", str(tmp_path / "rec.wav"), "--stats", str(tmp_path / "st.json"),
                         "--remote-script", str(script), "--remote-map", str(rmap)],
                        env=env, capture_output=True, text=True, timeout=120)
