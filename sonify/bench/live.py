@@ -80,7 +80,8 @@ def _child_env(**extra: str) -> tuple[dict[str, str], list[str]]:
 def _run(scene: Path, seconds: float, device: str, env: dict[str, str], tmp: Path, name: str) -> dict[str, Any]:
     stats = tmp / f"{name}.json"
     cmd = [sys.executable, "-m", "sonify", "live", "--source", f"scene:{scene}", "--device", device,
-           "--fps", str(FPS), "--block", str(BLOCK), "--duration", str(seconds), "--stats", str(stats)]
+           "--fps", str(FPS), "--block", str(BLOCK), "--duration", str(seconds), "--stats", str(stats),
+           "--allow-unpaced"]  # (the ALSA null device is measured on purpose)
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=seconds + 120)
     if r.returncode != 0:
         return {"error": (r.stderr.strip().splitlines() or ["exit %d" % r.returncode])[-1]}
