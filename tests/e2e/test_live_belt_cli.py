@@ -257,10 +257,10 @@ def test_record_grids_replays_offline_as_it_sounded_live(tmp_path, jack_server):
                               "--record", tmp_path / "live.wav", "--record-grids", tmp_path / "grids.npz"),
                        env=env_for(), capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    assert f"wrote {tmp_path / 'grids.npz'} (60 grids)" in r.stdout or "grids)" in r.stdout
     with np.load(tmp_path / "grids.npz", allow_pickle=False) as z:
         t = z["t"]
         assert z["distance"].shape[0] == len(t) >= 50 and np.all(np.diff(t) > 0)
+    assert f"wrote {tmp_path / 'grids.npz'} ({len(t)} grids)" in r.stdout
     off = subprocess.run(sonify("render", tmp_path / "grids.npz", "-o", tmp_path / "replay.wav"), env=env_for(),
                          capture_output=True, text=True)
     assert off.returncode == 0, off.stderr

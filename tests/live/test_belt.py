@@ -244,3 +244,29 @@ def test_motors_go_off_when_frames_stop_coming(tmp_path, jack_server, monkeypatc
 
 def test_the_handshake_names_the_version_and_the_timeouts():
     assert handshake() == "sonify-belt 1 keepalive_ms=100 timeout_ms=300"
+
+
+@pytest.mark.live
+def test_a_crash_of_the_session_switches_the_motors_off(tmp_path, jack_server, monkeypatch):
+    """An exception in the session's main loop (a bug) still ends with every motor off and the
+    driver closed, and leaves no --belt-record behind."""
+    import sonify.live.belt_out as belt_out
+
+    drv = Lines()
+    monkeypatch.setattr(belt_out, "open_belt_out", lambda spec, pwm_hz=200.0: drv)
+    s = session(tmp_path, belt_out="serial:test", scene_s=8.0)
+    check = s._check_pace
+
+    def crash(wall, final=False):
+        if wall > 1.5:
+            raise RuntimeError("a bug")
+        check(wall, final)
+
+    monkeypatch.setattr(s, "_check_pace", crash)
+    with pytest.raises(RuntimeError, match="a bug"):
+        s.run()
+    rows = [r[1:] for r in drv.got if r[0] == "row"]
+    assert any(d > 0 for _, _, d in rows)  # the wall 7 - 1.5 * 1.5 = 4.75 m ahead: a motor on
+    last = {m: d for _, m, d in rows}
+    assert all(d == 0.0 for d in last.values()) and drv.got[-2:] == [("off",), ("close",)]
+    assert not (tmp_path / "belt.csv").exists()

@@ -94,3 +94,16 @@ def test_a_refused_device_is_one_line_pointing_at_the_list():
     assert msg.startswith("audio device 7: Invalid number of channels") and "--list-devices" in msg
     with pytest.raises(DeviceError, match=r"audio device \(default\)"):
         open_output(fake_sounddevice(refuse=True), 48000, 256, None, "low", lambda *a: None)
+
+
+def test_no_device_and_a_name_that_matches_none_are_plain_words():
+    """PortAudio's "Error querying device -1" (no output device at all) and sounddevice's "No
+    output device matching" become a line that says what to do."""
+    from sonify.live.devices import device_error
+
+    msg = str(device_error(None, Exception("Error querying device -1")))
+    assert msg.startswith("no audio output device found: ") and "--device" in msg and "sonify render" in msg
+    assert "-1" not in msg
+    msg = str(device_error("usb", ValueError("No output device matching 'usb'")))
+    assert msg == "no audio output device matches --device 'usb': see sonify live --list-devices for the ones there are"
+    assert str(device_error(7, Exception("Invalid number of channels"))).startswith("audio device 7: Invalid")
