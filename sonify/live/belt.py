@@ -58,6 +58,7 @@ class LiveBelt:
         self._last_frame = 0.0   # clock() of the last frame fed
         self._last_send = clock()
         self._said_error = False
+        self._said_missing = False
 
     # --- the pipeline's side --------------------------------------------------------------------
     def feed(self, capture_t: float, haptic: Any, params: BeltParams | None = None) -> None:
@@ -145,7 +146,12 @@ class LiveBelt:
         self.counts["rows"] += len(rows)
         if self.driver is not None:
             self._last_send = self.clock()
-            if not self.driver.rows(rows) and not self._said_error:
+            ok = self.driver.rows(rows)
+            if getattr(self.driver, "missing", 0) and not self._said_missing:
+                self._said_missing = True
+                self.log(f"sonify: warning: belt {self.driver.name}: the encoder drives {self.renderer.motors} "
+                         "motors, more than the pins given; the motors beyond them are not driven")
+            if not ok and not self._said_error:
                 self._said_error = True
                 self.log(f"sonify: warning: belt {self.driver.name} failed ({self.driver.error}); "
                          "no more rows are sent (its driver switches the motors off), the audio goes on")
@@ -174,4 +180,5 @@ class LiveBelt:
         d["out"] = self.driver.name if self.driver is not None else None
         d["error"] = self.driver.error if self.driver is not None else None
         d["motors"] = self.renderer.motors
+        d["rows_not_driven"] = getattr(self.driver, "missing", 0)  # motors beyond the GPIO pins
         return d

@@ -17,6 +17,10 @@ from sonify.live.options import DEFAULT_BLOCK, LiveOptions
     ({"fps": 241.0}, "--fps 241.0"),
     ({"record": "walk.flac"}, "walk.flac: --record must end in .wav"),
     ({"stats": "stats.txt"}, "stats.txt: --stats must end in .json"),
+    ({"belt_record": "belt.json"}, "belt.json: --belt-record must end in .csv"),
+    ({"record_grids": "grids.csv"}, "grids.csv: --record-grids must end in .npz"),
+    ({"belt_out": "belt:3"}, "--belt-out 'belt:3' is not allowed"),
+    ({"belt_out": "serial:/dev/ttyUSB0,0"}, "--belt-out serial:/dev/ttyUSB0,0: the baud rate"),
 ])
 def test_out_of_range_options_name_themselves(kw, message):
     with pytest.raises(ParameterError) as e:
