@@ -93,6 +93,8 @@ class LiveBelt:
         try:
             while not stop.wait(TICK_S) and not self.closed:
                 self.tick()
+        except Exception as e:  # noqa: BLE001 - a bug here must not stop the sound: said, motors off
+            self.log(f"sonify: belt error ({type(e).__name__}: {e}); every motor is off, the audio goes on")
         finally:
             self.stop()
 

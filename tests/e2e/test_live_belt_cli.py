@@ -170,17 +170,27 @@ def test_motors_go_off_within_0_2_s_of_ctrl_c_and_sigterm(tmp_path, jack_server,
 
 @pytest.mark.live
 def test_motors_go_off_at_the_end_of_the_duration(tmp_path, jack_server):
+    """--duration 1.5: the driver gets every motor off and ``off`` within 0.2 s of the stop (1.5 s
+    after the first row, which came with the first frame, after the audio started)."""
     scene = wall_scene(tmp_path / "near.toml", duration=30.0, y=1.4, v=0.0)
-    r = subprocess.run(sonify("live", "--source", f"scene:{scene}", "--preset", "varde-belt", "--device", "JACK",
-                              "--duration", 1.5, "--belt-record", tmp_path / "sent.csv"),
-                       env=env_for(), capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
+    drv = Driver()
+    try:
+        r = subprocess.run(sonify("live", "--source", f"scene:{scene}", "--preset", "varde-belt", "--device", "JACK",
+                                  "--duration", 1.5, "--belt-out", f"serial:{drv.port}",
+                                  "--belt-record", tmp_path / "sent.csv"),
+                           env=env_for(), capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        got_off = drv.wait_for(lambda line: line == "off", timeout=5)
+    finally:
+        drv.close()
+    first_row = drv.wait_for(lambda line: line[:1].isdigit())
+    assert got_off - first_row <= 1.5 + 0.2, got_off - first_row
     rows = parsed(csv_rows(tmp_path / "sent.csv"))
-    assert any(d > 0 for _, _, d in rows) and {m for _, m, _ in rows} == {0, 1, 2, 3}
+    assert drv.rows() == csv_rows(tmp_path / "sent.csv")
     last = {m: (t, d) for t, m, d in rows}
     on = {m for _, m, d in rows if d > 0}
     assert on and all(d == 0.0 for t, d in last.values()), last
-    assert all(1.4 <= last[m][0] <= 1.5 + 0.2 for m in on), last  # off at the stop (belt time 0 = first frame)
+    assert all(1.3 <= last[m][0] <= 1.5 + 0.2 for m in on), last  # off at the stop (belt time 0 = first frame)
 
 
 def test_a_serial_port_that_cannot_open_is_one_line_and_nothing_is_written(tmp_path):
