@@ -305,6 +305,7 @@ class LiveSession:
                 finally:  # from here until the files are written no signal cuts in (a second Ctrl-C)
                     held_until_written.enter_context(held())
             interrupted = interrupted or self._interrupted
+            self._belt_off()  # (again, signals held: a second signal cannot cut it short here)
             self._stop.set()
             self.source.close() if hasattr(self.source, "close") else None
             if self._reader is not None:
