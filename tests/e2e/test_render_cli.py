@@ -221,7 +221,7 @@ def test_presets_show_prints_frontend_and_belt_with_units_and_ranges(run_cli):
     code, out, err = run_cli("presets", "show", "varde-belt")
     assert code == 0 and err == ""
     lines = out.splitlines()
-    sections = [line for line in lines if line.startswith("[")]
+    sections = [line for line in lines if line.startswith("[") and not line.startswith("[[")]
     assert sections == ["[grid]", "[camera]", "[frontend]", "[encoder]", "[audio]", "[belt]"]
     frontend = lines[lines.index("[frontend]") + 1:lines.index("[encoder]")]
     belt = lines[lines.index("[belt]") + 1:]
