@@ -83,24 +83,22 @@ def render(k: np.ndarray, r: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(grey.mean(axis=(2, 3))), 0, 255).astype(np.uint8)
 
 
-def views() -> list[tuple[np.ndarray, np.ndarray]]:
+def pair(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The left and right views of pose ``n`` (1-based: left_NN.png, right_NN.png)."""
     k = intrinsics()
     r_lr, t_lr = right_extrinsics()
     centre = np.array([(PATTERN[0] - 1) * SQUARE_M / 2, (PATTERN[1] - 1) * SQUARE_M / 2, 0.0])
-    out = []
-    for ax, ay, az, cx, cy, cz in POSES:
-        rb = cv2.Rodrigues(np.array([ax, ay, az]))[0]
-        tb = np.array([cx, cy, cz]) - rb @ centre                 # the board's centre at (cx, cy, cz)
-        left = render(k, rb, tb)
-        right = render(k, r_lr @ rb, r_lr @ tb + t_lr)
-        out.append((left, right))
-    return out
+    ax, ay, az, cx, cy, cz = POSES[n - 1]
+    rb = cv2.Rodrigues(np.array([ax, ay, az]))[0]
+    tb = np.array([cx, cy, cz]) - rb @ centre                     # the board's centre at (cx, cy, cz)
+    return render(k, rb, tb), render(k, r_lr @ rb, r_lr @ tb + t_lr)
 
 
 def main(argv: list[str]) -> int:
     folder = Path(argv[0]) if argv else Path(__file__).resolve().parent
     folder.mkdir(parents=True, exist_ok=True)
-    for n, (left, right) in enumerate(views(), 1):
+    for n in range(1, len(POSES) + 1):
+        left, right = pair(n)
         for side, img in (("left", left), ("right", right)):
             ok, found = cv2.findChessboardCorners(img, PATTERN)
             if not ok:
