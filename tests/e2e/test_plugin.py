@@ -140,3 +140,23 @@ def test_a_misspelt_key_for_the_plugin_is_one_line_and_exit_2(installed, tmp_pat
     assert r.returncode == 2
     assert "unknown key 'freq'" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "out.wav").exists()
+
+
+def test_the_documents_sonify_commands_run_as_written(installed):
+    """docs/encoders.md's `sonify ...` lines ("Install and use it"), run by a shell in the plug-in's
+    folder, with scene.toml a copy of samples/scenes/street.toml as the document says."""
+    from doctools import doc_commands
+
+    work, env = installed
+    commands = [c for _, c in doc_commands(DOC.read_text())]
+    assert commands == ["sonify encoders", "sonify render scene.toml -o out.wav --preset nearest-tone.toml"]
+    assert "a copy of sonify's `samples/scenes/street.toml`" in DOC.read_text()
+    (work / "scene.toml").write_text((ROOT / "samples" / "scenes" / "street.toml").read_text())
+    outs = []
+    for command in commands:
+        r = subprocess.run(command, shell=True, cwd=work, env=env, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"{command}: {r.stderr[-3000:]}"
+        outs.append(r.stdout)
+    assert re.search(r"^\s*nearest-tone\b", outs[0], flags=re.M), outs[0]   # "lists nearest-tone"
+    side = json.loads((work / "out.json").read_text())
+    assert side["encoder"] == "nearest-tone" and (work / "out.wav").is_file()
