@@ -192,22 +192,23 @@ def test_every_example_is_collected_and_has_a_way_to_run():
                     assert not any(re.fullmatch(r"[A-Z_]+\.\w+", a) for a in inputs), f"{doc}:{n}: {c}"
 
 
-def test_readme_examples_run(tmp_path):
-    """Every README example of kind 'run', as written, in order, in one scratch folder; each file
-    it names with -o exists afterwards."""
+@pytest.mark.parametrize("doc", DOCS)
+def test_document_examples_run(tmp_path, doc):
+    """Every example of kind 'run' in ``doc``, as written, in order, in one scratch folder; each
+    file it names with -o exists afterwards."""
     work = scratch(tmp_path)
     ran = 0
-    for n, command, k in examples("README.md"):
+    for n, command, k in examples(doc):
         if k != "run":
             continue
         r = sh(command, work)
-        assert r.returncode == 0, f"README.md:{n}: {command}: {r.stderr}"
+        assert r.returncode == 0, f"{doc}:{n}: {command}: {r.stderr}"
         for argv in parts(command):
             for i, a in enumerate(argv[:-1]):
                 if a in ("-o", "--out"):
-                    assert (work / argv[i + 1]).exists(), f"README.md:{n}: {command} wrote no {argv[i + 1]}"
+                    assert (work / argv[i + 1]).exists(), f"{doc}:{n}: {command} wrote no {argv[i + 1]}"
         ran += 1
-    assert ran >= 11
+    assert ran >= (11 if doc == "README.md" else 0)
 
 
 def calib_truth() -> dict[str, str]:
@@ -312,10 +313,10 @@ def test_readme_live_examples_run_on_the_null_device(tmp_path):
                 assert (work / argv[argv.index(flag) + 1]).is_file(), f"README.md:{n}: no {flag} file"
 
 
-def test_readme_hardware_examples_parse_and_name_what_they_need():
-    text = (ROOT / "README.md").read_text()
-    assert sum(k == "hardware" for _, _, k in examples("README.md")) >= 5
-    assert hardware_problems(text) == []
+@pytest.mark.parametrize("doc", DOCS)
+def test_hardware_examples_parse_and_name_what_they_need(doc):
+    assert sum(k == "hardware" for _, _, k in examples(doc)) >= (5 if doc == "README.md" else 0)
+    assert hardware_problems((ROOT / doc).read_text()) == []
 
 
 def test_the_hardware_check_sees_a_missing_calib_and_an_unnamed_extra():
