@@ -77,9 +77,13 @@ def run(args) -> int:
         if png is not None:
             g = grids[-1]
             if timeline.frontend is not None and timeline.frontend.last is not None:
+                import dataclasses
+
                 from sonify import stereo
 
-                stereo.save_png(timeline.frontend.last, outs.temp(png))
+                # the grid panel shows the grid written to the .npz: with --depth/--range that is
+                # the fused one (the front end's own result holds stereo's grid alone)
+                stereo.save_png(dataclasses.replace(timeline.frontend.last, grid=g), outs.temp(png))
             else:
                 write_png(outs.temp(png), draw_snapshots([(g, Cues(g.t))], title=f"{spec}: grid at t = {g.t:.2f} s"))
     print(f"wrote {out} ({summary(grids)})")
