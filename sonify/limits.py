@@ -41,9 +41,11 @@ MAX_PROMPT_SAMPLES = 2 ** 25
 #: Inner corners of a calibration chessboard, per side: 3 (OpenCV's minimum) to 64.
 PATTERN_SIDE = (3, 64)
 
-#: Pixel layout of :func:`sonify.render.picture.draw_snapshots` (cell size, per-band and fixed
-#: margins) and its number of snapshot bands in a render.
-_CELL, _BAND_EXTRA, _FIXED_H, _FIXED_W, _BANDS = 24, 30, 66, 60, 4
+#: Pixel layout of :func:`sonify.render.picture.draw_snapshots` (cell size, per-band caption and
+#: margins, fixed title and legend, the widths beside the two grid-wide panels: row labels, gaps,
+#: distance scale and up to 32 duty bars) and its default number of snapshot bands in a render.
+_CELL, _BAND_EXTRA, _FIXED_H, _FIXED_W, _BANDS = 24, 150, 120, 1100, 4
+_MIN_BODY = 140
 
 
 def check_duration(seconds: float, what: str = "the duration") -> float:
@@ -63,7 +65,7 @@ def check_grid_cells(shape: tuple[int, int], what: str = "the grid") -> None:
 def picture_pixels(shape: tuple[int, int], bands: int = _BANDS) -> int:
     """Pixels of a snapshot picture of ``bands`` grids of ``shape`` (rows, cols)."""
     rows, cols = int(shape[0]), int(shape[1])
-    return (bands * (rows * _CELL + _BAND_EXTRA) + _FIXED_H) * (2 * cols * _CELL + _FIXED_W)
+    return (bands * (max(rows * _CELL, _MIN_BODY) + _BAND_EXTRA) + _FIXED_H) * (2 * cols * _CELL + _FIXED_W)
 
 
 def check_picture(shape: tuple[int, int], bands: int = _BANDS) -> None:

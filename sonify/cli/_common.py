@@ -182,13 +182,15 @@ def check_input(spec: str) -> None:
 @dataclass
 class RenderPlan:
     """The outputs of one render, declared on ``outs`` before any work: the WAV and its sidecar,
-    and each of --png, --belt (CSV + its JSON), --belt-wav (+ its JSON) that was asked for. When
+    and each of --png (+ its timeline picture OUT.timeline.png), --belt (CSV + its JSON), --belt-wav
+    (+ its JSON) that was asked for. When
     --belt and --belt-wav share a stem they share one JSON (the belt WAV's, a superset)."""
 
     outs: Any
     wav: Path
     sidecar: Path
     png: Path | None = None
+    timeline_png: Path | None = None
     belt_csv: Path | None = None
     belt_json: Path | None = None
     belt_wav: Path | None = None
@@ -206,7 +208,10 @@ def plan_render(out: str, png: str | None = None, belt: str | None = None, belt_
     wav = outs.output(out, "the output", suffix=".wav")
     plan = RenderPlan(outs, wav, outs.output(sidecar_path(wav), f"the sidecar of {wav}"))
     if png:
+        from sonify.render.pictures_out import timeline_path
+
         plan.png = outs.output(png, "--png", suffix=".png")
+        plan.timeline_png = outs.output(timeline_path(plan.png), f"the timeline picture of --png {png}")
     if belt:
         plan.belt_csv = outs.output(belt, "--belt", suffix=".csv")
         plan.belt_json = outs.output(sidecar_path(plan.belt_csv), f"the JSON of --belt {belt}")
@@ -244,7 +249,7 @@ def write_outputs(render, resolved, plan: RenderPlan, subtype: str, title: str):
     :class:`sonify.audio.wav.WavBlocks` on the WAV's temporary (samples streamed straight to
     disk) and returning the OfflineResult."""
     from sonify.audio.wav import WavBlocks, write_wav
-    from sonify.render.picture import draw_snapshots, write_png
+    from sonify.render.picture import write_png
 
     outs = plan.outs
     with outs:
@@ -262,6 +267,13 @@ def write_outputs(render, resolved, plan: RenderPlan, subtype: str, title: str):
         result.sidecar["subtype"] = subtype
         if not callable(render):
             write_wav(outs.temp(plan.wav), result.rendered.audio, result.rendered.sample_rate, subtype=subtype)
+        if plan.png:  # drawn first: the sidecar says what the pictures show
+            from sonify.render.pictures_out import render_pictures
+
+            snap, timeline, result.sidecar["pictures"] = render_pictures(result, resolved, title, plan.png.name,
+                                                                         plan.timeline_png.name)
+            write_png(outs.temp(plan.png), snap)
+            write_png(outs.temp(plan.timeline_png), timeline)
         outs.write_json(plan.sidecar, result.sidecar, default=_jsonable)
         belt_meta = {"audio_wav": plan.wav.name, "preset": result.sidecar["preset"], "input": result.sidecar["input"],
                      "software": result.sidecar["software"], "events": result.sidecar["events"]}
@@ -272,11 +284,6 @@ def write_outputs(render, resolved, plan: RenderPlan, subtype: str, title: str):
         if plan.belt_wav:
             result.schedule.write_wav_files(outs.temp(plan.belt_wav), outs.temp(plan.belt_wav_json),
                                             sidecar=belt_meta, name=plan.belt_wav.name)
-        if plan.png:
-            freqs = None
-            if result.snapshots:
-                freqs = resolved.encoder.row_frequencies_hz(result.snapshots[0][0].rows)
-            write_png(outs.temp(plan.png), draw_snapshots(result.snapshots, freqs, title=title))
     return result
 
 
@@ -287,7 +294,8 @@ def report(result, plan: RenderPlan) -> None:
     peak = "silent" if sc["peak_dbfs"] is None else f"peak {sc['peak_dbfs']:.1f} dBFS"
     what = {plan.wav: f"({sc['duration_s']:.2f} s, {sc['sample_rate']} Hz, {peak}, {sc['frames']} frames, "
                       f"{len(sc['events'])} events)",
-            plan.sidecar: "(sidecar)", plan.png: "(picture)", plan.belt_wav_json: "(belt JSON)",
+            plan.sidecar: "(sidecar)", plan.png: "(picture)", plan.timeline_png: "(timeline picture)",
+            plan.belt_wav_json: "(belt JSON)",
             plan.belt_json: "(belt JSON)"}
     if plan.belt_csv:
         what[plan.belt_csv] = f"(belt schedule, {len(result.schedule)} rows, {result.schedule.motors} motors)"

@@ -32,7 +32,12 @@ def add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="seconds to render (default: the input's own)")
     p.add_argument("--subtype", default="FLOAT", choices=("FLOAT", "PCM_24", "PCM_16"),
                    help="WAV sample format (default %(default)s)")
-    p.add_argument("--png", default=None, help="also draw the grids and cue maps to this PNG (default: none)")
+    p.add_argument("--png", default=None,
+                   help="also draw snapshots of the grid and the cues (voices, belt duties, bleeps, events) to this "
+                        "PNG, and the whole render's timeline to OUT.timeline.png beside it (default: none)")
+    p.add_argument("--png-times", type=seconds_list, default=None, metavar="T1,T2,...",
+                   help="with --png: the times (seconds from the start) of the snapshots "
+                        "(default: 4 evenly spaced)")
     p.add_argument("--belt", default=None, metavar="OUT.csv",
                    help="also write the belt schedule (t_s,motor,duty) and its JSON beside it")
     p.add_argument("--belt-wav", default=None, metavar="OUT.wav",
@@ -40,6 +45,14 @@ def add_render_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="recorded in the sidecar (inputs with noise use it; default: none)")
     add_budget_option(p)
     add_quiet_option(p)
+
+
+def seconds_list(text: str) -> list[float]:
+    """--png-times: comma-separated seconds (argparse type; checked against the duration later)."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--png-times {text!r}: give seconds separated by commas, e.g. 0.5,2") from None
 
 
 def register(sub) -> None:
@@ -62,6 +75,23 @@ def check_outputs(args):
     return plan_render(args.out, args.png, args.belt, args.belt_wav, args=args)
 
 
+def snapshot_choice(args, timeline, resolved) -> int | list[float]:
+    """The snapshots to keep: none without --png, the --png-times (checked: sorted, within the
+    render, at most sonify.render.trace.MAX_SNAPSHOTS, the picture within its pixel budget), else 4."""
+    if args.png_times is not None and not args.png:
+        raise SonifyError("--png-times needs --png OUT.png (the picture the snapshots go in)")
+    if not args.png:
+        return 0
+    if args.png_times is None:
+        return 4
+    from sonify.limits import check_picture
+    from sonify.render.trace import snapshot_times
+
+    times = snapshot_times(args.png_times, timeline.duration_s)
+    check_picture((resolved.grid.rows, resolved.grid.cols), len(times))
+    return times
+
+
 def run(args) -> int:
     """The preset and the timeline through :mod:`sonify.api` (what ``sonify.api.render`` does in
     memory), the samples streamed to the WAV's temporary."""
@@ -78,6 +108,7 @@ def run(args) -> int:
     source = spec if kw.get("right") is None else (spec, kw["right"])
     timeline = open_timeline(source, resolved, fps=args.fps, duration=args.duration, calib=kw["calib"],
                              fusion=fusion_arg(args, args.fps), png=bool(args.png))
+    snapshots = snapshot_choice(args, timeline, resolved)
     if args.remote_script:
         from sonify.render.scripted import render_offline_remote
         from sonify.remote.map import RemoteMap
@@ -88,11 +119,11 @@ def run(args) -> int:
 
         def render(wav):
             return render_offline_remote(timeline, resolved, script, rmap, overrides=args.overrides,
-                                         snapshots=4 if args.png else 0, seed=args.seed,
+                                         snapshots=snapshots, seed=args.seed,
                                          wav=ProgressWriter(wav, progress))
     else:
         def render(wav):
-            return render_offline(timeline, resolved, snapshots=4 if args.png else 0, seed=args.seed,
+            return render_offline(timeline, resolved, snapshots=snapshots, seed=args.seed,
                                   wav=ProgressWriter(wav, progress))
     # seconds of audio written, on stderr (sonify.cli.progress): a long render shows it is moving
     with Progress("render", timeline.duration_s, "s", quiet=args.quiet) as progress:

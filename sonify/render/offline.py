@@ -50,6 +50,9 @@ class Rendered:
     oscillator_limit: dict | None = None  # pitches dropped at max_oscillators (AudioEngine.oscillator_limit)
     channels: int = 2
     levels: tuple[float, float] | None = None
+    #: per snapshot: its time, its frame's time and the bleeps heard (sonify.render.walk.Walked)
+    snapshot_info: list[dict] = field(default_factory=list)
+    trace: Any = None  # voice levels over time for the timeline picture (sonify.render.trace.VoiceTrace)
 
 
 @dataclass
@@ -117,7 +120,7 @@ def offline_block(sample_rate: int, fps: float) -> int:
     return 4096
 
 
-def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int = 0, *,
+def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int | list[float] = 0, *,
                 wav: Any = None) -> tuple[Rendered, BeltSchedule, list[tuple[DepthGrid, Cues]]]:
     """The timeline's cues through ``engine`` (as it stands: fresh, or pre-rolled by a caller) and
     the belt renderer: (audio, belt schedule, ``snapshots`` evenly spaced (grid, cues) pairs).
@@ -135,12 +138,14 @@ def walked(done: Any, sink: Any, engines: list[AudioEngine], *, streamed: bool) 
     limiter and oscillator-limit totals of every engine that played (one, or a session's)."""
     return Rendered(audio=None if streamed else sink.audio, sample_rate=engines[0].sr, events=done.events,
                     frames=done.frames, limited_blocks=done.limited_blocks, levels=sink.levels(),
-                    limiter=limiter_stats(e.limiter for e in engines), oscillator_limit=oscillator_limits(engines))
+                    limiter=limiter_stats(e.limiter for e in engines), oscillator_limit=oscillator_limits(engines),
+                    snapshot_info=done.snapshot_info, trace=done.trace)
 
 
-def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int = 0,
+def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int | list[float] = 0,
                    seed: int | None = None, wav: Any = None) -> OfflineResult:
-    """Render the timeline; keep ``snapshots`` evenly spaced (grid, cues) pairs for pictures.
+    """Render the timeline; keep ``snapshots`` (grid, cues) pairs for pictures: that many evenly
+    spaced, or those in effect at a list of times (s; :func:`sonify.render.walk.walk`).
     ``wav``: stream the samples to that open :class:`sonify.audio.wav.WavBlocks` (see :func:`render_with`)."""
     engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
     rendered, schedule, kept = render_with(engine, timeline, resolved, snapshots, wav=wav)

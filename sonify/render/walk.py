@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from sonify.remote.control import ControlState, RemoteControl
 from sonify.session.conductor import Conductor
 from sonify.session.mixer import DEFAULT_TIMEOUT_S, LOST_FADE_MS, Mixer
 from sonify.session.slots import Slot
+from sonify.render.trace import BleepWatch, VoiceTrace
 
 
 #: the fade at the end of every offline render, as at a live stop (the mixer's fade), ms
@@ -89,12 +90,20 @@ class Walked:
     limited_blocks: int
     conductor: Conductor
     belt_tables: list[dict] = field(default_factory=list)
+    #: per snapshot: the time it stands for (``t_s``, s from the start), its frame's time
+    #: (``frame_t_s``) and the bleeps heard up to then (:meth:`sonify.render.trace.BleepWatch.bleeps`)
+    snapshot_info: list[dict] = field(default_factory=list)
+    trace: VoiceTrace | None = None  # voice levels over the render (kept when snapshots are)
 
 
 def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, control: RemoteControl | None = None,
-         state: ControlState | None = None, script: Any = None, snapshots: int = 0,
+         state: ControlState | None = None, script: Any = None, snapshots: int | Sequence[float] = 0,
          timeout_s: float = DEFAULT_TIMEOUT_S) -> Walked:
     """Render ``timeline`` through ``slots`` (starting at ``start``) into ``sink``.
+
+    ``snapshots``: a number N keeps the first frame at or after each of N evenly spaced times;
+    a sequence of times (s from the start, checked by :func:`sonify.render.trace.snapshot_times`)
+    keeps the frame in effect at each (the last one at or before it: what was sounding then).
 
     ``script`` (a :class:`sonify.remote.control.MidiScript`, with ``control``/``state``) feeds its
     messages up to each frame's time; a switch applies the target preset's whole table: encoder,
@@ -111,7 +120,16 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
     pos = 0
     events: list[dict] = []
     kept: list[tuple[DepthGrid, Cues]] = []
-    wanted = [(i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
+    info: list[dict] = []
+    exact = not isinstance(snapshots, int)
+    wanted = list(snapshots) if exact else [(i + 0.5) * timeline.duration_s / snapshots for i in range(snapshots)]
+    trace = VoiceTrace(timeline.duration_s) if wanted else None
+    watch = BleepWatch()
+    prev: tuple[float, DepthGrid, Cues] | None = None
+
+    def keep(at_t: float, t_frame: float, grid: DepthGrid, cues: Cues) -> None:
+        kept.append((grid, cues))
+        info.append({"t_s": round(at_t, 6), "frame_t_s": round(t_frame, 6), "bleeps": watch.bleeps()})
 
     def advance(until: int) -> None:
         nonlocal pos
@@ -158,6 +176,8 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
             break
         if at >= fade_at:
             fade()
+        while exact and prev is not None and len(kept) < len(wanted) and t > wanted[len(kept)] + 1e-9:
+            keep(wanted[len(kept)], *prev)  # the frame before this one was in effect then
         advance(at)
         if script is not None:
             script.feed_until(t, control)
@@ -169,11 +189,21 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
                 belt.retune(current.belt)
                 belt_tables.append({"t": round(t, 6), "preset": current.preset.name})
         belt.feed(t, conductor.haptic)  # the belt follows the preset of the moment, like the audio
-        if len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:  # quiet: the grid, no voices
-            kept.append((grid, conductor.cues if conductor.cues is not None else Cues(t, ())))
+        if wanted:
+            cues = conductor.cues if conductor.cues is not None else Cues(t, ())  # quiet: the grid, no voices
+            trace.add(t, cues)
+            if len(kept) < len(wanted) and t >= wanted[len(kept)] - watch.window_s:
+                watch.feed(t, cues)
+            else:
+                watch.clear()
+            prev = (t, grid, cues)
+            if not exact and len(kept) < len(wanted) and t >= wanted[len(kept)] - 1e-9:
+                keep(t, t, grid, cues)
+    while exact and prev is not None and len(kept) < len(wanted):
+        keep(wanted[len(kept)], *prev)
     fade()
     advance(total)
     events.extend(mixer.take_events())
     return Walked(frames=mixer.frames, events=events, schedule=belt.finish(end_t=timeline.duration_s),
                   snapshots=kept, limited_blocks=sum(s.engine.limited_blocks for s in slots),
-                  conductor=conductor, belt_tables=belt_tables)
+                  conductor=conductor, belt_tables=belt_tables, snapshot_info=info, trace=trace)
