@@ -84,6 +84,7 @@ def _cue_panel(grid: DepthGrid, cues: Cues, row_freqs: Sequence[float] | None, b
         centre = (label_w + c * CELL + CELL // 2, r * CELL + CELL // 2)
         cv2.circle(img, centre, CELL // 2 - 1, BLEEP_BGR, 2)
         cv2.putText(img, "B", (centre[0] - 4, centre[1] + 5), FONT, 0.4, BLEEP_BGR, 1)
+    cv2.rectangle(img, (label_w, 0), (img.shape[1] - 1, img.shape[0] - 1), (160, 160, 160), 1)  # the field of view
     if row_freqs is not None:
         for r, f in enumerate(row_freqs):
             cv2.putText(img, note_name(f), (2, r * CELL + 16), FONT, 0.4, (0, 0, 0), 1)

@@ -79,9 +79,12 @@ class BleepWatch:
     def clear(self) -> None:
         self.primed, self.prev, self.onsets = False, set(), {}
 
-    def feed(self, t: float, cues: Cues) -> None:
-        """One frame: a named voice present now but not in the frame before is an onset (the
-        first frame fed only primes: what sounds then may have started long before)."""
+    def feed(self, t: float, cues: Cues, first: bool = False) -> None:
+        """One frame: a named voice present now but not in the frame before is an onset. The
+        first frame fed only primes (what sounds then may have started long before), unless it is
+        the render's ``first`` frame (nothing sounded before it)."""
+        if first:
+            self.primed, self.prev = True, set()
         bank = cues.bank
         now = set()
         for i, k in enumerate(bank.keys):

@@ -193,7 +193,7 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
             cues = conductor.cues if conductor.cues is not None else Cues(t, ())  # quiet: the grid, no voices
             trace.add(t, cues)
             if len(kept) < len(wanted) and t >= wanted[len(kept)] - watch.window_s:
-                watch.feed(t, cues)
+                watch.feed(t, cues, first=prev is None)
             else:
                 watch.clear()
             prev = (t, grid, cues)
