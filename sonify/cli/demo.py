@@ -1,5 +1,5 @@
-"""``sonify demo``: render the built-in street scene (no input needed) to demo.wav, demo.png and the
-belt files of the varde-belt preset on the same scene."""
+"""``sonify demo``: render the built-in street scene (no input needed) to demo.wav, demo.png (with
+its timeline picture demo.timeline.png) and the belt files of the varde-belt preset on the same scene."""
 
 from __future__ import annotations
 
