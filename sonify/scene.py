@@ -17,7 +17,7 @@ camera pose, and the exact ground evidence of :mod:`sonify.grid` (``masks["groun
 ``masks["sky"]``, ``masks["blind"]`` (never: a perfect sensor), ``columns["ground_clear_m"]``).
 :meth:`Scene.cast` gives per-pixel depth, labels and world points for the synthetic stereo renderer.
 
-A leaf module: imports only the other leaves (grid, params, errors).
+A leaf module: imports only the other leaves (grid, params, errors, raycast).
 """
 
 from __future__ import annotations
@@ -30,12 +30,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from sonify.errors import ParameterError
-from sonify.grid import GROUND_FRACTION, DepthGrid, ground_clear, sky_mask
+from sonify.grid import GROUND_FRACTION, DepthGrid, cell_corner_k, ground_clear, ground_depth, sky_mask
 from sonify.params import build, param, read_toml
+from sonify.raycast import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, View, view as view_of  # noqa: F401 (labels re-exported)
 
-LABEL_SKY = -1
-LABEL_GROUND = 0
-LABEL_HOLE = -2
 
 
 @dataclass(frozen=True)
@@ -160,43 +158,50 @@ class Scene:
 
         ``intrinsics`` = (fx, fy, cx, cy) in pixels; by default from the camera's fov, centred.
         """
+        xn, yn = self._tangents(width, height, intrinsics)
+        ax = self.camera.axes()
+        return (xn[None, :, None] * ax[0] + yn[:, None, None] * ax[1] + ax[2]).astype(np.float64)
+
+    def _tangents(self, width: int, height: int, intrinsics: Sequence[float] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Each pixel column's and row's image coordinate (camera X/Z and Y/Z of its centre ray)."""
         if intrinsics is None:
             fx = (width / 2.0) / math.tan(math.radians(self.camera.hfov_deg) / 2)
             fy = (height / 2.0) / math.tan(math.radians(self.camera.vfov_deg) / 2)
             cx, cy = width / 2.0, height / 2.0
         else:
             fx, fy, cx, cy = (float(v) for v in intrinsics)
-        xn = (np.arange(width) + 0.5 - cx) / fx
-        yn = (np.arange(height) + 0.5 - cy) / fy
-        ax = self.camera.axes()
-        return (xn[None, :, None] * ax[0] + yn[:, None, None] * ax[1] + ax[2]).astype(np.float64)
+        return (np.arange(width) + 0.5 - cx) / fx, (np.arange(height) + 0.5 - cy) / fy
 
     def cast(self, width: int, height: int, t: float = 0.0, *, intrinsics: Sequence[float] | None = None,
              offset_m: float = 0.0) -> CastResult:
         """Cast one ray per pixel at time ``t``; ``offset_m`` moves the camera along its X axis
         (the right camera of a stereo rig sits at +baseline)."""
-        d = self.rays(width, height, intrinsics).reshape(-1, 3)
-        origin = np.array([0.0, 0.0, self.camera.height_m]) + offset_m * self.camera.axes()[0]
-        n = d.shape[0]
-        best = np.full(n, np.inf)
-        label = np.full(n, LABEL_SKY, dtype=np.int16)
-        if self.ground:
-            s = _hit_ground(origin, d, self.holes)
-            take = s < best
-            best[take], label[take] = s[take], LABEL_GROUND
-            for hole in self.holes:
-                s = _hit_hole(origin, d, hole)
-                take = s < best + 1e-9
-                take &= np.isfinite(s)
-                best[take], label[take] = s[take], LABEL_HOLE
-        for i, obj in enumerate(self.objects):
-            s = _hit_object(origin, d, obj, t)
-            take = s < best
-            best[take], label[take] = s[take], i + 1
-        points = origin + d * np.where(np.isfinite(best), best, 0.0)[:, None]
+        best, label, view = self._cast(width, height, t, intrinsics, offset_m)
+        points = view.origin + view.d * np.where(np.isfinite(best), best, 0.0)[:, None]
         return CastResult(depth=best.reshape(height, width).astype(np.float32),
                           label=label.reshape(height, width),
                           points=points.reshape(height, width, 3))
+
+    def _cast(self, width: int, height: int, t: float, intrinsics: Sequence[float] | None,
+              offset_m: float) -> tuple[np.ndarray, np.ndarray, "View"]:
+        """(depth s per ray (flat, float64, m along the ray, +inf = nothing), label per ray, the
+        view). The ground and the holes never move, so their hits are the view's (cached); each
+        object is cast only on the rectangle of rays its bounding box projects into (the same
+        arithmetic ray by ray as over all rays, so the same bits; see :class:`_View`)."""
+        view = view_of(self, width, height, intrinsics, offset_m)
+        best, label = view.ground(self)
+        best, label = best.copy(), label.copy()
+        b2, l2 = best.reshape(height, width), label.reshape(height, width)
+        for i, obj in enumerate(self.objects):
+            hit = view.hit(i, obj, t)
+            if hit is None:
+                continue
+            (r0, r1, c0, c1), s = hit
+            bb, lb = b2[r0:r1, c0:c1], l2[r0:r1, c0:c1]
+            s = s.reshape(bb.shape)
+            take = s < bb
+            bb[take], lb[take] = s[take], i + 1
+        return best, label, view
 
     def grid(self, rows: int, cols: int, t: float = 0.0, *, supersample: int = 6,
              min_height_m: float = 0.0) -> DepthGrid:
@@ -207,135 +212,56 @@ class Scene:
         """
         if rows < 1 or cols < 1 or supersample < 1:
             raise ParameterError(f"Scene.grid: rows, cols and supersample must be >= 1, got {rows}, {cols}, {supersample}")
-        res = self.cast(cols * supersample, rows * supersample, t)
-        z = res.depth.astype(np.float64)
+        ss = supersample
+        best, lab, view = self._cast(cols * ss, rows * ss, t, None, 0.0)
+        z = best.astype(np.float32).astype(np.float64).reshape(rows * ss, cols * ss)
+        label = lab.reshape(rows * ss, cols * ss)
+        point_z = (view.origin[2] + view.d[:, 2] * np.where(np.isfinite(best), best, 0.0)).reshape(z.shape)
         far = z > self.camera.max_range_m
-        obstacle = (res.label > 0) & (res.points[..., 2] >= min_height_m) & ~far
-        hole = (res.label == LABEL_HOLE) & ~far
+        obstacle = (label > 0) & (point_z >= min_height_m) & ~far
+        hole = (label == LABEL_HOLE) & ~far
         hazard = np.where(obstacle | hole, z, np.inf)
-        cells = hazard.reshape(rows, supersample, cols, supersample).min(axis=(1, 3))
-        hole_cells = hole.reshape(rows, supersample, cols, supersample).any(axis=(1, 3))
+        cells = hazard.reshape(rows, ss, cols, ss).min(axis=(1, 3))
+        hole_cells = hole.reshape(rows, ss, cols, ss).any(axis=(1, 3))
         cam = self.camera
-        base = DepthGrid(distance=cells.astype(np.float32), confidence=np.ones((rows, cols), np.float32),
-                         hfov_deg=cam.hfov_deg, vfov_deg=cam.vfov_deg, t=t, max_range_m=cam.max_range_m,
-                         camera_height_m=cam.height_m, camera_pitch_deg=cam.pitch_deg, camera_roll_deg=cam.roll_deg)
-        masks, columns = self._evidence(res, obstacle | hole, far, rows, cols, supersample)
+        masks, columns = self._evidence(view, label, obstacle | hole, far, rows, cols, ss)
         masks["hole"] = hole_cells
-        masks["sky"] = sky_mask(base.distance, base.ground_depth_m(), columns["ground_clear_m"], cam.max_range_m)
-        return base.replace(masks=masks, columns=columns)
+        distance = cells.astype(np.float32)
+        cell_ground = view.keep(("cells", rows, cols), lambda: ground_depth(cell_corner_k(   # as DepthGrid.ground_depth_m
+            rows, cols, float(cam.hfov_deg), float(cam.vfov_deg), float(cam.pitch_deg), float(cam.roll_deg)).min(axis=-1),
+            float(cam.height_m)))
+        masks["sky"] = sky_mask(distance, cell_ground, columns["ground_clear_m"], cam.max_range_m)
+        return DepthGrid(distance=distance, confidence=np.ones((rows, cols), np.float32),
+                         hfov_deg=cam.hfov_deg, vfov_deg=cam.vfov_deg, t=t, max_range_m=cam.max_range_m,
+                         camera_height_m=cam.height_m, camera_pitch_deg=cam.pitch_deg, camera_roll_deg=cam.roll_deg,
+                         masks=masks, columns=columns)
 
-    def _evidence(self, res: CastResult, hazard: np.ndarray, far: np.ndarray, rows: int, cols: int,
-                  ss: int) -> tuple[dict, dict]:
+    def _evidence(self, view: "View", label: np.ndarray, hazard: np.ndarray, far: np.ndarray, rows: int,
+                  cols: int, ss: int) -> tuple[dict, dict]:
         """The exact ground evidence (see :mod:`sonify.grid`): ``masks["ground"]`` (ground rays
         within range, and object points too low to count), ``masks["blind"]`` (none: a perfect
         sensor sees everything), ``columns["ground_clear_m"]`` (the walk up each column over the
         supersampled ray rows, the ground depth of each row at the column centre)."""
-        ground = ~hazard & ~far & (res.label >= LABEL_GROUND)
+        ground = ~hazard & ~far & (label >= LABEL_GROUND)
         frac = ground.reshape(rows, ss, cols, ss).mean(axis=(1, 3))
-        rays = self.rays(cols * ss, rows * ss)
-        k = rays[..., 2]                                    # height change per metre of depth along each ray
-        with np.errstate(divide="ignore"):
-            ray_ground = np.where(k < 0, -self.camera.height_m / k, np.inf)
+        ray_ground, row_depth = view.keep(("evidence", rows, cols, ss), lambda: self._ground_depths(view, rows, cols, ss))
         beyond = far & (ray_ground > self.camera.max_range_m)
-        row_k = k.reshape(rows * ss, cols, ss).mean(axis=2)   # linear in x: the column centre's value
-        with np.errstate(divide="ignore"):
-            row_depth = np.where(row_k < 0, -self.camera.height_m / row_k, np.inf)
         per_row = lambda m: m.reshape(rows * ss, cols, ss).mean(axis=2)   # noqa: E731
         clear = ground_clear(per_row(ground), per_row(hazard), per_row(beyond), row_depth, self.camera.max_range_m)
         return ({"ground": frac >= GROUND_FRACTION, "blind": np.zeros((rows, cols), bool)},
                 {"ground_clear_m": clear})
 
+    def _ground_depths(self, view: View, rows: int, cols: int, ss: int) -> tuple[np.ndarray, np.ndarray]:
+        """(depth Z (m) at which each ray meets the ground, the same for each ray row at each grid
+        column's centre); +inf where it never does. Fixed for a view, so kept with it."""
+        k = view.d.reshape(rows * ss, cols * ss, 3)[..., 2]   # height change per metre of depth along each ray
+        with np.errstate(divide="ignore"):
+            ray_ground = np.where(k < 0, -self.camera.height_m / k, np.inf)
+        row_k = k.reshape(rows * ss, cols, ss).mean(axis=2)   # linear in x: the column centre's value
+        with np.errstate(divide="ignore"):
+            row_depth = np.where(row_k < 0, -self.camera.height_m / row_k, np.inf)
+        return ray_ground, row_depth
+
     def at(self, obj: SceneObject, t: float) -> tuple[float, float]:
         """Where object ``obj``'s centre is at time ``t`` (x, y), metres."""
         return obj.x_m + obj.velocity_mps[0] * t, obj.y_m + obj.velocity_mps[1] * t
-
-
-# --- intersection kernels (vectorised over rays; each returns the depth s, +inf for a miss) ----------
-
-def _slab(o: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Entry and exit parameters of rays o + s·d through the axis-aligned box [lo, hi]."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t1 = (lo - o) * inv
-        t2 = (hi - o) * inv
-    t1 = np.where(np.isnan(t1), -np.inf, t1)
-    t2 = np.where(np.isnan(t2), np.inf, t2)
-    near = np.minimum(t1, t2).max(axis=-1)
-    far = np.maximum(t1, t2).min(axis=-1)
-    return near, far
-
-
-def _first_hit(near: np.ndarray, far: np.ndarray) -> np.ndarray:
-    hit = (near <= far) & (far > 1e-9)
-    return np.where(hit, np.where(near > 1e-9, near, far), np.inf)
-
-
-def _hit_ground(o: np.ndarray, d: np.ndarray, holes: Sequence[Hole]) -> np.ndarray:
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(d[:, 2] < 0, -o[2] / d[:, 2], np.inf)
-    p = o + d * np.where(np.isfinite(s), s, 0.0)[:, None]
-    for h in holes:
-        inside = (np.abs(p[:, 0] - h.x_m) < h.width_m / 2) & (np.abs(p[:, 1] - h.y_m) < h.length_m / 2)
-        s = np.where(inside, np.inf, s)
-    return s
-
-
-def _hit_hole(o: np.ndarray, d: np.ndarray, h: Hole) -> np.ndarray:
-    """Rays that enter the pit through its opening end on its floor or walls (the exit of the box)."""
-    lo = np.array([h.x_m - h.width_m / 2, h.y_m - h.length_m / 2, -h.depth_m])
-    hi = np.array([h.x_m + h.width_m / 2, h.y_m + h.length_m / 2, 0.0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s0 = np.where(d[:, 2] < 0, -o[2] / d[:, 2], np.inf)
-    p = o + d * np.where(np.isfinite(s0), s0, 0.0)[:, None]
-    enters = np.isfinite(s0) & (np.abs(p[:, 0] - h.x_m) < h.width_m / 2) & (np.abs(p[:, 1] - h.y_m) < h.length_m / 2)
-    near, far = _slab(o, d, lo, hi)
-    return np.where(enters & (far >= s0), far, np.inf)
-
-
-def _hit_object(o: np.ndarray, d: np.ndarray, obj: SceneObject, t: float) -> np.ndarray:
-    cx = obj.x_m + obj.velocity_mps[0] * t
-    cy = obj.y_m + obj.velocity_mps[1] * t
-    if obj.kind in ("pole", "person"):
-        r = obj.radius_m if obj.kind == "pole" else 0.25
-        height = obj.height_m if obj.kind == "pole" else 1.75
-        return _hit_cylinder(o, d, cx, cy, r, obj.base_m, obj.base_m + height)
-    if obj.kind == "wall":
-        (x1, y1), (x2, y2) = obj.start_m, obj.end_m
-        dx, dy = obj.velocity_mps[0] * t, obj.velocity_mps[1] * t
-        cx, cy = (x1 + x2) / 2 + dx, (y1 + y2) / 2 + dy
-        length = math.hypot(x2 - x1, y2 - y1)
-        yaw = math.degrees(math.atan2(y2 - y1, x2 - x1))
-        return _hit_box(o, d, cx, cy, length, obj.thickness_m, obj.base_m, obj.base_m + obj.height_m, yaw)
-    return _hit_box(o, d, cx, cy, obj.width_m, obj.length_m, obj.base_m, obj.base_m + obj.height_m, obj.yaw_deg)
-
-
-def _hit_box(o, d, cx, cy, w, length, z0, z1, yaw_deg) -> np.ndarray:
-    a = math.radians(yaw_deg)
-    c, s = math.cos(a), math.sin(a)
-    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> box frame
-    ol = rot @ (o - np.array([cx, cy, 0.0]))
-    dl = d @ rot.T
-    near, far = _slab(ol, dl, np.array([-w / 2, -length / 2, z0]), np.array([w / 2, length / 2, z1]))
-    return _first_hit(near, far)
-
-
-def _hit_cylinder(o, d, cx, cy, r, z0, z1) -> np.ndarray:
-    ox, oy = o[0] - cx, o[1] - cy
-    a = d[:, 0] ** 2 + d[:, 1] ** 2
-    b = 2 * (ox * d[:, 0] + oy * d[:, 1])
-    c = ox * ox + oy * oy - r * r
-    disc = b * b - 4 * a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0))
-        s_side = np.where((disc >= 0) & (a > 0), (-b - sq) / (2 * a), np.inf)
-    z = o[2] + d[:, 2] * np.where(np.isfinite(s_side), s_side, 0)
-    s_side = np.where((s_side > 1e-9) & (z >= z0) & (z <= z1), s_side, np.inf)
-    out = s_side
-    for zc in (z0, z1):  # caps: visible from above (top) or below (an overhang's underside)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s_cap = np.where(d[:, 2] != 0, (zc - o[2]) / d[:, 2], np.inf)
-        px = ox + d[:, 0] * np.where(np.isfinite(s_cap), s_cap, 0)
-        py = oy + d[:, 1] * np.where(np.isfinite(s_cap), s_cap, 0)
-        s_cap = np.where((s_cap > 1e-9) & (px * px + py * py <= r * r), s_cap, np.inf)
-        out = np.minimum(out, s_cap)
-    return out
