@@ -213,6 +213,15 @@ class Scene:
         if rows < 1 or cols < 1 or supersample < 1:
             raise ParameterError(f"Scene.grid: rows, cols and supersample must be >= 1, got {rows}, {cols}, {supersample}")
         ss = supersample
+        view = view_of(self, cols * ss, rows * ss, None, 0.0)
+        if all(o.velocity_mps == (0.0, 0.0) or view.hit(i, o, t) is None for i, o in enumerate(self.objects)):
+            # no moving object meets a ray: the still scene's frame, gridded once per view
+            still = view.keep(("still", self, rows, cols, ss, repr(float(min_height_m))),
+                              lambda: self._grid(view, rows, cols, ss, t, min_height_m))
+            return still.at_time(t)
+        return self._grid(view, rows, cols, ss, t, min_height_m)
+
+    def _grid(self, view: View, rows: int, cols: int, ss: int, t: float, min_height_m: float) -> DepthGrid:
         best, lab, view = self._cast(cols * ss, rows * ss, t, None, 0.0)
         z = best.astype(np.float32).astype(np.float64).reshape(rows * ss, cols * ss)
         label = lab.reshape(rows * ss, cols * ss)
@@ -220,48 +229,59 @@ class Scene:
         far = z > self.camera.max_range_m
         obstacle = (label > 0) & (point_z >= min_height_m) & ~far
         hole = (label == LABEL_HOLE) & ~far
-        hazard = np.where(obstacle | hole, z, np.inf)
-        cells = hazard.reshape(rows, ss, cols, ss).min(axis=(1, 3))
-        hole_cells = hole.reshape(rows, ss, cols, ss).any(axis=(1, 3))
+        hazard = obstacle | hole
+        cells = np.ascontiguousarray(_fold(_fold(np.where(hazard, z, np.inf), ss, np.minimum).T, ss, np.minimum).T)
+        beyond_rays, row_depth = view.keep(("evidence", rows, cols, ss), lambda: self._ground_depths(view, rows, cols, ss))
+        ground = ~hazard & ~far & (label >= LABEL_GROUND)
+        # per ray row and grid column: how many of its ss rays are ground, hazard, beyond range, hole
+        n = _fold(np.stack([ground, hazard, far & beyond_rays, hole]).view(np.uint8), ss, np.add).astype(np.int64)
+        per_row = n[:3].astype(np.float64) / ss                     # the fractions (exact: count / ss)
+        in_cell = n[[0, 3]].reshape(2, rows, ss, cols).sum(axis=2)
+        clear = ground_clear(per_row[0], per_row[1], per_row[2], row_depth, self.camera.max_range_m)
         cam = self.camera
-        masks, columns = self._evidence(view, label, obstacle | hole, far, rows, cols, ss)
-        masks["hole"] = hole_cells
+        masks = {"ground": in_cell[0] / (ss * ss) >= GROUND_FRACTION, "blind": np.zeros((rows, cols), bool),
+                 "hole": in_cell[1] > 0}
         distance = cells.astype(np.float32)
         cell_ground = view.keep(("cells", rows, cols), lambda: ground_depth(cell_corner_k(   # as DepthGrid.ground_depth_m
             rows, cols, float(cam.hfov_deg), float(cam.vfov_deg), float(cam.pitch_deg), float(cam.roll_deg)).min(axis=-1),
             float(cam.height_m)))
-        masks["sky"] = sky_mask(distance, cell_ground, columns["ground_clear_m"], cam.max_range_m)
-        return DepthGrid(distance=distance, confidence=np.ones((rows, cols), np.float32),
-                         hfov_deg=cam.hfov_deg, vfov_deg=cam.vfov_deg, t=t, max_range_m=cam.max_range_m,
-                         camera_height_m=cam.height_m, camera_pitch_deg=cam.pitch_deg, camera_roll_deg=cam.roll_deg,
-                         masks=masks, columns=columns)
-
-    def _evidence(self, view: "View", label: np.ndarray, hazard: np.ndarray, far: np.ndarray, rows: int,
-                  cols: int, ss: int) -> tuple[dict, dict]:
-        """The exact ground evidence (see :mod:`sonify.grid`): ``masks["ground"]`` (ground rays
-        within range, and object points too low to count), ``masks["blind"]`` (none: a perfect
-        sensor sees everything), ``columns["ground_clear_m"]`` (the walk up each column over the
-        supersampled ray rows, the ground depth of each row at the column centre)."""
-        ground = ~hazard & ~far & (label >= LABEL_GROUND)
-        frac = ground.reshape(rows, ss, cols, ss).mean(axis=(1, 3))
-        ray_ground, row_depth = view.keep(("evidence", rows, cols, ss), lambda: self._ground_depths(view, rows, cols, ss))
-        beyond = far & (ray_ground > self.camera.max_range_m)
-        per_row = lambda m: m.reshape(rows * ss, cols, ss).mean(axis=2)   # noqa: E731
-        clear = ground_clear(per_row(ground), per_row(hazard), per_row(beyond), row_depth, self.camera.max_range_m)
-        return ({"ground": frac >= GROUND_FRACTION, "blind": np.zeros((rows, cols), bool)},
-                {"ground_clear_m": clear})
+        masks["sky"] = sky_mask(distance, cell_ground, clear, cam.max_range_m)
+        ro = lambda a: _readonly(a) if a.flags.owndata else _readonly(a.copy())   # noqa: E731
+        # every array and value exactly as DepthGrid's own checks would make them (valid by construction)
+        return DepthGrid.trusted(ro(distance), ro(np.ones((rows, cols), np.float32)), float(cam.hfov_deg),
+                                 float(cam.vfov_deg), float(t), float(cam.max_range_m),
+                                 {k: ro(m) for k, m in masks.items()}, {"ground_clear_m": ro(clear)},
+                                 float(cam.height_m), float(cam.pitch_deg), float(cam.roll_deg))
 
     def _ground_depths(self, view: View, rows: int, cols: int, ss: int) -> tuple[np.ndarray, np.ndarray]:
-        """(depth Z (m) at which each ray meets the ground, the same for each ray row at each grid
-        column's centre); +inf where it never does. Fixed for a view, so kept with it."""
+        """The exact ground evidence's fixed part (see :mod:`sonify.grid`): which rays meet the
+        ground only beyond ``max_range_m`` (or never), and the ground plane's depth Z (m) of each
+        ray row at each grid column's centre (+inf where it never meets it), for the walk up each
+        column (``columns["ground_clear_m"]``). Fixed for a view, so kept with it."""
         k = view.d.reshape(rows * ss, cols * ss, 3)[..., 2]   # height change per metre of depth along each ray
         with np.errstate(divide="ignore"):
             ray_ground = np.where(k < 0, -self.camera.height_m / k, np.inf)
         row_k = k.reshape(rows * ss, cols, ss).mean(axis=2)   # linear in x: the column centre's value
         with np.errstate(divide="ignore"):
             row_depth = np.where(row_k < 0, -self.camera.height_m / row_k, np.inf)
-        return ray_ground, row_depth
+        return ray_ground > self.camera.max_range_m, row_depth
 
     def at(self, obj: SceneObject, t: float) -> tuple[float, float]:
         """Where object ``obj``'s centre is at time ``t`` (x, y), metres."""
         return obj.x_m + obj.velocity_mps[0] * t, obj.y_m + obj.velocity_mps[1] * t
+
+
+def _fold(a: np.ndarray, n: int, op: np.ufunc) -> np.ndarray:
+    """``op`` over each run of ``n`` along the last axis (as ``reshape(..., -1, n)`` reduced over
+    its last axis, one slice at a time: far cheaper than numpy's reduction over a short axis, and
+    exact for min and integer sums, the only uses)."""
+    r = a.reshape(*a.shape[:-1], -1, n)
+    out = r[..., 0].copy()
+    for i in range(1, n):
+        op(out, r[..., i], out=out)
+    return out
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
