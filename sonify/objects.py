@@ -179,27 +179,15 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
     labels = np.zeros((rows, cols), np.int32)
     if not cand.any():
         return labels, 0
-    hole = grid.mask("hole")
-    idx = np.arange(rows * cols).reshape(rows, cols)
-    src, dst, off = [], [], []
-    for dr, dc in _OFFSETS[p.connectivity]:
-        r0, r1 = 0, rows - dr
-        c0, c1 = max(0, -dc), cols - max(0, dc)
-        if r1 <= r0 or c1 <= c0:
-            continue
-        a = (slice(r0, r1), slice(c0, c1))
-        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
-        da, db = d[a], d[b]
-        with np.errstate(invalid="ignore"):
-            ok = cand[a] & cand[b] & (hole[a] == hole[b]) & (
-                np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
-        src.append(idx[a][ok])
-        dst.append(idx[b][ok])
-        off.append(np.full(src[-1].size, dc))
-    src = np.concatenate(src) if src else np.zeros(0, np.int64)
-    dst = np.concatenate(dst) if dst else np.zeros(0, np.int64)
+    src, dst, off = _pairs(rows, cols, p.connectivity)
+    fd, fc, fh = d.reshape(-1), cand.reshape(-1), grid.mask("hole").reshape(-1)
+    da, db = fd[src], fd[dst]                                  # float32, as the grid holds them
+    with np.errstate(invalid="ignore"):
+        ok = fc[src] & fc[dst] & (fh[src] == fh[dst]) & (
+            np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+    src, dst = src[ok], dst[ok]
     if math.isfinite(p.ground_gap_m) and src.size:
-        keep_link = _ground_links(_ground_points(grid), src, dst, np.concatenate(off), p.ground_gap_m)
+        keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m)
         src, dst = src[keep_link], dst[keep_link]
     n_all = rows * cols
     root = _components(n_all, src, dst)
@@ -215,6 +203,43 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
     labels.reshape(-1)[keep] = new[rk]
     order = roots
     return labels, int(order.size)
+
+
+_TABLES: dict = {}      # per grid geometry: neighbour pairs, ground-plane coefficients (see _table)
+_MAX_TABLES = 64
+
+
+def _table(key: tuple, make):
+    """``make()`` once per ``key`` (a grid shape, field of view and pose, by ``repr`` so that NaN
+    and -0.0 are told apart): the per-frame work then touches no Python loop over offsets."""
+    v = _TABLES.get(key)
+    if v is None:
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.pop(next(iter(_TABLES)))
+        v = _TABLES[key] = make()
+    return v
+
+
+def _pairs(rows: int, cols: int, connectivity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair of neighbouring cells (flat indices src, dst; dst - src columns to the right),
+    offset by offset in ``_OFFSETS`` order and row-major within one: the order the links are
+    tested and kept in."""
+    def make():
+        idx = np.arange(rows * cols).reshape(rows, cols)
+        src, dst, off = [], [], []
+        for dr, dc in _OFFSETS[connectivity]:
+            r0, r1 = 0, rows - dr
+            c0, c1 = max(0, -dc), cols - max(0, dc)
+            if r1 <= r0 or c1 <= c0:
+                continue
+            src.append(idx[r0:r1, c0:c1].reshape(-1))
+            dst.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc].reshape(-1))
+            off.append(np.full(src[-1].size, dc))
+        out = tuple(np.concatenate(a) if a else np.zeros(0, np.int64) for a in (src, dst, off))
+        for a in out:
+            a.setflags(write=False)
+        return out
+    return _table(("pairs", rows, cols, connectivity), make)
 
 
 def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -254,12 +279,17 @@ def _ground_points(grid: DepthGrid) -> np.ndarray:
     """lateral + 1j·ahead, metres, complex (rows, cols): each cell's centre ray at its distance in
     the ground plane (NaN where the distance is not finite)."""
     rows, cols = grid.shape
-    right, fwd, _ = _frame(grid)
-    xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
+
+    def make():                                    # metres across / ahead per metre of depth, per cell
+        right, fwd, _ = _frame(grid)
+        xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
+        x, y = xc[None, :], yc[:, None]
+        return x * right[0] + y * right[1] + right[2], x * fwd[0] + y * fwd[1] + fwd[2]
+    k_lat, k_ahead = _table(("ground", rows, cols, repr(grid.hfov_deg), repr(grid.vfov_deg),
+                             repr(grid.camera_pitch_deg), repr(grid.camera_roll_deg)), make)
     z = np.where(np.isfinite(grid.distance), grid.distance, np.nan).astype(np.float64)
-    x, y = xc[None, :], yc[:, None]
-    lat = (x * right[0] + y * right[1] + right[2]) * z
-    ahead = (x * fwd[0] + y * fwd[1] + fwd[2]) * z
+    lat = k_lat * z
+    ahead = k_ahead * z
     return lat + 1j * ahead
 
 
