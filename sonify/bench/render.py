@@ -7,6 +7,9 @@ different), rendered with the default preset at 48 kHz stereo float. Reported:
 
 - ``end_to_end_marginal_x_realtime``: (long - short) audio seconds / (long - short) wall seconds
   of the two ``sonify render`` children, so start-up (imports, opening the file) cancels out;
+- ``marginal_x_realtime.<grid|scene>.<preset>``: the same for the grid sequence with ``default``
+  and for a scene input (the built-in demo street, 15x16 with supersample 6, a person walking) with
+  ``visual-system`` and ``default`` (:data:`OTHER_RUNS`);
 - ``engine_x_realtime`` / ``naive_x_realtime``: the same cues (the short sequence's) through the
   AudioEngine alone, in memory, and through the naive synthesiser (one np.sin per sounding cell per
   frame, its first 10 s); ``encode_ms_per_frame``: the encoder alone;
@@ -78,6 +81,28 @@ def _engine_and_naive(npz: Path, seconds: float) -> dict[str, float]:
             "encode_ms_per_frame": round(1000 * t_encode / len(grids), 3)}
 
 
+#: The other (input, preset) pairs whose marginal speed the section reports beside the grid
+#: sequence with visual-system: every shipped tonal preset on both kinds of input.
+OTHER_RUNS = (("grid", "default"), ("scene", "visual-system"), ("scene", "default"))
+
+
+def marginal_runs(npz: dict[float, Path], d: Path, short_s: float, long_s: float) -> dict[str, float]:
+    """``marginal_x_realtime.<input>.<preset>`` for :data:`OTHER_RUNS`: as the headline figure,
+    (long - short) audio seconds over (long - short) wall seconds of two ``sonify render``
+    children; the scene input is the built-in demo street (15x16, supersample 6) for that long."""
+    from importlib.resources import files
+
+    scene = Path(str(files("sonify") / "data" / "demo-street.toml"))
+    out = {}
+    for kind, preset in OTHER_RUNS:
+        wall = {}
+        for s in (short_s, long_s):
+            src, extra = (npz[s], ()) if kind == "grid" else (scene, ("--duration", f"{s:g}"))
+            wall[s], _ = run_render(src, d / "other.wav", ("--preset", preset, *extra))
+        out[f"marginal_x_realtime.{kind}.{preset}"] = round((long_s - short_s) / max(wall[long_s] - wall[short_s], 1e-9), 1)
+    return out
+
+
 def bench_render(short_s: float = 60.0, long_s: float = 600.0, memory_s: float | None = 3600.0) -> dict[str, Any]:
     """The ``[render]`` section: see the module docstring. ``memory_s`` None skips the hour."""
     from sonify.bench.gridseq import write_grid_sequence
@@ -92,8 +117,9 @@ def bench_render(short_s: float = 60.0, long_s: float = 600.0, memory_s: float |
             if side["frames"] != round(s * 15):
                 raise RuntimeError(f"sonify render played {side['frames']} frames of {round(s * 15)}")
             (d / "out.wav").unlink()
-            if s != short_s:
+            if s not in (short_s, long_s):
                 npz.unlink()
+        others = marginal_runs({s: d / f"walk{s:g}.npz" for s in (short_s, long_s)}, d, short_s, long_s)
         baseline = _engine_and_naive(d / f"walk{short_s:g}.npz", short_s)
     (t_short, rss_short), (t_long, rss_long) = runs[short_s], runs[long_s]
     marginal = (long_s - short_s) / max(t_long - t_short, 1e-9)
@@ -102,6 +128,7 @@ def bench_render(short_s: float = 60.0, long_s: float = 600.0, memory_s: float |
         "end_to_end_marginal_x_realtime": round(marginal, 1),
         f"end_to_end_{short_s:g}s_x_realtime": round(short_s / t_short, 1),
         f"end_to_end_{long_s:g}s_x_realtime": round(long_s / t_long, 1),
+        **others,
         **baseline,
         "end_to_end_vs_engine": round(marginal / baseline["engine_x_realtime"], 3),
         "end_to_end_vs_naive": round(marginal / baseline["naive_x_realtime"], 1),

@@ -57,8 +57,9 @@ def run(args) -> int:
         return subprocess.call(child_command(args), env=env)
     import json
 
-    from sonify.bench.run import format_results, run_all
+    from sonify.bench.run import format_results, plan, run_all
 
+    print(plan(args.seconds, args.live), file=sys.stderr, flush=True)
     results = run_all(seconds=args.seconds, live=args.live)
     print(json.dumps(results, indent=2) if args.json else format_results(results))
     return 0

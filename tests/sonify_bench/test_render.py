@@ -30,3 +30,7 @@ def test_the_section_reports_marginal_speed_baselines_and_rss_for_both_durations
     # (the report rounds each figure after dividing the unrounded ones: equal to 0.002)
     assert r["end_to_end_vs_engine"] == pytest.approx(r["end_to_end_marginal_x_realtime"] / r["engine_x_realtime"], abs=0.002)
     assert r["peak_rss_mib_2s"] > 20 and r["peak_rss_mib_6s"] > 20
+    # both tonal presets on both kinds of input (the grid sequence and the demo street scene)
+    assert {k for k in r if k.startswith("marginal_x_realtime.")} == {
+        "marginal_x_realtime.grid.default", "marginal_x_realtime.scene.visual-system", "marginal_x_realtime.scene.default"}
+    assert all(r[k] > 0 for k in r if k.startswith("marginal_x_realtime."))
