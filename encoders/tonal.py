@@ -276,7 +276,12 @@ def cap_by_object(on: np.ndarray, amp: np.ndarray, depth: np.ndarray, labels: np
     one's voices louder, and a loudest-K cut kept only those). Returns indices into ``on``."""
     n = labels.size
     lab = labels[on % n]
-    objs, inv, size = np.unique(lab, return_inverse=True, return_counts=True)
+    # the objects present, ascending, each voice's index among them and their voice counts (what
+    # np.unique gives, from a count per label: labels are small non-negative integers)
+    per_label = np.bincount(lab)
+    objs = np.flatnonzero(per_label)
+    inv = (np.cumsum(per_label > 0) - 1)[lab]
+    size = per_label[objs]
     near = np.full(objs.size, np.inf)
     np.minimum.at(near, inv, depth[on % n])
     order = np.lexsort((-size, near))[:cap]
