@@ -217,3 +217,25 @@ def test_tolerance_decides_what_links():
     assert label_objects(g, ObjectParams(rel_tol=0.1, abs_tol_m=0.1))[1] == 2
     with pytest.raises(ParameterError, match="connectivity"):
         ObjectParams(connectivity=6)
+
+
+def test_the_per_geometry_tables_give_what_a_cold_start_does():
+    """label_objects keeps neighbour pairs per shape and ground-plane coefficients per (shape, fov,
+    pose): grids of one shape under other poses (NaN, -0.0 included) and fields of view must never
+    share a table wrongly."""
+    import sonify.objects as so
+
+    rng = np.random.default_rng(5)
+    grids = []
+    for pitch, roll, hfov in [(10.0, 0.0, 60.0), (30.0, 12.0, 60.0), (math.nan, math.nan, 60.0), (-0.0, 0.0, 90.0),
+                              (0.0, -0.0, 90.0), (10.0, 0.0, 40.0)]:
+        d = rng.uniform(0.5, 6.0, (15, 16))
+        d[rng.random((15, 16)) < 0.2] = np.inf
+        grids.append(DepthGrid(distance=d.astype(np.float32), confidence=np.ones((15, 16), np.float32), hfov_deg=hfov,
+                               vfov_deg=45.0, camera_height_m=1.2, camera_pitch_deg=pitch, camera_roll_deg=roll))
+    for p in (ObjectParams(), ObjectParams(connectivity=4), ObjectParams(ground_gap_m=0.3)):
+        warm = [label_objects(g, p) for g in grids for _ in range(2)]
+        for i, g in enumerate(grids):
+            so._TABLES.clear()
+            lab, n = label_objects(g, p)
+            assert n == warm[2 * i][1] and np.array_equal(lab, warm[2 * i][0])
