@@ -179,7 +179,7 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
     labels = np.zeros((rows, cols), np.int32)
     if not cand.any():
         return labels, 0
-    src, dst, off = _pairs(rows, cols, p.connectivity)
+    src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
     fd, fc, fh = d.reshape(-1), cand.reshape(-1), grid.mask("hole").reshape(-1)
     da, db = fd[src], fd[dst]                                  # float32, as the grid holds them
     with np.errstate(invalid="ignore"):
@@ -187,7 +187,7 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
             np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
     src, dst = src[ok], dst[ok]
     if math.isfinite(p.ground_gap_m) and src.size:
-        keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m)
+        keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m, (before[ok], after[ok]))
         src, dst = src[keep_link], dst[keep_link]
     n_all = rows * cols
     root = _components(n_all, src, dst)
@@ -221,7 +221,8 @@ def _table(key: tuple, make):
 
 
 def _pairs(rows: int, cols: int, connectivity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every pair of neighbouring cells (flat indices src, dst; dst - src columns to the right),
+    """Every pair of neighbouring cells (flat indices src, dst; dst - src columns to the right;
+    the cell one step before src and one after dst along the same offset, -1 off the grid),
     offset by offset in ``_OFFSETS`` order and row-major within one: the order the links are
     tested and kept in."""
     def make():
@@ -235,7 +236,12 @@ def _pairs(rows: int, cols: int, connectivity: int) -> tuple[np.ndarray, np.ndar
             src.append(idx[r0:r1, c0:c1].reshape(-1))
             dst.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc].reshape(-1))
             off.append(np.full(src[-1].size, dc))
-        out = tuple(np.concatenate(a) if a else np.zeros(0, np.int64) for a in (src, dst, off))
+        src, dst, off = (np.concatenate(a) if a else np.zeros(0, np.int64) for a in (src, dst, off))
+        o, n = dst - src, rows * cols
+        jb, jf = src - o, dst + o                  # one more step back from src, on from dst
+        before = np.where((jb >= 0) & (jb < n) & (jb % cols == src % cols - off), jb, -1)
+        after = np.where((jf >= 0) & (jf < n) & (jf % cols == dst % cols + off), jf, -1)
+        out = (src, dst, off, before, after)
         for a in out:
             a.setflags(write=False)
         return out
@@ -308,20 +314,27 @@ def _continues(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _ground_links(g: np.ndarray, src: np.ndarray, dst: np.ndarray, dcol: np.ndarray,
-                  gap_m: float) -> np.ndarray:
+                  gap_m: float, around: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Which links between neighbouring cells (flat indices ``src`` → ``dst``, ``dcol`` columns
     to the right) may
     join one object in the ground plane ``g`` (complex, metres): points at most ``gap_m`` apart,
     or a step that continues the straight surface of the step before it or after it (a wall
     receding along the view, whose neighbouring cells lie farther apart than a body width the
-    farther they are, while a gap beside a person is a turn away from the person's own surface)."""
+    farther they are, while a gap beside a person is a turn away from the person's own surface).
+    ``around``: each link's cell one step before ``src`` and one after ``dst`` (flat, -1 = off
+    the grid), as :func:`_pairs` keeps them; else found here."""
     rows, cols = g.shape
     flat = g.reshape(-1)
     step = flat[dst] - flat[src]
     with np.errstate(invalid="ignore"):
         ok = np.abs(step) <= gap_m
     need = np.flatnonzero(~ok)
-    if need.size:
+    if need.size and around is not None:
+        s, e = src[need], dst[need]
+        padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
+        ok[need] = (_continues(flat[s] - padded[around[0][need]], step[need])
+                    | _continues(step[need], padded[around[1][need]] - flat[e]))
+    elif need.size:
         s, e, dc = src[need], dst[need], dcol[need]
         o = e - s
 
