@@ -132,7 +132,7 @@ def _hit_cylinder(o, d, cx, cy, r, z0, z1) -> np.ndarray:
 # --- per-view tables (what a frame's cast shares with the frames before it) ------------------------
 _VIEWS: dict = {}
 _MAX_VIEWS = 8                 # views kept: the few one render or test uses
-_MAX_CACHED_RAYS = 1 << 18     # larger views (a stereo image) are rebuilt per cast: ~100 bytes a ray
+_MAX_CACHED_RAYS = 1 << 16     # larger views (a stereo image) are rebuilt per cast: a kept box frame is 24 bytes a ray
 _MAX_KEPT = 32                 # static object hits and box frames kept per view
 
 
@@ -158,7 +158,8 @@ class View:
     Culling: a ray that meets an object meets its bounding box, whose projection lies within the
     image rectangle of its eight corners' projections when all are in front of the camera; an
     object is cast only on that rectangle of rays widened by two pixels (far more than any
-    rounding), and not at all when every corner is behind the camera. Every kernel is elementwise
+    rounding), every ray when a corner is not 1 mm in front, and not at all when every corner is
+    5 cm or more behind the camera. Every kernel is elementwise
     per ray (the box frame's matrix product is taken over all rays and sliced), so a ray's depth
     has the same bits as when all rays are cast."""
 
