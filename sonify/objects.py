@@ -170,9 +170,41 @@ class GridObject:
 _OFFSETS = {4: ((0, 1), (1, 0)), 8: ((0, 1), (1, 0), (1, 1), (1, -1))}
 
 
+_RECENT: list = []      # the last few segmentations: (distance, hole mask, key, labels, n)
+_MAX_RECENT = 4
+
+
 def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[np.ndarray, int]:
-    """(labels, n): int32 (rows, cols), 0 = no object, 1..n by increasing nearest distance."""
+    """(labels, n): int32 (rows, cols), 0 = no object, 1..n by increasing nearest distance.
+
+    A grid whose (read-only) distance and hole arrays are the very ones of a recent call, with
+    the same field of view, pose and params (a still scene or a held grid re-timed from frame to
+    frame) gets that call's labels again (a copy) instead of a second segmentation."""
     p = params or ObjectParams()
+    hole = grid.masks.get("hole")
+    key = (p, repr((grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg)))
+    for r in _RECENT:
+        if r[0] is grid.distance and r[1] is hole and r[2] == key:
+            return r[3].copy(), r[4]
+    labels, n = _segment(grid, p)
+    if _frozen(grid.distance) and (hole is None or _frozen(hole)):
+        _RECENT.insert(0, (grid.distance, hole, key, labels.copy(), n))
+        del _RECENT[_MAX_RECENT:]
+    return labels, n
+
+
+def _frozen(a: np.ndarray) -> bool:
+    """Whether nothing can write ``a``'s values: it and every array it views are read-only
+    (a grid's arrays are; only then may a segmentation be reused by the arrays' identity)."""
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return True
+
+
+def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
+    """:func:`label_objects` itself."""
     d = grid.distance
     rows, cols = d.shape
     cand = np.isfinite(d)

@@ -239,3 +239,25 @@ def test_the_per_geometry_tables_give_what_a_cold_start_does():
             so._TABLES.clear()
             lab, n = label_objects(g, p)
             assert n == warm[2 * i][1] and np.array_equal(lab, warm[2 * i][0])
+
+
+def test_a_re_timed_grid_reuses_its_segmentation_and_a_writable_one_never_does():
+    import sonify.objects as so
+
+    s = Scene(camera=Camera(pitch_deg=10.0), objects=(SceneObject(kind="box", x_m=0.0, y_m=2.0, width_m=1.0),
+                                                       SceneObject(kind="pole", x_m=-1.0, y_m=3.0)))
+    g = s.grid(15, 16)
+    first, n = label_objects(g)
+    again, m = label_objects(g.at_time(5.0))                    # the same read-only arrays
+    assert n == m == 2 and np.array_equal(first, again) and again is not first
+    again[:] = 0                                                 # a caller's copy: the next one is whole
+    assert np.array_equal(label_objects(g.at_time(6.0))[0], first)
+    assert label_objects(g, ObjectParams(connectivity=4))[1] == 2   # other params: segmented anew
+    d = np.array(g.distance)                                    # writable: never kept by identity
+    d[d > 2.5] = np.inf
+    flat = so._segment(DepthGrid.trusted(d, g.confidence, g.hfov_deg, g.vfov_deg, 0.0, g.max_range_m, {}, {},
+                                         1.2, 10.0, 0.0), ObjectParams())
+    grid = DepthGrid.trusted(d, g.confidence, g.hfov_deg, g.vfov_deg, 0.0, g.max_range_m, {}, {}, 1.2, 10.0, 0.0)
+    label_objects(grid)
+    d[:] = np.inf
+    assert label_objects(grid)[1] == 0 and flat[1] == 1
