@@ -170,36 +170,56 @@ class GridObject:
 _OFFSETS = {4: ((0, 1), (1, 0)), 8: ((0, 1), (1, 0), (1, 1), (1, -1))}
 
 
+_RECENT: list = []      # the last few segmentations: (distance, hole mask, key, labels, n)
+_MAX_RECENT = 4
+
+
 def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[np.ndarray, int]:
-    """(labels, n): int32 (rows, cols), 0 = no object, 1..n by increasing nearest distance."""
+    """(labels, n): int32 (rows, cols), 0 = no object, 1..n by increasing nearest distance.
+
+    A grid whose (read-only) distance and hole arrays are the very ones of a recent call, with
+    the same field of view, pose and params (a still scene or a held grid re-timed from frame to
+    frame) gets that call's labels again (a copy) instead of a second segmentation."""
     p = params or ObjectParams()
+    hole = grid.masks.get("hole")
+    key = (p, repr((grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg)))
+    for r in _RECENT:
+        if r[0] is grid.distance and r[1] is hole and r[2] == key:
+            return r[3].copy(), r[4]
+    labels, n = _segment(grid, p)
+    if _frozen(grid.distance) and (hole is None or _frozen(hole)):
+        _RECENT.insert(0, (grid.distance, hole, key, labels.copy(), n))
+        del _RECENT[_MAX_RECENT:]
+    return labels, n
+
+
+def _frozen(a: np.ndarray) -> bool:
+    """Whether nothing can write ``a``'s values: it and every array it views are read-only
+    (a grid's arrays are; only then may a segmentation be reused by the arrays' identity)."""
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return True
+
+
+def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
+    """:func:`label_objects` itself."""
     d = grid.distance
     rows, cols = d.shape
     cand = np.isfinite(d)
     labels = np.zeros((rows, cols), np.int32)
     if not cand.any():
         return labels, 0
-    hole = grid.mask("hole")
-    idx = np.arange(rows * cols).reshape(rows, cols)
-    src, dst, off = [], [], []
-    for dr, dc in _OFFSETS[p.connectivity]:
-        r0, r1 = 0, rows - dr
-        c0, c1 = max(0, -dc), cols - max(0, dc)
-        if r1 <= r0 or c1 <= c0:
-            continue
-        a = (slice(r0, r1), slice(c0, c1))
-        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
-        da, db = d[a], d[b]
-        with np.errstate(invalid="ignore"):
-            ok = cand[a] & cand[b] & (hole[a] == hole[b]) & (
-                np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
-        src.append(idx[a][ok])
-        dst.append(idx[b][ok])
-        off.append(np.full(src[-1].size, dc))
-    src = np.concatenate(src) if src else np.zeros(0, np.int64)
-    dst = np.concatenate(dst) if dst else np.zeros(0, np.int64)
+    src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
+    fd, fc, fh = d.reshape(-1), cand.reshape(-1), grid.mask("hole").reshape(-1)
+    da, db = fd[src], fd[dst]                                  # float32, as the grid holds them
+    with np.errstate(invalid="ignore"):
+        ok = fc[src] & fc[dst] & (fh[src] == fh[dst]) & (
+            np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+    src, dst = src[ok], dst[ok]
     if math.isfinite(p.ground_gap_m) and src.size:
-        keep_link = _ground_links(_ground_points(grid), src, dst, np.concatenate(off), p.ground_gap_m)
+        keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m, (before[ok], after[ok]))
         src, dst = src[keep_link], dst[keep_link]
     n_all = rows * cols
     root = _components(n_all, src, dst)
@@ -215,6 +235,49 @@ def label_objects(grid: DepthGrid, params: ObjectParams | None = None) -> tuple[
     labels.reshape(-1)[keep] = new[rk]
     order = roots
     return labels, int(order.size)
+
+
+_TABLES: dict = {}      # per grid geometry: neighbour pairs, ground-plane coefficients (see _table)
+_MAX_TABLES = 64
+
+
+def _table(key: tuple, make):
+    """``make()`` once per ``key`` (a grid shape, field of view and pose, by ``repr`` so that NaN
+    and -0.0 are told apart): the per-frame work then touches no Python loop over offsets."""
+    v = _TABLES.get(key)
+    if v is None:
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.pop(next(iter(_TABLES)))
+        v = _TABLES[key] = make()
+    return v
+
+
+def _pairs(rows: int, cols: int, connectivity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair of neighbouring cells (flat indices src, dst; dst - src columns to the right;
+    the cell one step before src and one after dst along the same offset, -1 off the grid),
+    offset by offset in ``_OFFSETS`` order and row-major within one: the order the links are
+    tested and kept in."""
+    def make():
+        idx = np.arange(rows * cols).reshape(rows, cols)
+        src, dst, off = [], [], []
+        for dr, dc in _OFFSETS[connectivity]:
+            r0, r1 = 0, rows - dr
+            c0, c1 = max(0, -dc), cols - max(0, dc)
+            if r1 <= r0 or c1 <= c0:
+                continue
+            src.append(idx[r0:r1, c0:c1].reshape(-1))
+            dst.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc].reshape(-1))
+            off.append(np.full(src[-1].size, dc))
+        src, dst, off = (np.concatenate(a) if a else np.zeros(0, np.int64) for a in (src, dst, off))
+        o, n = dst - src, rows * cols
+        jb, jf = src - o, dst + o                  # one more step back from src, on from dst
+        before = np.where((jb >= 0) & (jb < n) & (jb % cols == src % cols - off), jb, -1)
+        after = np.where((jf >= 0) & (jf < n) & (jf % cols == dst % cols + off), jf, -1)
+        out = (src, dst, off, before, after)
+        for a in out:
+            a.setflags(write=False)
+        return out
+    return _table(("pairs", rows, cols, connectivity), make)
 
 
 def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -254,12 +317,17 @@ def _ground_points(grid: DepthGrid) -> np.ndarray:
     """lateral + 1j·ahead, metres, complex (rows, cols): each cell's centre ray at its distance in
     the ground plane (NaN where the distance is not finite)."""
     rows, cols = grid.shape
-    right, fwd, _ = _frame(grid)
-    xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
+
+    def make():                                    # metres across / ahead per metre of depth, per cell
+        right, fwd, _ = _frame(grid)
+        xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
+        x, y = xc[None, :], yc[:, None]
+        return x * right[0] + y * right[1] + right[2], x * fwd[0] + y * fwd[1] + fwd[2]
+    k_lat, k_ahead = _table(("ground", rows, cols, repr(grid.hfov_deg), repr(grid.vfov_deg),
+                             repr(grid.camera_pitch_deg), repr(grid.camera_roll_deg)), make)
     z = np.where(np.isfinite(grid.distance), grid.distance, np.nan).astype(np.float64)
-    x, y = xc[None, :], yc[:, None]
-    lat = (x * right[0] + y * right[1] + right[2]) * z
-    ahead = (x * fwd[0] + y * fwd[1] + fwd[2]) * z
+    lat = k_lat * z
+    ahead = k_ahead * z
     return lat + 1j * ahead
 
 
@@ -278,20 +346,27 @@ def _continues(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _ground_links(g: np.ndarray, src: np.ndarray, dst: np.ndarray, dcol: np.ndarray,
-                  gap_m: float) -> np.ndarray:
+                  gap_m: float, around: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Which links between neighbouring cells (flat indices ``src`` → ``dst``, ``dcol`` columns
     to the right) may
     join one object in the ground plane ``g`` (complex, metres): points at most ``gap_m`` apart,
     or a step that continues the straight surface of the step before it or after it (a wall
     receding along the view, whose neighbouring cells lie farther apart than a body width the
-    farther they are, while a gap beside a person is a turn away from the person's own surface)."""
+    farther they are, while a gap beside a person is a turn away from the person's own surface).
+    ``around``: each link's cell one step before ``src`` and one after ``dst`` (flat, -1 = off
+    the grid), as :func:`_pairs` keeps them; else found here."""
     rows, cols = g.shape
     flat = g.reshape(-1)
     step = flat[dst] - flat[src]
     with np.errstate(invalid="ignore"):
         ok = np.abs(step) <= gap_m
     need = np.flatnonzero(~ok)
-    if need.size:
+    if need.size and around is not None:
+        s, e = src[need], dst[need]
+        padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
+        ok[need] = (_continues(flat[s] - padded[around[0][need]], step[need])
+                    | _continues(step[need], padded[around[1][need]] - flat[e]))
+    elif need.size:
         s, e, dc = src[need], dst[need], dcol[need]
         o = e - s
 
