@@ -84,10 +84,8 @@ def run(args) -> int:
         return subprocess.call(child_command(args), env=env)
     import json
 
-    from sonify.bench.run import format_results, plan, run_all
+    from sonify.bench.run import format_results, run_all
 
-    if not args.quiet:
-        print(plan(args.seconds, args.live), file=sys.stderr, flush=True)
     progress = Progress("bench", 7 if args.live else 6, "benchmarks done", quiet=args.quiet)
 
     def stage(name: str, n: int, total: int) -> None:
