@@ -224,7 +224,8 @@ def test_presets_show_prints_frontend_and_belt_with_units_and_ranges(run_cli):
     sections = [line for line in lines if line.startswith("[") and not line.startswith("[[")]
     assert sections == ["[grid]", "[camera]", "[frontend]", "[encoder]", "[audio]", "[belt]"]
     frontend = lines[lines.index("[frontend]") + 1:lines.index("[encoder]")]
-    belt = lines[lines.index("[belt]") + 1:]
+    after = lines[lines.index("[belt]") + 1:]
+    belt = after[: next((i for i, line in enumerate(after) if line.startswith("[[")), len(after))]  # (then [[modifier]])
     # a frontend key and a belt key, each with its value, unit and allowed range
     assert "  min_range_m = 0.5  (a number in metres; > 0.05 and <= 100.0; " in "\n".join(frontend)
     assert any(line.startswith("  pwm_hz = 200.0  (a number in Hz; > 0 and <= 96000; ") for line in belt)
