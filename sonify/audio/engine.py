@@ -137,6 +137,17 @@ class AudioEngine:
         self._start = np.zeros((kmax, 2), dtype=np.complex128)
         self._rpos, self._rspan = 0, 1
         self._dmax = int(np.ceil(MAX_ITD_S * self.sr)) + 1
+        # itd_ild glide scratch (block x oscillators): the delayed glide allocates nothing per block
+        # (flat, so that the first n*k elements are one contiguous (n, k) array: BLAS and einsum
+        # then read them in place instead of copying a strided block)
+        size = self.block * kmax if self._delayed else 0
+        self._zbuf = np.zeros(size, dtype=np.complex128)    # each oscillator's samples this block
+        self._wbuf = np.zeros(size, dtype=np.complex128)    # ... times its gain step in one ear
+        self._fbuf = np.zeros(size)                          # that ear's glide fraction per sample
+        self._ivec = np.zeros(self.block if self._delayed else 0)
+        self._ibase = np.arange(1, self.block + 1, dtype=np.float64) if self._delayed else np.zeros(0)
+        self._ycol = np.zeros(self.block if self._delayed else 0)
+        self._ycx = np.zeros(self.block if self._delayed else 0, dtype=np.complex128)
 
     # --- cues -------------------------------------------------------------------------------------
     def set_cues(self, cues: Cues) -> None:
@@ -398,13 +409,23 @@ class AudioEngine:
         linearly interpolated between samples. Per-sample weights (k·n multiplies per ear): only
         while gliding; once every ear has arrived the plain ``_synth`` takes over."""
         ph = self._phase[:k]
-        z = (self._e[:n, 0: 2 * k:2] + 1j * self._e[:n, 1: 2 * k:2]) * ph[None, :]
-        i = np.arange(self._rpos + 1, self._rpos + n + 1, dtype=np.float64)[:, None]
+        z = self._zbuf[: n * k].reshape(n, k)        # preallocated: the same arithmetic, in place
+        z.real = self._e[:n, 0: 2 * k:2]
+        z.imag = self._e[:n, 1: 2 * k:2]
+        z *= ph[None, :]
+        i = np.add(self._ibase[:n], self._rpos, out=self._ivec[:n])[:, None]
         start, tgt = self._start[:k], self._tgt[:k]
         delta = tgt - start
+        frac, w = self._fbuf[: n * k].reshape(n, k), self._wbuf[: n * k].reshape(n, k)
+        y, yc = self._ycol[:n], self._ycx[:n]
         for c in (0, 1):
-            frac = np.clip((i - self._dly[None, :k, c]) / self._rspan, 0.0, 1.0)
-            y = (z @ start[:, c]).imag + np.einsum("nk,nk->n", (z * delta[None, :, c]).imag, frac)
+            np.subtract(i, self._dly[None, :k, c], out=frac)
+            np.divide(frac, self._rspan, out=frac)
+            np.clip(frac, 0.0, 1.0, out=frac)
+            np.matmul(z, start[:, c], out=yc)
+            np.multiply(z, delta[None, :, c], out=w)
+            np.einsum("nk,nk->n", w.imag, frac, out=y)
+            np.add(yc.imag, y, out=y)
             out[:n, c] = y
         self._rpos += n
         self._ramp_left -= n

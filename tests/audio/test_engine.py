@@ -255,3 +255,28 @@ def test_limiting_state_allocates_no_sample_buffers():
     assert e.limited_blocks > 200  # it limited all along
     assert worst <= 8 * 1024, f"{worst} B of temporaries in one block (measured 6960 B)"
     assert retained < 1024, f"{retained} B accumulated over 200 blocks"
+
+
+def test_an_itd_ild_glide_allocates_a_bounded_scratch_not_its_sample_arrays():
+    """During an ``itd_ild`` glide (15 voices, 256-sample blocks, a new frame every 8 blocks) the
+    delayed synthesis works in preallocated buffers: the peak per block fell from 226 600 B to
+    64 616 B (measured), bound 72 KB. Not 0 as issue 21 asks: numpy buffers the broadcast
+    complex phasor multiply (one n x k complex array, 61 KB) whatever ``out`` it is given."""
+    e = AudioEngine(AudioParams(pan_law="itd_ild"), block=256)
+    frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
+                                 for i in range(15)])) for k in range(8)]
+    for _ in range(20):
+        e.render(256)
+    state = {"n": 0}
+
+    def step():
+        if state["n"] % 8 == 0:
+            e.apply(frames[(state["n"] // 8) % 8])
+        state["n"] += 1
+        e.render(256)
+
+    for _ in range(40):
+        step()
+    worst, retained = allocations(step, 400)
+    assert worst <= 72 * 1024, f"{worst} B of temporaries in one glide block (measured 64 616 B)"
+    assert retained < 4096, f"{retained} B accumulated over 400 blocks"
