@@ -261,3 +261,28 @@ def test_a_re_timed_grid_reuses_its_segmentation_and_a_writable_one_never_does()
     label_objects(grid)
     d[:] = np.inf
     assert label_objects(grid)[1] == 0 and flat[1] == 1
+
+
+@pytest.mark.parametrize("rows, cols", [(15, 16), (30, 40)])
+@pytest.mark.parametrize("y", [1.0, 3.0, 5.0, 7.0])
+def test_one_person_is_one_object_at_every_distance(rows, cols, y):
+    """A lone 0.5 m person: neighbouring cells of one body lie up to a cell apart on the ground
+    (0.5 m at 7 m on 16 columns), so a ground gap below that would split the person. Truth: the
+    ray cast says which cells show the person."""
+    s = scene(SceneObject(kind="person", x_m=0.2, y_m=y), height_m=1.2, pitch_deg=10.0, hfov_deg=60.0, vfov_deg=47.0)
+    labels, n = label_objects(s.grid(rows, cols))
+    own = owners(s, rows, cols, 0.0)
+    assert len(set(labels[own == 1].tolist()) - {0}) == 1, labels
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_facade_with_range_noise_stays_one_object(seed):
+    """Stereo ranges jitter: the facade of the pavement test (x = 1.4 m, out to 5 m) with 1.5 %
+    range noise on every cell stays one object on 15x16 (the receding-surface test holds under
+    noise along the rays)."""
+    s = scene(SceneObject(kind="wall", start_m=(1.4, 0.3), end_m=(1.4, 5.0), height_m=3.0, thickness_m=0.2),
+              height_m=1.2, pitch_deg=10.0, hfov_deg=60.0, vfov_deg=47.0)
+    g = s.grid(15, 16)
+    noise = np.random.default_rng(seed).normal(1.0, 0.015, g.distance.shape).astype(np.float32)
+    g = g.replace(distance=np.where(np.isfinite(g.distance), g.distance * noise, g.distance))
+    assert label_objects(g)[1] == 1
