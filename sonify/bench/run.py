@@ -44,24 +44,6 @@ def run_all(seconds: float = 60.0, live: bool = False,
     return results
 
 
-def plan(seconds: float = 60.0, live: bool = False, short_s: float = 60.0, long_s: float = 600.0,
-         memory_s: float = 3600.0) -> str:
-    """What ``sonify bench`` is about to run and for how long, printed before it starts: the
-    [render] section dominates (its ``sonify render`` children render the grid sequence for
-    ``short_s``, ``long_s`` and ``memory_s`` and each of :data:`sonify.bench.render.OTHER_RUNS`
-    for ``short_s`` and ``long_s``, audio seconds); the estimate takes them at 30x to 300x real
-    time (the speeds seen so far), plus about a minute for the other sections."""
-    from sonify.bench.render import OTHER_RUNS
-
-    audio_s = short_s + long_s + memory_s + len(OTHER_RUNS) * (short_s + long_s)
-    lo, hi = audio_s / 300.0 + 60.0, audio_s / 30.0 + 60.0
-    if live:
-        lo, hi = lo + 2 * seconds, hi + 2 * seconds
-    return (f"sonify bench: sections audio, belt, encoders, stimuli, render, frontend{', live' if live else ''}; "
-            f"the render section renders {audio_s:g} s of audio in child processes (grid and scene inputs, "
-            f"visual-system and default); expect about {lo / 60:.0f} to {hi / 60:.0f} minutes")
-
-
 def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     """Nested result dicts as one level of 'a.b' keys, for the plain-text report."""
     out: dict[str, Any] = {}

@@ -52,9 +52,3 @@ def test_no_note_when_nothing_was_unset(fakes, monkeypatch):
 def test_flatten_nested():
     assert run.flatten({"a": {"b": {"c": 1}, "d": 2.5}, "e": "x"}) == {"a.b.c": 1, "a.d": 2.5, "e": "x"}
 
-
-def test_the_plan_says_what_runs_and_how_long_before_it_starts():
-    text = run.plan(60.0)
-    assert "render section renders 6240 s of audio" in text and "visual-system and default" in text
-    assert "expect about" in text and text.endswith("minutes")
-    assert "live" in run.plan(60.0, live=True) and "live" not in text
