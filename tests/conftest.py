@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
+
+# CI (.ci/run sets SONIFY_HYPOTHESIS_PROFILE=ci) draws the same examples every run, so a run's
+# verdict is reproducible; elsewhere each run draws new ones and a failure prints its example.
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+if os.environ.get("SONIFY_HYPOTHESIS_PROFILE"):
+    settings.load_profile(os.environ["SONIFY_HYPOTHESIS_PROFILE"])
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ never a traceback, and nothing outside the command's outputs changes."""
 import io
 import json
 import os
+import re
 import struct
 import threading
 import time
@@ -34,11 +35,19 @@ def one_line(code, err, needle=""):
     assert "Traceback" not in err and "internal error" not in err, err
 
 
-def ok_or_one_line(code, err):
+def ok_or_one_line(code, err, report_of=None):
+    """Exit 0, or exit 2 with one ``sonify: error:`` line. ``report_of``: a checker's file whose
+    bad rows may each come on a line of their own (naming the file) before that summary line."""
     assert code in (0, 2), err
     assert "Traceback" not in err and "internal error" not in err, err
     if code == 2:
-        assert len(err.splitlines()) == 1 and err.startswith("sonify: error: "), err
+        lines = err.splitlines()
+        assert lines and lines[-1].startswith("sonify: error: "), err
+        if report_of is None or len(lines) == 1:
+            assert len(lines) == 1, err
+        else:
+            assert all(line.startswith(f"{report_of} row ") for line in lines[:-1]), err
+            assert re.search(rf"{re.escape(str(report_of))}: {len(lines) - 1} bad rows of \d+$", lines[-1]), err
 
 
 def snapshot(folder: Path) -> dict:
@@ -235,10 +244,10 @@ def test_manifest_quotes_text_cells(tmp_path):
 
 
 # --- fuzz: one small hypothesis test per input format -------------------------------------------------
-def fuzz_run(run_cli, folder: Path, outputs: set[str], *argv):
+def fuzz_run(run_cli, folder: Path, outputs: set[str], *argv, report_of=None):
     before = snapshot(folder)
     code, out, err = run_cli(*argv)
-    ok_or_one_line(code, err)
+    ok_or_one_line(code, err, report_of)
     after = snapshot(folder)
     changed = {n for n in set(before) | set(after) if before.get(n) != after.get(n)}
     assert changed <= outputs, changed
@@ -301,7 +310,8 @@ def test_fuzz_calibration_json(files, run_cli, data, base):
 def test_fuzz_trial_csv(files, run_cli, cells, header):
     text = header + "\n" + "\n".join(",".join(r) for r in cells) + "\n"
     (files / "f.csv").write_text(text)
-    fuzz_run(run_cli, files, {"f.csv"}, "trials", "check", files / "f.csv")
+    # trials check names every refused row, then one summary line (README, "trials check")
+    fuzz_run(run_cli, files, {"f.csv"}, "trials", "check", files / "f.csv", report_of=files / "f.csv")
 
 
 @FUZZ
