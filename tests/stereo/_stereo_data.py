@@ -64,3 +64,29 @@ def observable_truth(fe, disp: np.ndarray) -> np.ndarray:
     top_full = top[np.minimum(np.arange(w) * mw // w, mw - 1)]
     with np.errstate(invalid="ignore"):
         return np.isfinite(disp) & (disp * (mw / w) <= top_full[None, :])
+
+
+def interval_oracle(distance: np.ndarray, disp: np.ndarray, seen: np.ndarray, fb_full: float,
+                    doffs: float = 0.0) -> tuple[float, float, float, int]:
+    """(right, phantom, farther, cells) over the grid cells answered with a distance whose
+    observable truth covers half the cell. An answer is right when its disparity (full-resolution
+    px: ``fb_full / z - doffs``) lies between the surface covering 10 % of the cell (the 90th
+    percentile of its true disparities) and its nearest real surface (the 99th percentile), each
+    with 5 % slack; nearer than that is a phantom, farther is a near surface missed."""
+    rows, cols = distance.shape
+    h, w = disp.shape
+    seen = seen & np.isfinite(disp)
+    r_of = np.minimum(np.arange(h) * rows // h, rows - 1)
+    c_of = np.minimum(np.arange(w) * cols // w, cols - 1)
+    counts = {"right": 0, "phantom": 0, "farther": 0}
+    for r in range(rows):
+        for c in range(cols):
+            block = np.ix_(r_of == r, c_of == c)
+            d = disp[block][seen[block]]
+            if d.size < 0.5 * seen[block].size or not np.isfinite(distance[r, c]):
+                continue
+            answer = fb_full / float(distance[r, c]) - doffs
+            lo, hi = np.percentile(d, 90) * 0.95, np.percentile(d, 99) * 1.05
+            counts["phantom" if answer > hi else "farther" if answer < lo else "right"] += 1
+    n = max(sum(counts.values()), 1)
+    return counts["right"] / n, counts["phantom"] / n, counts["farther"] / n, n

@@ -16,7 +16,7 @@ from sonify.stereo.frontend import FrontEnd, FrontEndParams
 from sonify.stereo.sources import StereoFrame
 from sonify.stereo.synthetic import render_stereo
 
-from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, motorcycle, observable_truth
+from _stereo_data import MOTO_B, MOTO_DOFFS, MOTO_F, interval_oracle, motorcycle, observable_truth
 
 # 63 mm baseline, f = 500 px at 640x480, camera 1.2 m high pitched 10 deg, matching at 320x240
 CAM = Camera(height_m=1.2, pitch_deg=10.0, hfov_deg=math.degrees(2 * math.atan(320 / 500)),
@@ -139,33 +139,15 @@ def test_motorcycle_p95_cell_error(rows, cols, record_property):
     assert p95 <= P95_MEASURED[(rows, cols)]   # the requirement (3 %) is not met: see above
 
 
-def interval_oracle(rows: int, cols: int, scale: float) -> tuple[float, float, float]:
-    """(right, phantom, farther) fractions of the Motorcycle cells the grid answers with a distance
-    and whose observable truth covers half the cell. An answer is right when its disparity lies
-    between the surface covering 10 % of the cell (the 90th percentile of its true disparities)
-    and its nearest real surface (the 99th percentile), each with 5 % slack; nearer than that is a
-    phantom, farther is a near surface missed."""
+def motorcycle_oracle(rows: int, cols: int, scale: float) -> tuple[float, float, float]:
+    """The interval oracle (_stereo_data.interval_oracle) on Motorcycle matched at ``scale``."""
     left, right, disp = motorcycle()
     h, w = disp.shape
     cal = short_calibration(MOTO_F, MOTO_B, (w, h), doffs=MOTO_DOFFS, source="motorcycle")
     fe = FrontEnd(build(FrontEndParams, {"match_scale": scale, "ground": False, "min_range_m": 1.5,
                                          "max_range_m": 20.0}, "test"), cal, rows, cols, 1.2, 10.0)
     g = fe.process(StereoFrame(left, right, 0.0, "motorcycle"))
-    seen = observable_truth(fe, disp) & np.isfinite(disp)
-    r_of = np.minimum(np.arange(h) * rows // h, rows - 1)
-    c_of = np.minimum(np.arange(w) * cols // w, cols - 1)
-    counts = {"right": 0, "phantom": 0, "farther": 0}
-    for r in range(rows):
-        for c in range(cols):
-            block = np.ix_(r_of == r, c_of == c)
-            d = disp[block][seen[block]]
-            if d.size < 0.5 * seen[block].size or not np.isfinite(g.distance[r, c]):
-                continue
-            answer = MOTO_F * MOTO_B / float(g.distance[r, c]) - MOTO_DOFFS   # full-resolution px
-            lo, hi = np.percentile(d, 90) * 0.95, np.percentile(d, 99) * 1.05
-            counts["phantom" if answer > hi else "farther" if answer < lo else "right"] += 1
-    n = sum(counts.values())
-    return counts["right"] / n, counts["phantom"] / n, counts["farther"] / n
+    return interval_oracle(g.distance, disp, observable_truth(fe, disp), MOTO_F * MOTO_B, MOTO_DOFFS)[:3]
 
 
 #: measured (right, phantom, farther) with the nearest statistic: full resolution meets the
@@ -176,7 +158,7 @@ ORACLE_MEASURED = {1.0: (0.984, 0.0, 0.016), 0.5: (0.934, 0.011, 0.055)}
 
 @pytest.mark.parametrize("scale", [1.0, 0.5])
 def test_motorcycle_interval_oracle(scale, record_property):
-    right, phantom, farther = interval_oracle(12, 16, scale)
+    right, phantom, farther = motorcycle_oracle(12, 16, scale)
     record_property("oracle", (right, phantom, farther))
     print(f"motorcycle 12x16 at {scale}: right {right:.1%} phantom {phantom:.1%} farther {farther:.1%}")
     m_right, m_phantom, m_farther = ORACLE_MEASURED[scale]
