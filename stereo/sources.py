@@ -283,6 +283,7 @@ class CameraSource(Source):
                     c.release()
                 self.caps = []
                 raise DeviceError(f"camera {dev!r}: cannot open the device (is it connected? see 'v4l2-ctl --list-devices')")
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # the newest frame, not one the driver queued (if it can)
             for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):
                 if hasattr(cv2, prop):
                     cap.set(getattr(cv2, prop), self.timeout_s * 1000)

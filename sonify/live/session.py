@@ -3,8 +3,10 @@
 Threads and what each may do:
 
 - **source** (``sonify-source``): iterates the frame source (:mod:`sonify.live.sources`, or any
-  iterator of ``(capture_time_s, DepthGrid)``); it keeps only the latest frame (stale frames are
-  dropped, never queued).
+  iterator of ``(capture_time_s, DepthGrid)``): a stereo source runs its front end here, on the
+  newest frame its own capture thread holds (:class:`sonify.inputs.live_source.StereoLiveSource`).
+  Frames are dropped, never queued: a grid too old when ready is dropped (:mod:`sonify.live.frames`),
+  and of the grids ready only the latest waits for the pipeline (``dropped_at_source``).
 - **pipeline** (``sonify-pipeline``): takes the latest frame, applies the remote's actions at that
   frame boundary, encodes, prepares the engine's new state (everything that allocates) and hands it
   over through one slot (:class:`sonify.session.conductor.Conductor`). An exception here is logged,
@@ -48,6 +50,7 @@ from sonify.interrupts import held, take_pending
 from sonify.interrupts import name as signal_name
 from sonify.live.belt import LiveBelt
 from sonify.live.devices import import_sounddevice, open_output
+from sonify.live.frames import FrameLog
 from sonify.live.grid_record import GridRecorder
 from sonify.live.options import LiveOptions
 from sonify.live.realtime import realtime_main_thread
@@ -137,6 +140,7 @@ class LiveSession:
         self._latest: tuple[float, DepthGrid] | None = None
         self._last_frame_wall = 0.0
         self.counts = {"source_frames": 0, "dropped_at_source": 0, "source_errors": 0, "pipeline_errors": 0}
+        self.frame_log = FrameLog(self.source, o.fps)
         self.warnings = {"unpaced": 0, "record_behind": 0}  # warning lines written, by kind
         self._overflow_warned = 0  # recorder.overflow when the last record_behind line was written
         self.source_ended = False
@@ -180,6 +184,8 @@ class LiveSession:
             for item in self.source:
                 if self._stop.is_set():
                     break
+                if not self.frame_log.fresh(item[0]):  # too old when ready (sonify.live.frames)
+                    continue
                 with self._frame_lock:
                     if self._latest is not None:
                         self.counts["dropped_at_source"] += 1
@@ -201,7 +207,8 @@ class LiveSession:
                 item, self._latest = self._latest, None
             try:
                 if item is not None:
-                    self._last_frame_wall = time.perf_counter()
+                    self._last_frame_wall = now = time.perf_counter()
+                    self.frame_log.encoded(item[0], now)
                     if self.conductor.step(item) is not None:  # (a failed frame keeps the last belt)
                         self._perceived(item)
                 elif time.perf_counter() - self._last_frame_wall >= 0.1:
@@ -405,9 +412,8 @@ class LiveSession:
             "callbacks": self.callbacks, "underruns": self.underruns, "callback_errors": self.callback_errors,
             "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
-            "frames": {"source": self.counts["source_frames"], "applied": self.mixer.frames,
-                       "dropped_at_source": self.counts["dropped_at_source"],
-                       "replaced_before_played": self.conductor.counts["replaced"]},
+            "frames": self.frame_log.stats(self.counts["source_frames"], self.mixer.frames,
+                                           self.counts["dropped_at_source"], self.conductor.counts["replaced"]),
             "errors": {"source": self.counts["source_errors"],
                        "pipeline": self.counts["pipeline_errors"] + self.conductor.counts["errors"],
                        "encoder": self.conductor.counts["encoder_errors"]},

@@ -94,3 +94,25 @@ def test_a_wrong_pair_live_is_skipped_with_one_warning_and_never_a_free_grid(tmp
     assert ("same picture" if wrong == "identical" else "look swapped") in err, err
     for _, g in got:                      # the good frames: the street's real content, not all free
         assert np.isfinite(g.distance).any()
+
+
+def test_a_slow_front_end_drops_frames_instead_of_queueing_them(tmp_path, monkeypatch):
+    """A front end five times slower than the frames (0.17 s a frame at 30 fps): it always runs on
+    the newest capture, so the grids' age when ready stays near one run of it instead of growing
+    frame by frame (queued, the last of 45 frames would come ~6 s late), and every frame is either
+    delivered or counted as dropped."""
+    import sonify.inputs.live_source as live_source
+
+    real = live_source.process
+
+    def slow(fe, frame, fusion):
+        time.sleep(0.17)
+        return real(fe, frame, fusion)
+
+    monkeypatch.setattr(live_source, "process", slow)
+    src = StereoLiveSource(_pairs(tmp_path / "p", 45), "visual-system", [], str(STEREO / "street_calib.json"),
+                           fps=30.0)
+    assert src.frame_interval_s == pytest.approx(1 / 30)
+    ages = [time.perf_counter() - captured for captured, _ in src]
+    assert src.dropped_frames >= 25 and len(ages) + src.dropped_frames + src.frame_errors == 45
+    assert max(ages) < 1.0  # bounded: one front-end run plus a frame interval, with slack
