@@ -40,6 +40,7 @@ import numpy as np
 
 from sonify.audio.earcons import EarconBank
 from sonify.audio.fader import Fader
+from sonify.audio.glide import synth_delayed
 from sonify.audio.binaural import MAX_ITD_S
 from sonify.audio.limiter import Limiter
 from sonify.audio.pan import PAN_LAWS
@@ -137,17 +138,23 @@ class AudioEngine:
         self._start = np.zeros((kmax, 2), dtype=np.complex128)
         self._rpos, self._rspan = 0, 1
         self._dmax = int(np.ceil(MAX_ITD_S * self.sr)) + 1
-        # itd_ild glide scratch (block x oscillators): the delayed glide allocates nothing per block
-        # (flat, so that the first n*k elements are one contiguous (n, k) array: BLAS and einsum
-        # then read them in place instead of copying a strided block)
-        size = self.block * kmax if self._delayed else 0
-        self._zbuf = np.zeros(size, dtype=np.complex128)    # each oscillator's samples this block
-        self._wbuf = np.zeros(size, dtype=np.complex128)    # ... times its gain step in one ear
-        self._fbuf = np.zeros(size)                          # that ear's glide fraction per sample
-        self._ivec = np.zeros(self.block if self._delayed else 0)
-        self._ibase = np.arange(1, self.block + 1, dtype=np.float64) if self._delayed else np.zeros(0)
-        self._ycol = np.zeros(self.block if self._delayed else 0)
-        self._ycx = np.zeros(self.block if self._delayed else 0, dtype=np.complex128)
+        # itd_ild glide scratch, all preallocated and contiguous so every step of the delayed
+        # glide is a BLAS product or a contiguous ufunc (no temporaries, no iterator buffers):
+        # GT rows [frac_L ⊙ E^T | frac_R ⊙ E^T | E^T] over block + 1 samples, its weights WD
+        # (6k, 2), the frac products' factors (BT rows [1/R, -d/R]; AT rows [i + 1 + rpos; 1])
+        kd, rows = (kmax, self.block + 1) if self._delayed else (0, 0)
+        self._gt = np.zeros(6 * kd * rows, dtype=np.float32)
+        self._wd = np.zeros((6 * kd, 2), dtype=np.float32)
+        self._bt = np.zeros((4 * kd, 2), dtype=np.float32)
+        self._at = np.ones((2, rows), dtype=np.float32)
+        self._yd = np.zeros((rows, 2), dtype=np.float32)
+        self._ibase = np.arange(1, rows + 1, dtype=np.float32)
+        self._s0 = np.zeros((), dtype=np.float32)   # 0-d operands: a Python scalar would be converted
+        self._s1 = np.ones((), dtype=np.float32)
+        self._sr = np.zeros(())
+        self._kv = np.zeros((kmax, 2))              # per oscillator and ear: glide fraction, scratch
+        self._kc = np.zeros((kmax, 2), dtype=np.complex128)
+        self._dviews: dict[tuple, tuple] = {}     # (k, n) -> _synth_delayed's views
 
     # --- cues -------------------------------------------------------------------------------------
     def set_cues(self, cues: Cues) -> None:
@@ -403,43 +410,8 @@ class AudioEngine:
         np.divide(ph, np.abs(ph, out=absbuf), out=ph)
 
     def _synth_delayed(self, n: int, k: int, out: np.ndarray) -> None:
-        """A block during an ``itd_ild`` glide: ear c of oscillator j has the gain
-        g(i) = start + (tgt - start)·clip((i + 1 - d_jc) / R, 0, 1) at sample i of the glide (R its
-        length, d_jc that ear's delay in samples), i.e. the glide of the near ear delayed by d_jc,
-        linearly interpolated between samples. Per-sample weights (k·n multiplies per ear): only
-        while gliding; once every ear has arrived the plain ``_synth`` takes over."""
-        ph = self._phase[:k]
-        z = self._zbuf[: n * k].reshape(n, k)        # preallocated: the same arithmetic, in place
-        z.real = self._e[:n, 0: 2 * k:2]
-        z.imag = self._e[:n, 1: 2 * k:2]
-        z *= ph[None, :]
-        i = np.add(self._ibase[:n], self._rpos, out=self._ivec[:n])[:, None]
-        start, tgt = self._start[:k], self._tgt[:k]
-        delta = tgt - start
-        frac, w = self._fbuf[: n * k].reshape(n, k), self._wbuf[: n * k].reshape(n, k)
-        y, yc = self._ycol[:n], self._ycx[:n]
-        for c in (0, 1):
-            np.subtract(i, self._dly[None, :k, c], out=frac)
-            np.divide(frac, self._rspan, out=frac)
-            np.clip(frac, 0.0, 1.0, out=frac)
-            np.matmul(z, start[:, c], out=yc)
-            np.multiply(z, delta[None, :, c], out=w)
-            np.einsum("nk,nk->n", w.imag, frac, out=y)
-            np.add(yc.imag, y, out=y)
-            out[:n, c] = y
-        self._rpos += n
-        self._ramp_left -= n
-        if self._ramp_left <= 0:
-            self._ramp_left = 0
-            self._cur[:k] = tgt
-        else:
-            frac = np.clip((self._rpos - self._dly[:k]) / self._rspan, 0.0, 1.0)
-            self._cur[:k] = start + delta * frac
-        if n == self.block:
-            ph *= self._advance[:k]
-        else:
-            ph *= self._e[n, 0: 2 * k:2] + 1j * self._e[n, 1: 2 * k:2]
-        ph /= np.abs(ph)
+        """A block during an ``itd_ild`` glide (:func:`sonify.audio.glide.synth_delayed`)."""
+        synth_delayed(self, n, k, out)
 
     def _mix_earcons(self, n: int, out: np.ndarray) -> None:
         done = False
