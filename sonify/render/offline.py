@@ -23,6 +23,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from sonify.audio.chunked import ChunkedEngine
 from sonify.audio.engine import AudioEngine, oscillator_limits
 from sonify.audio.limiter import limiter_stats
 from sonify.cues import Cues
@@ -32,7 +33,7 @@ from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline
 from sonify.pipeline import Resolved
 from sonify.render.sidecar import make_sidecar, timeline_calibration
-from sonify.render.walk import END_FADE_MS, ArraySink, StreamSink, walk
+from sonify.render.walk import CHUNK_BLOCKS, END_FADE_MS, ArraySink, ChunkSink, StreamSink, walk
 from sonify.session.slots import make_slot
 
 
@@ -120,6 +121,18 @@ def offline_block(sample_rate: int, fps: float) -> int:
     return 4096
 
 
+def new_offline_engine(audio: Any, fps: float, *, chunked: bool | None = None) -> AudioEngine:
+    """The engine an offline render uses: a :class:`~sonify.audio.chunked.ChunkedEngine` (the
+    per-block engine's samples to float32 rounding, its products batched per chunk) unless
+    ``chunked`` is False or ``SONIFY_OFFLINE_ENGINE=block`` is set (the per-block reference)."""
+    import os
+
+    if chunked is None:
+        chunked = os.environ.get("SONIFY_OFFLINE_ENGINE", "chunked") != "block"
+    cls = ChunkedEngine if chunked else AudioEngine
+    return cls(audio, block=offline_block(audio.sample_rate, fps))
+
+
 def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, snapshots: int | list[float] = 0, *,
                 wav: Any = None) -> tuple[Rendered, BeltSchedule, list[tuple[DepthGrid, Cues]]]:
     """The timeline's cues through ``engine`` (as it stands: fresh, or pre-rolled by a caller) and
@@ -128,7 +141,11 @@ def render_with(engine: AudioEngine, timeline: Timeline, resolved: Resolved, sna
     ``wav`` (a :class:`sonify.audio.wav.WavBlocks`, open): the samples go there block by block and
     ``Rendered.audio`` is None; else they are kept in memory."""
     total = int(round(timeline.duration_s * engine.sr))
-    sink = ArraySink(total) if wav is None else StreamSink(wav, engine.block)
+    flush = getattr(engine, "flush", None)  # a ChunkedEngine: its sinks keep buffers until flushed
+    if wav is None:
+        sink = ArraySink(total, flush=flush, chunk=CHUNK_BLOCKS * engine.block)
+    else:
+        sink = StreamSink(wav, engine.block) if flush is None else ChunkSink(wav, engine.block, flush)
     done = walk(timeline, [make_slot(1, resolved, engine)], 0, sink, snapshots=snapshots)
     return walked(done, sink, [engine], streamed=wav is not None), done.schedule, done.snapshots
 
@@ -147,7 +164,7 @@ def render_offline(timeline: Timeline, resolved: Resolved, *, snapshots: int | l
     """Render the timeline; keep ``snapshots`` (grid, cues) pairs for pictures: that many evenly
     spaced, or those in effect at a list of times (s; :func:`sonify.render.walk.walk`).
     ``wav``: stream the samples to that open :class:`sonify.audio.wav.WavBlocks` (see :func:`render_with`)."""
-    engine = AudioEngine(resolved.audio, block=offline_block(resolved.audio.sample_rate, timeline.fps))
+    engine = new_offline_engine(resolved.audio, timeline.fps)
     rendered, schedule, kept = render_with(engine, timeline, resolved, snapshots, wav=wav)
     sidecar = make_sidecar(resolved, timeline, rendered, seed=seed, calibration=timeline_calibration(timeline))
     return OfflineResult(rendered=rendered, schedule=schedule, snapshots=kept, sidecar=sidecar)

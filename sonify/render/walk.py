@@ -44,15 +44,31 @@ from sonify.render.trace import BleepWatch, VoiceTrace
 END_FADE_MS = LOST_FADE_MS
 
 
-class ArraySink:
-    """Samples kept in memory: ``audio`` (total, channels) float32."""
+#: blocks per chunk of a chunked render (memory: 64 blocks of 3200 stereo samples = 1.6 MB)
+CHUNK_BLOCKS = 64
 
-    def __init__(self, total: int, channels: int = 2) -> None:
+
+class ArraySink:
+    """Samples kept in memory: ``audio`` (total, channels) float32. ``flush``: called by
+    :meth:`finish` (a :class:`sonify.audio.chunked.ChunkedEngine`'s, whose deferred blocks are
+    views of ``audio``)."""
+
+    def __init__(self, total: int, channels: int = 2, flush: Any = None, chunk: int = 0) -> None:
         self.audio = np.zeros((total, channels), dtype=np.float32)
         self.pos = 0
+        self._flush = flush
+        self._chunk = chunk    # samples per chunk: flushed where a ChunkSink would write
+        self._mark = 0
 
     def buffer(self, n: int) -> np.ndarray:
+        if self._flush is not None and self.pos - self._mark + n > self._chunk:
+            self.finish()
         return self.audio[self.pos:self.pos + n]
+
+    def finish(self) -> None:
+        if self._flush is not None:
+            self._flush()
+            self._mark = self.pos
 
     def push(self, block: np.ndarray) -> None:
         self.pos += len(block)
@@ -77,6 +93,33 @@ class StreamSink:
 
     def levels(self) -> tuple[float, float]:
         return self.writer.peak_dbfs(), self.writer.rms_dbfs()
+
+
+class ChunkSink(StreamSink):
+    """Samples written to a WAV a chunk (``blocks`` engine blocks) at a time: the buffers it lends
+    stay in place until their chunk is written, so a :class:`sonify.audio.chunked.ChunkedEngine`
+    may defer their products; ``flush`` (the engine's) runs before each write. Memory: one chunk."""
+
+    def __init__(self, writer: Any, block: int, flush: Any, blocks: int = CHUNK_BLOCKS) -> None:
+        self.writer = writer
+        self._flush = flush
+        self._scratch = np.zeros((block * blocks, writer.channels), dtype=np.float32)
+        self.pos = 0
+
+    def buffer(self, n: int) -> np.ndarray:
+        if self.pos + n > len(self._scratch):
+            self.finish()
+        return self._scratch[self.pos:self.pos + n]
+
+    def push(self, block: np.ndarray) -> None:
+        self.pos += len(block)
+
+    def finish(self) -> None:
+        """Synthesise what is pending and write it (the walk calls it once more at the end)."""
+        self._flush()
+        if self.pos:
+            self.writer.write(self._scratch[:self.pos])
+            self.pos = 0
 
 
 @dataclass
@@ -203,6 +246,9 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
         keep(wanted[len(kept)], *prev)
     fade()
     advance(total)
+    finish = getattr(sink, "finish", None)
+    if finish is not None:  # a chunked sink: the last chunk's samples (and limiter counts) now
+        finish()
     events.extend(mixer.take_events())
     return Walked(frames=mixer.frames, events=events, schedule=belt.finish(end_t=timeline.duration_s),
                   snapshots=kept, limited_blocks=sum(s.engine.limited_blocks for s in slots),

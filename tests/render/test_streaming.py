@@ -1,5 +1,6 @@
-"""Streamed renders: the WAV on disk is sample for sample today's in-memory render (the engine fed
-cue by cue into one array), with the same levels; memory does not grow with the duration (a 10 and
+"""Streamed renders: the WAV on disk is the per-block engine's in-memory render (the engine fed
+cue by cue into one array) to float32 rounding (the offline chunked engine, <= 1e-6), and sample for
+sample the chunked in-memory render, with the same levels; memory does not grow with the duration (a 10 and
 a 60 minute walk, each rendered end to end by ``sonify render`` in its own child process)."""
 
 import json
@@ -41,12 +42,13 @@ def test_a_streamed_render_is_sample_identical_to_the_in_memory_render(tmp_path,
     assert res.rendered.audio is None
     on_disk, sr = sf.read(str(tmp_path / "out.wav"), dtype="float32", always_2d=True)
     assert sr == r.audio.sample_rate and on_disk.shape == ref.audio.shape
-    assert np.array_equal(on_disk, ref.audio)
+    # the chunked offline engine: the per-block engine's samples to float32 rounding
+    assert np.abs(on_disk - ref.audio).max() <= 1e-6
     assert res.sidecar["peak_dbfs"] == round(peak_dbfs(ref.audio), 3)
     assert res.sidecar["rms_dbfs"] == pytest.approx(round(rms_dbfs(ref.audio), 3), abs=1e-3)
     assert res.sidecar["events"] == ref.events and res.sidecar["frames"] == ref.frames == 300
     in_memory = render_offline(open_input(str(seq), r), r)  # the same loop into an array
-    assert np.array_equal(in_memory.rendered.audio, ref.audio)
+    assert np.array_equal(in_memory.rendered.audio, on_disk)  # chunked alike: bit for bit
 
 
 def test_a_pcm_stream_refuses_samples_beyond_full_scale_and_a_float_one_keeps_them(tmp_path):

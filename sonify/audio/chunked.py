@@ -1,0 +1,167 @@
+"""The offline chunked engine: the per-block AudioEngine's samples, its products batched over a chunk.
+
+Why: offline, the per-block engine spends most of each block in NumPy call overhead (two or three
+small matrix products, a dozen vector operations), not in arithmetic. :class:`ChunkedEngine` is an
+:class:`~sonify.audio.engine.AudioEngine` whose :meth:`render` into a caller's buffer, for a plain
+block (oscillators sounding, no binaural glide, no earcon playing, the output gain at rest), runs
+only the engine's per-block *state* arithmetic (the glide's slope, the weights
+``Im, Re(phasor · [cur | slope | tgt])``, the phasor advance: the same operations, in the same
+order, as :meth:`AudioEngine._synth`) and defers the products. :meth:`flush` then synthesises every
+deferred block of one shape (samples ``n``, glide length ``m``) as one product per glide segment
+over the union of the chunk's pitches: ``E[:m] @ W_cur + F[:m] @ W_slope`` for the glides and
+``E[m:n] @ W_tgt`` for what holds, ``W`` holding the weights of all those blocks side by side; then
+the limiter runs block by block, in order, exactly as the per-block engine runs it.
+
+Exactness: the state (phasors, gains, oscillators, limiter) follows the same arithmetic as the
+per-block engine; only the summation order inside a product differs (BLAS over the chunk's pitch
+union instead of a block's oscillators), so the samples equal the per-block engine's to float32
+rounding (tests/audio/test_chunked.py: max difference <= 1e-6, the limiter's counts identical).
+Anything else (a binaural glide, earcons, a fade, ``render`` into the internal buffer as a
+crossfade does) flushes what is pending and renders through the per-block engine itself.
+
+The caller's buffers must stay in place until :meth:`flush` (offline sinks flush before writing,
+:mod:`sonify.render.walk`); the live path never uses this class.
+
+Dependency direction: -> ``sonify.audio.engine`` (its state arrays, by design: this is the same
+engine with the products deferred), numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sonify.audio.engine import AudioEngine, AudioParams
+
+#: blocks deferred before the engine flushes by itself (memory: a few weight columns per block)
+MAX_PENDING = 1024
+
+
+class ChunkedEngine(AudioEngine):
+    """An AudioEngine that batches the products of plain blocks (see the module docstring)."""
+
+    def __init__(self, params: AudioParams | None = None, block: int = 4096) -> None:
+        super().__init__(params, block)
+        self._pending: list[tuple] = []        # (out, n, m, case, unions, weights (k, 2, 6))
+        self._union: dict[int, int] = {}       # quantised pitch -> column pair in the union tables
+        self._ue: list[np.ndarray] = []        # per union pitch: its E columns (block + 1, 2)
+        self._uf: list[np.ndarray] = []        # ... and its F columns
+        self._umap: dict[bytes, np.ndarray] = {}  # oscillator keys (bytes) -> their union indices
+        self.deferred_blocks = 0
+
+    # --- deferral --------------------------------------------------------------------------------
+    def render(self, n: int, out: np.ndarray | None = None) -> np.ndarray:
+        k = self._k
+        fader = self._fader
+        if (out is None or not k or self._playing or (self._delayed and self._ramp_left > 0)
+                or fader.gain != 1.0 or fader.step != 0.0 or not 0 < n <= self.block):
+            self.flush()
+            return super().render(n, out)
+        self._defer(n, k, out)
+        if len(self._pending) >= MAX_PENDING:
+            self.flush()
+        return out
+
+    def reset(self) -> None:
+        self.flush()
+        super().reset()
+
+    def _unions(self, k: int) -> np.ndarray:
+        """The union column of each of oscillators 0..k-1 (new pitches get their tables copied)."""
+        qk = self._qkey[:k]
+        b = qk.tobytes()
+        u = self._umap.get(b)
+        if u is None:
+            u = np.empty(k, dtype=np.intp)
+            for j in range(k):
+                q = int(qk[j])
+                c = self._union.get(q)
+                if c is None:
+                    c = self._union[q] = len(self._ue)
+                    self._ue.append(self._e[:, 2 * j:2 * j + 2].copy())
+                    self._uf.append(self._f[:, 2 * j:2 * j + 2].copy())
+                u[j] = c
+            if len(self._umap) >= 4096:
+                self._umap.clear()
+            self._umap[b] = u
+        return u
+
+    def _defer(self, n: int, k: int, out: np.ndarray) -> None:
+        """:meth:`AudioEngine._synth` without its products: the same state arithmetic, the weights kept."""
+        r = self._ramp_left
+        m = min(n, r) if r > 0 else 0
+        (_, phase_col, gst, pg, w_im, pg_im, w_re, pg_re, cur, tgt, slope, step,
+         _e_ramp, _f_ramp, _e_hold, _e_all, _y, _w_cur, _w_slope, _w_tgt, ph, advance, absbuf) = self._views(k, n, m)
+        copyto = np.copyto
+        if r > 0:
+            np.subtract(tgt, cur, out=slope)
+            slope *= 1.0 / r
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+            if m == r:
+                case = 1 if m < n else 2       # glide then hold / a glide ending with the block
+                cur[:] = tgt
+                self._ramp_left = 0
+            else:
+                case = 2                       # the glide goes on past the block
+                cur += np.multiply(slope, n, out=step)
+                self._ramp_left = r - n
+        else:
+            case = 0                           # holding
+            np.multiply(phase_col, gst, out=pg)
+            copyto(w_im, pg_im, casting="unsafe")
+            copyto(w_re, pg_re, casting="unsafe")
+        self._pending.append((out, n, m, case, self._unions(k), self._w[: 2 * k].reshape(k, 2, 6).copy()))
+        if n == self.block:
+            ph *= advance
+        else:
+            row = self._row[:k]
+            row.real = self._e[n, 0: 2 * k:2]
+            row.imag = self._e[n, 1: 2 * k:2]
+            ph *= row
+        np.divide(ph, np.abs(ph, out=absbuf), out=ph)
+        self.deferred_blocks += 1
+
+    # --- synthesis of the pending blocks ---------------------------------------------------------
+    def flush(self) -> None:
+        """Synthesise every deferred block (one product per glide segment and block shape), then
+        limit them in order. Called before anything that reads or changes what they depend on."""
+        pending = self._pending
+        if not pending:
+            return
+        self._pending = []
+        u = len(self._ue)
+        e = np.concatenate(self._ue, axis=1)   # (block + 1, 2u): the union's E, like engine._e
+        groups: dict[tuple[int, int, int], list[int]] = {}
+        for i, (_, n, m, case, _, _) in enumerate(pending):
+            groups.setdefault((n, m, case), []).append(i)
+        f = np.concatenate(self._uf, axis=1) if any(key[2] for key in groups) else None
+        for (n, m, case), idx in groups.items():
+            b = len(idx)
+            w = np.zeros((u, 2, b, 6), dtype=np.float32)
+            for j, i in enumerate(idx):
+                w[pending[i][4], :, j, :] = pending[i][5]
+            w = w.reshape(2 * u, b, 6)
+            if case == 0:
+                hold = e[:n] @ w[:, :, 0:2].reshape(2 * u, 2 * b)
+                hold = hold.reshape(n, b, 2)
+                for j, i in enumerate(idx):
+                    pending[i][0][:] = hold[:, j]
+                continue
+            ramp = e[:m] @ w[:, :, 0:2].reshape(2 * u, 2 * b)
+            ramp += f[:m] @ w[:, :, 2:4].reshape(2 * u, 2 * b)
+            ramp = ramp.reshape(m, b, 2)
+            hold = (e[m:n] @ w[:, :, 4:6].reshape(2 * u, 2 * b)).reshape(n - m, b, 2) if case == 1 else None
+            for j, i in enumerate(idx):
+                out = pending[i][0]
+                out[:m] = ramp[:, j]
+                if hold is not None:
+                    out[m:n] = hold[:, j]
+        limit = self._limit
+        for item in pending:
+            limit(item[0])
+        if len(self._ue) > 4 * self.params.max_oscillators:  # a long render of ever new pitches
+            self._union.clear()
+            self._ue.clear()
+            self._uf.clear()
+            self._umap.clear()
