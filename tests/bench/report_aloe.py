@@ -40,7 +40,7 @@ from sonify.stereo.sources import StereoFrame
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "stereo"))
 from _stereo_data import observable_truth  # noqa: E402
 
-DATA = "/tmp/ocvdoc/usr/share/doc/opencv-doc/examples/data"
+DATA = "/usr/share/doc/opencv-doc/examples/data"   # apt-get install opencv-doc
 FOCAL_PX, BASELINE_M, DOFFS = 3740.0, 0.160, 0.0     # full size; doffs unknown here (see above)
 SCALE = 0.5
 GRIDS = ((12, 16), (16, 15))                           # rows x cols, as the Motorcycle tests
