@@ -1,6 +1,6 @@
 """Benchmark (not collected by default): whole front end vs the bare OpenCV matcher, one thread.
 
-    cd /work/wt-stereo && PYTHONPATH=. python tests/bench/bench_frontend.py [--frames N] [--json]
+    python tests/bench/bench_frontend.py [--frames N] [--json]
 
 Reports ratios against the baseline measured in the same run; asserts nothing about wall time.
 """
