@@ -86,40 +86,23 @@ class ChunkedEngine(AudioEngine):
         return u
 
     def _defer(self, n: int, k: int, out: np.ndarray) -> None:
-        """:meth:`AudioEngine._synth` without its products: the same state arithmetic, the weights kept."""
+        """:meth:`AudioEngine._synth` without its products: the same state step
+        (:meth:`AudioEngine._gain_step`, :meth:`AudioEngine._advance_phases`), the weights kept."""
         r = self._ramp_left
-        m = min(n, r) if r > 0 else 0
-        (_, phase_col, gst, pg, w_im, pg_im, w_re, pg_re, cur, tgt, slope, step,
-         _e_ramp, _f_ramp, _e_hold, _e_all, _y, _w_cur, _w_slope, _w_tgt, ph, advance, absbuf) = self._views(k, n, m)
-        copyto = np.copyto
+        m = (n if r >= n else r) if r > 0 else 0
+        v = self._view_cache.get((k, n, m))
+        if v is None:
+            v = self._views(k, n, m)
         if r > 0:
-            np.subtract(tgt, cur, out=slope)
-            slope *= 1.0 / r
-            np.multiply(phase_col, gst, out=pg)
-            copyto(w_im, pg_im, casting="unsafe")
-            copyto(w_re, pg_re, casting="unsafe")
-            if m == r:
-                case = 1 if m < n else 2       # glide then hold / a glide ending with the block
-                cur[:] = tgt
-                self._ramp_left = 0
-            else:
-                case = 2                       # the glide goes on past the block
-                cur += np.multiply(slope, n, out=step)
-                self._ramp_left = r - n
+            # glide then hold / a glide ending with the block / the glide goes on past the block
+            case = (1 if m < n else 2) if m == r else 2
         else:
             case = 0                           # holding
-            np.multiply(phase_col, gst, out=pg)
-            copyto(w_im, pg_im, casting="unsafe")
-            copyto(w_re, pg_re, casting="unsafe")
-        self._pending.append((out, n, m, case, self._unions(k), self._w[: 2 * k].reshape(k, 2, 6).copy()))
-        if n == self.block:
-            ph *= advance
-        else:
-            row = self._row[:k]
-            row.real = self._e[n, 0: 2 * k:2]
-            row.imag = self._e[n, 1: 2 * k:2]
-            ph *= row
-        np.divide(ph, np.abs(ph, out=absbuf), out=ph)
+        self._gain_step(v, r, n, m)
+        # weights (k, 2, 6): per oscillator its Im and Re rows, columns [cur | slope | tgt]
+        weights = self._w[:, : 2 * k].transpose(1, 0, 2).reshape(k, 2, 6)
+        self._pending.append((out, n, int(m), case, self._unions(k), weights))
+        self._advance_phases(n, k, v[29])
         self.deferred_blocks += 1
 
     # --- synthesis of the pending blocks ---------------------------------------------------------

@@ -95,12 +95,12 @@ class AudioEngine:
         self._advance = np.ones(kmax, dtype=np.complex128)  # exp(iω·block) per oscillator
         # Per-channel gains at the start of the next block and their targets. Complex: a binaural
         # delay is a per-frequency phase (sonify.audio.binaural); the other pan laws keep them real.
-        # They live side by side with the ramp's slope in one (kmax, 6) array, [cur | slope | tgt],
-        # so one multiply by the phasors gives every weight a block needs (see _synth).
-        self._gst = np.zeros((kmax, 6), dtype=np.complex128)
-        self._cur = self._gst[:, 0:2]
-        self._delta = self._gst[:, 2:4]
-        self._tgt = self._gst[:, 4:6]
+        # One (3, kmax, 2) array [cur, slope, tgt]: each a contiguous (kmax, 2) block, so every
+        # step of a block is a contiguous ufunc (numpy allocates no iterator for one, see _synth).
+        self._gst = np.zeros((3, kmax, 2), dtype=np.complex128)
+        self._cur = self._gst[0]
+        self._delta = self._gst[1]
+        self._tgt = self._gst[2]
         self._ids: dict[int, int] = {}   # quantised frequency (mHz) -> oscillator
         self._ids_version = 0            # bumped whenever _ids changes
         # apply's memo: the keys it last mapped to oscillators cols[:m], under _ids_version
@@ -109,25 +109,35 @@ class AudioEngine:
         # pitches dropped at max_oscillators (oscillator_limit): applies, pitches, most in one
         self.dropped_applies = self.dropped_pitches = self.dropped_max = 0
         self._k = 0
-        self._ramp_left = 0
-        self._ramp_len = max(1, int(round(p.ramp_ms * 1e-3 * self.sr)))
+        # Sample counters are floats (exact integers): a Python int above 256 is a new object, a
+        # float comes from the interpreter's free list, so counting allocates nothing.
+        self._ramp_left = 0.0
+        self._ramp_len = float(max(1, int(round(p.ramp_ms * 1e-3 * self.sr))))
         self._ref = 10.0 ** (p.master_gain_db / 20.0)
         self.limiter = Limiter(p.ceiling_dbfs, p.limiter_release_db_s, self.sr, self.block)
         self._limit = self.limiter.process  # bound once: render calls it every block
         self._earcon_bank = EarconBank(p, self.sr, self._ref * 10.0 ** (p.earcon_gain_db / 20.0))
         self._preparer = Preparer(p, self.sr, self.block, self._ref, kmax, self._earcon_bank.stereo)
-        # Preallocated work buffers: the steady state allocates no sample-sized arrays.
-        self._w = np.zeros((2 * kmax, 6), dtype=np.float32)
-        self._y = np.zeros((self.block, 2), dtype=np.float32)
+        # Preallocated work buffers: the steady state allocates nothing at all (not even an array
+        # view or an iterator: tests/audio/test_engine_delayed.py measures 0 B per block).
+        # W: the weights [cur, slope, tgt], each a contiguous (2 kmax, 2) float32 block (rows 2j,
+        # 2j+1 = Im, Re of phasor_j · gain_j); Y: their products with E (or F), block + 1 rows, so
+        # the product is with all of E[:, :2k], a contiguous operand np.dot hands BLAS as it is.
+        self._w = np.zeros((3, 2 * kmax, 2), dtype=np.float32)
+        self._yb = np.zeros((3, self.block + 1, 2), dtype=np.float32)
         self._out = np.zeros((self.block, 2), dtype=np.float32)
         self._absbuf = np.zeros(kmax)
         self._step = np.zeros((kmax, 2), dtype=np.complex128)
-        self._pg = np.zeros((kmax, 6), dtype=np.complex128)
+        self._pg = np.zeros((3, kmax, 2), dtype=np.complex128)
+        self._ph2 = np.zeros((kmax, 2), dtype=np.complex128)  # each phasor twice: one per channel
+        self._sc = np.zeros((), dtype=np.complex128)          # 0-d operands (a Python scalar argument
+        self._one = np.ones(())                               # is converted to a new array per call)
         self._cols = np.zeros(kmax, dtype=np.intp)
         self._live = np.zeros(kmax, dtype=bool)
         self._live2 = np.zeros(kmax, dtype=bool)
         self._nz = np.zeros((kmax, 2), dtype=bool)
         self._row = np.zeros(kmax, dtype=np.complex128)
+        self._apply_cache: dict[int, tuple] = {}   # k -> apply's views (_apply_views)
         self._view_cache: dict[tuple, tuple] = {}  # (k, n, m) -> the block's views (_views)
         self._fader = Fader(self.sr, self.block)  # output (volume/fade) gain
         self._playing: list[list] = []  # earcons sounding: [waveform (m, 2) float32, position]
@@ -136,7 +146,7 @@ class AudioEngine:
         self._delayed = p.pan_law == "itd_ild"
         self._dly = np.zeros((kmax, 2))
         self._start = np.zeros((kmax, 2), dtype=np.complex128)
-        self._rpos, self._rspan = 0, 1
+        self._rpos, self._rspan = 0.0, 1.0
         self._dmax = int(np.ceil(MAX_ITD_S * self.sr)) + 1
         # itd_ild glide scratch, all preallocated and contiguous so every step of the delayed
         # glide is a BLAS product or a contiguous ufunc (no temporaries, no iterator buffers):
@@ -153,7 +163,11 @@ class AudioEngine:
         self._s1 = np.ones((), dtype=np.float32)
         self._sr = np.zeros(())
         self._kv = np.zeros((kmax, 2))              # per oscillator and ear: glide fraction, scratch
+        self._kd = np.zeros(kd)
         self._kc = np.zeros((kmax, 2), dtype=np.complex128)
+        self._kc2 = np.zeros((kmax, 2), dtype=np.complex128)
+        self._z0 = np.zeros(())
+        self._sr32 = np.zeros((), dtype=np.float32)
         self._dviews: dict[tuple, tuple] = {}     # (k, n) -> _synth_delayed's views
 
     # --- cues -------------------------------------------------------------------------------------
@@ -177,28 +191,48 @@ class AudioEngine:
         tgt = self._tgt
         keys = prepared.keys
         last_keys, version, m, in_order = self._applied
-        if version == self._ids_version and keys == last_keys and m == self._k:
+        k = self._k
+        av = self._apply_cache.get(k)
+        if av is None:
+            av = self._apply_views(k)
+        tgt_k, dly_k, start_k, cur_k = av
+        if version == self._ids_version and keys == last_keys and m == k:
             # the memo holds (cols[:m] still maps keys) and every oscillator gets a new target
-            if in_order:  # oscillator i plays keys[i]
-                tgt[:m] = prepared.gains
+            if in_order:  # oscillator i plays keys[i]: whole views, no index arrays
+                np.copyto(tgt_k, prepared.gains)
             else:
                 tgt[self._cols[:m]] = prepared.gains
         else:
+            in_order = False
             tgt[: self._k] = 0.0
             if version != self._ids_version or keys != last_keys:
                 m = self._map_keys(prepared)
             if m:
                 tgt[self._cols[:m]] = prepared.gains[:m]
         self._all_live = prepared.all_sound and m == self._k
-        self._ramp_left = self._ramp_len if ramp_samples is None else max(1, int(ramp_samples))
+        self._ramp_left = self._ramp_len if ramp_samples is None else float(max(1, int(ramp_samples)))
         if self._delayed:
             if m and prepared.delays is not None:
-                self._dly[self._cols[:m]] = prepared.delays[:m]
-            self._start[: self._k] = self._cur[: self._k]
-            self._rpos, self._rspan = 0, self._ramp_left
+                if in_order:
+                    np.copyto(dly_k, prepared.delays)
+                else:
+                    self._dly[self._cols[:m]] = prepared.delays[:m]
+            if k == self._k:
+                np.copyto(start_k, cur_k)
+            else:
+                self._start[: self._k] = self._cur[: self._k]
+            self._rpos, self._rspan = 0.0, self._ramp_left
             self._ramp_left += self._dmax
-        for wave in prepared.waves:
-            self._playing.append([wave, 0])
+        if prepared.waves:  # (a for loop over nothing would still make an iterator)
+            for wave in prepared.waves:
+                self._playing.append([wave, 0])
+
+    def _apply_views(self, k: int) -> tuple:
+        """apply's views of the first ``k`` oscillators' targets, delays, glide starts and gains."""
+        if len(self._apply_cache) >= 16:
+            self._apply_cache.clear()
+        v = self._apply_cache[k] = (self._tgt[:k], self._dly[:k], self._start[:k], self._cur[:k])
+        return v
 
     def _map_keys(self, prepared: Prepared) -> int:
         """The oscillators of ``prepared``'s pitches in cols[:m] (new ones started); returns m.
@@ -331,7 +365,7 @@ class AudioEngine:
         if not 0 < n <= self.block:
             raise ParameterError(f"render: n = {n} is not allowed: must be 1..{self.block}")
         if out is None:
-            out = self._out[:n]
+            out = self._out if n == self.block else self._out[:n]
         k = self._k
         if k and self._delayed and self._ramp_left > 0:
             self._synth_delayed(n, k, out)
@@ -339,7 +373,8 @@ class AudioEngine:
             self._synth(n, k, out)
         else:
             out.fill(0.0)
-            self._ramp_left = max(0, self._ramp_left - n)
+            r = self._ramp_left
+            self._ramp_left = r - n if r > n else 0.0
         if self._playing:
             self._mix_earcons(n, out)
         fader = self._fader
@@ -348,58 +383,66 @@ class AudioEngine:
         self._limit(out)
         return out
 
-    def _views(self, k: int, n: int, m: int) -> tuple:
+    def _views(self, k: int, n: int, m) -> tuple:
         """The slices of the state arrays a block of ``n`` samples with ``k`` oscillators and a
         ramp over its first ``m`` samples works on; kept while (k, n, m) stay the same, so the
-        steady state does not rebuild two dozen views per block."""
+        steady state builds no views (each one is a Python object tracemalloc counts)."""
         v = self._view_cache.get((k, n, m))
         if v is not None:
             return v
-        pg = self._pg[:k]
-        w = self._w[: 2 * k]
-        e, f = self._e, self._f
-        v = (None, self._phase[:k, None], self._gst[:k], pg, w[0::2], pg.imag, w[1::2], pg.real,
-             self._cur[:k], self._tgt[:k], self._delta[:k], self._step[:k],
-             e[:m, : 2 * k], f[:m, : 2 * k], e[m:n, : 2 * k], e[:n, : 2 * k], self._y[:m, :2],
-             w[:, 0:2], w[:, 2:4], w[:, 4:6], self._phase[:k], self._advance[:k], self._absbuf[:k])
+        mi = int(m)
+        ph = self._phase[:k]
+        pg = self._pg[:, :k]
+        w = self._w[:, : 2 * k]
+        # W_x viewed (k, 2, 2) as [oscillator, Im/Re, channel] is the float view of phasor·gain,
+        # (k, channel, Re/Im), with the last axis reversed and swapped: one assignment, no ufunc
+        pgf = pg.view(np.float64).reshape(3, k, 2, 2)[:, :, :, ::-1].transpose(0, 1, 3, 2)
+        wk = w.reshape(3, k, 2, 2)
+        yc, ys, yt = self._yb
+        v = (ph, self._ph2[:k], ph[:, None], self._cur[:k], self._delta[:k], self._tgt[:k], self._step[:k],
+             pg[0], pg[1], pg[2], wk[0], wk[1], wk[2], pgf[0], pgf[1], pgf[2], w[0], w[1], w[2],
+             self._e[:, : 2 * k], self._f[:, : 2 * k], yc, ys, yt,
+             yc[:mi], ys[:mi], yc[mi:n], yt[mi:n], yc[:n],
+             (ph, self._advance[:k], self._absbuf[:k], ph.real, ph.imag))
         if len(self._view_cache) >= 16:
             self._view_cache.clear()
         self._view_cache[(k, n, m)] = v
         return v
 
-    def _synth(self, n: int, k: int, out: np.ndarray) -> None:
-        """Rows 2j, 2j+1 of the weights W = Im, Re of phasor_j · [cur | slope | tgt]_j (per
-        channel), so that E[:, :2k] @ W[:, 0:2] = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) =
-        Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j), and likewise columns 2:4 (the ramp's slope,
-        against F) and 4:6 (the target)."""
-        r = self._ramp_left
-        m = min(n, r) if r > 0 else 0
-        (_, phase_col, gst, pg, w_im, pg_im, w_re, pg_re, cur, tgt, slope, step,
-         e_ramp, f_ramp, e_hold, e_all, y, w_cur, w_slope, w_tgt, ph, advance, absbuf) = self._views(k, n, m)
-        matmul, copyto = np.matmul, np.copyto
+    def _gain_step(self, v: tuple, r, n: int, m) -> None:
+        """A block's gain state: the weights W (cur; during a ramp also its slope, and when the ramp
+        ends inside the block the target), then cur and the ramp advanced by n samples. Shared by
+        :meth:`_synth` and the offline :class:`~sonify.audio.chunked.ChunkedEngine` (the same
+        arithmetic, so both render the same samples). Contiguous ufuncs and assignments only."""
+        (_, ph2, phase_col, cur, slope, tgt, step, pg_c, pg_s, pg_t, wk_c, wk_s, wk_t,
+         pgf_c, pgf_s, pgf_t) = v[:16]
+        copyto, multiply = np.copyto, np.multiply
+        copyto(ph2, phase_col)
+        multiply(ph2, cur, out=pg_c)
+        copyto(wk_c, pgf_c, casting="unsafe")
         if r > 0:  # gains glide from cur by `slope` per sample: g(i) = cur + slope·(i + 1), i < r
+            sc = self._sc
             np.subtract(tgt, cur, out=slope)
-            slope *= 1.0 / r
-            np.multiply(phase_col, gst, out=pg)
-            copyto(w_im, pg_im, casting="unsafe")
-            copyto(w_re, pg_re, casting="unsafe")
-            ramp_out = out[:m]
-            matmul(e_ramp, w_cur, out=ramp_out)
-            matmul(f_ramp, w_slope, out=y)
-            ramp_out += y
+            sc[...] = 1.0 / r
+            multiply(slope, sc, out=slope)
+            multiply(ph2, slope, out=pg_s)
+            copyto(wk_s, pgf_s, casting="unsafe")
             if m == r:
-                cur[:] = tgt
-                self._ramp_left = 0
                 if m < n:  # the rest of the block holds the target
-                    matmul(e_hold, w_tgt, out=out[m:n])
+                    multiply(ph2, tgt, out=pg_t)
+                    copyto(wk_t, pgf_t, casting="unsafe")
+                copyto(cur, tgt)
+                self._ramp_left = 0.0
             else:
-                cur += np.multiply(slope, n, out=step)
+                sc[...] = n
+                multiply(slope, sc, out=step)
+                np.add(cur, step, out=cur)
                 self._ramp_left = r - n
-        else:
-            np.multiply(phase_col, gst, out=pg)
-            copyto(w_im, pg_im, casting="unsafe")
-            copyto(w_re, pg_re, casting="unsafe")
-            matmul(e_all, w_cur, out=out)
+
+    def _advance_phases(self, n: int, k: int, pv: tuple) -> None:
+        """Every phasor on by n samples, renormalised (1-D ufuncs: no allocation). ``pv``: the
+        views (phasors, their advance per block, |phasor| scratch, real and imaginary parts)."""
+        ph, advance, absbuf, ph_re, ph_im = pv
         if n == self.block:
             ph *= advance
         else:  # a partial block (offline frame ends): the advance is row n of E
@@ -407,7 +450,35 @@ class AudioEngine:
             row.real = self._e[n, 0: 2 * k:2]
             row.imag = self._e[n, 1: 2 * k:2]
             ph *= row
-        np.divide(ph, np.abs(ph, out=absbuf), out=ph)
+        # ph / |ph| as numpy divides a complex by a real (times the reciprocal), per part
+        np.abs(ph, out=absbuf)
+        np.divide(self._one, absbuf, out=absbuf)
+        np.multiply(ph_re, absbuf, out=ph_re)
+        np.multiply(ph_im, absbuf, out=ph_im)
+
+    def _synth(self, n: int, k: int, out: np.ndarray) -> None:
+        """Rows 2j, 2j+1 of the weights W_x = Im, Re of phasor_j · x_j (per channel, x = cur, the
+        ramp's slope, tgt), so that E[:, :2k] @ W_cur = Σ_j Im(cur_j · phasor_j · exp(iω_j n)) =
+        Σ_j |cur_j|·sin(ω_j n + φ_j + arg cur_j), and likewise the slope against F (E scaled by
+        n + 1) and the target. Every product is np.dot of contiguous operands into a contiguous
+        buffer (BLAS directly: matmul's gufunc loop and np.dot of a strided slice both allocate)."""
+        r = self._ramp_left
+        m = (n if r >= n else r) if r > 0 else 0
+        v = self._view_cache.get((k, n, m))
+        if v is None:
+            v = self._views(k, n, m)
+        self._gain_step(v, r, n, m)
+        dot = np.dot
+        w_c, w_s, w_t, e_k, f_k, yc, ys, yt, yc_m, ys_m, yc_mn, yt_mn, yc_n = v[16:29]
+        dot(e_k, w_c, out=yc)
+        if r > 0:
+            dot(f_k, w_s, out=ys)
+            np.add(yc_m, ys_m, out=yc_m)
+            if m < n:
+                dot(e_k, w_t, out=yt)
+                np.copyto(yc_mn, yt_mn)
+        np.copyto(out, yc_n)
+        self._advance_phases(n, k, v[29])
 
     def _synth_delayed(self, n: int, k: int, out: np.ndarray) -> None:
         """A block during an ``itd_ild`` glide (:func:`sonify.audio.glide.synth_delayed`)."""

@@ -26,24 +26,17 @@ def synth_delayed(e, n: int, k: int, out: np.ndarray) -> None:
     if v is None:
         v = delayed_views(e, k, n)
     (gt_frac, gt_l, gt_r, gt_e, g, e_t, wd, ears, bt, bt_r, at0, yd_n, ph, d, d_im, d_re,
-     ph_re, ph_im, adv, absbuf, cur_tgt) = v
+     phases, cur_tgt) = v
     rs = e._sr
     rs[...] = -1.0 / e._rspan
-    for tgt_c, start_c, dly_c, w_d, w_s, b_d, w_0 in ears:   # ear c: its weights and delays / -R
-        np.copyto(w_0, e._s0)                        # (the other ear's glide rows: none of c)
-        np.subtract(tgt_c, start_c, out=d)
-        np.multiply(d, ph, out=d)
-        np.copyto(w_d[0], d_im, casting="unsafe")
-        np.copyto(w_d[1], d_re, casting="unsafe")
-        np.multiply(start_c, ph, out=d)
-        np.copyto(w_s[0], d_im, casting="unsafe")
-        np.copyto(w_s[1], d_re, casting="unsafe")
-        np.multiply(dly_c, rs, out=b_d[0], casting="unsafe")
-        np.multiply(dly_c, rs, out=b_d[1], casting="unsafe")
-    np.negative(rs, out=rs)
+    ear0, ear1 = ears                                # (a for loop would make an iterator)
+    _ear_weights(e, ear0, d, ph, d_im, d_re, rs)
+    _ear_weights(e, ear1, d, ph, d_im, d_re, rs)
+    rs[...] = 1.0 / e._rspan                         # (a ufunc of 0-d operands allocates)
     np.copyto(bt_r, rs, casting="unsafe")               # column 0: 1/R
-    rs[...] = e._rpos
-    np.add(e._ibase, rs, out=at0, casting="unsafe")  # i + 1 + rpos
+    rs32 = e._sr32
+    rs32[...] = e._rpos                              # an integer: exact in float32, as i + 1 is
+    np.add(e._ibase, rs32, out=at0)                  # i + 1 + rpos
     np.dot(bt, e._at, out=gt_frac)                  # (i + 1 + rpos - d) / R
     np.minimum(gt_frac, e._s1, out=gt_frac)
     np.maximum(gt_frac, e._s0, out=gt_frac)
@@ -53,29 +46,43 @@ def synth_delayed(e, n: int, k: int, out: np.ndarray) -> None:
     np.dot(g, wd, out=e._yd)
     np.copyto(out, yd_n)
     e._rpos += n
-    e._ramp_left -= n
-    if e._ramp_left <= 0:
-        e._ramp_left = 0
-        e._cur[:k] = e._tgt[:k]
+    left = e._ramp_left - n
+    kv, kvc, kvc2, cur, tgt, start, dly = cur_tgt
+    if left <= 0:
+        e._ramp_left = 0.0
+        np.copyto(cur, tgt)
     else:  # where each ear's glide has got to: cur = start + Δ·clip((rpos - d) / R, 0, 1)
-        kv, kvc, cur, tgt, start = cur_tgt
+        e._ramp_left = left
         rs[...] = e._rpos
-        np.subtract(rs, e._dly[:k], out=kv)
+        np.subtract(rs, dly, out=kv)
         rs[...] = 1.0 / e._rspan
         np.multiply(kv, rs, out=kv)
-        np.clip(kv, 0.0, 1.0, out=kv)
-        np.subtract(tgt, start, out=kvc)
-        np.multiply(kvc, kv, out=kvc)
+        np.maximum(kv, e._z0, out=kv)                # np.clip's order: the lower bound first
+        np.minimum(kv, e._one, out=kv)
+        np.copyto(kvc2, kv)                          # as a complex operand (real part), so the
+        np.subtract(tgt, start, out=kvc)             # products are contiguous complex ufuncs
+        np.multiply(kvc, kvc2, out=kvc)
         np.add(start, kvc, out=cur)
-    if n == e.block:
-        ph *= adv
-    else:
-        d.real = e._e[n, 0: 2 * k:2]
-        d.imag = e._e[n, 1: 2 * k:2]
-        ph *= d
-    np.abs(ph, out=absbuf)
-    np.divide(ph_re, absbuf, out=ph_re)
-    np.divide(ph_im, absbuf, out=ph_im)
+    e._advance_phases(n, k, phases)
+
+
+def _ear_weights(e, ear, d, ph, d_im, d_re, rs) -> None:
+    """Ear c's rows of WD (its start and glide weights; none in the other ear's glide rows) and
+    its delays over -R in BT's second column."""
+    tgt_c, start_c, dly_c, w_d, w_s, b_d, w_0, kd = ear
+    np.copyto(w_0, e._s0)
+    np.subtract(tgt_c, start_c, out=d)
+    np.multiply(d, ph, out=d)
+    np.copyto(w_d[0], d_im, casting="unsafe")
+    np.copyto(w_d[1], d_re, casting="unsafe")
+    np.multiply(start_c, ph, out=d)
+    np.copyto(w_s[0], d_im, casting="unsafe")
+    np.copyto(w_s[1], d_re, casting="unsafe")
+    np.multiply(dly_c, rs, out=kd)                   # in float64, then cast: a mixed-type ufunc
+                                                     # would buffer its operands
+    np.copyto(b_d[0], kd, casting="unsafe")
+    np.copyto(b_d[1], kd, casting="unsafe")
+
 
 def delayed_views(e, k: int, n: int) -> tuple:
     """The views :func:`synth_delayed` works on for ``k`` oscillators and ``n`` samples, cached."""
@@ -88,12 +95,12 @@ def delayed_views(e, k: int, n: int) -> tuple:
                   (wd[2 * k * c: 2 * k * (c + 1): 2, c], wd[2 * k * c + 1: 2 * k * (c + 1): 2, c]),
                   (wd[4 * k::2, c], wd[4 * k + 1::2, c]),
                   (bt[2 * k * c: 2 * k * (c + 1): 2, 1], bt[2 * k * c + 1: 2 * k * (c + 1): 2, 1]),
-                  wd[2 * k * (1 - c): 2 * k * (2 - c), c])
+                  wd[2 * k * (1 - c): 2 * k * (2 - c), c], e._kd[:k])
                  for c in (0, 1))
     v = (gt[: 4 * k], gt[: 2 * k], gt[2 * k: 4 * k], gt[4 * k:], gt.T, e._e[:, : 2 * k].T, wd, ears,
-         bt, bt[:, 0], e._at[0], e._yd[:n], ph, d, d.imag, d.real, ph.real, ph.imag,
-         e._advance[:k], e._absbuf[:k],
-         (e._kv[:k], e._kc[:k], e._cur[:k], e._tgt[:k], e._start[:k]))
+         bt, bt[:, 0], e._at[0], e._yd[:n], ph, d, d.imag, d.real,
+         (ph, e._advance[:k], e._absbuf[:k], ph.real, ph.imag),
+         (e._kv[:k], e._kc[:k], e._kc2[:k], e._cur[:k], e._tgt[:k], e._start[:k], e._dly[:k]))
     if len(e._dviews) >= 16:
         e._dviews.clear()
     e._dviews[(k, n)] = v

@@ -40,6 +40,42 @@ GR_BINS = 241
 GR_FLOOR_DB = 0.01
 
 
+#: up to this many chunks a block's running minimum is a scalar loop (allocation-free)
+_SCAN_LOOP = 64
+
+
+def _fold_plan(a: np.ndarray, scratch: np.ndarray) -> tuple:
+    """How to fold 1-D ``a`` to its max (or min) by halves without a reduction: (steps, last two)
+    with each step (x, y, into), into = op(x, y) of the two overlapping halves (an odd size shares
+    its middle element, harmless for a max or a min), down to two elements (a ufunc over one
+    element allocates) or one if ``a`` has one."""
+    steps, src, size = [], a, a.shape[0]
+    bufs = (scratch[: (size + 1) // 2 + 1], scratch[(size + 1) // 2 + 1:])
+    while size > 2:
+        half = size - size // 2
+        dst = bufs[len(steps) % 2]
+        steps.append((src[:half], src[size // 2:size], dst[:half]))
+        src, size = dst, half
+    return tuple(steps), src[:size], size
+
+
+def _fold(op, plan: tuple, lower: bool = False) -> float:
+    """The max (``lower``: min) of the array a :func:`_fold_plan` was made for."""
+    steps, rest, size = plan
+    i, n = 0, len(steps)
+    while i < n:
+        x, y, into = steps[i]
+        op(x, y, out=into)
+        i += 1
+    a = rest.item(0)
+    if size == 1:
+        return a
+    b = rest.item(1)
+    if lower:
+        return a if a <= b else b
+    return a if a >= b or a != a else b   # a NaN wins, as in a max
+
+
 class Limiter:
     """Limits stereo float32 blocks of up to ``block`` samples in place, one block after another
     (the gain carries over from block to block).
@@ -69,9 +105,16 @@ class Limiter:
         self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
                                 for c in _CHUNKS}
         self.gain = 1.0
-        self.blocks = 0
-        self._limited = 0
-        self.gr_hist = np.zeros(GR_BINS, dtype=np.int64)
+        self._blocks = 0.0  # a float: counting allocates nothing (a Python int above 256 would)
+        self._limited = 0.0  # floats: counting allocates nothing (a Python int above 256 would)
+        self._hist = [0.0] * GR_BINS
+        # 0-d operands: numpy casts a Python float to float32 against float32 arrays, so these are
+        # the same values without a new array per call
+        self._c32 = np.array(self.ceiling, dtype=np.float32)
+        self._mc32 = np.array(-self.ceiling, dtype=np.float32)
+        self._one32 = np.ones((), dtype=np.float32)
+        self._carry = np.zeros(2, dtype=np.float32)
+        self._fold = np.zeros(self.block + 4, dtype=np.float32)
         self.max_gr_db = 0.0
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
         # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see process
@@ -84,16 +127,29 @@ class Limiter:
         self._cache: dict[int, tuple] = {}  # block size -> the views (_views)
 
     @property
+    def blocks(self) -> int:
+        return int(self._blocks)
+
+    @blocks.setter
+    def blocks(self, value: int) -> None:
+        self._blocks = float(int(value))
+
+    @property
     def limited_blocks(self) -> int:
-        return self._limited
+        return int(self._limited)
 
     @limited_blocks.setter
     def limited_blocks(self, value: int) -> None:
-        self._limited = int(value)
+        self._limited = float(int(value))
         if self._limited == 0:
-            self.blocks = 0
-            self.gr_hist[:] = 0
+            self._blocks = 0.0
+            self._hist[:] = [0.0] * GR_BINS
             self.max_gr_db = 0.0
+
+    @property
+    def gr_hist(self) -> np.ndarray:
+        """Limited blocks per ``GR_BIN_DB`` bin of their largest gain reduction (a copy)."""
+        return np.array(self._hist, dtype=np.int64)
 
     def stats(self) -> dict:
         """This limiter's measurement (:func:`limiter_stats`)."""
@@ -109,33 +165,61 @@ class Limiter:
         Chunk j gets g(j) = min(carry·B^(j+1), min over i <= j of r(i)·B^(j-i)), r(i) the gain
         that puts chunk i's peak exactly at the ceiling (<= 1) and B > 1 the per-chunk release
         factor. As B^j · cummin(r(i)·B^-i) it is a handful of vector operations per block. A final
-        clip makes the ceiling exact."""
+        clip makes the ceiling exact.
+
+        Allocation-free (tracemalloc: 0 B per block of 64 samples or more, limiting or not): no
+        reduction (numpy's allocate their iterator: peaks and minima fold by halves into
+        scratch), no Python scalar operand (0-d float32 constants, as numpy would cast them), no
+        numpy scalar (``item``), no for loop, float counters."""
         ceiling = self.ceiling
         n = out.shape[0]
         v = self._cache.get(n)
         if v is None:
             v = self._views(n)
-        (_, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g, g_chunks) = v
+        (peak_fold, mag, halving, env, down, up, up1, env_a, env_b, steps, h, h_inner, d, ramp, g,
+         g_chunks, h_next, h_prev, low_fold, nc) = v
         np.abs(out, out=mag)
-        self.blocks += 1
-        if self.gain >= 1.0 and float(mag.max()) <= ceiling:
-            return  # nothing to do: the common case for a single voice
+        self._blocks += 1.0
         # Chunk peaks by halving: the max of adjacent pairs, log2(2c) times, ping-ponging between
         # two buffers (chunks are aligned powers of two, so pairs never straddle two chunks).
         # Exact, and several times faster than a reduction over rows of 2c samples.
         mx = np.maximum
-        for even, odd, into in halving:
+        i, nh = 0, len(halving)
+        while i < nh:
+            even, odd, into = halving[i]
             mx(even, odd, out=into)
-        mx(env, ceiling, out=env)  # r = min(ceiling / peak, 1) in two operations
-        np.divide(ceiling, env, out=env)
+            i += 1
+        if self.gain >= 1.0 and _fold(mx, peak_fold) <= ceiling:
+            return  # nothing to do: the common case for a single voice
+        mx(env, self._c32, out=env)  # r = min(ceiling / peak, 1) in two operations
+        np.divide(self._c32, env, out=env)
         env *= down
         gain = self.gain
-        carry = gain * up1  # up1 is the table's own scalar: the same arithmetic as min(env[0], gain·up[1])
-        if env[0] > carry:
-            env[0] = carry
-        np.minimum.accumulate(env, out=env)
+        # carry = gain·up1 in float32 (both are float32 values, so their float64 product is exact
+        # and storing it rounds once, as numpy's float32 multiply does), then the running minimum
+        # from it: a scalar loop over the nc chunk gains (a few), exact like minimum.accumulate
+        if nc <= _SCAN_LOOP:
+            prev = env.item(0)
+            carry = self._carry
+            carry[0] = gain * up1
+            c0 = carry.item(0)
+            if prev > c0:
+                env[0] = prev = c0
+            j = 1
+            while j < nc:
+                x = env.item(j)
+                if x > prev:
+                    env[j] = prev
+                else:
+                    prev = x
+                j += 1
+        else:  # long blocks (offline): numpy's running minimum
+            carry = np.float32(gain) * up1
+            if env[0] > carry:
+                env[0] = carry
+            np.minimum.accumulate(env, out=env)
         env *= up
-        np.minimum(env, 1.0, out=env)
+        np.minimum(env, self._one32, out=env)
         # Smooth the held gains into ramps: chunk j glides from h(j-1) to h(j), h(j) =
         # min(g(j), g(j+1)), so every sample of chunk j has a gain <= g(j) (no overshoot) and the
         # gain never steps; only a drop at the very first chunk of a block can reach the clip.
@@ -144,20 +228,23 @@ class Limiter:
         # gain(j, i) = (h(j) - h(j-1))·(i + 1)/c + h(j-1), i < c (far cheaper than broadcasting).
         h[0] = gain
         np.minimum(env_a, env_b, out=h_inner)
-        last = env[-1]
-        h[-1] = last
-        self.gain = float(last)
-        low = float(h.min())
+        last = env.item(nc - 1)
+        h[nc] = last
+        self.gain = last
+        low = _fold(np.minimum, low_fold, lower=True)
         gr = -20.0 * math.log10(low) if low > 0.0 else 999.0
         if gr >= GR_FLOOR_DB:
-            self._limited += 1
+            self._limited += 1.0
             if gr > self.max_gr_db:
                 self.max_gr_db = gr
-            self.gr_hist[min(int(gr / GR_BIN_DB), GR_BINS - 1)] += 1
-        np.subtract(h[1:], h[:-1], out=d)
-        np.matmul(steps, ramp, out=g_chunks)
+            b = gr / GR_BIN_DB
+            hist = self._hist
+            j = int(b) if b < GR_BINS - 1 else GR_BINS - 1
+            hist[j] += 1.0
+        np.subtract(h_next, h_prev, out=d)
+        np.dot(steps, ramp, out=g_chunks)  # (np.dot of contiguous operands: BLAS as matmul, no gufunc loop)
         out *= g
-        _clip(out, -ceiling, ceiling, out=out)
+        _clip(out, self._mc32, self._c32, out=out)
 
     def chunk(self, n: int) -> int:
         """Samples per held-gain chunk in blocks of ``n``: the largest power of two up to
@@ -180,9 +267,9 @@ class Limiter:
         up, down = self._release_tables[c]
         steps = self._steps[: nc + 1]
         h = steps[:, 1]
-        v = (n, self._mag[:n], tuple(halving), env, down[:nc], up[:nc], up[1], env[:-1], env[1:],
-             steps[:nc], h, h[1:nc], steps[:nc, 0], self._chunk_ramp[c], self._gain2[:n],
-             self._gain2[:n].reshape(nc, 2 * c))
+        v = (_fold_plan(env, self._fold), self._mag[:n], tuple(halving), env, down[:nc], up[:nc],
+             float(up[1]), env[:-1], env[1:], steps[:nc], h, h[1:nc], steps[:nc, 0], self._chunk_ramp[c],
+             self._gain2[:n], self._gain2[:n].reshape(nc, 2 * c), h[1:], h[:-1], _fold_plan(h, self._fold), nc)
         if len(self._cache) >= 8:
             self._cache.clear()
         self._cache[n] = v

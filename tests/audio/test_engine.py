@@ -231,21 +231,21 @@ def test_engine_reset_puts_its_limiter_at_rest_and_the_count_restarts():
 
 
 def test_steady_state_render_allocates_no_sample_buffers():
-    """Per block of 256 samples the engine's temporaries peak at 2640 B (measured; 2544 B of it
-    in ``_synth``); the bound is that plus about 15 %, so a block-sized float64 temporary (4 KB),
-    or a float32 one (2 KB) alive while another temporary is, fails it. The peak is what is alive
-    at once, so a lone 2 KB float32 temporary stays under it. Nothing may accumulate either."""
+    """Per block of 256 samples (15 voices, holding, limiting) the engine allocates nothing at
+    all: tracemalloc's peak over each block, every temporary counted (numpy's iterator structs, array
+    views, numpy scalars, Python ints above 256), is 0 B. Nothing may accumulate either."""
     e = AudioEngine(AudioParams(), block=256)
     e.set_cues(Cues(0, [Voice(i, 100.0 * (i + 1), 0.8, -40 + 6 * i) for i in range(15)]))
     for _ in range(50):  # past the glide and any lazy set-up
         e.render(256)
     worst, retained = allocations(lambda: e.render(256), 400)
-    assert worst <= 3 * 1024, f"{worst} B of temporaries in one block (measured 2640 B)"
-    assert retained < 1024, f"{retained} B accumulated over 400 blocks"
+    assert worst == 0, f"{worst} B of temporaries in one block"
+    assert retained < 1024, f"{retained} B accumulated over 400 blocks"  # (the harness's own loop: 32 B)
 
 
-def test_limiting_state_allocates_no_sample_buffers():
-    """Limiting every block: the temporaries peak at 6960 B per block (measured); bound 8 KB."""
+def test_limiting_state_allocates_nothing():
+    """Limiting every block (60 voices at full level): 0 B per block (it was 6960 B before the
+    limiter folded its peaks and minima by halves instead of numpy reductions)."""
     e = AudioEngine(AudioParams(), block=256)
     e.set_cues(Cues(0, [Voice(i, 100.0 + 31 * i, 1.0, 0.0) for i in range(60)]))
     for _ in range(50):
@@ -253,15 +253,16 @@ def test_limiting_state_allocates_no_sample_buffers():
     assert e.limited_blocks > 0
     worst, retained = allocations(lambda: e.render(256), 200)
     assert e.limited_blocks > 200  # it limited all along
-    assert worst <= 8 * 1024, f"{worst} B of temporaries in one block (measured 6960 B)"
+    assert worst == 0, f"{worst} B of temporaries in one block"
     assert retained < 1024, f"{retained} B accumulated over 200 blocks"
 
 
-def test_an_itd_ild_glide_allocates_a_bounded_scratch_not_its_sample_arrays():
-    """During an ``itd_ild`` glide (15 voices, 256-sample blocks, a new frame every 8 blocks) the
-    delayed synthesis works in preallocated buffers: the peak per block fell from 226 600 B to
-    64 616 B (measured), bound 72 KB. Not 0 as issue 21 asks: numpy buffers the broadcast
-    complex phasor multiply (one n x k complex array, 61 KB) whatever ``out`` it is given."""
+def test_an_itd_ild_glide_allocates_nothing():
+    """During ``itd_ild`` glides (15 voices, 256-sample blocks, a new frame every 8 blocks, prepared
+    beforehand as the pipeline does) nothing is allocated: 0 B per block (it was 226 600 B with the
+    complex broadcast glide, 64 616 B with it in preallocated buffers, 5392 B in real arithmetic
+    before ``_synth``, the glide's ``cur`` update and the limiter lost their last temporaries).
+    The step's own counter stays below 257 (a larger Python int would be the test's allocation)."""
     e = AudioEngine(AudioParams(pan_law="itd_ild"), block=256)
     frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
                                  for i in range(15)])) for k in range(8)]
@@ -270,13 +271,14 @@ def test_an_itd_ild_glide_allocates_a_bounded_scratch_not_its_sample_arrays():
     state = {"n": 0}
 
     def step():
-        if state["n"] % 8 == 0:
-            e.apply(frames[(state["n"] // 8) % 8])
-        state["n"] += 1
+        n = state["n"]
+        if n % 8 == 0:
+            e.apply(frames[n // 8])
+        state["n"] = (n + 1) % 64
         e.render(256)
 
     for _ in range(40):
         step()
     worst, retained = allocations(step, 400)
-    assert worst <= 72 * 1024, f"{worst} B of temporaries in one glide block (measured 64 616 B)"
-    assert retained < 4096, f"{retained} B accumulated over 400 blocks"
+    assert worst == 0, f"{worst} B of temporaries in one glide block"
+    assert retained < 1024, f"{retained} B accumulated over 400 blocks"  # (the harness's own loop: 32 B)

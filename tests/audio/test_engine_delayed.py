@@ -1,6 +1,7 @@
 """The ``itd_ild`` glide (``AudioEngine._synth_delayed``) in real arithmetic and preallocated
 contiguous buffers: the same samples as the complex form it replaced (kept here as the reference,
-within 1e-6), and its steady state's temporaries bounded (issue 21, item 5: 0 B not reached yet)."""
+within 1e-6); ``_synth`` likewise against its broadcast form; and the steady state of both pan
+laws allocating nothing at all (issue 21, item 5)."""
 
 import numpy as np
 import pytest
@@ -79,28 +80,95 @@ def test_the_glide_gives_the_complex_forms_samples(seed):
     assert worst <= 1e-6, f"largest difference {worst:.3g}"
 
 
-@pytest.mark.parametrize("law, measured", [("equal_power", 2672), ("itd_ild", 5392)])
-def test_steady_state_blocks_allocate_no_sample_sized_temporaries(law, measured):
+class BroadcastSynth(ComplexGlide):
+    """The engine with ``_synth`` as it was written before it allocated nothing (broadcast phasor
+    multiply, matmul of strided slices, a complex division), over the same state: the reference
+    for the allocation-free form. Its glide is :class:`ComplexGlide`'s."""
+
+    def _synth(self, n, k, out):
+        r = self._ramp_left
+        m = int(min(n, r)) if r > 0 else 0
+        ph = self._phase[:k]
+        e2, f2 = self._e[:, : 2 * k], self._f[:, : 2 * k]
+
+        def weights(g):  # (k, 2) complex gains -> (2k, 2) float32: rows Im, Re of phasor·gain
+            pg = ph[:, None] * g
+            w = np.empty((2 * k, 2), dtype=np.float32)
+            w[0::2], w[1::2] = pg.imag, pg.real
+            return w
+
+        cur, tgt = self._cur[:k], self._tgt[:k]
+        if r > 0:
+            slope = (tgt - cur) * (1.0 / r)
+            out[:m] = e2[:m] @ weights(cur) + f2[:m] @ weights(slope)
+            if m == r:
+                if m < n:
+                    out[m:n] = e2[m:n] @ weights(tgt)
+                cur[:] = tgt
+                self._ramp_left = 0
+            else:
+                cur += slope * n
+                self._ramp_left = r - n
+        else:
+            out[:n] = e2[:n] @ weights(cur)
+        if n == self.block:
+            ph *= self._advance[:k]
+        else:
+            ph *= self._e[n, 0: 2 * k:2] + 1j * self._e[n, 1: 2 * k:2]
+        ph /= np.abs(ph)
+
+
+@pytest.mark.parametrize("law", ["equal_power", "itd_ild"])
+@pytest.mark.parametrize("seed", range(4))
+def test_the_allocation_free_synth_gives_the_broadcast_forms_samples(law, seed):
+    """Random cue streams, a new frame every 1..9 blocks, partial blocks among them, into the
+    caller's buffers: every sample within 1e-6 of the reference (full scale 1; measured: equal)."""
+    rng = np.random.default_rng(300 + seed)
+    params = AudioParams(pan_law=law)
+    new, ref = AudioEngine(params, block=256), BroadcastSynth(params, block=256)
+    worst, glided = 0.0, 0
+    for cues in _cue_stream(seed, 40, int(rng.integers(3, 24))):
+        new.set_cues(cues)
+        ref.set_cues(cues)
+        for _ in range(int(rng.integers(1, 10))):
+            n = 256 if rng.random() < 0.8 else int(rng.integers(1, 256))
+            glided += new._ramp_left > 0
+            a, b = np.zeros((n, 2), np.float32), np.zeros((n, 2), np.float32)
+            new.render(n, a)
+            ref.render(n, b)
+            worst = max(worst, float(np.abs(a - b).max()))
+    assert glided > 50
+    assert worst <= 1e-6, f"largest difference {worst:.3g}"
+
+
+@pytest.mark.parametrize("law", ["equal_power", "itd_ild"])
+def test_steady_state_blocks_allocate_nothing(law):
     """15 voices, 256-sample blocks, a new frame (prepared beforehand, as the pipeline does) every
-    8 blocks, so glides and held blocks alternate: the peak of traced memory above what was traced
-    before each block (tracemalloc: every temporary, even one freed before it returns), over 400
-    blocks. The glide itself now allocates nothing (itd_ild fell from 64 616 B to 5392 B a block);
-    NOT YET the 0 B issue 21 asks: what remains is ``_synth``'s broadcast phasor multiply and strided
-    weight copies (numpy iterator structs, ~2.5 KB), shared by both laws, and the glide's per-block
-    ``cur`` update (2-D mixed-type ufuncs). Bound: measured + 15 %."""
+    8 blocks, so glides and held blocks alternate, limiting all along: the peak of traced memory
+    above what was traced before each block (tracemalloc: every temporary, even one freed before
+    it returns), over 400 blocks, is 0 B under both pan laws (issue 21, item 5; it was 2672 B
+    under equal_power and 5392 B under itd_ild). The step's counter wraps below 257: a larger
+    Python int is a new object, the test's own allocation."""
     e = AudioEngine(AudioParams(pan_law=law), block=256)
     frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
                                  for i in range(15)])) for k in range(8)]
     state = {"n": 0}
 
     def step():
-        if state["n"] % 8 == 0:
-            e.apply(frames[(state["n"] // 8) % 8])
-        state["n"] += 1
+        n = state["n"]
+        if n % 8 == 0:
+            e.apply(frames[n // 8])
+        state["n"] = (n + 1) % 64
         e.render(256)
 
     for _ in range(80):  # past the first glides and every lazy set-up (cached views)
         step()
     worst, retained = allocations(step, 400)
-    assert worst <= measured * 1.15, f"{worst} B of temporaries in one block (measured {measured} B)"
+    assert e.limited_blocks > 400
+    assert worst == 0, f"{worst} B of temporaries in one block"
     assert retained < 1024
+    for _ in range(50):  # past the glide and any lazy set-up
+        e.render(256)
+    worst, retained = allocations(lambda: e.render(256), 400)
+    assert worst == 0, f"{worst} B of temporaries in one held block"
+    assert retained < 1024, f"{retained} B accumulated over 400 blocks"
