@@ -58,10 +58,16 @@ def duration_text(seconds: float) -> str:
     return f"about {round(seconds / 60)} minutes" if seconds >= 90 else f"about {round(seconds)} seconds"
 
 
+#: --live: real-time runs of --seconds each (JACK dummy: the scene, stereo pairs quiet and loaded;
+#: ALSA null: the scene), and the set-up around them (the pairs rendered, about 4 s; servers)
+LIVE_RUNS = 4
+LIVE_SETUP_S = 9.0
+
+
 def estimate_s(seconds: float, live: bool) -> float:
     """About how long ``sonify bench`` runs (wall s): the fixed sections, the audio timeline and,
-    with --live, two live runs of ``seconds`` each (JACK dummy and ALSA null) in real time."""
-    return FIXED_S + PER_TIMELINE_S * seconds + (2 * seconds + 5 if live else 0)
+    with --live, :data:`LIVE_RUNS` live runs of ``seconds`` each in real time plus their set-up."""
+    return FIXED_S + PER_TIMELINE_S * seconds + (LIVE_RUNS * seconds + LIVE_SETUP_S if live else 0)
 
 
 def run(args) -> int:
