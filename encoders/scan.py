@@ -183,5 +183,4 @@ class ScanEncoder(Encoder):
         that each object's cells among them sum to one voice at the law for their nearest
         (:func:`per_object_gains`)."""
         labels, n = label_objects(grid, self._objects)
-        return per_object_gains(labels.reshape(-1)[idx], pitch[idx], int(pitch.max()) + 1, amp, d, n,
-                                lambda z: level_db(self._tonal, z))
+        return per_object_gains(labels.reshape(-1)[idx], pitch[idx], int(pitch.max()) + 1, amp, d, n, law_amp=amp)

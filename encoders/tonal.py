@@ -190,13 +190,14 @@ class TonalEncoder(Encoder):
         return self._layout[1]
 
     def _per_object(self, distance: np.ndarray, labels: np.ndarray, n: int, amp: np.ndarray,
-                    on: np.ndarray) -> np.ndarray:
-        """Gains of the sounding voices ``on`` (flat layout indices, law amplitudes ``amp[on]``)
-        scaled so that each object (``labels``/``n`` over the grid's cells, at ``distance``) sums
-        to one voice at the law's level for its nearest distance (:func:`per_object_gains`)."""
+                    on: np.ndarray, law: np.ndarray) -> np.ndarray:
+        """Gains of the sounding voices ``on`` (flat layout indices, amplitudes ``amp[on]``, law
+        amplitudes before the unknown split ``law[on]``) scaled so that each object (``labels``/``n``
+        over the grid's cells, at ``distance``) sums to one voice at the law's level for its nearest
+        distance (:func:`per_object_gains`)."""
         cells = on % labels.size
         return per_object_gains(labels.reshape(-1)[cells], self._layout[2][on], self._layout[3], amp[on],
-                                distance[cells], n, lambda z: level_db(self.params, z))
+                                distance[cells], n, law_amp=law[on])
 
     def unknown_depths(self, grid: DepthGrid, state: dict | None = None) -> np.ndarray:
         """Per cell (flat): the depth (m) at which an unknown cell sounds, NaN where it does not
@@ -228,7 +229,9 @@ class TonalEncoder(Encoder):
         d = grid.distance.reshape(-1).astype(np.float64)
         du = self.unknown_depths(grid, state)
         depth = np.where(np.isnan(du), d, du)                         # each cell's sounding depth
-        amp = 10.0 ** (level_db(p, np.concatenate([d, du, du])) / 20.0)
+        law = 10.0 ** (level_db(p, np.concatenate([d, du])) / 20.0)   # the law, once per frame
+        law = np.concatenate([law, law[n:]])                            # cell, unknown, unknown+
+        amp = law.copy()
         amp[n:] *= UNKNOWN_SPLIT                                        # the pair's power is one voice's
         on = np.flatnonzero(amp > 0)
         capped = bool(p.max_voices and on.size > p.max_voices)
@@ -237,18 +240,23 @@ class TonalEncoder(Encoder):
         if capped:
             keep = cap_by_object(on, amp, depth, labels.reshape(-1), p.max_voices)
             on = on[keep]
-        gain = self._per_object(depth, labels, nobj, amp, on) if p.loudness == "object" and on.size else amp[on]
+        gain = self._per_object(depth, labels, nobj, amp, on, law) if p.loudness == "object" and on.size else amp[on]
         if p.confidence_weight:  # (an unknown cell has no measurement to weigh)
             gain = gain * np.where(on < n, grid.confidence.reshape(-1)[on % n], 1.0)
         keep = gain > 0
         on, gain = on[keep], gain[keep]
         events = []
-        unknown = float(np.mean(grid.unknown))
-        state.setdefault("no_depth", entering_alert("no_depth", p.no_depth_repeat_s)).update(
-            unknown >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(unknown, 3)}, events)
-        state["unknown_cells"] = int(np.count_nonzero(grid.unknown))
+        unknown_cells = int(np.count_nonzero(grid.unknown))
+        unknown = unknown_cells / n                                     # (= np.mean of the mask, exactly)
+        if "no_depth" not in state:  # the alerts are made once per stream, not built every frame
+            state["no_depth"] = entering_alert("no_depth", p.no_depth_repeat_s)
+        if "hole" not in state:
+            state["hole"] = entering_alert("hole", p.hole_repeat_s)
+        state["no_depth"].update(unknown >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(unknown, 3)},
+                                 events)
+        state["unknown_cells"] = unknown_cells
         hole = grid.mask("hole")
-        alert = state.setdefault("hole", entering_alert("hole", p.hole_repeat_s))
+        alert = state["hole"]
         if p.hole_alert and hole.any():
             r, c = np.nonzero(hole)
             near = float(np.nanmin(grid.distance[hole])) if np.isfinite(grid.distance[hole]).any() else None

@@ -16,8 +16,11 @@ it — the constructor, ``new_state()``, ``encode()`` — goes through here, so 
   one line giving the measured milliseconds: a render of hours is refused after one slow frame.
   Live has no budget (it never stops the walker's sound; the session keeps the last good cues).
 
-sonify's own encoders are held to the same checks, but a built-in that breaks them is a bug of
-ours, not the user's: it is raised as :class:`EncoderBug` (a traceback and "please report it"),
+sonify's own encoders are held to the same checks but one: their input grid is not digested (two
+hashes of the whole grid per frame, 10-20 us on 15x16 and 2 ms on 256x256, 3-4 % of a render's
+encoder time; they only read it, and its arrays are read-only, which none of them undoes — a test
+holds every built-in to that on a grid sequence). A built-in that breaks a check is a bug of ours,
+not the user's: it is raised as :class:`EncoderBug` (a traceback and "please report it"),
 except for the budget, which only says the machine (or the budget) is too slow: one line, like a
 plug-in's.
 
@@ -147,8 +150,9 @@ def cues_problem(cues: Any) -> str | None:
         f, g, az = bank.freq_hz, bank.gain, bank.azimuth_deg
     except Exception as e:  # voices of the wrong type: not Voice objects nor a VoiceArrays
         return f"returned voices that are not Voice objects nor a VoiceArrays ({_exc_text(e)})"
-    if n and not (f.shape == g.shape == az.shape == (n,) and np.all(np.isfinite(f)) and np.all(f > 0)
-                  and np.all(np.isfinite(g)) and np.all(g >= 0)):
+    # min/max reductions: a NaN makes min() NaN (every comparison False), +inf fails max() < inf
+    if n and not (f.shape == g.shape == az.shape == (n,) and f.min() > 0 and f.max() < math.inf
+                  and g.min() >= 0 and g.max() < math.inf):
         return "returned voices with frequencies or gains that are not finite positive numbers"
     h = cues.haptic
     if h is not None and not isinstance(h, HapticFrame):
@@ -184,8 +188,9 @@ def event_problem(e: Any) -> str | None:
 def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
            budget_s: float | None = None) -> Cues:
     """``encoder.encode(grid, state)`` contained (the module text): the Cues, or PluginError /
-    EncoderBug naming the encoder and what it broke; ``budget_s`` (s) bounds the call's wall time."""
-    before = digest(grid)
+    EncoderBug naming the encoder and what it broke; ``budget_s`` (s) bounds the call's wall time.
+    The grid is digested before and after for plug-ins only (the module text)."""
+    before = None if is_builtin(origin) else digest(grid)
     at = f"on the frame at t = {grid.t:.3f} s"
     t0 = time.perf_counter()
     try:
@@ -197,7 +202,7 @@ def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
     except (Exception, SystemExit) as e:
         raise _fail(name, origin, f"raised {_exc_text(e)} {at}", e) from e
     took = time.perf_counter() - t0
-    if digest(grid) != before:
+    if before is not None and digest(grid) != before:
         raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
     problem = cues_problem(cues)
     if problem is not None:

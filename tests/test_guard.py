@@ -111,3 +111,51 @@ def test_constructor_and_new_state_failures_are_named():
     with pytest.raises(PluginError, match="some-plug 1.2.3 failed in new_state\\(\\): it raised KeyError"):
         guard.call("fn", PLUGIN, "new_state()", lambda: {}["k"])
     assert guard.call("fn", PLUGIN, "new_state()", dict) == {}
+
+
+def test_a_plugin_that_writes_its_grid_is_caught_and_ours_are_not_digested(monkeypatch):
+    def write(g):
+        g.distance.setflags(write=True)
+        g.distance[0, 0] = 0.5
+        return Cues(g.t)
+
+    with pytest.raises(PluginError, match="changed its input grid on the frame at t = 0.500 s"):
+        run(write)
+    for field in ("freq_hz", "gain"):  # the min/max form of the voice check
+        for bad in (float("nan"), float("inf"), -1.0):
+            def spoil(g):
+                cues = Cues(g.t, [Voice("a", 440.0, 0.5), Voice("b", 440.0, 0.5)])
+                getattr(cues.bank, field)[1] = bad
+                return cues
+
+            with pytest.raises(PluginError, match="not finite positive numbers"):
+                run(spoil)
+    calls = []
+    monkeypatch.setattr(guard, "digest", lambda g: calls.append(g) or b"")
+    run(lambda g: Cues(g.t), OURS)
+    assert calls == []  # sonify's own encoders only read: no hashing of the grid per frame
+    run(lambda g: Cues(g.t), PLUGIN)
+    assert len(calls) == 2
+
+
+@pytest.mark.parametrize("name", ["tonal", "scan", "objects", "nearest", "freespace", "varde-belt", "ring-belt",
+                                  "lechal"])
+def test_sonify_s_own_encoders_never_change_their_grid(name):
+    """Why the guard may skip the digest for them: every built-in, on the conformance views and a
+    walk with ground evidence (the walkable-space paths), leaves the grid as it found it."""
+    from importlib.resources import files
+
+    from sonify.encoders.registry import available, origin
+    from sonify.scene import Scene
+    from sonify.testing import content_grids, stream
+
+    assert guard.is_builtin(origin(name))
+    enc = available()[name]()
+    scene = Scene.load(str(files("sonify") / "data" / "demo-street.toml"))
+    grids = list(content_grids((15, 16), (60.0, 45.0)).values()) + stream()[:20]
+    grids += [scene.grid(15, 16, t) for t in (0.0, 1.0, 2.0)]
+    state = enc.new_state()
+    for g in grids:
+        before = guard.digest(g)
+        enc.encode(g, state)
+        assert guard.digest(g) == before
