@@ -286,16 +286,16 @@ def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     jumping, until every edge joins equal roots; a few vectorised rounds on grid graphs, and far
     cheaper than building a sparse matrix for a few hundred nodes)."""
     root = np.arange(n)
-    while src.size:
+    while src.size:                          # (== then .all(): np.array_equal costs 3x per call)
         rs, rd = root[src], root[dst]
-        if np.array_equal(rs, rd):
+        if (rs == rd).all():
             break
         m = np.minimum(rs, rd)
         np.minimum.at(root, rs, m)
         np.minimum.at(root, rd, m)
         while True:
             jumped = root[root]
-            if np.array_equal(jumped, root):
+            if (jumped == root).all():
                 break
             root = jumped
     return root
@@ -364,8 +364,10 @@ def _ground_links(g: np.ndarray, src: np.ndarray, dst: np.ndarray, dcol: np.ndar
     if need.size and around is not None:
         s, e = src[need], dst[need]
         padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
-        ok[need] = (_continues(flat[s] - padded[around[0][need]], step[need])
-                    | _continues(step[need], padded[around[1][need]] - flat[e]))
+        k, sn = need.size, step[need]          # both tests (the step before, after) in one pass
+        both = _continues(np.concatenate([flat[s] - padded[around[0][need]], sn]),
+                          np.concatenate([sn, padded[around[1][need]] - flat[e]]))
+        ok[need] = both[:k] | both[k:]
     elif need.size:
         s, e, dc = src[need], dst[need], dcol[need]
         o = e - s
