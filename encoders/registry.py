@@ -46,11 +46,27 @@ def _origin(ep: EntryPoint) -> Origin:
     return Origin(dist.name or "unknown distribution", dist.version or "?", ep.value)
 
 
+#: the last scan of the entry points: ((the scanning function, sys.path), claims). Scanning every
+#: installed distribution costs ~13 ms; a stimulus batch asked twice per trial (the encoder, then
+#: its origin for the sidecar), which was half of a 0.5 s stimulus's time. What is installed is read
+#: again when sys.path changes (or the scanner is replaced, as tests do).
+_scanned: tuple | None = None
+#: name -> (the claims it was read from, the reader, its Origin): reading a distribution's version
+#: parses its METADATA (~2.5 ms), once per name and scan
+_origins: dict = {}
+
+
 def _claims() -> dict[str, list[EntryPoint]]:
-    """Name -> the entry points claiming it (none loaded; distributions read only when needed)."""
+    """Name -> the entry points claiming it (none loaded; distributions read only when needed).
+    Kept per process while ``sys.path`` stays the same (:data:`_scanned`); callers only read it."""
+    global _scanned
+    key = (entry_points, tuple(sys.path))
+    if _scanned is not None and _scanned[0][0] is key[0] and _scanned[0][1] == key[1]:
+        return _scanned[1]
     claims: dict[str, list[EntryPoint]] = {}
     for ep in entry_points(group=GROUP):
         claims.setdefault(ep.name, []).append(ep)
+    _scanned = (key, claims)
     return claims
 
 
@@ -135,4 +151,10 @@ def origin(name: str) -> Origin:
     """The distribution (name, version) providing encoder ``name``: what a sidecar and a stimulus
     spec hash record, so a plug-in upgrade is seen. Raises ParameterError like :func:`get`."""
     get(name)
-    return _origin(_winner(name, _claims()[name])[0])
+    claims = _claims()
+    hit = _origins.get(name)
+    if hit is not None and hit[0] is claims and hit[1] is _origin:
+        return hit[2]
+    found = _origin(_winner(name, claims[name])[0])
+    _origins[name] = (claims, _origin, found)
+    return found
