@@ -89,10 +89,36 @@ class EarconBank:
         wave = self._cache.get(key)
         if wave is None:
             mono = self._custom.get(key[:2])
-            if mono is None:
+            shared = None
+            if mono is None:  # a built-in earcon: the same for every bank of this rate, level and pan
+                shared = (key, self.sr, self.level, _hashable(self.pan))
+                wave = _SHARED.get(shared) if shared[3] is not None else None
+                if wave is not None:
+                    self._cache[key] = wave
+                    return wave
                 mono = earcon_waveform(event, self.sr)
             mono = mono * self.level
             gl, gr = pan_gains(self.pan, np.array([az]), np.array([1000.0]))
             wave = np.stack([mono * abs(gl[0]), mono * abs(gr[0])], axis=1).astype(np.float32)
+            wave.setflags(write=False)  # shared between banks (and engines): never written
             self._cache[key] = wave
+            if shared is not None and shared[3] is not None:
+                if len(_SHARED) >= _MAX_SHARED:
+                    _SHARED.pop(next(iter(_SHARED)))
+                _SHARED[shared] = wave
         return wave
+
+
+#: Built-in earcons already made, across banks: (key, rate, level, pan settings) -> waveform. A
+#: stimulus batch builds one engine per trial, and each made its earcons afresh (~1.5 ms a trial).
+_SHARED: dict[tuple, np.ndarray] = {}
+_MAX_SHARED = 256
+
+
+def _hashable(pan: PanSettings):
+    """``pan`` as a dictionary key, or None when it cannot be one (then nothing is shared)."""
+    try:
+        hash(pan)
+    except TypeError:
+        return None
+    return pan
