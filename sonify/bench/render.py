@@ -10,9 +10,15 @@ different), rendered with the default preset at 48 kHz stereo float. Reported:
 - ``marginal_x_realtime.<grid|scene>.<preset>``: the same for the grid sequence with ``default``
   and for a scene input (the built-in demo street, 15x16 with supersample 6, a person walking) with
   ``visual-system`` and ``default`` (:data:`OTHER_RUNS`);
-- ``engine_x_realtime`` / ``naive_x_realtime``: the same cues (the short sequence's) through the
-  AudioEngine alone, in memory, and through the naive synthesiser (one np.sin per sounding cell per
-  frame, its first 10 s); ``encode_ms_per_frame``: the encoder alone;
+- ``engine_x_realtime`` / ``naive_x_realtime``: the same cues (the short sequence's, visual-system)
+  through the engine an offline render uses (:func:`sonify.render.offline.new_offline_engine`: the
+  chunked engine), alone, in memory, and through the naive synthesiser (one np.sin per sounding
+  cell per frame, its first 10 s); ``engine_block_x_realtime``: the per-block AudioEngine (the live
+  path and the reference) on those cues; ``engine_x_realtime.default``: the offline engine on the
+  ``default`` preset's cues; ``encode_ms_per_frame`` (and ``.default``): the encoder alone;
+- ``end_to_end_vs_engine`` (and ``end_to_end_vs_engine.grid.default``): the end-to-end marginal
+  speed over the engine alone, same preset, same run: how much of the engine's speed a whole
+  render keeps (1 = the rest of the render costs nothing);
 - ``peak_rss_mib``: each child's peak RSS (``resource.getrusage(RUSAGE_CHILDREN)`` of a wrapper
   process that ran only that child), for the short, long and ``memory_s`` (an hour) renders: a
   streamed render's memory does not grow with the duration.
@@ -57,15 +63,17 @@ def run_render(npz: Path, wav: Path, extra: tuple[str, ...] = ()) -> tuple[float
     return float(wall), int(kib) / 1024.0
 
 
-def _engine_and_naive(npz: Path, seconds: float) -> dict[str, float]:
+def _engine_alone(npz: Path, seconds: float, preset: str, naive: bool = False) -> dict[str, float]:
+    """The engine-alone figures for ``preset``'s cues of the sequence (see the module docstring):
+    the offline (chunked) engine, and with ``naive`` the per-block engine and the naive synthesiser."""
     from sonify.audio.engine import AudioEngine
     from sonify.bench.audio import _best_of, naive_render
     from sonify.inputs.open import open_input
     from sonify.pipeline import resolve
     from sonify.preset import load_preset
-    from sonify.render.offline import offline_block, render_timeline
+    from sonify.render.offline import new_offline_engine, offline_block, render_timeline
 
-    r = resolve(load_preset("visual-system"))
+    r = resolve(load_preset(preset))
     tl = open_input(str(npz), r)
     grids = list(tl.grids())
     state = r.new_encoder_state()
@@ -73,12 +81,23 @@ def _engine_and_naive(npz: Path, seconds: float) -> dict[str, float]:
     cues = [r.encoder.encode(g, state) for g in grids]
     t_encode = time.perf_counter() - t
     sr = r.audio.sample_rate
-    t_engine = _best_of(lambda: render_timeline(cues, AudioEngine(r.audio, block=offline_block(sr, tl.fps)),
-                                                seconds), 3)
-    naive_s = min(seconds, 10.0)
-    t_naive = _best_of(lambda: naive_render([c for c in cues if c.t < naive_s], r.audio, naive_s, sr), 1)
-    return {"engine_x_realtime": round(seconds / t_engine, 1), "naive_x_realtime": round(naive_s / t_naive, 1),
-            "encode_ms_per_frame": round(1000 * t_encode / len(grids), 3)}
+    t_engine = _best_of(lambda: render_timeline(cues, new_offline_engine(r.audio, tl.fps, chunked=True), seconds), 3)
+    suffix = "" if preset == "visual-system" else f".{preset}"
+    out = {f"engine_x_realtime{suffix}": round(seconds / t_engine, 1),
+           f"encode_ms_per_frame{suffix}": round(1000 * t_encode / len(grids), 3)}
+    if naive:
+        t_block = _best_of(lambda: render_timeline(cues, AudioEngine(r.audio, block=offline_block(sr, tl.fps)),
+                                                   seconds), 3)
+        naive_s = min(seconds, 10.0)
+        t_naive = _best_of(lambda: naive_render([c for c in cues if c.t < naive_s], r.audio, naive_s, sr), 1)
+        out["engine_block_x_realtime"] = round(seconds / t_block, 1)
+        out["naive_x_realtime"] = round(naive_s / t_naive, 1)
+    return out
+
+
+def _engine_and_naive(npz: Path, seconds: float) -> dict[str, float]:
+    """The engine-alone baselines of both grid presets (visual-system with the naive one)."""
+    return {**_engine_alone(npz, seconds, "visual-system", naive=True), **_engine_alone(npz, seconds, "default")}
 
 
 #: The other (input, preset) pairs whose marginal speed the section reports beside the grid
@@ -131,6 +150,8 @@ def bench_render(short_s: float = 60.0, long_s: float = 600.0, memory_s: float |
         **others,
         **baseline,
         "end_to_end_vs_engine": round(marginal / baseline["engine_x_realtime"], 3),
+        "end_to_end_vs_engine.grid.default": round(others["marginal_x_realtime.grid.default"]
+                                                   / baseline["engine_x_realtime.default"], 3),
         "end_to_end_vs_naive": round(marginal / baseline["naive_x_realtime"], 1),
         f"peak_rss_mib_{short_s:g}s": round(rss_short, 1),
         f"peak_rss_mib_{long_s:g}s": round(rss_long, 1),

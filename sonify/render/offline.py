@@ -107,6 +107,9 @@ def render_timeline(cues: Iterable[Cues], engine: AudioEngine, duration_s: float
         frames += 1
         events.extend({**e.as_json(), "t": round(pos / sr, 6)} for e in c.events)
     advance(total)
+    flush = getattr(engine, "flush", None)  # a ChunkedEngine: its deferred blocks into ``audio`` now
+    if flush is not None:
+        flush()
     return Rendered(audio=audio, sample_rate=sr, events=events, frames=frames,
                     limited_blocks=engine.limited_blocks, limiter=engine.limiter.stats(),
                     oscillator_limit=engine.oscillator_limit())
