@@ -25,13 +25,22 @@ def delayed_raised_cosine(n_total: int, n_ramp: int, delays: tuple[float, float]
     span = int(math.ceil(max(delays)))
     length = n_total - span
     n_ramp = max(1, min(n_ramp, length // 2))
-    k = np.arange(n_total, dtype=np.float64)
     out = np.empty((n_total, 2))
     for c, d in enumerate(delays):
-        t = k - d
-        up = 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, n_ramp) / n_ramp)
-        down = 0.5 - 0.5 * np.cos(np.pi * np.clip(length - 1 - t, 0.0, n_ramp) / n_ramp)
-        out[:, c] = np.minimum(up, down)
+        # Only the two ramps need the cosine: between them both gates are exactly 1.0 (the clip
+        # gives n_ramp, cos of pi·n_ramp/n_ramp rounds to -1.0), so a 0.5 s stimulus evaluates
+        # ~2 x 480 cosines per ear instead of 2 x 24 000. The ramps are the same formula, sample
+        # for sample.
+        a = min(n_total, int(math.ceil(d + n_ramp)) + 1)                 # t >= n_ramp from here
+        b = max(0, int(math.floor(length - 1 - n_ramp + d)) - 1)         # length-1-t < n_ramp+1 from here
+        parts = [(0, n_total)] if b <= a else [(0, a), (b, n_total)]
+        if b > a:
+            out[a:b, c] = 1.0
+        for lo, hi in parts:
+            t = np.arange(lo, hi, dtype=np.float64) - d
+            up = 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, n_ramp) / n_ramp)
+            down = 0.5 - 0.5 * np.cos(np.pi * np.clip(length - 1 - t, 0.0, n_ramp) / n_ramp)
+            out[lo:hi, c] = np.minimum(up, down)
     return out
 
 

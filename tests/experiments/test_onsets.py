@@ -73,3 +73,28 @@ def test_gate_is_delayed_by_a_fraction_of_a_sample():
     half = [np.interp(0.5, g[:100, c], k[:100]) for c in (0, 1)]
     assert half[1] - half[0] == pytest.approx(2.5, abs=1e-3)
     assert g[-1].max() == 0.0 and g[996, 1] > 0.0  # the near ear closes 3 samples early
+
+
+def test_the_gates_are_the_full_length_formula_sample_for_sample():
+    """Only the ramps are evaluated; between them the gate is 1.0 exactly, as the cosine over
+    every sample gives it: bit-identical to the formula over the whole stimulus."""
+    import math
+
+    import numpy as np
+
+    from sonify.experiments.onsets import delayed_raised_cosine
+
+    def full(n_total, n_ramp, delays):
+        length = n_total - int(math.ceil(max(delays)))
+        n_ramp = max(1, min(n_ramp, length // 2))
+        t = np.arange(n_total, dtype=np.float64)[:, None] - np.asarray(delays)[None, :]
+        up = 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, n_ramp) / n_ramp)
+        down = 0.5 - 0.5 * np.cos(np.pi * np.clip(length - 1 - t, 0.0, n_ramp) / n_ramp)
+        return np.minimum(up, down)
+
+    rng = np.random.default_rng(3)
+    cases = [(24000, 480, (0.0, 0.0)), (24000, 480, (0.0, 31.7)), (100, 480, (3.2, 0.0)), (5, 1, (1.5, 0.0))]
+    cases += [(int(rng.integers(40, 30000)), int(rng.integers(1, 3000)),
+               tuple(float(x) for x in rng.uniform(0, 33, 2) * (rng.random(2) < 0.7))) for _ in range(300)]
+    for n, r, d in cases:
+        assert delayed_raised_cosine(n, r, d).tobytes() == full(n, r, d).tobytes(), (n, r, d)
