@@ -212,11 +212,10 @@ def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
     if not cand.any():
         return labels, 0
     src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
-    fd, fc, fh = d.reshape(-1), cand.reshape(-1), grid.mask("hole").reshape(-1)
+    fd, fh = d.reshape(-1), grid.mask("hole").reshape(-1)
     da, db = fd[src], fd[dst]                                  # float32, as the grid holds them
-    with np.errstate(invalid="ignore"):
-        ok = fc[src] & fc[dst] & (fh[src] == fh[dst]) & (
-            np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+    with np.errstate(invalid="ignore"):  # a non-finite end fails the step test itself (NaN or inf > tol)
+        ok = (fh[src] == fh[dst]) & (np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
     src, dst = src[ok], dst[ok]
     if math.isfinite(p.ground_gap_m) and src.size:
         keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m, (before[ok], after[ok]))

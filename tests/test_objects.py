@@ -286,3 +286,64 @@ def test_a_facade_with_range_noise_stays_one_object(seed):
     noise = np.random.default_rng(seed).normal(1.0, 0.015, g.distance.shape).astype(np.float32)
     g = g.replace(distance=np.where(np.isfinite(g.distance), g.distance * noise, g.distance))
     assert label_objects(g)[1] == 1
+
+
+def test_the_labels_are_those_of_a_plain_union_find_over_the_documented_links():
+    """The vectorised segmentation against the rule in words, pair by pair in Python: neighbours
+    link when both are finite, both holes or neither, within the distance tolerance and (ground
+    test on) close on the ground or continuing a straight surface; objects are numbered nearest
+    first, ties by their first cell in scan order; smaller than min_cells is 0."""
+    import math
+
+    from sonify.objects import _OFFSETS, _continues, _ground_points, _segment
+
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        r, c = int(rng.integers(1, 9)), int(rng.integers(1, 10))
+        d = rng.choice([0.4, 1.0, 2.5, 6.0], size=(r, c)) * rng.uniform(0.8, 1.2, (r, c))
+        u = rng.random((r, c))
+        d[u < 0.15], d[(u > 0.15) & (u < 0.3)] = np.nan, np.inf
+        hole = rng.random((r, c)) < 0.15
+        g = DepthGrid(d.astype(np.float32), np.ones((r, c)), 60.0, 45.0, masks={"hole": hole},
+                      camera_height_m=1.4, camera_pitch_deg=-10.0)
+        p = ObjectParams(rel_tol=float(rng.choice([0.0, 0.25])), ground_gap_m=float(rng.choice([0.6, math.inf])),
+                         connectivity=int(rng.choice([4, 8])), min_cells=int(rng.choice([1, 2])))
+        z, gp = g.distance.astype(np.float64), _ground_points(g)
+        parent = list(range(r * c))
+
+        def find(i):
+            while parent[i] != i:
+                i = parent[i]
+            return i
+
+        def at(i, j):
+            return gp[i, j] if 0 <= i < r and 0 <= j < c else complex(math.nan, math.nan)
+
+        for i in range(r):
+            for j in range(c):
+                for di, dj in _OFFSETS[p.connectivity]:
+                    k, m = i + di, j + dj
+                    if not (0 <= k < r and 0 <= m < c and np.isfinite(z[i, j]) and np.isfinite(z[k, m])):
+                        continue
+                    a, b = g.distance[i, j], g.distance[k, m]
+                    if hole[i, j] != hole[k, m] or not abs(a - b) <= p.abs_tol_m + p.rel_tol * min(a, b):
+                        continue
+                    step = gp[k, m] - gp[i, j]
+                    if math.isfinite(p.ground_gap_m) and not abs(step) <= p.ground_gap_m:
+                        before, after = gp[i, j] - at(i - di, j - dj), at(k + di, m + dj) - gp[k, m]
+                        if not (_continues(np.array([before]), np.array([step]))[0]
+                                or _continues(np.array([step]), np.array([after]))[0]):
+                            continue
+                    x, y = find(i * c + j), find(k * c + m)
+                    parent[max(x, y)] = min(x, y)
+        comps: dict[int, list[int]] = {}
+        for i in range(r * c):
+            if np.isfinite(z.flat[i]):
+                comps.setdefault(find(i), []).append(i)
+        kept = sorted((min(float(g.distance.flat[i]) for i in cells), min(cells), cells)
+                      for cells in comps.values() if len(cells) >= p.min_cells)
+        want = np.zeros(r * c, np.int32)
+        for n, (_, _, cells) in enumerate(kept, 1):
+            want[cells] = n
+        labels, n = _segment(g, p)
+        assert n == len(kept) and np.array_equal(labels.reshape(-1), want)

@@ -49,8 +49,11 @@ def child_command(args) -> list[str]:
 
 
 #: Wall seconds of the benchmarks on the reference machine (2 shared cores, where the default run
-#: took 8.6 minutes): the sections that do not depend on --seconds, and per second of timeline.
-FIXED_S, PER_TIMELINE_S = 450.0, 1.0
+#: took 117 s, measured again after the stimulus and render speed-ups; 8.6 minutes when these were
+#: first set, so re-measure them when a section changes): the sections that do not depend on --seconds
+#: (stimuli, render with its fixed 60 s / 600 s / 1 h sequences, front end, belts, encoders), and
+#: per second of the audio section's timeline (the engine, the naive synthesiser, one render: 2.7 s for 60 s).
+FIXED_S, PER_TIMELINE_S = 115.0, 0.05
 
 
 def duration_text(seconds: float) -> str:
