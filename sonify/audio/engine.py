@@ -34,6 +34,7 @@ the same samples, bit for bit, as the plain computation (tests/audio/test_engine
 
 from __future__ import annotations
 
+import mmap
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,9 +87,9 @@ class AudioEngine:
         # E: for oscillator j, column 2j = cos(ωj·n) and column 2j+1 = sin(ωj·n), n = 0..block.
         # Active oscillators are 0..K-1, so the active part is the contiguous E[:, :2K].
         # Fortran order: a column is contiguous and BLAS reads E 5-6x faster (measured here).
-        self._e = np.zeros((self.block + 1, 2 * kmax), dtype=np.float32, order="F")
+        self._e = zeros_lazy((self.block + 1, 2 * kmax), np.float32, "F")
         # F = E scaled by (n + 1): a linear gain ramp over the block is one more product with F.
-        self._f = np.zeros((self.block + 1, 2 * kmax), dtype=np.float32, order="F")
+        self._f = zeros_lazy((self.block + 1, 2 * kmax), np.float32, "F")
         self._freq = np.zeros(kmax)
         self._qkey = np.zeros(kmax, dtype=np.int64)
         self._phase = np.ones(kmax, dtype=np.complex128)
@@ -143,7 +144,7 @@ class AudioEngine:
         # GT rows [frac_L ⊙ E^T | frac_R ⊙ E^T | E^T] over block + 1 samples, its weights WD
         # (6k, 2), the frac products' factors (BT rows [1/R, -d/R]; AT rows [i + 1 + rpos; 1])
         kd, rows = (kmax, self.block + 1) if self._delayed else (0, 0)
-        self._gt = np.zeros(6 * kd * rows, dtype=np.float32)
+        self._gt = zeros_lazy((6 * kd * rows,), np.float32)
         self._wd = np.zeros((6 * kd, 2), dtype=np.float32)
         self._bt = np.zeros((4 * kd, 2), dtype=np.float32)
         self._at = np.ones((2, rows), dtype=np.float32)
@@ -451,6 +452,24 @@ class AudioEngine:
     @limited_blocks.setter
     def limited_blocks(self, value: int) -> None:
         self.limiter.limited_blocks = int(value)
+
+
+#: arrays this large (bytes) are zero pages from the kernel (:func:`zeros_lazy`)
+LAZY_ZERO_BYTES = 1 << 20
+
+
+def zeros_lazy(shape: tuple[int, ...], dtype, order: str = "C") -> np.ndarray:
+    """``np.zeros(shape, dtype, order=order)``, but for a large array an anonymous memory map:
+    its pages are the kernel's zero pages until first written, so an engine's tables (``E``,
+    ``F``: 6.5 MB each at 3200-sample blocks; the binaural glide's scratch, 20 MB) cost only the
+    columns its oscillators use. ``np.zeros`` of the same size came from the heap after numpy
+    had freed such blocks, and was cleared in full: 3-4 ms per engine, which a stimulus batch (an
+    engine per trial) paid on every trial. Same contents (zeros), same layout."""
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape)) * dtype.itemsize
+    if n < LAZY_ZERO_BYTES:
+        return np.zeros(shape, dtype=dtype, order=order)
+    return np.frombuffer(mmap.mmap(-1, n), dtype=dtype).reshape(shape, order=order)
 
 
 def oscillator_limits(engines) -> dict[str, int]:

@@ -65,18 +65,13 @@ class Limiter:
         self.ceiling = 10.0 ** (ceiling_dbfs / 20.0)
         #: release factor per sample (> 1)
         self.release_per_sample = beta = 10.0 ** (release_db_s / 20.0 / sample_rate)
-        steps = np.arange(self.block + 1, dtype=np.float64)
-        self._release_tables = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
-                                for c in _CHUNKS}
+        self._release_tables, self._chunk_ramp = _tables(self.release_db_s, self.sample_rate, self.block, beta)
         self.gain = 1.0
         self.blocks = 0
         self._limited = 0
         self.gr_hist = np.zeros(GR_BINS, dtype=np.int64)
         self.max_gr_db = 0.0
         self._gain2 = np.zeros((self.block, 2), dtype=np.float32)
-        # per chunk size c: [[ramp (i + 1)/c, each twice (left, right)], [ones]]: see process
-        self._chunk_ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
-                                         np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
         self._tmp = np.zeros(self.block, dtype=np.float32)
         self._steps = np.zeros((self.block + 1, 2), dtype=np.float32)
         self._mag = np.zeros((self.block, 2), dtype=np.float32)
@@ -187,6 +182,31 @@ class Limiter:
             self._cache.clear()
         self._cache[n] = v
         return v
+
+
+_TABLES: dict[tuple, tuple[dict, dict]] = {}   # (release dB/s, rate, block) -> the tables below
+_MAX_TABLES = 16
+
+
+def _tables(release_db_s: float, sample_rate: int, block: int, beta: float) -> tuple[dict, dict]:
+    """Per chunk size c: the release tables (beta^(c·i), beta^(-c·i), i = 0..block, float32) and
+    [[ramp (i + 1)/c, each twice (left, right)], [ones]] (see process). Made once per (release,
+    rate, block) and shared read-only: a stimulus batch builds a limiter per trial, and these
+    took 0.6 ms of each."""
+    key = (release_db_s, sample_rate, block)
+    hit = _TABLES.get(key)
+    if hit is None:
+        steps = np.arange(block + 1, dtype=np.float64)
+        release = {c: ((beta ** (c * steps)).astype(np.float32), (beta ** (-c * steps)).astype(np.float32))
+                   for c in _CHUNKS}
+        ramp = {c: np.stack([np.repeat(np.arange(1, c + 1, dtype=np.float32) / c, 2),
+                             np.ones(2 * c, dtype=np.float32)]) for c in _CHUNKS}
+        for a in [x for pair in release.values() for x in pair] + list(ramp.values()):
+            a.setflags(write=False)
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.pop(next(iter(_TABLES)))
+        hit = _TABLES[key] = (release, ramp)
+    return hit
 
 
 def limiter_stats(limiters) -> dict:
