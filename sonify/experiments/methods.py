@@ -36,10 +36,12 @@ def tones(resolved, timeline, reference_dbfs: float, limit: int = 16) -> list[di
     ramps) and ILD (dB, right minus left: positive = louder right)."""
     from sonify.audio.pan import pan_gains
 
-    grid = next(iter(timeline.grids()), None)
-    if grid is None:
+    from sonify.experiments.placement import first_cues
+
+    first = first_cues(resolved, timeline)
+    if first is None:
         return []
-    bank = resolved.encode(grid, resolved.new_encoder_state()).bank
+    bank = first.bank
     if not len(bank):
         return []
     order = [i for i in np.argsort(-bank.gain, kind="stable")[:limit] if bank.gain[i] > 0]

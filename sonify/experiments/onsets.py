@@ -49,10 +49,12 @@ def stimulus_ear_delays(resolved, timeline) -> tuple[float, float] | None:
     mean Woodworth delay of each ear over the first frame's voices, else None (no delay)."""
     if resolved.audio.pan_law != "itd_ild":
         return None
-    first_grid = next(iter(timeline.grids()), None)
-    if first_grid is None:
+    from sonify.experiments.placement import first_cues
+
+    first = first_cues(resolved, timeline)
+    if first is None:
         return None
-    bank = resolved.encode(first_grid, resolved.new_encoder_state()).bank
+    bank = first.bank
     w = np.abs(np.asarray(bank.gain, dtype=np.float64))
     if not len(bank) or not w.sum() > 0:
         return None

@@ -55,6 +55,21 @@ class _Shifted:
         return Cues(cues.t, moved, cues.haptic, cues.events)
 
 
+def first_cues(resolved, timeline) -> Cues | None:
+    """The cues of the timeline's first frame, encoded with a fresh encoder state (None without
+    frames): what placement, the onset delays, the methods' tones and the engine's pre-roll each
+    read of a stimulus. Encoding is deterministic, so it is done once per (timeline, preset) and
+    kept on the timeline (the callers only read the cues; the state is thrown away)."""
+    memo = timeline.__dict__.setdefault("_first_cues", [])
+    for grids, r, cues in memo:
+        if r is resolved and grids is timeline.grids:
+            return cues
+    grid = next(iter(timeline.grids()), None)
+    cues = None if grid is None else resolved.encode(grid, resolved.new_encoder_state())
+    memo.append((timeline.grids, resolved, cues))
+    return cues
+
+
 def place(prep, timeline) -> tuple[Any, dict[str, float | None]]:
     """(the resolved preset to render with, {"placed_azimuth_deg", "placed_elevation_deg"}).
 
@@ -64,10 +79,10 @@ def place(prep, timeline) -> tuple[Any, dict[str, float | None]]:
     none = {"placed_azimuth_deg": None, "placed_elevation_deg": None}
     if t.kind != "object":
         return r, none
-    first_grid = next(iter(timeline.grids()), None)
-    if first_grid is None:
+    first = first_cues(r, timeline)
+    if first is None:
         return r, none
-    bank = r.encode(first_grid, r.new_encoder_state()).bank
+    bank = first.bank
     if not len(bank) or not np.any(bank.gain > 0):
         return r, none
     az = _weighted(bank.azimuth_deg, bank.gain)

@@ -58,13 +58,13 @@ def _render_audio(prep: Prepared, timeline, snapshots: int):
     from sonify.cues import Cues
     from sonify.render.offline import offline_block, render_with
     from sonify.audio.engine import AudioEngine
+    from sonify.experiments.placement import first_cues
 
     r = prep.resolved
     sr = r.audio.sample_rate
     engine = AudioEngine(r.audio, block=offline_block(sr, timeline.fps))
-    first_grid = next(iter(timeline.grids()), None)
-    if first_grid is not None:
-        first = r.encode(first_grid, r.new_encoder_state())
+    first = first_cues(r, timeline)
+    if first is not None:
         engine.set_cues(Cues(first.t, first.bank, None, ()))  # voices only: events sound in the stimulus
         left = int(math.ceil((r.audio.ramp_ms * 1e-3 + PREROLL_MARGIN_S) * sr))
         scratch = np.zeros((engine.block, 2), np.float32)
