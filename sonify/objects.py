@@ -212,11 +212,10 @@ def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
     if not cand.any():
         return labels, 0
     src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
-    fd, fc, fh = d.reshape(-1), cand.reshape(-1), grid.mask("hole").reshape(-1)
+    fd, fh = d.reshape(-1), grid.mask("hole").reshape(-1)
     da, db = fd[src], fd[dst]                                  # float32, as the grid holds them
-    with np.errstate(invalid="ignore"):
-        ok = fc[src] & fc[dst] & (fh[src] == fh[dst]) & (
-            np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+    with np.errstate(invalid="ignore"):  # a non-finite end fails the step test itself (NaN or inf > tol)
+        ok = (fh[src] == fh[dst]) & (np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
     src, dst = src[ok], dst[ok]
     if math.isfinite(p.ground_gap_m) and src.size:
         keep_link = _ground_links(_ground_points(grid), src, dst, off[ok], p.ground_gap_m, (before[ok], after[ok]))
@@ -286,16 +285,16 @@ def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     jumping, until every edge joins equal roots; a few vectorised rounds on grid graphs, and far
     cheaper than building a sparse matrix for a few hundred nodes)."""
     root = np.arange(n)
-    while src.size:
+    while src.size:                          # (== then .all(): np.array_equal costs 3x per call)
         rs, rd = root[src], root[dst]
-        if np.array_equal(rs, rd):
+        if (rs == rd).all():
             break
         m = np.minimum(rs, rd)
         np.minimum.at(root, rs, m)
         np.minimum.at(root, rd, m)
         while True:
             jumped = root[root]
-            if np.array_equal(jumped, root):
+            if (jumped == root).all():
                 break
             root = jumped
     return root
@@ -364,8 +363,10 @@ def _ground_links(g: np.ndarray, src: np.ndarray, dst: np.ndarray, dcol: np.ndar
     if need.size and around is not None:
         s, e = src[need], dst[need]
         padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
-        ok[need] = (_continues(flat[s] - padded[around[0][need]], step[need])
-                    | _continues(step[need], padded[around[1][need]] - flat[e]))
+        k, sn = need.size, step[need]          # both tests (the step before, after) in one pass
+        both = _continues(np.concatenate([flat[s] - padded[around[0][need]], sn]),
+                          np.concatenate([sn, padded[around[1][need]] - flat[e]]))
+        ok[need] = both[:k] | both[k:]
     elif need.size:
         s, e, dc = src[need], dst[need], dcol[need]
         o = e - s
