@@ -179,10 +179,11 @@ def test_commands_draw_progress_on_a_terminal_and_none_with_quiet(tmp_path, comm
 
 def test_render_off_a_terminal_writes_plain_lines(run_cli, monkeypatch, tmp_path):
     monkeypatch.setattr(progress_mod, "PLAIN_EVERY_S", 0.0)  # every block: the wiring, not the rate
-    code, _, err = run_cli("render", SCENE, "--duration", "1", "-o", tmp_path / "a.wav")
+    # the offline engine writes 64 blocks at a time (4.3 s of audio at 15 fps): 20 s gives 5 lines
+    code, _, err = run_cli("render", SCENE, "--duration", "20", "-o", tmp_path / "a.wav")
     assert code == 0 and "\r" not in err
     lines = err.splitlines()
-    assert len(lines) > 3 and all(line.startswith("render: ") and " of 1.0 s (" in line for line in lines)
+    assert len(lines) > 3 and all(line.startswith("render: ") and " of 20.0 s (" in line for line in lines)
     code, _, err = run_cli("render", SCENE, "--duration", "1", "-o", tmp_path / "b.wav", "--quiet")
     assert code == 0 and err == ""
 
@@ -200,7 +201,7 @@ def test_bench_says_how_long_it_runs_and_counts_its_sections(run_cli, monkeypatc
     code, out, err = run_cli("bench", "--seconds", "60")
     lines = err.splitlines()
     assert code == 0 and out.splitlines() == ["[audio]", "  engine_x_realtime: 42"]
-    assert lines[0] == "bench: runs about 8 minutes on 2 cores (6 benchmarks, a 60 s timeline); --quiet hides the progress"
+    assert lines[0] == "bench: runs about 2 minutes on 2 cores (6 benchmarks, a 60 s timeline); --quiet hides the progress"
     assert lines[1:] == ["bench, running audio: 0 of 6 benchmarks done (0 %)",
                          "bench, running belt: 1 of 6 benchmarks done (16 %)"]
     _, _, longer = run_cli("bench", "--seconds", "3600", "--live")
