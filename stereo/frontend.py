@@ -105,6 +105,9 @@ class FrontEndParams:
     nearest_window_px: float = param(0.5, min=0.0, max=8.0, doc="nearest: half-width of the support window (match px)")
     nearest_centre_px: float = param(0.75, gt=0.0, max=8.0,
                                      doc="nearest: half-width of the window whose mean locates the surface (match px)")
+    nearest_min_size_m: float = param(0.01, min=0.0, max=1.0,
+                                      doc="nearest: a surface must cover at least the area of a square this size "
+                                          "at its own depth (a few mismatched pixels near the camera are no surface), m")
     confidence_floor: float = param(0.25, min=0.0, max=1.0, doc="cells with a smaller valid fraction are unknown")
     free_confidence: float = param(0.5, min=0.0, max=1.0,
                                    doc="valid fraction a cell needs to be reported free (an obstacle needs only "
@@ -256,7 +259,9 @@ class FrontEnd:
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nearest = gridmod.NearestSettings(support=params.nearest_support, min_pixels=params.nearest_min_pixels,
                                                window_px=params.nearest_window_px,
-                                               centre_px=params.nearest_centre_px)
+                                               centre_px=params.nearest_centre_px,
+                                               size_per_disparity=params.nearest_min_size_m / geo.baseline_m,
+                                               doffs=float(geo.doffs))
         self.nbins = nd * gridmod.SUBPIX
         self.subpixel_iterations = (DEFAULT_SUBPIXEL[params.matcher] if params.subpixel_iterations < 0
                                     else params.subpixel_iterations)

@@ -40,13 +40,21 @@ class NearestSettings:
     ±``window_px`` of a disparity, and at least ``min_pixels`` of them (so a few mismatched or
     noisy-tail pixels never make a surface); ``centre_px``: half-width of the window whose mean
     locates the cluster (a flat-kernel mean shift, ``iterations`` steps from the near edge).
-    Windows are in matching pixels: the matcher's noise (≈ 0.5 px) is in pixels at any depth."""
+    Windows are in matching pixels: the matcher's noise (≈ 0.5 px) is in pixels at any depth.
+
+    ``size_per_disparity`` (px of image per px of disparity: the smallest surface worth a cell's
+    answer, m, over the baseline, m) and ``doffs`` (px): a surface at disparity d must also hold
+    ((d + doffs)·size_per_disparity)² pixels, the area a square of that size covers at its depth,
+    so a blob of a few mismatched pixels near the top of the search range (0.4 m away, where a
+    1 cm square covers 50 px) is no surface; far away the floor of ``min_pixels`` rules. 0: off."""
 
     support: float = 0.05
     min_pixels: int = 8
     window_px: float = 0.5
     centre_px: float = 0.75
     iterations: int = 5
+    size_per_disparity: float = 0.0
+    doffs: float = 0.0
 
 
 @lru_cache(maxsize=16)
@@ -160,8 +168,9 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     of the nearest supported cluster of disparities, in px (NaN where the row is empty).
 
     1. The window mass S[b] = pixels within ±``window_px`` of bin b (two gathers of a cumulative
-       sum). The threshold is max(``min_pixels``, ``support``·valid) — capped at the row's largest
-       window mass, so a cell whose obstacle pixels are all spread out still gets its densest part.
+       sum). The threshold is max(``min_pixels``, ``support``·valid, the area of the smallest
+       surface at bin b's depth) — capped at the row's largest window mass, so a cell whose
+       obstacle pixels are all spread out still gets its densest part.
     2. From the near end (largest disparity) the first bin whose window reaches the threshold: the
        near edge of the nearest real surface (a handful of noisy-tail or mismatched pixels never
        reach it).
@@ -193,8 +202,12 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     S = cum[:, pad + 1 + k: pad + 1 + k + nb] - cum[:, pad - k: pad - k + nb]   # pixels within ±k of each bin
     need = np.maximum(float(settings.min_pixels), settings.support * np.asarray(valid, np.float64).ravel()[
         filled if filled.size < ncell else slice(None)])
-    need = np.minimum(need, S.max(axis=1))
-    start = nb - 1 - np.argmax((S >= need[:, None])[:, ::-1], axis=1)
+    top = S.max(axis=1)
+    need = np.minimum(need, top)[:, None]
+    if settings.size_per_disparity > 0:  # the area the smallest surface covers at each bin's depth
+        disp = np.maximum(origin + np.arange(nb) * step + settings.doffs, 0.0)
+        need = np.minimum(np.maximum(need, (disp * settings.size_per_disparity) ** 2), top[:, None])
+    start = nb - 1 - np.argmax((S >= need)[:, ::-1], axis=1)
     c = start.astype(np.float64)
     r = np.arange(n)
     for i in range(max(0, settings.iterations)):

@@ -60,8 +60,10 @@ def test_a_frame_the_front_end_cannot_process_is_skipped_and_later_frames_still_
         return real(fe, frame, fusion)
 
     monkeypatch.setattr(live_source, "process", flaky)
+    # 4 fps: a frame every 250 ms, which the front end meets on a busy machine too, so no frame is
+    # dropped as stale (that rule has its own test below) and each one's fate is this test's
     src = StereoLiveSource(_pairs(tmp_path / "p", 4), "visual-system", [], str(STEREO / "street_calib.json"),
-                           fps=20.0)
+                           fps=4.0)
     got = list(src)
     src.close()
     assert len(got) == 3 and src.frame_errors == 1
@@ -85,8 +87,8 @@ def test_a_wrong_pair_live_is_skipped_with_one_warning_and_never_a_free_grid(tmp
             left, right = (left, left) if wrong == "identical" else (right, left)
         shutil.copy(STEREO / left, folder / f"{i:03d}_left.png")
         shutil.copy(STEREO / right, folder / f"{i:03d}_right.png")
-    src = StereoLiveSource(str(folder), "visual-system", [], str(STEREO / "street_calib.json"), fps=20.0)
-    got = list(src)
+    src = StereoLiveSource(str(folder), "visual-system", [], str(STEREO / "street_calib.json"), fps=4.0)
+    got = list(src)  # (4 fps: no frame dropped as stale on a busy machine, as above)
     src.close()
     assert len(got) == 2 and src.frame_errors == 3, (len(got), src.frame_errors)
     err = capsys.readouterr().err

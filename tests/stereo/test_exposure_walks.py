@@ -92,10 +92,12 @@ def test_no_hole_on_a_flat_street():
 
 
 #: measured (belt, nearest) agreement, 5 walks x 15 frames (75 frames: one frame is 1.3 %),
-#: 2026-12-18; the noise control gave belt 0.907, nearest 0.947. The 95 % requirement is not met
-#: for the belt even by sensor noise alone (its intensity steps and heading near-ties are decided
-#: frame by frame): the bounds hold the measured values, 3 frames of margin.
-MEASURED = {"+20%-10": (0.907, 0.973), "-20%+10": (0.960, 0.960), "gamma0.8": (0.960, 0.947),
+#: 2026-12-18, with a near surface needing the area of a 1 cm square (``nearest_min_size_m``;
+#: before it, a 9-pixel blob of mismatches at 0.39 m gave the belt a head-height obstacle, and
+#: the agreement was 0.907 for the belt under noise alone). The noise control gives belt 0.947,
+#: nearest 0.960; the 95 % requirement is met by +-20 % gain and missed by one frame each for
+#: gamma 0.8 (nearest) and 1.25 (belt): the bounds hold the measured values, 3 frames of margin.
+MEASURED = {"+20%-10": (0.973, 0.987), "-20%+10": (0.960, 0.960), "gamma0.8": (0.960, 0.947),
             "gamma1.25": (0.947, 0.960)}
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import cv2
@@ -502,11 +504,25 @@ def test_a_surface_needs_eight_pixels_not_a_handful(source):
     5 px, so the 8 decides. 6 mismatched pixels 4x nearer do not make a surface (the cell reads
     the 94-pixel one), 9 do. With min_pixels 1 (or anything up to 6) the 6 would win; above 9, the 9
     would lose. Both the front end's preset default and the grid module's own default are held to it."""
-    if source == "front end":
+    if source == "front end":  # (the size rule, tested below, off: here the 8-pixel floor alone)
         cal = short_calibration(500.0, 0.1, (320, 240))
         nearest = FrontEnd(build(FrontEndParams, {}, "test"), cal, ROWS, COLS, 1.2, 10.0).nearest
+        nearest = dataclasses.replace(nearest, size_per_disparity=0.0)
     else:
         nearest = gridmod.NearestSettings()
     assert _one_cell(6, nearest) == pytest.approx(10.0, abs=0.2)
     assert _one_cell(9, nearest) == pytest.approx(40.0, abs=0.2)
     assert _one_cell(0, nearest) == pytest.approx(10.0, abs=0.2)
+
+
+def test_a_near_surface_needs_the_area_of_a_1cm_square():
+    """``nearest_min_size_m`` = 1 cm: at 40 px of disparity on a 0.1 m baseline (1.25 m at
+    f = 500 px) a 1 cm square covers (40 x 0.01 / 0.1)^2 = 16 px, so 15 pixels there are no
+    surface and 17 are; at 10 px the 8-pixel floor rules. (A blob of 9 mismatched pixels at 44 px,
+    0.39 m on a 63 mm baseline, made a phantom at head height in a street walk.)"""
+    cal = short_calibration(500.0, 0.1, (320, 240))
+    nearest = FrontEnd(build(FrontEndParams, {}, "test"), cal, ROWS, COLS, 1.2, 10.0).nearest
+    assert nearest.size_per_disparity == pytest.approx(0.1)
+    assert _one_cell(15, nearest) == pytest.approx(10.0, abs=0.2)
+    assert _one_cell(17, nearest) == pytest.approx(40.0, abs=0.2)
+    assert _one_cell(100, nearest) == pytest.approx(40.0, abs=0.2)      # all of the cell
