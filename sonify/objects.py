@@ -232,8 +232,7 @@ def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
     new = np.zeros(n_all, np.int32)
     new[roots] = np.arange(1, roots.size + 1, dtype=np.int32)
     labels.reshape(-1)[keep] = new[rk]
-    order = roots
-    return labels, int(order.size)
+    return labels, int(roots.size)
 
 
 _TABLES: dict = {}      # per grid geometry: neighbour pairs, ground-plane coefficients (see _table)
@@ -312,18 +311,23 @@ def _frame(grid: DepthGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return right, fwd, up
 
 
-def _ground_points(grid: DepthGrid) -> np.ndarray:
-    """lateral + 1j·ahead, metres, complex (rows, cols): each cell's centre ray at its distance in
-    the ground plane (NaN where the distance is not finite)."""
+def _ground_coeffs(grid: DepthGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Metres across / ahead on the ground per metre of depth, per cell (rows, cols), cached."""
     rows, cols = grid.shape
 
-    def make():                                    # metres across / ahead per metre of depth, per cell
+    def make():
         right, fwd, _ = _frame(grid)
         xc, yc = _tangent(cols, grid.hfov_deg, False), _tangent(rows, grid.vfov_deg, False)
         x, y = xc[None, :], yc[:, None]
         return x * right[0] + y * right[1] + right[2], x * fwd[0] + y * fwd[1] + fwd[2]
-    k_lat, k_ahead = _table(("ground", rows, cols, repr(grid.hfov_deg), repr(grid.vfov_deg),
-                             repr(grid.camera_pitch_deg), repr(grid.camera_roll_deg)), make)
+    return _table(("ground", rows, cols, repr(grid.hfov_deg), repr(grid.vfov_deg),
+                   repr(grid.camera_pitch_deg), repr(grid.camera_roll_deg)), make)
+
+
+def _ground_points(grid: DepthGrid) -> np.ndarray:
+    """lateral + 1j·ahead, metres, complex (rows, cols): each cell's centre ray at its distance in
+    the ground plane (NaN where the distance is not finite)."""
+    k_lat, k_ahead = _ground_coeffs(grid)
     z = np.where(np.isfinite(grid.distance), grid.distance, np.nan).astype(np.float64)
     lat = k_lat * z
     ahead = k_ahead * z

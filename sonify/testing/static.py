@@ -17,7 +17,7 @@ from sonify.params import build, to_table
 
 #: Sonify modules an encoder may import (besides sonify.encoders.*).
 LEAVES = ("sonify.grid", "sonify.cues", "sonify.params", "sonify.errors", "sonify.scene", "sonify.raycast", "sonify.files", "sonify.outnames",
-          "sonify.reading", "sonify.evidence", "sonify.objects", "sonify.walkable", "sonify.walkable.alerts", "sonify.walkable.memory",
+          "sonify.reading", "sonify.evidence", "sonify.objects", "sonify.objects_many", "sonify.walkable", "sonify.walkable.alerts", "sonify.walkable.memory",
           "sonify.walkable.space")
 #: Modules whose import means the encoder makes sound itself (or renders), which it must not.
 SYNTHESIS_MODULES = ("sounddevice", "soundfile", "pyaudio", "simpleaudio", "sonify.audio", "sonify.haptics",

@@ -1,0 +1,91 @@
+"""Objects in many DepthGrids at once: :func:`sonify.objects.label_objects` for a chunk of frames.
+
+``label_objects_many(grids, params) -> (labels, n)``: ``labels`` int32 (frames, rows, cols) and
+``n`` int64 (frames,), each frame's exactly what ``label_objects(grid, params)`` gives for it
+(tests/test_objects.py holds them equal on random grids and grid sequences). For an offline
+render's chunk of frames (an encoder's ``encode_many``, docs/encoders.md): one segmentation of
+F frames costs a few times one frame's, not F times.
+
+How: the same links and the same union-find as one frame, over F·N nodes (N cells per frame),
+frame f's cells at f·N .. f·N + N - 1 and its neighbour pairs (and the cells one step before and
+after them, for the ground test) offset by f·N. Every test on a link is elementwise (the same
+float32 / float64 operations on the same values), frames share no link, and a component's root is
+its smallest node (unique whatever the order of the hooking), so each frame's components are its
+own; the labels are then ordered within each frame by nearest distance, ties in scan order, as
+one frame orders them. Grids of different shapes, fields of view or poses are labelled one by one.
+
+A leaf module (it imports only :mod:`sonify.objects`, :mod:`sonify.grid`, plus numpy).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from sonify.grid import DepthGrid
+from sonify.objects import ObjectParams, _components, _ground_coeffs, _ground_links, _pairs, label_objects
+
+
+def geometry(grid: DepthGrid) -> tuple:
+    """What frames must share to be segmented together: shape, field of view and pose (by
+    ``repr``, so that NaN and -0.0 are told apart, as the segmentation's own tables are keyed)."""
+    return (grid.shape, repr((grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg)))
+
+
+def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(labels, n) of every grid, as :func:`sonify.objects.label_objects` (module docstring)."""
+    p = params or ObjectParams()
+    grids = list(grids)
+    if not grids:
+        return np.zeros((0, 0, 0), np.int32), np.zeros(0, np.int64)
+    key = geometry(grids[0])
+    if len(grids) == 1 or any(geometry(g) != key for g in grids[1:]):
+        if any(g.shape != grids[0].shape for g in grids):
+            raise ValueError("label_objects_many: grids of different shapes")
+        done = [label_objects(g, p) for g in grids]
+        return np.stack([x[0] for x in done]), np.array([x[1] for x in done], np.int64)
+    return _segment_many(grids, p)
+
+
+def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, np.ndarray]:
+    g0 = grids[0]
+    rows, cols = g0.shape
+    nf, nc = len(grids), rows * cols
+    d = np.stack([g.distance for g in grids])                        # float32 (F, rows, cols)
+    fd = d.reshape(-1)
+    fh = np.stack([g.mask("hole") for g in grids]).reshape(-1)
+    src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
+    base = (np.arange(nf) * nc)[:, None]
+    s, e = (src[None, :] + base).reshape(-1), (dst[None, :] + base).reshape(-1)
+    da, db = fd[s], fd[e]
+    with np.errstate(invalid="ignore"):  # a non-finite end fails the step test itself (NaN or inf > tol)
+        ok = (fh[s] == fh[e]) & (np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+    if math.isfinite(p.ground_gap_m) and ok.any():
+        k_lat, k_ahead = _ground_coeffs(g0)
+        z = np.where(np.isfinite(d), d, np.nan).astype(np.float64)
+        g = (k_lat * z + 1j * (k_ahead * z)).reshape(nf * rows, cols)  # each frame's ground points
+        sel = np.flatnonzero(ok)
+        bb = np.where(before[None, :] >= 0, before[None, :] + base, -1).reshape(-1)[sel]
+        aa = np.where(after[None, :] >= 0, after[None, :] + base, -1).reshape(-1)[sel]
+        offs = np.broadcast_to(off[None, :], (nf, off.size)).reshape(-1)[sel]
+        ok[sel] = _ground_links(g, s[sel], e[sel], offs, p.ground_gap_m, (bb, aa))
+    s, e = s[ok], e[ok]
+    root = _components(nf * nc, s, e)
+    keep = np.isfinite(fd)
+    rk = root[keep]
+    counts = np.bincount(rk, minlength=nf * nc)
+    nearest = np.full(nf * nc, np.inf)
+    np.minimum.at(nearest, rk, fd[keep])
+    roots = np.flatnonzero(counts >= p.min_cells)
+    frame = roots // nc
+    roots = roots[np.lexsort((roots, nearest[roots], frame))]   # per frame: nearest first, ties in scan order
+    frame = roots // nc
+    n = np.bincount(frame, minlength=nf).astype(np.int64)
+    first = np.concatenate([[0], np.cumsum(n)[:-1]])
+    new = np.zeros(nf * nc, np.int32)
+    new[roots] = (np.arange(roots.size) - first[frame] + 1).astype(np.int32)
+    labels = np.zeros(nf * nc, np.int32)
+    labels[keep] = new[rk]
+    return labels.reshape(nf, rows, cols), n
