@@ -45,17 +45,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from sonify.encoders._unknown import UNKNOWN_RATIO, UNKNOWN_SPLIT, unknown_depths, unknown_grid  # noqa: F401
 from sonify.encoders._haptic import entering_alert
+from sonify.encoders._tonal_many import cap_many, object_gains_many
 from sonify.encoders._voices import per_object_gains
 from sonify.encoders.base import Encoder
 from sonify.cues import Cues, Event, VoiceArrays, VoiceLayout
 from sonify.errors import ParameterError
 from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, label_objects
+from sonify.objects_many import geometry, label_objects_many
 from sonify.params import param
 
 NAMED_SCALES = {
@@ -245,9 +248,15 @@ class TonalEncoder(Encoder):
             gain = gain * np.where(on < n, grid.confidence.reshape(-1)[on % n], 1.0)
         keep = gain > 0
         on, gain = on[keep], gain[keep]
-        events = []
-        unknown_cells = int(np.count_nonzero(grid.unknown))
-        unknown = unknown_cells / n                                     # (= np.mean of the mask, exactly)
+        events = self._events(grid, state, int(np.count_nonzero(grid.unknown)))
+        return Cues(grid.t, VoiceArrays.from_layout(layout, on, gain), None, events)
+
+    def _events(self, grid: DepthGrid, state: dict, unknown_cells: int) -> list:
+        """The frame's events (no_depth, hole), its alerts' state updated; ``unknown_cells``: how
+        many of its cells are unknown."""
+        p = self.params
+        events: list = []
+        unknown = unknown_cells / grid.distance.size                    # (= np.mean of the mask, exactly)
         if "no_depth" not in state:  # the alerts are made once per stream, not built every frame
             state["no_depth"] = entering_alert("no_depth", p.no_depth_repeat_s)
         if "hole" not in state:
@@ -264,7 +273,79 @@ class TonalEncoder(Encoder):
                                         "azimuth_deg": round(float(np.mean(grid.azimuths_deg()[c])), 1)}, events)
         else:
             alert.update(False, grid.t, {}, events)
-        return Cues(grid.t, VoiceArrays.from_layout(layout, on, gain), None, events)
+        return events
+
+    def encode_many(self, grids: Sequence[DepthGrid], state: dict) -> list[Cues]:
+        """:meth:`encode` of each grid in turn, ``state`` carried as frame by frame, and the same
+        Cues bit for bit (docs/encoders.md, ``encode_many``): the level law, the segmentation
+        (:func:`sonify.objects_many.label_objects_many`), the voice cap and the loudness per object
+        run once over each run of frames of one geometry; what keeps memory (the unknown's
+        confirmation over frames, the alerts) runs frame by frame, in order."""
+        grids = list(grids)
+        out: list[Cues] = []
+        i = 0
+        while i < len(grids):
+            key, j = geometry(grids[i]), i + 1
+            while j < len(grids) and geometry(grids[j]) == key:
+                j += 1
+            out.extend(self._encode_run(grids[i:j], state))
+            i = j
+        return out
+
+    def _encode_run(self, grids: list[DepthGrid], state: dict) -> list[Cues]:
+        p = self.params
+        layout = self._cells(grids[0])
+        pitch, npitch = self._layout[2], self._layout[3]
+        nf, n = len(grids), grids[0].distance.size
+        d = np.stack([g.distance.reshape(-1) for g in grids]).astype(np.float64)
+        du = np.stack([self.unknown_depths(g, state) for g in grids])  # (its memory: frame by frame)
+        depth = np.where(np.isnan(du), d, du)
+        law = 10.0 ** (level_db(p, np.concatenate([d, du], axis=1)) / 20.0)
+        law = np.concatenate([law, law[:, n:]], axis=1)
+        amp = law.copy()
+        amp[:, n:] *= UNKNOWN_SPLIT
+        frame, on = np.nonzero(amp > 0)                                # frame by frame, ascending
+        count = np.bincount(frame, minlength=nf)
+        capped = (count > p.max_voices) if p.max_voices else np.zeros(nf, bool)
+        cells = on % n
+        if on.size and (p.loudness == "object" or capped.any()):
+            labels, nobj = self._labels_many(grids, du)
+            lab = labels[frame, cells]
+        if capped.any():
+            sel = capped[frame]
+            keep = np.ones(on.size, bool)
+            keep[sel] = cap_many(frame[sel], amp[frame[sel], on[sel]], depth[frame[sel], cells[sel]], lab[sel],
+                                 p.max_voices, nf)
+            frame, on, cells, lab = frame[keep], on[keep], cells[keep], lab[keep]
+        a = amp[frame, on]
+        if p.loudness == "object" and on.size:
+            gain = object_gains_many(frame, lab, nobj, pitch[on], npitch, a, depth[frame, cells], law[frame, on])
+        else:
+            gain = a
+        if p.confidence_weight:
+            conf = np.stack([g.confidence.reshape(-1) for g in grids])
+            gain = gain * np.where(on < n, conf[frame, cells], 1.0)
+        keep = gain > 0
+        frame, on, gain = frame[keep], on[keep], gain[keep]
+        bounds = np.searchsorted(frame, np.arange(nf + 1))
+        unknown = np.count_nonzero(np.isnan(d), axis=1)
+        out = []
+        for f, g in enumerate(grids):
+            lo, hi = bounds[f], bounds[f + 1]
+            events = self._events(g, state, int(unknown[f]))
+            out.append(Cues(g.t, VoiceArrays.from_layout(layout, on[lo:hi], gain[lo:hi]), None, events))
+        return out
+
+    def _labels_many(self, grids: list[DepthGrid], du: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_labels` of each grid (flat labels (frames, cells), object counts (frames,))."""
+        labels, nobj = label_objects_many(grids, self._objects)
+        labels = labels.reshape(len(grids), -1)
+        for f in np.flatnonzero(~np.isnan(du).all(axis=1)):
+            ulab, un = label_objects(unknown_grid(grids[f], du[f]), self._objects)
+            cells = np.flatnonzero(~np.isnan(du[f]))
+            labels[f, cells] = nobj[f] + ulab.reshape(-1)[cells]
+            nobj[f] += un
+        return labels, nobj
 
 
 def cap_by_object(on: np.ndarray, amp: np.ndarray, depth: np.ndarray, labels: np.ndarray, cap: int) -> np.ndarray:
