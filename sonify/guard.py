@@ -34,7 +34,7 @@ import hashlib
 import json
 import math
 import time
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -211,3 +211,43 @@ def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
         raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms {at}, over the budget of "
                           f"{budget_s * 1000:g} ms per frame (--encoder-budget-ms)")
     return cues
+
+
+def encode_many(encoder: Any, name: str, origin: Any, grids: Sequence[DepthGrid], state: Any,
+                budget_s: float | None = None) -> list[Cues]:
+    """The cues of ``grids`` in turn, ``state`` carried from frame to frame: the encoder's
+    ``encode_many(grids, state)`` when it offers one (docs/encoders.md: the same Cues as ``encode``
+    frame by frame), else :func:`encode` per frame. Contained as :func:`encode` is: an exception
+    names the frames' times; each frame's Cues is checked and a plug-in's grids are digested before
+    and after, each failure naming its frame; ``budget_s`` (s per frame) bounds the call's wall time
+    at ``budget_s`` times the number of frames."""
+    many = getattr(encoder, "encode_many", None)
+    if many is None or len(grids) < 2:
+        return [encode(encoder, name, origin, g, state, budget_s) for g in grids]
+    before = None if is_builtin(origin) else [digest(g) for g in grids]
+    span = f"t = {grids[0].t:.3f} .. {grids[-1].t:.3f} s"
+    t0 = time.perf_counter()
+    try:
+        cues = many(grids, state)
+    except SonifyError as e:
+        if is_builtin(origin):
+            raise
+        raise _fail(name, origin, f"refused the frames at {span}: {e}") from None
+    except (Exception, SystemExit) as e:
+        raise _fail(name, origin, f"raised {_exc_text(e)} in encode_many on the frames at {span}", e) from e
+    took = time.perf_counter() - t0
+    if not isinstance(cues, (list, tuple)) or len(cues) != len(grids):
+        got = f"{len(cues)} results" if isinstance(cues, (list, tuple)) else f"a {type(cues).__name__}"
+        raise _fail(name, origin, f"returned {got} from encode_many for {len(grids)} frames at {span} "
+                                  "(one Cues per frame, in order)")
+    for i, (g, c) in enumerate(zip(grids, cues)):
+        at = f"on the frame at t = {g.t:.3f} s"
+        if before is not None and digest(g) != before[i]:
+            raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
+        problem = cues_problem(c)
+        if problem is not None:
+            raise _fail(name, origin, f"{problem} {at}")
+    if budget_s is not None and took > budget_s * len(grids):
+        raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms on the {len(grids)} frames at {span}, "
+                          f"over the budget of {budget_s * 1000:g} ms per frame (--encoder-budget-ms)")
+    return list(cues)

@@ -13,7 +13,8 @@ imported; everything else depends on the contracts alone.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator, Protocol
+from itertools import islice
+from typing import Any, Callable, Iterator, Protocol, Sequence
 
 from sonify import guard
 from sonify.audio.engine import AudioParams
@@ -56,6 +57,12 @@ class Resolved:
         never through ``encoder.encode`` directly."""
         return guard.encode(self.encoder, self.preset.encoder, self.origin, self.modify(grid), state, budget_s)
 
+    def encode_many(self, grids: Sequence[DepthGrid], state: Any, budget_s: float | None = None) -> list[Cues]:
+        """:meth:`encode` of each grid in turn (the modifiers, per frame, then the encoder's
+        ``encode_many`` when it offers one: :func:`sonify.guard.encode_many`), the same Cues."""
+        return guard.encode_many(self.encoder, self.preset.encoder, self.origin, [self.modify(g) for g in grids],
+                                 state, budget_s)
+
     def as_json(self) -> dict[str, Any]:
         out = {"name": self.preset.name, "origin": self.preset.origin, "encoder": self.preset.encoder,
                "overrides": list(self.preset.overrides),
@@ -94,11 +101,20 @@ class GridSource(Protocol):
     grids: Callable[[], Iterator[DepthGrid]]
 
 
+#: frames an offline path hands an encoder's ``encode_many`` at once (docs/encoders.md)
+ENCODE_CHUNK = 32
+
+
 def encode(timeline: GridSource, resolved: Resolved) -> Iterator[tuple[DepthGrid, Cues]]:
     """Each grid of the timeline, through the preset's modifiers, with the cues the preset's
-    encoder makes of it (one encoder state for the whole timeline, as a walk has)."""
+    encoder makes of it (one encoder state for the whole timeline, as a walk has), encoded
+    :data:`ENCODE_CHUNK` frames at a time (:meth:`Resolved.encode_many`: the same cues)."""
     state = resolved.new_encoder_state()
-    for grid in timeline.grids():
-        grid = resolved.modify(grid)
-        yield grid, guard.encode(resolved.encoder, resolved.preset.encoder, resolved.origin, grid, state,
+    grids = timeline.grids()
+    while True:
+        chunk = [resolved.modify(g) for g in islice(grids, ENCODE_CHUNK)]
+        if not chunk:
+            return
+        cues = guard.encode_many(resolved.encoder, resolved.preset.encoder, resolved.origin, chunk, state,
                                  guard.offline_budget_s())
+        yield from zip(chunk, cues)

@@ -33,6 +33,7 @@ from sonify.grid import DepthGrid
 from sonify.haptics.renderer import BeltRenderer
 from sonify.haptics.schedule import BeltSchedule
 from sonify.inputs.timeline import Timeline, frame_times
+from sonify.pipeline import ENCODE_CHUNK
 from sonify.remote.control import ControlState, RemoteControl
 from sonify.session.conductor import Conductor
 from sonify.session.mixer import DEFAULT_TIMEOUT_S, LOST_FADE_MS, Mixer
@@ -209,7 +210,34 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
             mixer.fade_out()
             faded = True
 
-    for grid in frames():
+    # a plain walk (one preset, no remote) encodes ahead, a chunk at a time, when the encoder
+    # offers encode_many (the same cues: docs/encoders.md); a remote's switches stay per frame
+    ahead = (script is None and control is None and len(slots) == 1 and first is not None
+             and getattr(first.encoder, "encode_many", None) is not None)
+
+    def encoded() -> Iterator[tuple[DepthGrid, Cues | None]]:
+        source = iter(frames())
+        if not ahead:
+            yield from ((g, None) for g in source)
+            return
+        slot, last, held = slots[start], -math.inf, None
+        while held is None:
+            chunk: list[DepthGrid] = []
+            for g in source:
+                t = g.t - timeline.t0
+                if t < last or max(0, int(round(t * sr))) >= total:  # the loop below raises or stops there
+                    held = g
+                    break
+                last = t
+                chunk.append(g)
+                if len(chunk) == ENCODE_CHUNK:
+                    break
+            if not chunk and held is None:
+                return
+            yield from zip(chunk, slot.resolved.encode_many(chunk, slot.state, conductor.budget_s))
+        yield held, None
+
+    for grid, cues_ahead in encoded():
         t = grid.t - timeline.t0
         if t < last_t:
             raise ParameterError(f"frames out of time order: frame at {grid.t} s after {last_t + timeline.t0} s")
@@ -224,7 +252,7 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
         advance(at)
         if script is not None:
             script.feed_until(t, control)
-        conductor.step((t, grid), force=True)
+        conductor.step((t, grid), force=True, encoded=cues_ahead)
         current = slots[state.index].resolved
         if current is not None and current is not belt_from:  # the preset of the moment's [belt]
             belt_from = current

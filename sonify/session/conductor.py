@@ -72,9 +72,11 @@ class Conductor:
             changed = changed or what is not None
         return changed
 
-    def step(self, frame: tuple[float, Any] | None, force: bool = False) -> Handoff | None:
+    def step(self, frame: tuple[float, Any] | None, force: bool = False, encoded: Cues | None = None) -> Handoff | None:
         """One pipeline step: ``frame`` = (capture_time_s, DepthGrid) or None (control only);
-        hands over and returns a Handoff when there is something new."""
+        hands over and returns a Handoff when there is something new. ``encoded``: the frame's
+        Cues already made by the current preset with its slot's state (an offline walk encodes
+        a chunk of frames at once, :meth:`sonify.pipeline.Resolved.encode_many`)."""
         changed = self.actions()
         if frame is None and not (changed or force):
             return None
@@ -90,7 +92,8 @@ class Conductor:
                 if slot.quiet:
                     prepared = slot.empty
                 else:
-                    cues = self.cues = slot.resolved.encode(grid, slot.state, self.budget_s)
+                    cues = self.cues = (encoded if encoded is not None
+                                        else slot.resolved.encode(grid, slot.state, self.budget_s))
                     events = cues.events
                     self.haptic = None if self.state.muted else cues.haptic
                     if self.state.muted:  # voices off; alerts still sound
