@@ -159,3 +159,55 @@ def test_sonify_s_own_encoders_never_change_their_grid(name):
         before = guard.digest(g)
         enc.encode(g, state)
         assert guard.digest(g) == before
+
+
+class Many(Fn):
+    """An encoder offering encode_many: ``many(grids, state)`` is what it returns for a chunk."""
+
+    def __init__(self, many):
+        super().__init__(lambda g: Cues(g.t))
+        self.many = many
+
+    def encode_many(self, grids, state):
+        return self.many(grids, state)
+
+
+def run_many(many, origin=PLUGIN, budget_s=None, frames=3):
+    return guard.encode_many(Many(many), "fn", origin, [grid(0.5 + i) for i in range(frames)], {}, budget_s)
+
+
+def test_encode_many_is_checked_frame_by_frame():
+    assert [c.t for c in run_many(lambda gs, s: [Cues(g.t) for g in gs])] == [0.5, 1.5, 2.5]
+    with pytest.raises(PluginError, match="some-plug 1.2.3 returned 2 results from encode_many for 3 frames"):
+        run_many(lambda gs, s: [Cues(g.t) for g in gs[:2]])
+    with pytest.raises(PluginError, match="returned a NoneType from encode_many"):
+        run_many(lambda gs, s: None)
+    with pytest.raises(PluginError, match="returned None instead of a Cues on the frame at t = 1.500 s"):
+        run_many(lambda gs, s: [Cues(gs[0].t), None, Cues(gs[2].t)])
+    with pytest.raises(PluginError, match="raised KeyError: 'k' in encode_many on the frames at t = 0.500 .. 2.500 s"):
+        run_many(lambda gs, s: {}["k"])
+    with pytest.raises(PluginError, match="refused the frames at t = 0.500 .. 2.500 s: the grid"):
+        run_many(lambda gs, s: (_ for _ in ()).throw(ParameterError("the grid")))
+
+    def write(gs, s):
+        gs[1].distance.setflags(write=True)
+        gs[1].distance[0, 0] = 7.0
+        return [Cues(g.t) for g in gs]
+    with pytest.raises(PluginError, match="changed its input grid on the frame at t = 1.500 s"):
+        run_many(write)
+    with pytest.raises(guard.EncoderBug, match="sonify's own encoder 'fn' .* returned None instead of a Cues"):
+        run_many(lambda gs, s: [None] * 3, OURS)
+
+
+def test_encode_many_budget_is_per_frame_and_one_frame_is_encode():
+    import time
+
+    def slow(gs, s):
+        time.sleep(0.03 * len(gs))
+        return [Cues(g.t) for g in gs]
+    assert len(run_many(slow, budget_s=0.05)) == 3          # 90 ms for 3 frames: within 50 ms each
+    with pytest.raises(PluginError, match="on the 3 frames at t = 0.500 .. 2.500 s, over the budget of 20 ms per frame"):
+        run_many(slow, budget_s=0.02)
+    seen = []
+    guard.encode_many(Many(lambda gs, s: seen.append(len(gs))), "fn", PLUGIN, [grid()], {})
+    assert seen == []                                         # one frame: encode itself
