@@ -24,6 +24,10 @@ not the user's: it is raised as :class:`EncoderBug` (a traceback and "please rep
 except for the budget, which only says the machine (or the budget) is too slow: one line, like a
 plug-in's.
 
+:func:`encode_many` does the same for a chunk of frames through an encoder's optional
+``encode_many`` (offline renders): each frame's Cues checked, a plug-in's grids digested, the
+budget per frame.
+
 Dependency direction: -> the contracts (``sonify.cues``, ``sonify.grid``, ``sonify.errors``); the
 caller passes who the encoder is (an :class:`Origin`-like object with ``distribution``/``version``).
 """

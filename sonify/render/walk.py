@@ -14,8 +14,11 @@ Samples go to a sink block by block (:class:`ArraySink` in memory, :class:`Strea
 on disk with running peak and RMS), the mixer's event log is drained as it goes, and the belt
 keeps its rows compactly: memory does not grow with the duration (but for the events).
 
+A walk with one preset and no remote encodes ahead, :data:`sonify.pipeline.ENCODE_CHUNK` frames at
+a time, when the encoder offers ``encode_many`` (the same Cues as frame by frame: docs/encoders.md).
+
 Dependency direction: -> ``sonify.session``, ``sonify.haptics.renderer``, ``sonify.audio``,
-``sonify.inputs.timeline`` (Timeline, frame_times), the contracts. Imported by
+``sonify.inputs.timeline`` (Timeline, frame_times), ``sonify.pipeline`` (ENCODE_CHUNK), the contracts. Imported by
 :mod:`sonify.render.offline` and :mod:`sonify.render.scripted`.
 """
 
