@@ -264,9 +264,9 @@ class TonalEncoder(Encoder):
         state["no_depth"].update(unknown >= p.no_depth_fraction, grid.t, {"unknown_fraction": round(unknown, 3)},
                                  events)
         state["unknown_cells"] = unknown_cells
-        hole = grid.mask("hole")
+        hole = grid.masks.get("hole")
         alert = state["hole"]
-        if p.hole_alert and hole.any():
+        if p.hole_alert and hole is not None and hole.any():
             r, c = np.nonzero(hole)
             near = float(np.nanmin(grid.distance[hole])) if np.isfinite(grid.distance[hole]).any() else None
             alert.update(True, grid.t, {"cells": int(hole.sum()), "distance_m": near,
@@ -327,14 +327,9 @@ class TonalEncoder(Encoder):
             gain = gain * np.where(on < n, conf[frame, cells], 1.0)
         keep = gain > 0
         frame, on, gain = frame[keep], on[keep], gain[keep]
-        bounds = np.searchsorted(frame, np.arange(nf + 1))
-        unknown = np.count_nonzero(np.isnan(d), axis=1)
-        out = []
-        for f, g in enumerate(grids):
-            lo, hi = bounds[f], bounds[f + 1]
-            events = self._events(g, state, int(unknown[f]))
-            out.append(Cues(g.t, VoiceArrays.from_layout(layout, on[lo:hi], gain[lo:hi]), None, events))
-        return out
+        banks = VoiceArrays.many_from_layout(layout, np.searchsorted(frame, np.arange(nf + 1)), on, gain)
+        unknown = np.count_nonzero(np.isnan(d), axis=1).tolist()
+        return [Cues(g.t, bank, None, self._events(g, state, u)) for g, bank, u in zip(grids, banks, unknown)]
 
     def _labels_many(self, grids: list[DepthGrid], du: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_labels` of each grid (flat labels (frames, cells), object counts (frames,))."""

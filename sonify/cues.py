@@ -142,6 +142,28 @@ class VoiceArrays:
         v.elevation_deg = layout.elevation_deg[index]
         return v
 
+    @staticmethod
+    def many_from_layout(layout: "VoiceLayout", bounds, index, gain) -> list["VoiceArrays"]:
+        """:meth:`from_layout` for many frames at once: frame f's voices are ``index[bounds[f]:
+        bounds[f + 1]]`` at ``gain[...]`` (the same slices; checked and looked up once)."""
+        index = np.asarray(index, dtype=np.intp).reshape(-1)
+        gain = np.asarray(gain, dtype=np.float64).reshape(-1)
+        bounds = [int(b) for b in bounds]
+        if len(gain) != len(index) or bounds[0] != 0 or bounds[-1] != len(index) or bounds != sorted(bounds):
+            raise ParameterError("VoiceArrays.many_from_layout: one gain per index, bounds from 0 to the end")
+        if len(index) and (index.min() < 0 or index.max() >= len(layout.freq_hz)):
+            raise ParameterError("VoiceArrays.from_layout: index outside the layout")
+        if len(gain) and not (np.all(np.isfinite(gain)) and gain.min() >= 0):
+            raise ParameterError("VoiceArrays: gain must be >= 0")
+        freq, az, el = layout.freq_hz[index], layout.azimuth_deg[index], layout.elevation_deg[index]
+        out = []
+        for lo, hi in zip(bounds, bounds[1:]):
+            v = VoiceArrays.__new__(VoiceArrays)
+            v.layout, v.index, v._keys, v.gain, v.timbre = layout, index[lo:hi], None, gain[lo:hi], layout.timbre
+            v.freq_hz, v.azimuth_deg, v.elevation_deg = freq[lo:hi], az[lo:hi], el[lo:hi]
+            out.append(v)
+        return out
+
     def timbre_of(self, i: int) -> str:
         return self.timbre if isinstance(self.timbre, str) else self.timbre[i]
 

@@ -226,7 +226,7 @@ def _segment(grid: DepthGrid, p: ObjectParams) -> tuple[np.ndarray, int]:
     rk = root[keep]
     counts = np.bincount(rk, minlength=n_all)
     nearest = np.full(n_all, np.inf)
-    np.minimum.at(nearest, rk, d.reshape(-1)[keep])
+    np.minimum.at(nearest, rk, d.reshape(-1)[keep].astype(np.float64))  # (exact; float32 is a slow path)
     roots = np.flatnonzero(counts >= p.min_cells)
     roots = roots[np.lexsort((roots, nearest[roots]))]   # nearest first, ties in scan order
     new = np.zeros(n_all, np.int32)

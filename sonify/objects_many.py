@@ -49,35 +49,55 @@ def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None =
     return _segment_many(grids, p)
 
 
+_CHUNK_PAIRS: dict = {}   # per (rows, cols, connectivity, frames): the pairs of all frames (_chunk_pairs)
+
+
+def _chunk_pairs(rows: int, cols: int, connectivity: int, nf: int) -> tuple[np.ndarray, ...]:
+    """:func:`sonify.objects._pairs` for ``nf`` frames side by side: frame f's pairs (and the cells
+    before and after them, -1 off the grid) offset by f·rows·cols, frame after frame; cached."""
+    key = (rows, cols, connectivity, nf)
+    v = _CHUNK_PAIRS.get(key)
+    if v is None:
+        src, dst, off, before, after = _pairs(rows, cols, connectivity)
+        base = (np.arange(nf) * rows * cols)[:, None]
+        v = ((src[None, :] + base).reshape(-1), (dst[None, :] + base).reshape(-1),
+             np.broadcast_to(off[None, :], (nf, off.size)).reshape(-1),
+             np.where(before[None, :] >= 0, before[None, :] + base, -1).reshape(-1),
+             np.where(after[None, :] >= 0, after[None, :] + base, -1).reshape(-1))
+        for a in v:
+            a.setflags(write=False)
+        if len(_CHUNK_PAIRS) >= 16:
+            _CHUNK_PAIRS.pop(next(iter(_CHUNK_PAIRS)))
+        _CHUNK_PAIRS[key] = v
+    return v
+
+
 def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, np.ndarray]:
     g0 = grids[0]
     rows, cols = g0.shape
     nf, nc = len(grids), rows * cols
     d = np.stack([g.distance for g in grids])                        # float32 (F, rows, cols)
     fd = d.reshape(-1)
-    fh = np.stack([g.mask("hole") for g in grids]).reshape(-1)
-    src, dst, off, before, after = _pairs(rows, cols, p.connectivity)
-    base = (np.arange(nf) * nc)[:, None]
-    s, e = (src[None, :] + base).reshape(-1), (dst[None, :] + base).reshape(-1)
+    s, e, off, before, after = _chunk_pairs(rows, cols, p.connectivity, nf)
     da, db = fd[s], fd[e]
     with np.errstate(invalid="ignore"):  # a non-finite end fails the step test itself (NaN or inf > tol)
-        ok = (fh[s] == fh[e]) & (np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db))
+        ok = np.abs(da - db) <= p.abs_tol_m + p.rel_tol * np.minimum(da, db)
+    if any("hole" in g.masks for g in grids):               # (without holes every pair agrees)
+        fh = np.stack([g.mask("hole") for g in grids]).reshape(-1)
+        ok &= fh[s] == fh[e]
     if math.isfinite(p.ground_gap_m) and ok.any():
         k_lat, k_ahead = _ground_coeffs(g0)
         z = np.where(np.isfinite(d), d, np.nan).astype(np.float64)
         g = (k_lat * z + 1j * (k_ahead * z)).reshape(nf * rows, cols)  # each frame's ground points
         sel = np.flatnonzero(ok)
-        bb = np.where(before[None, :] >= 0, before[None, :] + base, -1).reshape(-1)[sel]
-        aa = np.where(after[None, :] >= 0, after[None, :] + base, -1).reshape(-1)[sel]
-        offs = np.broadcast_to(off[None, :], (nf, off.size)).reshape(-1)[sel]
-        ok[sel] = _ground_links(g, s[sel], e[sel], offs, p.ground_gap_m, (bb, aa))
+        ok[sel] = _ground_links(g, s[sel], e[sel], off[sel], p.ground_gap_m, (before[sel], after[sel]))
     s, e = s[ok], e[ok]
     root = _components(nf * nc, s, e)
     keep = np.isfinite(fd)
     rk = root[keep]
     counts = np.bincount(rk, minlength=nf * nc)
     nearest = np.full(nf * nc, np.inf)
-    np.minimum.at(nearest, rk, fd[keep])
+    np.minimum.at(nearest, rk, fd[keep].astype(np.float64))   # (exact; float32 takes a slow path)
     roots = np.flatnonzero(counts >= p.min_cells)
     frame = roots // nc
     roots = roots[np.lexsort((roots, nearest[roots], frame))]   # per frame: nearest first, ties in scan order
