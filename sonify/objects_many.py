@@ -40,6 +40,14 @@ def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None =
     grids = list(grids)
     if not grids:
         return np.zeros((0, 0, 0), np.int32), np.zeros(0, np.int64)
+    # a frame whose arrays are the very ones of an earlier frame of the chunk, at the same geometry
+    # (a still scene re-timed), is that frame's segmentation
+    seen: dict = {}
+    which = [seen.setdefault((id(g.distance), id(g.masks.get("hole")), geometry(g)), len(seen)) for g in grids]
+    if len(seen) < len(grids):
+        first = {k: i for i, k in reversed(list(enumerate(which)))}
+        labels, n = label_objects_many([grids[first[k]] for k in range(len(seen))], p)
+        return labels[which], n[which]
     key = geometry(grids[0])
     if len(grids) == 1 or any(geometry(g) != key for g in grids[1:]):
         if any(g.shape != grids[0].shape for g in grids):

@@ -59,7 +59,11 @@ class Resolved:
 
     def encode_many(self, grids: Sequence[DepthGrid], state: Any, budget_s: float | None = None) -> list[Cues]:
         """:meth:`encode` of each grid in turn (the modifiers, per frame, then the encoder's
-        ``encode_many`` when it offers one: :func:`sonify.guard.encode_many`), the same Cues."""
+        ``encode_many`` when it offers one: :func:`sonify.guard.encode_many`), the same Cues. A
+        copy whose ``encode`` was replaced (a wrapper, as stimuli placement does) without its own
+        ``encode_many`` is encoded frame by frame through that ``encode``."""
+        if "encode" in vars(self) and "encode_many" not in vars(self):
+            return [self.encode(g, state, budget_s) for g in grids]
         return guard.encode_many(self.encoder, self.preset.encoder, self.origin, [self.modify(g) for g in grids],
                                  state, budget_s)
 

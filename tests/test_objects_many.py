@@ -55,3 +55,14 @@ def test_mixed_geometries_and_the_empty_chunk():
     assert label_objects_many([])[0].shape == (0, 0, 0)
     with pytest.raises(ValueError, match="different shapes"):
         label_objects_many(a[:1] + _grids(3, 1, 5, 7, False, False, False))
+
+
+def test_a_still_frame_repeated_in_a_chunk_is_labelled_once_and_the_same():
+    a, b = _grids(5, 2, 6, 7, True, False, False)
+    grids = [a, a.at_time(1.0), b, a.at_time(2.0), a.replace(hfov_deg=40.0)]
+    labels, n = label_objects_many(grids)
+    for f, g in enumerate(grids):
+        one, k = label_objects(g)
+        assert np.array_equal(labels[f], one) and n[f] == k
+    labels[0, 0, 0] = 99                       # each frame's labels are its own array
+    assert labels[1, 0, 0] != 99

@@ -43,7 +43,13 @@ class _Shifted:
         return hit[1]
 
     def __call__(self, grid, state, budget_s=None) -> Cues:
-        cues = self._encode(grid, state, budget_s)
+        return self.moved(self._encode(grid, state, budget_s))
+
+    def many(self, encode_many):
+        """``resolved.encode_many`` (a chunk of frames, the same cues as ``encode``) shifted alike."""
+        return lambda grids, state, budget_s=None: [self.moved(c) for c in encode_many(grids, state, budget_s)]
+
+    def moved(self, cues: Cues) -> Cues:
         bank = cues.bank
         if not len(bank):
             return cues
@@ -93,6 +99,7 @@ def place(prep, timeline) -> tuple[Any, dict[str, float | None]]:
         return r, placed
     moved = copy.copy(r)
     moved.encode = _Shifted(r.encode, shift)
+    moved.encode_many = moved.encode.many(r.encode_many)
     return moved, placed
 
 

@@ -138,3 +138,17 @@ def test_encode_many_of_mixed_geometries(preset):
     s1, s2 = r.encoder.new_state(), r.encoder.new_state()
     for a, b in zip([r.encoder.encode(g, s1) for g in grids], r.encoder.encode_many(grids, s2)):
         _same_cues(a, b)
+
+
+def test_a_resolved_whose_encode_is_replaced_is_walked_through_it():
+    """(stimuli placement replaces ``resolved.encode`` on a copy: a walk must not bypass it)"""
+    import copy
+
+    r = _resolved("visual-system", "none")
+    seen = []
+    wrapped = copy.copy(r)
+    wrapped.encode = lambda g, s, b=None: seen.append(g.t) or r.encode(g, s, b)
+    grids = _grids(7, 10, 6, 8, 15.0, False)
+    a = render_offline(_timeline(grids, 15.0), wrapped)
+    assert seen == [g.t for g in grids]
+    assert a.rendered.audio.tobytes() == render_offline(_timeline(grids, 15.0), r).rendered.audio.tobytes()
