@@ -10,7 +10,9 @@ subclass of :class:`Encoder` with
   one (checks across fields; raise :class:`~sonify.errors.ParameterError`);
 - ``new_state()``: the per-stream memory carried between frames (hysteresis, last alerts);
 - ``encode(grid, state) -> Cues``;
-- optionally ``event_names`` (its own event names, see below) and ``row_frequencies_hz``.
+- optionally ``event_names`` (its own event names, see below), ``row_frequencies_hz`` and
+  ``encode_many(grids, state) -> list[Cues]``: a chunk of frames at once for offline renders, which
+  must equal ``encode`` called on each grid in turn, bit for bit, state included (docs/encoders.md).
 
 A third party registers one in its own pyproject::
 
