@@ -168,6 +168,28 @@ def cues_problem(cues: Any) -> str | None:
     return None
 
 
+def first_cues_problem(cues: Sequence[Any]) -> tuple[int, str] | None:
+    """(index, problem) of the first of ``cues`` that :func:`cues_problem` refuses, None when all
+    pass: the same verdicts, with the voices' numbers checked in one pass over all the frames."""
+    try:
+        quick = all(type(c) is Cues and type(c.t) is float and math.isfinite(c.t)
+                    and (c.haptic is None or isinstance(c.haptic, HapticFrame)) for c in cues)
+        banks = [c.bank for c in cues] if quick else []
+        quick = quick and all(b.freq_hz.shape == b.gain.shape == b.azimuth_deg.shape == (len(b),) for b in banks)
+    except Exception:  # voices of the wrong type: the frame-by-frame check names it
+        quick = False
+    if quick:
+        f = np.concatenate([b.freq_hz for b in banks])
+        g = np.concatenate([b.gain for b in banks])
+        quick = not f.size or (f.min() > 0 and f.max() < math.inf and g.min() >= 0 and g.max() < math.inf)
+    for i, c in enumerate(cues):
+        problem = (next((p for p in map(event_problem, c.events) if p), None) if quick
+                   else cues_problem(c))
+        if problem is not None:
+            return i, problem
+    return None
+
+
 def event_problem(e: Any) -> str | None:
     """What is wrong with one event (None: valid): see the module text."""
     if not isinstance(e, Event):
@@ -244,13 +266,13 @@ def encode_many(encoder: Any, name: str, origin: Any, grids: Sequence[DepthGrid]
         got = f"{len(cues)} results" if isinstance(cues, (list, tuple)) else f"a {type(cues).__name__}"
         raise _fail(name, origin, f"returned {got} from encode_many for {len(grids)} frames at {span} "
                                   "(one Cues per frame, in order)")
-    for i, (g, c) in enumerate(zip(grids, cues)):
+    bad = first_cues_problem(cues)
+    for i, g in enumerate(grids):
         at = f"on the frame at t = {g.t:.3f} s"
         if before is not None and digest(g) != before[i]:
             raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
-        problem = cues_problem(c)
-        if problem is not None:
-            raise _fail(name, origin, f"{problem} {at}")
+        if bad is not None and bad[0] == i:
+            raise _fail(name, origin, f"{bad[1]} {at}")
     if budget_s is not None and took > budget_s * len(grids):
         raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms on the {len(grids)} frames at {span}, "
                           f"over the budget of {budget_s * 1000:g} ms per frame (--encoder-budget-ms)")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sonify import guard
-from sonify.cues import Cues, Event, Voice
+from sonify.cues import Cues, Event, Voice, VoiceArrays
 from sonify.encoders.base import Encoder
 from sonify.encoders.registry import Origin
 from sonify.errors import ParameterError, PluginError
@@ -184,6 +184,15 @@ def test_encode_many_is_checked_frame_by_frame():
         run_many(lambda gs, s: None)
     with pytest.raises(PluginError, match="returned None instead of a Cues on the frame at t = 1.500 s"):
         run_many(lambda gs, s: [Cues(gs[0].t), None, Cues(gs[2].t)])
+    def bad_gain(gs, s):
+        banks = [VoiceArrays(["a"], [440.0], [0.5], [0.0]) for _ in gs]
+        banks[2].gain[0] = float("nan")                     # (set after the constructor's own check)
+        return [Cues(g.t, b) for g, b in zip(gs, banks)]
+    with pytest.raises(PluginError, match="frequencies or gains that are not finite positive numbers on the frame at t = 2.500"):
+        run_many(bad_gain)
+    with pytest.raises(PluginError, match="emitted the event 'preset', which only the session .* at t = 1.500 s"):
+        run_many(lambda gs, s: [Cues(g.t, [Voice("a", 440.0, 0.5)], None, [Event("preset", g.t)] if i else [])
+                                for i, g in enumerate(gs)])
     with pytest.raises(PluginError, match="raised KeyError: 'k' in encode_many on the frames at t = 0.500 .. 2.500 s"):
         run_many(lambda gs, s: {}["k"])
     with pytest.raises(PluginError, match="refused the frames at t = 0.500 .. 2.500 s: the grid"):
