@@ -24,6 +24,10 @@ not the user's: it is raised as :class:`EncoderBug` (a traceback and "please rep
 except for the budget, which only says the machine (or the budget) is too slow: one line, like a
 plug-in's.
 
+:func:`encode_many` does the same for a chunk of frames through an encoder's optional
+``encode_many`` (offline renders): each frame's Cues checked, a plug-in's grids digested, the
+budget per frame.
+
 Dependency direction: -> the contracts (``sonify.cues``, ``sonify.grid``, ``sonify.errors``); the
 caller passes who the encoder is (an :class:`Origin`-like object with ``distribution``/``version``).
 """
@@ -34,7 +38,7 @@ import hashlib
 import json
 import math
 import time
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -164,6 +168,28 @@ def cues_problem(cues: Any) -> str | None:
     return None
 
 
+def first_cues_problem(cues: Sequence[Any]) -> tuple[int, str] | None:
+    """(index, problem) of the first of ``cues`` that :func:`cues_problem` refuses, None when all
+    pass: the same verdicts, with the voices' numbers checked in one pass over all the frames."""
+    try:
+        quick = all(type(c) is Cues and type(c.t) is float and math.isfinite(c.t)
+                    and (c.haptic is None or isinstance(c.haptic, HapticFrame)) for c in cues)
+        banks = [c.bank for c in cues] if quick else []
+        quick = quick and all(b.freq_hz.shape == b.gain.shape == b.azimuth_deg.shape == (len(b),) for b in banks)
+    except Exception:  # voices of the wrong type: the frame-by-frame check names it
+        quick = False
+    if quick:
+        f = np.concatenate([b.freq_hz for b in banks])
+        g = np.concatenate([b.gain for b in banks])
+        quick = not f.size or (f.min() > 0 and f.max() < math.inf and g.min() >= 0 and g.max() < math.inf)
+    for i, c in enumerate(cues):
+        problem = (next((p for p in map(event_problem, c.events) if p), None) if quick
+                   else cues_problem(c))
+        if problem is not None:
+            return i, problem
+    return None
+
+
 def event_problem(e: Any) -> str | None:
     """What is wrong with one event (None: valid): see the module text."""
     if not isinstance(e, Event):
@@ -211,3 +237,43 @@ def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
         raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms {at}, over the budget of "
                           f"{budget_s * 1000:g} ms per frame (--encoder-budget-ms)")
     return cues
+
+
+def encode_many(encoder: Any, name: str, origin: Any, grids: Sequence[DepthGrid], state: Any,
+                budget_s: float | None = None) -> list[Cues]:
+    """The cues of ``grids`` in turn, ``state`` carried from frame to frame: the encoder's
+    ``encode_many(grids, state)`` when it offers one (docs/encoders.md: the same Cues as ``encode``
+    frame by frame), else :func:`encode` per frame. Contained as :func:`encode` is: an exception
+    names the frames' times; each frame's Cues is checked and a plug-in's grids are digested before
+    and after, each failure naming its frame; ``budget_s`` (s per frame) bounds the call's wall time
+    at ``budget_s`` times the number of frames."""
+    many = getattr(encoder, "encode_many", None)
+    if many is None or len(grids) < 2:
+        return [encode(encoder, name, origin, g, state, budget_s) for g in grids]
+    before = None if is_builtin(origin) else [digest(g) for g in grids]
+    span = f"t = {grids[0].t:.3f} .. {grids[-1].t:.3f} s"
+    t0 = time.perf_counter()
+    try:
+        cues = many(grids, state)
+    except SonifyError as e:
+        if is_builtin(origin):
+            raise
+        raise _fail(name, origin, f"refused the frames at {span}: {e}") from None
+    except (Exception, SystemExit) as e:
+        raise _fail(name, origin, f"raised {_exc_text(e)} in encode_many on the frames at {span}", e) from e
+    took = time.perf_counter() - t0
+    if not isinstance(cues, (list, tuple)) or len(cues) != len(grids):
+        got = f"{len(cues)} results" if isinstance(cues, (list, tuple)) else f"a {type(cues).__name__}"
+        raise _fail(name, origin, f"returned {got} from encode_many for {len(grids)} frames at {span} "
+                                  "(one Cues per frame, in order)")
+    bad = first_cues_problem(cues)
+    for i, g in enumerate(grids):
+        at = f"on the frame at t = {g.t:.3f} s"
+        if before is not None and digest(g) != before[i]:
+            raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
+        if bad is not None and bad[0] == i:
+            raise _fail(name, origin, f"{bad[1]} {at}")
+    if budget_s is not None and took > budget_s * len(grids):
+        raise PluginError(f"{who(name, origin)} took {took * 1000:.0f} ms on the {len(grids)} frames at {span}, "
+                          f"over the budget of {budget_s * 1000:g} ms per frame (--encoder-budget-ms)")
+    return list(cues)
