@@ -120,3 +120,28 @@ class Recorder:
 
 def _db_or_none(x: float) -> float | None:
     return round(x, 3) if math.isfinite(x) else None
+
+
+def live_sidecar(self: Any, stats: dict[str, Any]) -> dict[str, Any]:
+    """The recording's sidecar for ``self``, a :class:`sonify.live.session.LiveSession`: an offline
+    render's for the starting preset (the next one that is not quiet, if it is), the events as
+    played, and ``live``: source, presets, remote, stats."""
+    from sonify.inputs.timeline import Timeline  # the offline side: imported when writing
+    from sonify.render.offline import Rendered
+    from sonify.render.sidecar import make_sidecar
+
+    resolved = next((s.resolved for s in self.slots[self.start:] + self.slots if s.resolved is not None), None)
+    rendered = Rendered(audio=np.zeros((0, 2), np.float32),  # the samples are on disk already
+                        sample_rate=self.sr, events=self.mixer.events(), frames=self.mixer.frames,
+                        limited_blocks=sum(s.engine.limited_blocks for s in self.slots),
+                        limiter=stats["limiter"])
+    timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=self.recorder.duration_s,
+                        identity=getattr(self.source, "identity", {"kind": "given"}))
+    sidecar = make_sidecar(resolved, timeline, rendered, seed=None) if resolved is not None else {}
+    sidecar["oscillator_limit"] = stats["oscillator_limit"]
+    sidecar["live"] = {"source": self.opts.source,
+                       "presets": [{"index": s.number, "name": s.name} for s in self.slots],
+                       "remote_map": self.rmap.origin if self.rmap is not None else None,
+                       "remote_script": self.opts.remote_script, "midi": self.opts.midi,
+                       "stats": {k: v for k, v in stats.items() if k != "events"}}  # events: above
+    return sidecar

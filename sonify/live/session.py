@@ -53,8 +53,8 @@ from sonify.live.devices import import_sounddevice, open_output
 from sonify.live.frames import FrameLog
 from sonify.live.grid_record import GridRecorder
 from sonify.live.options import LiveOptions
-from sonify.live.realtime import realtime_main_thread
-from sonify.live.recorder import Recorder
+from sonify.live.realtime import fed, is_realtime, main_below_audio, realtime_main_thread, thread_policy
+from sonify.live.recorder import Recorder, live_sidecar
 from sonify.live.remote_log import LoggedState
 from sonify.live.sources import open_source
 from sonify.remote.control import ControlState, RemoteControl
@@ -67,6 +67,8 @@ from sonify.session.slots import build_slots, session_presets
 
 #: Callback loads kept for the stats (the last 2^18 callbacks: 23 minutes of 256-sample blocks).
 _LOADS = 1 << 18
+#: Underruns whose times the stats list (``underrun_at_s``: at the start, the end, or all along).
+_FIRST_UNDERRUNS = 16
 #: A device is called unpaced once its audio clock runs this many times ahead of the wall clock
 #: (plus UNPACED_SLACK_S, s, for the output buffer filling at the start): the ALSA null device
 #: consumes ~250 s of audio per second; a paced device stays within its latency of 1x.
@@ -122,7 +124,10 @@ class LiveSession:
         self.on_start = on_start
         # callback-side state, all preallocated
         self.t_start: float | None = None
+        self.audio_policy: tuple[int, int] | None = None  # the audio thread's (policy, priority), first callback
+        self.workers_realtime: dict[str, bool] = {}  # thread -> real-time just below the audio (realtime.fed)
         self.underruns = 0
+        self.underrun_at = np.zeros(_FIRST_UNDERRUNS)  # wall seconds from the first callback, the first ones
         self.callback_errors = 0
         self.last_callback_error: Exception | None = None
         self.callbacks = 0
@@ -153,7 +158,10 @@ class LiveSession:
         if self.t_start is None:
             self.t_start = t
             self.mixer.wall_origin = t  # events get t_wall, wall seconds since this first callback
+            self.audio_policy = thread_policy()  # (once: what the feeding threads go just below)
         if status.output_underflow:
+            if self.underruns < _FIRST_UNDERRUNS:
+                self.underrun_at[self.underruns] = t - self.t_start
             self.underruns += 1
         delay = time_info.outputBufferDacTime - time_info.currentTime
         if not 0.0 <= delay < 1.0:
@@ -296,7 +304,8 @@ class LiveSession:
             loops.append((self.recorder.run, (self._stop,), "sonify-record"))
         if self.belt is not None:
             loops.append((self.belt.run, (self._stop,), "sonify-belt"))
-        for target, args, name in loops:
+        for target, args, name in loops:  # each just below the audio thread (the source's capture inherits it)
+            target = fed(target, lambda: self.audio_policy, self._stop, name.removeprefix("sonify-"), self.workers_realtime)
             self._threads.append(threading.Thread(target=target, args=args, name=name, daemon=True))
         if self.on_start is not None:
             self.on_start(self)
@@ -340,23 +349,8 @@ class LiveSession:
             try:
                 while self.t_start is None and stream.active:
                     time.sleep(0.002)
-                if self.control is not None:
-                    self._start_remote()
-                logged = 0
-                while stream.active:
-                    if self.callback_errors != logged:
-                        logged = self.callback_errors
-                        e = self.last_callback_error
-                        self.log(f"sonify: audio callback error ({type(e).__name__}: {e}); {logged} so far")
-                    elapsed = self._clock()
-                    self._check_pace(elapsed)
-                    if o.duration_s is not None:
-                        if elapsed >= o.duration_s:
-                            break
-                    elif self.source_ended and self._latest is None and elapsed >= 0:
-                        time.sleep(0.3)  # let the last frame sound
-                        break
-                    time.sleep(0.01)
+                with main_below_audio(self.audio_policy, self.workers_realtime):
+                    self._wait(stream)
             except KeyboardInterrupt as e:
                 self._interrupted = True
                 self._note(e)
@@ -372,6 +366,28 @@ class LiveSession:
             except KeyboardInterrupt as e:  # a second signal while fading: the files are still written
                 self._interrupted = True
                 self._note(e)
+
+    def _wait(self, stream) -> None:
+        """The main thread while audio plays: the remote started, callback errors logged, the
+        pace checked, until the duration, the end of the source or the stream's end."""
+        o = self.opts
+        if self.control is not None:
+            self._start_remote()
+        logged = 0
+        while stream.active:
+            if self.callback_errors != logged:
+                logged = self.callback_errors
+                e = self.last_callback_error
+                self.log(f"sonify: audio callback error ({type(e).__name__}: {e}); {logged} so far")
+            elapsed = self._clock()
+            self._check_pace(elapsed)
+            if o.duration_s is not None:
+                if elapsed >= o.duration_s:
+                    break
+            elif self.source_ended and self._latest is None and elapsed >= 0:
+                time.sleep(0.3)  # let the last frame sound
+                break
+            time.sleep(0.01)
 
     def _check_pace(self, wall: float, final: bool = False) -> None:
         """Say (once) when the device is not paced, and when the recording falls behind (at the
@@ -409,7 +425,11 @@ class LiveSession:
             "pace": round(self.mixer.pos / self.sr / wall, 3) if wall > 0 else None,  # audio s per wall s
             "unpaced": bool(self.warnings["unpaced"]),
             "warnings": dict(self.warnings),
-            "callbacks": self.callbacks, "underruns": self.underruns, "callback_errors": self.callback_errors,
+            "callbacks": self.callbacks, "underruns": self.underruns,
+            "underrun_at_s": [round(float(x), 3) for x in self.underrun_at[:min(self.underruns, _FIRST_UNDERRUNS)]],
+            "callback_errors": self.callback_errors,
+            "realtime": {"audio_thread": is_realtime(self.audio_policy or (-1, 0)),
+                         "audio_priority": (self.audio_policy or (-1, 0))[1], "workers": dict(self.workers_realtime)},
             "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
             "frames": self.frame_log.stats(self.counts["source_frames"], self.mixer.frames,
@@ -436,7 +456,7 @@ class LiveSession:
     def _write(self, stats: dict[str, Any]) -> None:
         """The outputs, each whole or absent; one that cannot be written loses none of the others
         (the first error is raised after all were tried)."""
-        jobs = [(lambda: self.recorder.finish(self._sidecar(stats))) if self.recorder is not None else None,
+        jobs = [(lambda: self.recorder.finish(live_sidecar(self, stats))) if self.recorder is not None else None,
                 self.belt.write_record if self.belt is not None else None,
                 self.grid_rec.finish if self.grid_rec is not None else None,
                 (lambda: write_json(self.opts.stats, stats)) if self.opts.stats is not None else None]
@@ -451,29 +471,6 @@ class LiveSession:
         if first is not None:
             raise first
 
-    def _sidecar(self, stats: dict[str, Any]) -> dict[str, Any]:
-        """The recording's sidecar: an offline render's for the starting preset (the next one
-        that is not quiet, if it is), the events as played, and ``live``: source, presets, remote,
-        stats."""
-        from sonify.inputs.timeline import Timeline  # the offline side: imported when writing
-        from sonify.render.offline import Rendered
-        from sonify.render.sidecar import make_sidecar
-
-        resolved = next((s.resolved for s in self.slots[self.start:] + self.slots if s.resolved is not None), None)
-        rendered = Rendered(audio=np.zeros((0, 2), np.float32),  # the samples are on disk already
-                            sample_rate=self.sr, events=self.mixer.events(), frames=self.mixer.frames,
-                            limited_blocks=sum(s.engine.limited_blocks for s in self.slots),
-                            limiter=stats["limiter"])
-        timeline = Timeline(grids=lambda: iter(()), t0=0.0, duration_s=self.recorder.duration_s,
-                            identity=getattr(self.source, "identity", {"kind": "given"}))
-        sidecar = make_sidecar(resolved, timeline, rendered, seed=None) if resolved is not None else {}
-        sidecar["oscillator_limit"] = stats["oscillator_limit"]
-        sidecar["live"] = {"source": self.opts.source,
-                           "presets": [{"index": s.number, "name": s.name} for s in self.slots],
-                           "remote_map": self.rmap.origin if self.rmap is not None else None,
-                           "remote_script": self.opts.remote_script, "midi": self.opts.midi,
-                           "stats": {k: v for k, v in stats.items() if k != "events"}}  # events: above
-        return sidecar
 
 def oscillator_limit(slots) -> dict[str, Any]:
     """Pitches the presets' engines left unsounded at ``max_oscillators``, summed over the

@@ -50,6 +50,13 @@ def test_scene_live_recording_carries_the_scene_tones(tmp_path, jack_server):
     assert stats["frames"]["applied"] > 0.8 * 2.5 * 15 and stats["callbacks"] > 300  # 15 fps, the default
     assert stats["callback_load"]["p99"] is not None and stats["latency_s"]["p50"] > 0
     assert side["live"]["stats"]["underruns"] == st["underruns"]  # reported, never asserted zero
+    assert len(stats["underrun_at_s"]) == min(st["underruns"], 16)
+    assert all(0 <= t <= stats["wall_s"] + 0.1 for t in stats["underrun_at_s"])
+    # the threads feeding the audio go real-time exactly when the audio thread is (and may)
+    rt = stats["realtime"]
+    assert set(rt["workers"]) >= {"source", "pipeline", "record", "main"}
+    if not rt["audio_thread"]:
+        assert not any(rt["workers"].values())
     voices = expected_voices(tmp_path / "scene.toml")
     seg = x[int(0.5 * sr):int(2.0 * sr)]
     levels = tone_levels_db(seg, sr, voices)
