@@ -1,8 +1,18 @@
-"""What the main thread changes while live audio plays, and puts back after: every terminating
-signal (SIGTERM, SIGINT, SIGHUP, SIGQUIT) ends the session like Ctrl-C, as a
+"""What live audio needs from the other threads, and puts back after: every terminating signal
+(SIGTERM, SIGINT, SIGHUP, SIGQUIT) ends the session like Ctrl-C, as a
 :class:`sonify.files.Interrupted` carrying its number (the session fades out, writes its files,
 then the command exits 128 + N unless it was a single Ctrl-C), and the GIL is handed over often
-enough for the audio callback."""
+enough for the audio callback.
+
+Every thread of a live session that takes the GIL between two audio callbacks (the front end and
+its capture, the pipeline, the recorder, the belt, the remote, the main thread while audio plays)
+runs under a real-time policy just below the audio thread's, when the audio thread has one
+(:func:`worker_realtime`): otherwise, with the cores busy, the scheduler preempts such a thread
+*while it holds the GIL* and the audio thread, real-time itself, waits for the GIL behind a
+thread that is not running (a priority inversion). Measured (``sonify live`` on a paced JACK
+dummy server, stereo pairs 320x240 at 30 fps, 20 s, another program already using a core):
+quiet 7 underruns, latency p50/p99 41/85 ms before, 1-3 and 31/37 ms after; with a CPU hog per
+core as well 58-137 underruns, 91-101/137-180 ms before (15 s), 2-3 and 32-34/38 ms after."""
 
 from __future__ import annotations
 
