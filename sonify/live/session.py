@@ -343,14 +343,14 @@ class LiveSession:
     def _play(self, stream) -> None:
         o = self.opts
         self._interrupted = False
-        with stream:
+        with contextlib.ExitStack() as below, stream:  # (the stream stops before the policy returns)
             for th in self._threads:
                 th.start()
             try:
                 while self.t_start is None and stream.active:
                     time.sleep(0.002)
-                with main_below_audio(self.audio_policy, self.workers_realtime):
-                    self._wait(stream)
+                below.enter_context(main_below_audio(self.audio_policy, self.workers_realtime))  # fade too
+                self._wait(stream)
             except KeyboardInterrupt as e:
                 self._interrupted = True
                 self._note(e)
