@@ -7,7 +7,8 @@ at 30 fps, 48 kHz, 256-frame blocks. Reported from the run's own stats:
 - callback load p50/p99 (callback time / block period), against the target p99 <= 10 %;
 - frame-to-sound latency p50/p99 (frame capture → the output block that first reflects it, at the
   DAC), against the target p99 <= one frame interval + two blocks (33.3 + 10.7 = 44 ms);
-- underruns (reported, never asserted).
+- underruns (reported, never asserted), also per minute, beside the floor: the same server's
+  underruns under a client that does nothing (:mod:`sonify.bench.live_floor`), quiet and loaded.
 
 The JACK server is our own (a unique name, 48000 Hz, 256-frame periods), started and stopped
 here. The ALSA null device runs unpaced (hundreds of times real time): its latency and load say
@@ -29,11 +30,14 @@ from pathlib import Path
 from typing import Any
 
 from sonify.bench.env import clean_env
+from sonify.bench.live_floor import floor_run
 from sonify.bench.live_pairs import HEIGHT, WIDTH, cpu_hogs, make_pairs
 
 FPS = 30.0
 SR = 48000
 BLOCK = 256
+#: Seconds of each floor run (a do-nothing client: the machine's own underruns), at most.
+FLOOR_S = 30.0
 
 BENCH_SCENE = """
 [scene]
@@ -104,6 +108,7 @@ def _summary(st: dict[str, Any]) -> dict[str, Any]:
     return {
         "device": st["device"], "wall_s": st["wall_s"], "audio_s": st["audio_s"], "callbacks": st["callbacks"],
         "underruns": st["underruns"],
+        "underruns_per_min": round(60 * st["underruns"] / st["wall_s"], 2) if st["wall_s"] else None,
         "callback_load_p50_pct": pct(load["p50"]), "callback_load_p99_pct": pct(load["p99"]),
         "callback_load_max_pct": pct(load["max"]), "callback_load_target_p99_pct": 10.0,
         "output_latency_ms": round(out_ms, 2),
@@ -173,6 +178,10 @@ def bench_live(seconds: float = 60.0, stereo: bool = True) -> dict[str, Any]:
                         loaded = _summary(_run(pairs, seconds, "JACK", env, tmp, "pairs-loaded"))
                     loaded["cpu_hogs"] = len(pids)
                     out["jack_dummy_pairs_loaded"] = _loaded(loaded, quiet.get("latency_target_p99_ms"))
+                floor_s = min(seconds, FLOOR_S)
+                out["jack_dummy_floor"] = floor_run(floor_s, env)
+                with cpu_hogs():
+                    out["jack_dummy_floor_loaded"] = floor_run(floor_s, env)
         # 2. unpaced: the ALSA null device through a private ~/.asoundrc
         home = tmp / "home"
         home.mkdir()

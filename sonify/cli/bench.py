@@ -62,15 +62,19 @@ def duration_text(seconds: float) -> str:
 
 
 #: --live: real-time runs of --seconds each (JACK dummy: the scene, stereo pairs quiet and loaded;
-#: ALSA null: the scene), and the set-up around them (the pairs rendered, about 4 s; servers)
+#: ALSA null: the scene), and the set-up around them (the pairs rendered, about 4 s; servers);
+#: then the floor (a do-nothing client quiet and loaded) of min(--seconds, LIVE_FLOOR_S) each
 LIVE_RUNS = 4
 LIVE_SETUP_S = 9.0
+LIVE_FLOOR_S = 30.0
 
 
 def estimate_s(seconds: float, live: bool) -> float:
     """About how long ``sonify bench`` runs (wall s): the fixed sections, the audio timeline and,
-    with --live, :data:`LIVE_RUNS` live runs of ``seconds`` each in real time plus their set-up."""
-    return FIXED_S + PER_TIMELINE_S * seconds + (LIVE_RUNS * seconds + LIVE_SETUP_S if live else 0)
+    with --live, :data:`LIVE_RUNS` live runs of ``seconds`` each in real time plus their set-up
+    and the two floor runs."""
+    floor = 2 * (min(seconds, LIVE_FLOOR_S) + 1.0)
+    return FIXED_S + PER_TIMELINE_S * seconds + (LIVE_RUNS * seconds + LIVE_SETUP_S + floor if live else 0)
 
 
 def run(args) -> int:

@@ -40,6 +40,12 @@ def faked(monkeypatch, tmp_path):
         yield [101, 102]
 
     monkeypatch.setattr(live, "_run", run)
+
+    def floor(seconds, env):
+        runs.append(("floor", "JACK", "none"))
+        return {"callbacks": 100, "underruns": 1, "underrun_at_s": [0.5], "seconds": seconds, "underruns_per_min": 30.0}
+
+    monkeypatch.setattr(live, "floor_run", floor)
     monkeypatch.setattr(live, "_jack_server", server)
     monkeypatch.setattr(live, "cpu_hogs", hogs)
     monkeypatch.setattr(live, "make_pairs", lambda d, seconds, fps: tmp_path / "calib.json")
@@ -49,10 +55,12 @@ def faked(monkeypatch, tmp_path):
 
 def test_bench_live_reports_the_stereo_runs_quiet_and_loaded(faked):
     r = live.bench_live(2.0)
-    assert [name for name, _, _ in faked] == ["jack", "pairs", "pairs-loaded", "alsa"]
-    assert [src for _, _, src in faked] == ["scene", "pairs", "pairs", "scene"]
+    assert [name for name, _, _ in faked] == ["jack", "pairs", "pairs-loaded", "floor", "floor", "alsa"]
+    assert [src for _, _, src in faked] == ["scene", "pairs", "pairs", "none", "none", "scene"]
     assert {k for k in r} >= {"jack_dummy", "jack_dummy_pairs", "jack_dummy_pairs_loaded", "alsa_null",
-                              "stereo_setup"}
+                              "stereo_setup", "jack_dummy_floor", "jack_dummy_floor_loaded"}
+    # the machine's own underruns beside ours, per minute (2 s runs of 375 callbacks, 0 underruns)
+    assert r["jack_dummy_floor"]["underruns"] == 1 and r["jack_dummy_pairs"]["underruns_per_min"] == 0
     quiet, loaded = r["jack_dummy_pairs"], r["jack_dummy_pairs_loaded"]
     # the target: one frame interval + two blocks + the device's output latency; loaded: twice it
     expected = 1000 * (1 / live.FPS + 2 * live.BLOCK / live.SR) + 12.5
@@ -86,5 +94,5 @@ def test_a_failed_run_is_its_error_line(faked, monkeypatch):
 
 def test_the_estimate_counts_every_live_run():
     assert LIVE_RUNS == 4
-    assert estimate_s(60, True) - estimate_s(60, False) >= 4 * 60 + 4   # four runs and the pairs
+    assert estimate_s(60, True) - estimate_s(60, False) >= 4 * 60 + 4 + 2 * 30   # four runs, the pairs, the floor
     assert estimate_s(60, False) == FIXED_S + PER_TIMELINE_S * 60
