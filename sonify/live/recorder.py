@@ -33,7 +33,14 @@ class Recorder:
     def __init__(self, path: str | Path, sample_rate: int, block: int, ring_s: float = RING_S) -> None:
         self.path, self.sample_rate = Path(path), int(sample_rate)
         self.ring = np.zeros((max(1, int(ring_s * sample_rate) // block) * block, 2), dtype=np.float32)
-        self.written = 0   # samples the callback has put in the ring (a position that never wraps)
+        self.block = block
+        # the callback's fast path (whole blocks, block-aligned): a view per block of the ring and
+        # the next one of each, made once, so that teeing a block builds no object (no slice, no int)
+        self._views = [self.ring[i:i + block] for i in range(0, len(self.ring), block)]
+        self._next = list(range(1, len(self._views))) + [0]
+        self._at = 0        # the view the next aligned block goes into
+        self._aligned = True
+        self.written = 0.0  # samples the callback has put in the ring (never wraps; a float, exact)
         self.drained = 0   # samples gone to the WAV (or lost, as zeros)
         self.overflow = 0  # samples lost because the ring was full
         self.overflows = 0  # drains that found the ring overrun (each lost some samples)
@@ -46,10 +53,22 @@ class Recorder:
         self.writer = WavStream(self.path, self.sample_rate)
 
     def tee(self, block: np.ndarray, frames: int) -> None:
-        """Copy the first ``frames`` rows of ``block`` (frames, 2) into the ring; callback-safe."""
+        """Copy the first ``frames`` rows of ``block`` (frames, 2) into the ring; callback-safe, and
+        allocation-free for whole blocks (what a paced device asks for)."""
+        if frames == self.block and self._aligned:
+            at = self._at
+            try:
+                np.copyto(self._views[at], block)
+            except ValueError:  # (a longer buffer than frames: the general path below)
+                pass
+            else:
+                self._at = self._next[at]
+                self.written += frames
+                return
         ring = self.ring
+        self._aligned = False  # (a partial block: the general path from now on)
         size = len(ring)
-        i = self.written % size
+        i = int(self.written) % size
         m = min(frames, size - i)
         ring[i:i + m] = block[:m]
         if m < frames:
@@ -59,7 +78,7 @@ class Recorder:
     def drain(self) -> None:
         """Write what the callback has teed since the last drain (zeros for what was lost)."""
         size = len(self.ring)
-        w, r = self.written, self.drained
+        w, r = int(self.written), self.drained
         if w - r > size:
             self.overflows += 1
             self.overflow += w - r - size

@@ -64,9 +64,8 @@ from sonify.remote.script import MidiScript
 from sonify.session.conductor import Conductor
 from sonify.session.mixer import Mixer, percentiles
 from sonify.session.slots import build_slots, session_presets
+from sonify.session.valuelog import ValueLog
 
-#: Callback loads kept for the stats (the last 2^18 callbacks: 23 minutes of 256-sample blocks).
-_LOADS = 1 << 18
 #: Underruns whose times the stats list (``underrun_at_s``: at the start, the end, or all along).
 _FIRST_UNDERRUNS = 16
 #: A device is called unpaced once its audio clock runs this many times ahead of the wall clock
@@ -130,8 +129,8 @@ class LiveSession:
         self.underrun_at = np.zeros(_FIRST_UNDERRUNS)  # wall seconds from the first callback, the first ones
         self.callback_errors = 0
         self.last_callback_error: Exception | None = None
-        self.callbacks = 0
-        self.loads = np.zeros(_LOADS)
+        self.callbacks = 0.0
+        self.loads = ValueLog(512, 512)  # the last 2^18 callbacks' loads (23 minutes of 256-sample blocks)
         self._inv_period = self.sr / o.block
         self.recorder = Recorder(o.record, self.sr, o.block) if o.record is not None else None
         self._rec_cap: float | None = None  # --allow-unpaced: samples teed ahead of the wall clock at most
@@ -182,9 +181,8 @@ class LiveSession:
         if rec is not None and (self._rec_cap is None or rec.written + frames <= (t - self.t_start) * self.sr
                                 + self._rec_cap):
             rec.tee(outdata, frames)  # (unpaced and allowed: cut to the wall clock's length)
-        k = self.callbacks
-        self.loads[k % _LOADS] = (time.perf_counter() - t) * self._inv_period * (block / frames if frames else 1.0)
-        self.callbacks = k + 1
+        self.loads.add((time.perf_counter() - t) * self._inv_period * (block / frames if frames else 1.0))
+        self.callbacks += 1.0  # (a float: an int past 256 is a new object, allocated, every callback)
 
     # --- threads ------------------------------------------------------------------------------------
     def _source_loop(self) -> None:
@@ -414,7 +412,7 @@ class LiveSession:
                      f"({lost} samples written as zeros in {rec.path.name})")
 
     def stats(self, interrupted: bool = False) -> dict[str, Any]:
-        n = min(self.callbacks, _LOADS)
+        n = len(self.loads)
         lat = self.mixer.latencies()
         wall = self._clock() if self.t_start is not None else 0.0
         return {
@@ -425,12 +423,12 @@ class LiveSession:
             "pace": round(self.mixer.pos / self.sr / wall, 3) if wall > 0 else None,  # audio s per wall s
             "unpaced": bool(self.warnings["unpaced"]),
             "warnings": dict(self.warnings),
-            "callbacks": self.callbacks, "underruns": self.underruns,
+            "callbacks": int(self.callbacks), "underruns": self.underruns,
             "underrun_at_s": [round(float(x), 3) for x in self.underrun_at[:min(self.underruns, _FIRST_UNDERRUNS)]],
             "callback_errors": self.callback_errors,
             "realtime": {"audio_thread": is_realtime(self.audio_policy or (-1, 0)),
                          "audio_priority": (self.audio_policy or (-1, 0))[1], "workers": dict(self.workers_realtime)},
-            "callback_load": percentiles(self.loads[:n]), "callback_load_of_last": n,
+            "callback_load": percentiles(self.loads.kept()), "callback_load_of_last": n,
             "latency_s": percentiles(lat),
             "frames": self.frame_log.stats(self.counts["source_frames"], self.mixer.frames,
                                            self.counts["dropped_at_source"], self.conductor.counts["replaced"]),

@@ -24,6 +24,7 @@ import numpy as np
 
 from sonify.errors import ParameterError
 from sonify.session.slots import Slot
+from sonify.session.valuelog import ValueLog
 
 CROSSFADE_MS = 50.0
 LOST_FADE_MS = 50.0
@@ -59,7 +60,7 @@ class Mixer:
         self.timeout_s, self.lost_repeat_s, self.heartbeat_s = timeout_s, lost_repeat_s, heartbeat_s
         self.handoff: Handoff | None = None
         self.consumed = 0                  # seq of the last handoff taken
-        self.pos = 0                       # samples rendered
+        self.pos = 0.0                     # samples rendered (a float, exact: no int allocated per block)
         self.cur, self.prev = start, -1
         self._xfade_len = max(1, int(round(CROSSFADE_MS * 1e-3 * self.sr)))
         self._xfade_pos = 0
@@ -86,9 +87,13 @@ class Mixer:
         self.wall_origin: float | None = None  # live: the first callback's wall time -> events' t_wall
         self._now = 0.0
         self.log_n = 0
-        self.latency = np.zeros(_LAT)
-        self.latency_n = 0
-        self.frames = 0
+        self.latency = ValueLog(256, _LAT // 256, wrap=False)  # the first 2^16 frames' (allocation-free)
+        self._frames = 0.0                 # frames applied (a float, exact: no int allocated per frame)
+
+    @property
+    def frames(self) -> int:
+        """Frames applied so far."""
+        return int(self._frames)
 
     # --- called from the pipeline side ---------------------------------------------------------
     def submit(self, h: Handoff) -> bool:
@@ -139,14 +144,12 @@ class Mixer:
         engine = self.slots[self.cur].engine
         if h.frame:
             self._last_frame = now
-            self.frames += 1
+            self._frames += 1.0
             if self.lost:
                 self.lost = False
                 engine.play_earcon(self.slots[self.cur].waves["sensor_resumed"])
                 self._log(("sensor_resumed", None))
-            if self.latency_n < _LAT:
-                self.latency[self.latency_n] = now + out_delay - h.capture_t
-                self.latency_n += 1
+            self.latency.add(now + out_delay - h.capture_t)
         if h.prepared is not None:
             engine.apply(h.prepared)
             if h.events:
@@ -238,7 +241,7 @@ class Mixer:
         return out
 
     def latencies(self) -> np.ndarray:
-        return self.latency[: self.latency_n].copy()
+        return self.latency.kept().copy()
 
 
 def percentiles(x: np.ndarray) -> dict[str, float | None]:
