@@ -40,6 +40,10 @@ def register(sub) -> None:
     p.add_argument("--allow-unpaced", action="store_true",
                    help="play on an audio device that is not paced (e.g. ALSA's null device) instead of "
                         "refusing it; the recording is cut to the wall-clock length")
+    p.add_argument("--no-realtime-workers", dest="realtime_workers", action="store_false",
+                   help="keep the threads that feed the audio (front end, pipeline) at ordinary priority "
+                        "(realtime workers: default %(default)s, just below a real-time audio thread where the "
+                        "system allows it)")
     p.add_argument("--stats", default=None, metavar="STATS.json", help="write underruns, callback load and latency")
     p.add_argument("--fps", type=float, default=FPS,
                    help="frames per second of scene and single-grid sources (default %(default)g, as sonify render)")
@@ -137,7 +141,7 @@ def run(args) -> int:
                        block=args.block, duration_s=args.duration, record=args.record, stats=args.stats,
                        fps=args.fps, timeout_s=args.timeout, calib=args.calib, belt_out=args.belt_out,
                        belt_record=args.belt_record, record_grids=args.record_grids,
-                       allow_unpaced=args.allow_unpaced)
+                       allow_unpaced=args.allow_unpaced, realtime_workers=args.realtime_workers)
 
     def started(session) -> None:
         presets = ", ".join(f"{s.number} {s.name}" for s in session.slots)

@@ -26,7 +26,9 @@ class LiveOptions:
     output latency (seconds, or "low"/"high"). ``belt_out`` a ``--belt-out`` spec
     (:mod:`sonify.live.belt_out`), ``belt_record`` a ``.csv`` of the rows sent, ``record_grids`` a
     ``.npz`` of the grids perceived; ``allow_unpaced`` plays on a device that is not paced
-    (the recording then cut to the wall-clock length) instead of refusing it."""
+    (the recording then cut to the wall-clock length) instead of refusing it; ``realtime_workers``
+    False keeps the threads that feed the audio at ordinary priority even where the audio thread
+    is real-time (:mod:`sonify.live.realtime`): the walker's sound may then underrun under load."""
 
     source: str = ""
     preset: str = "visual-system"
@@ -47,6 +49,7 @@ class LiveOptions:
     belt_record: str | None = None
     record_grids: str | None = None
     allow_unpaced: bool = False
+    realtime_workers: bool = True
 
     @property
     def remote(self) -> bool:

@@ -303,7 +303,9 @@ class LiveSession:
         if self.belt is not None:
             loops.append((self.belt.run, (self._stop,), "sonify-belt"))
         for target, args, name in loops:  # each just below the audio thread (the source's capture inherits it)
-            target = fed(target, lambda: self.audio_policy, self._stop, name.removeprefix("sonify-"), self.workers_realtime)
+            if self.opts.realtime_workers:
+                target = fed(target, lambda: self.audio_policy, self._stop, name.removeprefix("sonify-"),
+                             self.workers_realtime)
             self._threads.append(threading.Thread(target=target, args=args, name=name, daemon=True))
         if self.on_start is not None:
             self.on_start(self)
@@ -347,7 +349,8 @@ class LiveSession:
             try:
                 while self.t_start is None and stream.active:
                     time.sleep(0.002)
-                below.enter_context(main_below_audio(self.audio_policy, self.workers_realtime))  # fade too
+                if self.opts.realtime_workers:
+                    below.enter_context(main_below_audio(self.audio_policy, self.workers_realtime))  # fade too
                 self._wait(stream)
             except KeyboardInterrupt as e:
                 self._interrupted = True

@@ -58,7 +58,9 @@ def _counting(timeline, monkeypatch) -> tuple[list[int], list[weakref.ref]]:
 
 def test_a_pairs_directory_is_timed_before_the_front_end_runs_and_streamed_when_rendered(tmp_path, resolved,
                                                                                       monkeypatch):
-    n = 24
+    from sonify.pipeline import ENCODE_CHUNK
+
+    n = ENCODE_CHUNK + 12
     tl = open_input(str(_pairs(tmp_path, n)), resolved, fps=12.0, calib=CALIB)
     done, refs = _counting(tl, monkeypatch)
     assert tl.frames is None and inspect.isgeneratorfunction(tl.grids)
@@ -67,7 +69,8 @@ def test_a_pairs_directory_is_timed_before_the_front_end_runs_and_streamed_when_
     out = render_offline(tl, resolved)
     assert done[0] == n and out.rendered.frames > 0
     alive = done[1:]
-    assert len(alive) == n and max(alive) <= 3   # a grid or two at a time, never the whole list
+    # the render encodes up to ENCODE_CHUNK frames ahead (sonify.pipeline): never the whole list
+    assert len(alive) == n and max(alive) <= ENCODE_CHUNK + 3 < n
     gc.collect()
     assert sum(r() is not None for r in refs) <= 2
 

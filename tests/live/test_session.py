@@ -69,6 +69,14 @@ def test_scene_live_recording_carries_the_scene_tones(tmp_path, jack_server):
     assert all(max(off[f * 1.06]) < max(levels[f]) - 20 for f in strong)
 
 
+def test_no_realtime_workers_keeps_every_feeding_thread_at_ordinary_priority(tmp_path, jack_server):
+    """``--no-realtime-workers``: no thread is moved below the audio thread, and the scene still plays."""
+    session(tmp_path, duration_s=1.0, realtime_workers=False).run()
+    x, sr, side, stats = read(tmp_path)
+    assert stats["realtime"]["workers"] == {}
+    assert stats["frames"]["applied"] > 5 and np.abs(x[int(0.5 * sr):]).max() > 1e-3
+
+
 def test_scripted_program_change_switches_on_time_with_its_earcon(tmp_path, jack_server):
     script = tmp_path / "switch.mid"
     t_switch = 1.5
