@@ -2,7 +2,10 @@
 the handoffs, ``--record``'s tee, the load log, the counters), called by a fake stream block after
 block in-process: in steady state a block without a new frame allocates nothing at all
 (tracemalloc's peak over each callback, every temporary counted), and one that takes a new frame's
-handoff (every sixth block) a few tens of bytes at most (measured 32-80 B; not yet found where).
+handoff (every sixth block) a few tens of bytes at most (measured 32-80 B): Python float objects
+(24 B each: the new ``pos``, the load, the clock reading) that CPython takes from the allocator
+when its float free list happens to be empty; no array, and nothing that accumulates (tracemalloc
+tracebacks of the retained bytes, 80 frame blocks).
 
 Before: 32 B a block (``mixer.pos += n`` and ``callbacks + 1``: Python ints past 256 are new
 objects), 64 B a frame (the frame and latency counters), 284 B a block with ``--record`` (the
@@ -67,7 +70,7 @@ def test_a_steady_state_callback_allocates_nothing_with_frames_arriving_and_a_re
     worst, retained = allocations(callback, 6 * len(handoffs))
     assert live.mixer.frames - before == len(handoffs) and live.recorder.written == 720 * BLOCK + 120 * BLOCK
     assert live.mixer.lost_count == 0 and live.callback_errors == 0  # steady state: frames on time
-    assert worst <= 128, f"{worst} B allocated in one callback (measured 32-80 B on a frame's block)"
+    assert worst <= 128, f"{worst} B allocated in one callback (measured 32-80 B on a frame's block: float objects)"
     assert retained < 512
     assert np.all(np.isfinite(out)) and np.abs(out).max() > 0
     assert len(live.loads) == int(live.callbacks) == 840 and len(live.mixer.latencies()) == len(handoffs) + 20
