@@ -24,3 +24,15 @@ def test_stale_grids_are_dropped_and_counted_but_never_two_in_a_row():
 
 def test_without_its_own_spacing_the_limit_is_one_over_fps():
     assert FrameLog(object(), fps=15.0).interval() == 1 / 15
+
+
+def test_the_stale_limit_is_one_frame_interval():
+    """Half an interval old goes on; one and a half intervals old is dropped (0.2 s frames, so the
+    microseconds between the two clock readings cannot cross the limit)."""
+    class Slow:
+        frame_interval_s = 0.2
+
+    log = FrameLog(Slow(), fps=15.0)
+    now = time.perf_counter()
+    assert log.fresh(now - 0.1) is True
+    assert log.fresh(now - 0.3) is False and log.stale == 1

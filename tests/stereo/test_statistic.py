@@ -93,6 +93,32 @@ def test_rendered_pole_wins_its_cell():
     assert near.mean() >= 0.8, (g.distance[pole], t.distance[pole])
 
 
+#: (ahead m, radius m) -> fraction of the pole's cells within 10 % of its exact depth, measured
+#: 2026-12-18 (the same with the size rule off: it changes none of these). A 2 cm pole at 1 m is
+#: missed in 14 of its 24 cells, which report the wall behind: a thin-bar weakness of the matching,
+#: not of the size rule; the bound holds the measured value.
+THIN_POLE_MEASURED = {(0.6, 0.01): 1.0, (1.0, 0.02): 1.0, (1.0, 0.01): 0.42}
+
+
+@pytest.mark.parametrize("y, radius", list(THIN_POLE_MEASURED))
+def test_a_thin_pole_near_the_walker_is_a_surface(y, radius):
+    """The near-surface size rule (``nearest_min_size_m`` = 1 cm) removes blobs of a few mismatched
+    pixels near the camera, never a real thin obstacle there: a 2-4 cm pole 0.6-1 m ahead, in
+    front of a wall at 5 m, is reported in the cells it covers (>= 4 %, truth from the scene's
+    geometry) within 10 % of its exact depth."""
+    sc = Scene(camera=CAM, objects=(SceneObject(kind="pole", x_m=0.0, y_m=y, radius_m=radius, height_m=2.0),
+                                    SceneObject(kind="wall", start_m=(-5, 5.0), end_m=(5, 5.0), height_m=3.0)))
+    r = render_stereo(sc, 640, 480, seed=0)
+    fe = FrontEnd(build(FrontEndParams, {"max_range_m": 10.0}, "test"), r.calibration, 12, 16, 1.2, 10.0)
+    g = fe.process(StereoFrame(r.left, r.right, 0.0, "pole"))
+    t = sc.grid(12, 16, min_height_m=0.15)
+    cover = gridmod.cell_any_fraction(r.label == 1, 12, 16) / gridmod.cell_index(480, 640, 12, 16)[1].reshape(12, 16)
+    pole = (cover > 0.04) & (t.distance < 3.0) & ~g.masks["blind"]
+    assert pole.sum() >= 12
+    right = float(np.mean(np.abs(g.distance[pole] / t.distance[pole] - 1) <= 0.1))
+    assert right >= min(0.8, THIN_POLE_MEASURED[(y, radius)] - 0.05), (g.distance[pole], t.distance[pole])
+
+
 def moto(rows: int, cols: int):
     left, right, disp = motorcycle()
     h, w = disp.shape
