@@ -108,14 +108,21 @@ def call(name: str, origin: Any, what: str, fn: Callable[[], Any]) -> Any:
     """``fn()`` (the encoder's constructor or ``new_state``): an exception out of it is the
     encoder's (PluginError / EncoderBug, see the module text); a one-line error of ours it raises
     (a ParameterError from ``validate``-like checks) passes through for the built-ins."""
+    return _contained(name, origin, fn, f"failed in {what}", f"failed in {what}: it raised {{}}")
+
+
+def _contained(name: str, origin: Any, fn: Callable[[], Any], refused: str, raised: str) -> Any:
+    """``fn()`` with its exceptions made the encoder's: a one-line error of ours becomes
+    ``"{refused}: {error}"`` (and passes through unchanged for the built-ins), any other exception
+    ``raised`` with its type and text in place of ``{}``."""
     try:
         return fn()
     except SonifyError as e:
         if is_builtin(origin):
             raise
-        raise _fail(name, origin, f"failed in {what}: {e}") from None
+        raise _fail(name, origin, f"{refused}: {e}") from None
     except (Exception, SystemExit) as e:
-        raise _fail(name, origin, f"failed in {what}: it raised {_exc_text(e)}", e) from e
+        raise _fail(name, origin, raised.format(_exc_text(e)), e) from e
 
 
 def digest(grid: DepthGrid) -> bytes:
@@ -219,14 +226,8 @@ def encode(encoder: Any, name: str, origin: Any, grid: DepthGrid, state: Any,
     before = None if is_builtin(origin) else digest(grid)
     at = f"on the frame at t = {grid.t:.3f} s"
     t0 = time.perf_counter()
-    try:
-        cues = encoder.encode(grid, state)
-    except SonifyError as e:
-        if is_builtin(origin):
-            raise
-        raise _fail(name, origin, f"refused the frame at t = {grid.t:.3f} s: {e}") from None
-    except (Exception, SystemExit) as e:
-        raise _fail(name, origin, f"raised {_exc_text(e)} {at}", e) from e
+    cues = _contained(name, origin, lambda: encoder.encode(grid, state), f"refused the frame at t = {grid.t:.3f} s",
+                      f"raised {{}} {at}")
     took = time.perf_counter() - t0
     if before is not None and digest(grid) != before:
         raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")
@@ -253,14 +254,8 @@ def encode_many(encoder: Any, name: str, origin: Any, grids: Sequence[DepthGrid]
     before = None if is_builtin(origin) else [digest(g) for g in grids]
     span = f"t = {grids[0].t:.3f} .. {grids[-1].t:.3f} s"
     t0 = time.perf_counter()
-    try:
-        cues = many(grids, state)
-    except SonifyError as e:
-        if is_builtin(origin):
-            raise
-        raise _fail(name, origin, f"refused the frames at {span}: {e}") from None
-    except (Exception, SystemExit) as e:
-        raise _fail(name, origin, f"raised {_exc_text(e)} in encode_many on the frames at {span}", e) from e
+    cues = _contained(name, origin, lambda: many(grids, state), f"refused the frames at {span}",
+                      f"raised {{}} in encode_many on the frames at {span}")
     took = time.perf_counter() - t0
     if not isinstance(cues, (list, tuple)) or len(cues) != len(grids):
         got = f"{len(cues)} results" if isinstance(cues, (list, tuple)) else f"a {type(cues).__name__}"
