@@ -42,3 +42,26 @@ def allocations(step, n: int) -> tuple[int, int]:
     finally:
         tracemalloc.stop()
     return worst, retained
+
+
+def glide_steps(pan_law: str, voices: int = 15, every: int = 8):
+    """(engine, step): an engine of 256-sample blocks and a ``step()`` that renders one block,
+    applying a new frame (``voices`` voices whose gains and pans change, prepared beforehand as
+    the pipeline does) every ``every`` blocks, so glides and held blocks alternate. The step's own
+    counter wraps below 257: a larger Python int is a new object, the measuring loop's allocation."""
+    from sonify.audio.engine import AudioEngine, AudioParams
+    from sonify.cues import Cues, Voice
+
+    e = AudioEngine(AudioParams(pan_law=pan_law), block=256)
+    frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
+                                 for i in range(voices)])) for k in range(8)]
+    state = {"n": 0}
+
+    def step():
+        n = state["n"]
+        if n % every == 0:
+            e.apply(frames[(n // every) % len(frames)])
+        state["n"] = (n + 1) % (every * len(frames))
+        e.render(256)
+
+    return e, step

@@ -11,7 +11,7 @@ from sonify.errors import ParameterError
 from sonify.audio.engine import AudioEngine, AudioParams
 from sonify.audio.timbres import TIMBRES
 
-from measure import allocations, dominant_freq, rms_db
+from measure import allocations, dominant_freq, glide_steps, rms_db
 
 SR = 48000
 
@@ -263,18 +263,8 @@ def test_an_itd_ild_glide_allocates_nothing():
     complex broadcast glide, 64 616 B with it in preallocated buffers, 5392 B in real arithmetic
     before ``_synth``, the glide's ``cur`` update and the limiter lost their last temporaries).
     The step's own counter stays below 257 (a larger Python int would be the test's allocation)."""
-    e = AudioEngine(AudioParams(pan_law="itd_ild"), block=256)
-    frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
-                                 for i in range(15)])) for k in range(8)]
+    e, step = glide_steps("itd_ild")
     for _ in range(20):
-        e.render(256)
-    state = {"n": 0}
-
-    def step():
-        n = state["n"]
-        if n % 8 == 0:
-            e.apply(frames[n // 8])
-        state["n"] = (n + 1) % 64
         e.render(256)
 
     for _ in range(40):

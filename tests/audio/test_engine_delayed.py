@@ -6,7 +6,7 @@ laws allocating nothing at all (issue 21, item 5)."""
 import numpy as np
 import pytest
 
-from measure import allocations
+from measure import allocations, glide_steps
 from sonify.audio.engine import AudioEngine, AudioParams
 from sonify.cues import Cues, Voice
 
@@ -149,17 +149,7 @@ def test_steady_state_blocks_allocate_nothing(law):
     it returns), over 400 blocks, is 0 B under both pan laws (issue 21, item 5; it was 2672 B
     under equal_power and 5392 B under itd_ild). The step's counter wraps below 257: a larger
     Python int is a new object, the test's own allocation."""
-    e = AudioEngine(AudioParams(pan_law=law), block=256)
-    frames = [e.prepare(Cues(0, [Voice(i, 100.0 * (i + 1), 0.5 + 0.3 * ((i + k) % 2), -40 + 6 * i + k)
-                                 for i in range(15)])) for k in range(8)]
-    state = {"n": 0}
-
-    def step():
-        n = state["n"]
-        if n % 8 == 0:
-            e.apply(frames[n // 8])
-        state["n"] = (n + 1) % 64
-        e.render(256)
+    e, step = glide_steps(law)
 
     for _ in range(80):  # past the first glides and every lazy set-up (cached views)
         step()
