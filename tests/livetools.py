@@ -87,6 +87,31 @@ def write_scene(path, duration=3.0):
     return path
 
 
+WALL_APPROACHED = """
+[scene]
+name = "a wall approached"
+duration_s = {duration}
+[camera]
+height_m = 1.0
+pitch_deg = 10.0
+max_range_m = 8.0
+[[object]]
+kind = "wall"
+start_m = [-0.4, {y}]
+end_m = [3.0, {y}]
+height_m = 2.0
+thickness_m = 0.3
+velocity_mps = [0.0, {v}]
+"""
+
+
+def wall_scene(path, duration=4.0, y=7.0, v=-1.5):
+    """A wall ``y`` m ahead across the path, coming at ``-v`` m/s (a belt's scene: the motors
+    rise as it nears)."""
+    path.write_text(WALL_APPROACHED.format(duration=duration, y=y, v=v))
+    return path
+
+
 def expected_voices(scene_path, preset="visual-system"):
     """{freq_hz: (left_gain, right_gain)} of the static scene under ``preset`` (pooled per pitch)."""
     from sonify.pipeline import resolve

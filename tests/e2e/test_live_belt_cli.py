@@ -20,30 +20,9 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from livetools import alsa_null_home, write_scene
+from livetools import alsa_null_home, wall_scene, write_scene
 
 ROOT = Path(__file__).resolve().parents[2]
-WALL = """
-[scene]
-name = "a wall approached"
-duration_s = {duration}
-[camera]
-height_m = 1.0
-pitch_deg = 10.0
-max_range_m = 8.0
-[[object]]
-kind = "wall"
-start_m = [-0.4, {y}]
-end_m = [3.0, {y}]
-height_m = 2.0
-thickness_m = 0.3
-velocity_mps = [0.0, {v}]
-"""
-
-
-def wall_scene(path, duration=4.0, y=7.0, v=-1.5):
-    path.write_text(WALL.format(duration=duration, y=y, v=v))
-    return path
 
 
 def env_for(**extra):

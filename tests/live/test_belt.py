@@ -14,27 +14,7 @@ from sonify.haptics.params import BeltParams
 from sonify.live.belt import LiveBelt
 from sonify.live.belt_out import handshake, open_belt_out, parse_belt_out
 
-WALL = """
-[scene]
-name = "a wall approached"
-duration_s = {duration}
-[camera]
-height_m = 1.0
-pitch_deg = 10.0
-max_range_m = 8.0
-[[object]]
-kind = "wall"
-start_m = [-0.4, 7.0]
-end_m = [3.0, 7.0]
-height_m = 2.0
-thickness_m = 0.3
-velocity_mps = [0.0, -1.5]
-"""
-
-
-def wall_scene(path, duration=4.0):
-    path.write_text(WALL.format(duration=duration))
-    return path
+from livetools import wall_scene
 
 
 def read_rows(path):
