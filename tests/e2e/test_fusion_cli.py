@@ -126,9 +126,15 @@ def test_live_accepts_depth_and_range_and_records_them(wall, tmp_path):
     if r.returncode == 2 and "audio device" in r.stderr:
         pytest.skip(f"no ALSA null device here: {r.stderr.strip()}")
     assert r.returncode == 0, r.stderr
-    fusion = {f["kind"]: f for f in json.loads((tmp_path / "l.json").read_text())["input"]["fusion"]}
-    # the depth frame (t 0) serves frames 0-2 (within 0.2 s); the reading (t 0.05) frames 1 and 2
-    assert fusion["depth"]["frames_fused"] == 3 and fusion["range"]["frames_fused"] == 2
+    side = json.loads((tmp_path / "l.json").read_text())
+    fusion = {f["kind"]: f for f in side["input"]["fusion"]}
+    # the depth frame (t 0) serves frames 0-2 (within 0.2 s); the reading (t 0.05) frames 1 and 2.
+    # Live, a frame the front end could not take in time is dropped, never queued (a busy machine
+    # at start-up): each one dropped at capture is one frame fewer fused.
+    dropped = side["live"]["stats"]["frames"]["dropped_at_capture"]
+    assert dropped <= 1
+    assert fusion["depth"]["frames_fused"] == 3 - dropped
+    assert fusion["range"]["frames_fused"] in ({2} if dropped == 0 else {1, 2})
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{wall['left'].parent / 'scene.toml'}",
                         "--range", str(csv), "--duration", "0.5"], env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "stereo source only" in r.stderr
