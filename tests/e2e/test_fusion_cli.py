@@ -128,13 +128,14 @@ def test_live_accepts_depth_and_range_and_records_them(wall, tmp_path):
     assert r.returncode == 0, r.stderr
     side = json.loads((tmp_path / "l.json").read_text())
     fusion = {f["kind"]: f for f in side["input"]["fusion"]}
-    # the depth frame (t 0) serves frames 0-2 (within 0.2 s); the reading (t 0.05) frames 1 and 2.
-    # Live, a frame the front end could not take in time is dropped, never queued (a busy machine
-    # at start-up): each one dropped at capture is one frame fewer fused.
-    dropped = side["live"]["stats"]["frames"]["dropped_at_capture"]
-    assert dropped <= 1
-    assert fusion["depth"]["frames_fused"] == 3 - dropped
-    assert fusion["range"]["frames_fused"] in ({2} if dropped == 0 else {1, 2})
+    # the depth frame (t 0) serves every frame (all within 0.2 s of it); the reading (t 0.05) every
+    # frame but the first. Live, a frame the front end cannot take in time is dropped before it,
+    # never queued (the first frame's start-up takes longer than the 0.1 s spacing), so the counts
+    # are of the frames the front end ran on: those delivered and those found stale when ready.
+    frames = side["live"]["stats"]["frames"]
+    ran = frames["source"] + frames["dropped_stale"]
+    assert ran >= 1
+    assert fusion["depth"]["frames_fused"] == ran and fusion["range"]["frames_fused"] == ran - 1
     r = subprocess.run([sys.executable, "-m", "sonify", "live", "--source", f"scene:{wall['left'].parent / 'scene.toml'}",
                         "--range", str(csv), "--duration", "0.5"], env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "stereo source only" in r.stderr
