@@ -98,9 +98,15 @@ def _box_rotation(yaw_deg: float) -> np.ndarray:
 
 
 def _hit_box(o, d, cx, cy, w, length, z0, z1, yaw_deg, dl: np.ndarray | None = None) -> np.ndarray:
-    """``dl``: the rays already in the box frame (``d @ rot.T``), as a cache holds them."""
+    """``dl``: the rays already in the box frame (``d @ rot.T``), as a cache holds them. ``cx``,
+    ``cy`` may be arrays (F, 1), one centre per frame: the depths come out (F, rays), each frame's
+    row with the bits of its own scalar cast (the frame's origin is moved into the box frame
+    exactly as a scalar cast moves it)."""
     rot = _box_rotation(yaw_deg)
-    ol = rot @ (o - np.array([cx, cy, 0.0]))
+    if np.ndim(cx):
+        ol = np.stack([rot @ (o - np.array([x, y, 0.0])) for x, y in zip(np.ravel(cx), np.ravel(cy))])[:, None, :]
+    else:
+        ol = rot @ (o - np.array([cx, cy, 0.0]))
     if dl is None:
         dl = d @ rot.T
     near, far = _slab(ol, dl, np.array([-w / 2, -length / 2, z0]), np.array([w / 2, length / 2, z1]))
@@ -108,6 +114,8 @@ def _hit_box(o, d, cx, cy, w, length, z0, z1, yaw_deg, dl: np.ndarray | None = N
 
 
 def _hit_cylinder(o, d, cx, cy, r, z0, z1) -> np.ndarray:
+    """``cx``, ``cy`` may be arrays (F, 1), one centre per frame: every step is elementwise, so each
+    frame's row of the (F, rays) result has the bits of its own scalar cast."""
     ox, oy = o[0] - cx, o[1] - cy
     a = d[:, 0] ** 2 + d[:, 1] ** 2
     b = 2 * (ox * d[:, 0] + oy * d[:, 1])
@@ -207,53 +215,91 @@ class View:
         when it can meet no ray. Kept for objects that do not move."""
         shape = _shape(obj, t)
         if obj.velocity_mps == (0.0, 0.0):
-            return self.keep(("hit", repr(shape)), lambda: self._hit(shape) or False) or None
-        return self._hit(shape)
+            return self.keep(("hit", repr(shape)), lambda: self._hit([shape], self.blocks([shape])) or False) or None
+        return self._hit([shape], self.blocks([shape]))
 
-    def _hit(self, shape: tuple) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
-        block = self._block(shape)
-        if block is None:
+    def blocks_at(self, obj: Any, times: Sequence[float]) -> list[tuple[int, int, int, int] | None]:
+        """Object ``obj``'s rectangle of rays at each of ``times`` (None: it meets no ray then), as
+        :meth:`hit` culls it."""
+        return self.blocks([_shape(obj, t) for t in times])
+
+    def hits(self, obj: Any, times: Sequence[float], blocks: Sequence[tuple[int, int, int, int] | None]
+             ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
+        """A moving object over many frames at once, given its :meth:`blocks_at` there: (the
+        rectangle covering them all, s (frames, its rays)), or None when it meets no frame.
+        Outside a frame's own rectangle s is +inf, so each row is that frame's :meth:`hit`
+        spread over the common rectangle, with the same bits."""
+        return self._hit([_shape(obj, t) for t in times], list(blocks))
+
+    def _hit(self, shapes: list, blocks: list) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
+        """The solids ``shapes`` (one object at one or more times: only the centre differs) on
+        the rectangle covering their ``blocks``; s flat for one shape, (len(shapes), rays) for more."""
+        met = [b for b in blocks if b is not None]
+        if not met:
             return None
-        r0, r1, c0, c1 = block
+        r0, r1 = min(b[0] for b in met), max(b[1] for b in met)
+        c0, c1 = min(b[2] for b in met), max(b[3] for b in met)
+        block = r0, r1, c0, c1
         whole = (r1 - r0, c1 - c0) == (self.height, self.width)
         part = (lambda a: a) if whole else (
             lambda a: a.reshape(self.height, self.width, 3)[r0:r1, c0:c1].reshape(-1, 3))
+        shape = shapes[0]
+        many = len(shapes) > 1
+        cx = np.array([sh[1] for sh in shapes])[:, None] if many else shape[1]
+        cy = np.array([sh[2] for sh in shapes])[:, None] if many else shape[2]
         if shape[0] == "cylinder":
-            return block, _hit_cylinder(self.origin, part(self.d), *shape[1:])
-        yaw = shape[7]
-        dl = (self.keep(("frame", repr(yaw)), lambda: self.d @ _box_rotation(yaw).T)
-              if self.d.shape[0] <= _MAX_CACHED_RAYS else self.d @ _box_rotation(yaw).T)
-        return block, _hit_box(self.origin, None, *shape[1:], dl=part(dl))
-
-    def _block(self, shape: tuple) -> tuple[int, int, int, int] | None:
-        """The rectangle of rays (rows r0:r1, columns c0:c1) that may meet the solid ``shape``."""
-        if shape[0] == "cylinder":
-            _, cx, cy, r, z0, z1 = shape
-            xs, ys = np.array([cx - r, cx + r]), np.array([cy - r, cy + r])
-            corners = np.array([(x, y, z) for x in xs for y in ys for z in (z0, z1)])
+            s = _hit_cylinder(self.origin, part(self.d), cx, cy, *shape[3:])
         else:
-            _, cx, cy, w, length, z0, z1, yaw = shape
-            a = math.radians(yaw)
-            c, s = math.cos(a), math.sin(a)
-            hw, hl = w / 2 * (1 + 1e-9) + 1e-9, length / 2 * (1 + 1e-9) + 1e-9
-            corners = np.array([(cx + c * lx - s * ly, cy + s * lx + c * ly, z)
-                                for lx in (-hw, hw) for ly in (-hl, hl) for z in (z0, z1)])
-        cam = (corners - self.origin) @ self.axes.T              # camera X, Y, Z of each corner, m
-        if np.all(cam[:, 2] < -0.05):
-            return None
-        if not np.all(cam[:, 2] > 1e-3):
-            return 0, self.height, 0, self.width
-        u, v = cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2]
-        cols = _span(self.xn, u.min(), u.max())
-        rows = _span(self.yn, v.min(), v.max())
-        if cols is None or rows is None:
-            return None
-        return rows + cols
+            yaw = shape[7]
+            dl = (self.keep(("frame", repr(yaw)), lambda: self.d @ _box_rotation(yaw).T)
+                  if self.d.shape[0] <= _MAX_CACHED_RAYS else self.d @ _box_rotation(yaw).T)
+            s = _hit_box(self.origin, None, cx, cy, *shape[3:], dl=part(dl))
+        if many:   # +inf outside each frame's own rectangle (and on frames it cannot meet)
+            rows, cols = np.arange(r0, r1)[:, None], np.arange(c0, c1)[None, :]
+            own = np.stack([np.zeros((r1 - r0, c1 - c0), bool) if b is None else
+                            (rows >= b[0]) & (rows < b[1]) & (cols >= b[2]) & (cols < b[3]) for b in blocks])
+            s = np.where(own.reshape(len(shapes), -1), s, np.inf)
+        return block, s
+
+    def blocks(self, shapes: Sequence[tuple]) -> list[tuple[int, int, int, int] | None]:
+        """The rectangle of rays (rows r0:r1, columns c0:c1) that may meet each solid of
+        ``shapes`` (None: it meets none), for many frames at once."""
+        corners = np.stack([_corners(sh) for sh in shapes]) if len(shapes) > 1 else _corners(shapes[0])[None]
+        cam = (corners - self.origin) @ self.axes.T              # camera X, Y, Z of each corner, m (frames, 8, 3)
+        z = cam[..., 2]
+        behind = z.max(axis=1) < -0.05
+        if behind.all():                                         # the common case of a mover gone by: cheap
+            return [None] * len(shapes)
+        whole = ~(z.min(axis=1) > 1e-3)
+        out: list[tuple[int, int, int, int] | None] = [
+            None if b else (0, self.height, 0, self.width) if w else () for b, w in zip(behind.tolist(), whole.tolist())]
+        front = np.flatnonzero(~behind & ~whole)                 # every corner in front: project them
+        if front.size:
+            u, v = cam[front, :, 0] / z[front], cam[front, :, 1] / z[front]
+            cols = _spans(self.xn, u.min(axis=1), u.max(axis=1))
+            rows = _spans(self.yn, v.min(axis=1), v.max(axis=1))
+            for k, r, c in zip(front, rows, cols):
+                out[k] = None if r is None or c is None else r + c
+        return out
 
 
-def _span(x: np.ndarray, lo: float, hi: float) -> tuple[int, int] | None:
-    """The index range of the (evenly spaced) image coordinates ``x`` within [lo, hi] widened by
-    two pixels, or None when none is."""
+def _corners(shape: tuple) -> np.ndarray:
+    """The eight corners (8, 3) of the solid ``shape``'s bounding box (a box's widened by a hair), m."""
+    if shape[0] == "cylinder":
+        _, cx, cy, r, z0, z1 = shape
+        return np.array([(x, y, z) for x in (cx - r, cx + r) for y in (cy - r, cy + r) for z in (z0, z1)])
+    _, cx, cy, w, length, z0, z1, yaw = shape
+    a = math.radians(yaw)
+    c, s = math.cos(a), math.sin(a)
+    hw, hl = w / 2 * (1 + 1e-9) + 1e-9, length / 2 * (1 + 1e-9) + 1e-9
+    return np.array([(cx + c * lx - s * ly, cy + s * lx + c * ly, z)
+                     for lx in (-hw, hw) for ly in (-hl, hl) for z in (z0, z1)])
+
+
+def _spans(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int] | None]:
+    """Per frame, the index range of the (evenly spaced, increasing) image coordinates ``x``
+    within [lo, hi] widened by two pixels, or None when none is (NaN bounds: none)."""
     step = abs(float(x[1] - x[0])) if x.size > 1 else math.inf
-    inside = np.flatnonzero((x >= lo - 2 * step) & (x <= hi + 2 * step))
-    return (int(inside[0]), int(inside[-1]) + 1) if inside.size else None
+    inside = (x[None, :] >= (lo - 2 * step)[:, None]) & (x[None, :] <= (hi + 2 * step)[:, None])
+    first, last = np.argmax(inside, axis=1), x.size - 1 - np.argmax(inside[:, ::-1], axis=1)
+    return [(int(f), int(e) + 1) if any_ else None for f, e, any_ in zip(first, last, inside.any(axis=1))]

@@ -208,50 +208,97 @@ class Scene:
         """The exact DepthGrid at time ``t``: ground safe, obstacles nearest per cell, holes flagged.
 
         Each cell is sampled by ``supersample``² rays; points of objects lower than
-        ``min_height_m`` above the ground count as ground (safe).
+        ``min_height_m`` above the ground count as ground (safe). One frame of :meth:`grids`.
         """
+        return self.grids(rows, cols, (t,), supersample=supersample, min_height_m=min_height_m)[0]
+
+    def grids(self, rows: int, cols: int, times: Sequence[float], *, supersample: int = 6,
+              min_height_m: float = 0.0) -> list[DepthGrid]:
+        """:meth:`grid` at each of ``times`` (s), cast and reduced for all of them at once (a render
+        hands over a chunk of frames): each grid has the bits :meth:`grid` gives at its time.
+
+        Frames where no moving object can meet a ray are the still scene's frame, gridded once
+        per view and re-timed; the others are cast together (every kernel is elementwise per ray
+        and frame) and reduced together, a leading frame axis on every array."""
         if rows < 1 or cols < 1 or supersample < 1:
             raise ParameterError(f"Scene.grid: rows, cols and supersample must be >= 1, got {rows}, {cols}, {supersample}")
-        ss = supersample
+        ss, times = supersample, [float(t) for t in times]
         view = view_of(self, cols * ss, rows * ss, None, 0.0)
-        if all(o.velocity_mps == (0.0, 0.0) or view.hit(i, o, t) is None for i, o in enumerate(self.objects)):
-            # no moving object meets a ray: the still scene's frame, gridded once per view
+        movers = [(i, o, view.blocks_at(o, times)) for i, o in enumerate(self.objects) if o.velocity_mps != (0.0, 0.0)]
+        lit = [k for k in range(len(times)) if any(blocks[k] is not None for _, _, blocks in movers)]
+        out: list[DepthGrid] = []
+        if len(lit) < len(times):   # no moving object meets a ray: the still scene's frame, gridded once per view
             still = view.keep(("still", self, rows, cols, ss, repr(float(min_height_m))),
-                              lambda: self._grid(view, rows, cols, ss, t, min_height_m))
-            return still.at_time(t)
-        return self._grid(view, rows, cols, ss, t, min_height_m)
+                              lambda: self._grids(view, rows, cols, ss, [0.0], min_height_m, {})[0])
+            out = [still.at_time(t) for t in times]
+        if lit:   # the frames a mover may meet, cast together
+            at = [times[k] for k in lit]
+            hits = {i: view.hits(o, at, [blocks[k] for k in lit]) for i, o, blocks in movers}
+            cast = self._grids(view, rows, cols, ss, at, min_height_m, hits)
+            if not out:
+                return cast
+            for k, g in zip(lit, cast):
+                out[k] = g
+        return out
 
-    def _grid(self, view: View, rows: int, cols: int, ss: int, t: float, min_height_m: float) -> DepthGrid:
-        best, lab, view = self._cast(cols * ss, rows * ss, t, None, 0.0)
-        z = best.astype(np.float32).astype(np.float64).reshape(rows * ss, cols * ss)
-        label = lab.reshape(rows * ss, cols * ss)
+    def _cast_many(self, view: View, frames: int, hits: Mapping[int, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """(depth s, label) per frame and ray ((frames, rays)) on ``view``: the ground and holes,
+        the still objects' kept hits and the moving ones' ``hits`` (:meth:`View.hits`; absent or
+        None: meets no ray), taken object by object in order as :meth:`cast` takes them."""
+        g_best, g_label = view.ground(self)
+        best, label = np.repeat(g_best[None], frames, axis=0), np.repeat(g_label[None], frames, axis=0)
+        b3, l3 = best.reshape(frames, view.height, view.width), label.reshape(frames, view.height, view.width)
+        for i, obj in enumerate(self.objects):
+            hit = hits.get(i) if obj.velocity_mps != (0.0, 0.0) else view.hit(i, obj, 0.0)
+            if hit is None:
+                continue
+            (r0, r1, c0, c1), s = hit
+            bb, lb = b3[:, r0:r1, c0:c1], l3[:, r0:r1, c0:c1]
+            s = s.reshape(-1, r1 - r0, c1 - c0)      # (frames or 1, rows, cols)
+            take = s < bb
+            np.copyto(bb, s, where=take)
+            lb[take] = i + 1
+        return best, label
+
+    def _grids(self, view: View, rows: int, cols: int, ss: int, times: list[float], min_height_m: float,
+               hits: Mapping[int, Any]) -> list[DepthGrid]:
+        """The grids at ``times`` from one cast of all of them (:meth:`_cast_many`); every array
+        carries a leading frame axis, and the column walk of the ground evidence runs over
+        frames × columns at once (it is per column), so each frame has its own cast's bits."""
+        f, h, w = len(times), rows * ss, cols * ss
+        best, lab = self._cast_many(view, f, hits)
+        z = best.astype(np.float32).astype(np.float64).reshape(f, h, w)
+        label = lab.reshape(f, h, w)
         point_z = (view.origin[2] + view.d[:, 2] * np.where(np.isfinite(best), best, 0.0)).reshape(z.shape)
         far = z > self.camera.max_range_m
         obstacle = (label > 0) & (point_z >= min_height_m) & ~far
         hole = (label == LABEL_HOLE) & ~far
         hazard = obstacle | hole
-        cells = np.ascontiguousarray(_fold(_fold(np.where(hazard, z, np.inf), ss, np.minimum).T, ss, np.minimum).T)
+        cells = _fold(_fold(np.where(hazard, z, np.inf), ss, np.minimum).swapaxes(1, 2), ss, np.minimum).swapaxes(1, 2)
         beyond_rays, row_depth = view.keep(("evidence", rows, cols, ss), lambda: self._ground_depths(view, rows, cols, ss))
         ground = ~hazard & ~far & (label >= LABEL_GROUND)
         # per ray row and grid column: how many of its ss rays are ground, hazard, beyond range, hole
-        n = _fold(np.stack([ground, hazard, far & beyond_rays, hole]).view(np.uint8), ss, np.add).astype(np.int64)
-        per_row = n[:3].astype(np.float64) / ss                     # the fractions (exact: count / ss)
-        in_cell = n[[0, 3]].reshape(2, rows, ss, cols).sum(axis=2)
-        clear = ground_clear(per_row[0], per_row[1], per_row[2], row_depth, self.camera.max_range_m)
+        n = _fold(np.stack([ground, hazard, far & beyond_rays, hole], axis=1).view(np.uint8), ss, np.add).astype(np.int64)
+        per_row = n[:, :3].transpose(1, 2, 0, 3).reshape(3, h, f * cols).astype(np.float64) / ss  # exact: count / ss
+        in_cell = n[:, [0, 3]].reshape(f, 2, rows, ss, cols).sum(axis=3)
         cam = self.camera
-        masks = {"ground": in_cell[0] / (ss * ss) >= GROUND_FRACTION, "blind": np.zeros((rows, cols), bool),
-                 "hole": in_cell[1] > 0}
+        clear = ground_clear(per_row[0], per_row[1], per_row[2], np.tile(row_depth, (1, f)), cam.max_range_m)
         distance = cells.astype(np.float32)
         cell_ground = view.keep(("cells", rows, cols), lambda: ground_depth(cell_corner_k(   # as DepthGrid.ground_depth_m
             rows, cols, float(cam.hfov_deg), float(cam.vfov_deg), float(cam.pitch_deg), float(cam.roll_deg)).min(axis=-1),
             float(cam.height_m)))
-        masks["sky"] = sky_mask(distance, cell_ground, clear, cam.max_range_m)
-        ro = lambda a: _readonly(a) if a.flags.owndata else _readonly(a.copy())   # noqa: E731
+        sky = sky_mask(distance.transpose(1, 0, 2).reshape(rows, f * cols), np.tile(cell_ground, (1, f)), clear,
+                       cam.max_range_m).reshape(rows, f, cols).transpose(1, 0, 2)
+        clear = clear.reshape(f, cols)
+        masks = {"ground": in_cell[:, 0] / (ss * ss) >= GROUND_FRACTION, "hole": in_cell[:, 1] > 0, "sky": sky}
+        ro = lambda a: _readonly(a.copy())   # noqa: E731 (each frame's arrays its own, C-contiguous)
         # every array and value exactly as DepthGrid's own checks would make them (valid by construction)
-        return DepthGrid.trusted(ro(distance), ro(np.ones((rows, cols), np.float32)), float(cam.hfov_deg),
-                                 float(cam.vfov_deg), float(t), float(cam.max_range_m),
-                                 {k: ro(m) for k, m in masks.items()}, {"ground_clear_m": ro(clear)},
-                                 float(cam.height_m), float(cam.pitch_deg), float(cam.roll_deg))
+        return [DepthGrid.trusted(ro(distance[k]), _readonly(np.ones((rows, cols), np.float32)), float(cam.hfov_deg),
+                                  float(cam.vfov_deg), t, float(cam.max_range_m),
+                                  {"ground": ro(masks["ground"][k]), "blind": _readonly(np.zeros((rows, cols), bool)),
+                                   "hole": ro(masks["hole"][k]), "sky": ro(sky[k])},
+                                  {"ground_clear_m": ro(clear[k])}, float(cam.height_m), float(cam.pitch_deg),
+                                  float(cam.roll_deg)) for k, t in enumerate(times)]
 
     def _ground_depths(self, view: View, rows: int, cols: int, ss: int) -> tuple[np.ndarray, np.ndarray]:
         """The exact ground evidence's fixed part (see :mod:`sonify.grid`): which rays meet the
