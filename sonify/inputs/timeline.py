@@ -19,7 +19,7 @@ import numpy as np
 from sonify.files import sha256_file
 from sonify.grid import DepthGrid, load_grids
 from sonify.inputs.grid_stream import GridSequenceFile
-from sonify.pipeline import Resolved
+from sonify.pipeline import ENCODE_CHUNK, Resolved
 from sonify.scene import Scene
 
 DEFAULT_FPS = 15.0
@@ -48,20 +48,22 @@ def frame_times(duration_s: float, fps: float) -> np.ndarray:
 def scene_timeline(scene: Scene, resolved: Resolved, fps: float, duration_s: float | None,
                    identity: dict[str, Any]) -> Timeline:
     """The scene gridded with the preset's [grid] at ``fps`` for ``duration_s`` (default: the
-    scene's own duration). A scene where nothing moves is gridded once and re-timed."""
+    scene's own duration), :data:`~sonify.pipeline.ENCODE_CHUNK` frames cast at once (the chunk an
+    offline encode takes). A scene where nothing moves is gridded once and re-timed."""
     duration = scene.duration_s if duration_s is None else duration_s
     g = resolved.grid
 
     static = all(o.velocity_mps == (0.0, 0.0) for o in scene.objects)
 
     def grids() -> Iterator[DepthGrid]:
-        still = None
-        for t in frame_times(duration, fps):
-            if still is None or not static:
-                still = scene.grid(g.rows, g.cols, float(t), supersample=g.supersample, min_height_m=g.min_height_m)
-                yield still
-            else:  # nothing moves: the same grid at a new time
-                yield still.at_time(float(t))
+        times = frame_times(duration, fps)
+        if static and times.size:  # nothing moves: one grid, re-timed
+            still = scene.grid(g.rows, g.cols, float(times[0]), supersample=g.supersample, min_height_m=g.min_height_m)
+            yield from (still.at_time(float(t)) for t in times)
+            return
+        for k in range(0, times.size, ENCODE_CHUNK):  # a chunk of frames cast at once (Scene.grids: the same bits)
+            yield from scene.grids(g.rows, g.cols, times[k:k + ENCODE_CHUNK].tolist(), supersample=g.supersample,
+                                   min_height_m=g.min_height_m)
 
     return Timeline(grids=grids, t0=0.0, duration_s=duration, identity=identity, scene=scene, fps=fps)
 

@@ -6,6 +6,7 @@ does (the still frame gridded once, box frames, ground hits)."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import sonify.raycast as rc
 from sonify.scene import LABEL_GROUND, LABEL_HOLE, LABEL_SKY, Camera, CastResult, Hole, Scene, SceneObject
@@ -103,3 +104,65 @@ def test_objects_are_cast_on_their_rectangle_of_rays_only():
     street = SCENES["street"]
     (r0, r1, c0, c1), s = rc.view(street, 64, 40, None, 0.0).hit(0, street.objects[0], 0.0)
     assert c1 - c0 < 16 and s.size == (r1 - r0) * (c1 - c0)   # the pole: a narrow strip of columns
+
+
+# --- many frames at once (Scene.grids, the scene input's chunks) -------------------------------------
+
+_objects = st.builds(
+    SceneObject, kind=st.sampled_from(("box", "pole", "wall", "person")),
+    x_m=st.floats(-3, 3), y_m=st.floats(-2, 9), width_m=st.floats(0.1, 3), length_m=st.floats(0.1, 2),
+    height_m=st.floats(0.05, 3), base_m=st.sampled_from((0.0, 0.0, 0.5, 1.2)), yaw_deg=st.floats(-90, 90),
+    radius_m=st.floats(0.03, 0.6), start_m=st.tuples(st.floats(-3, 3), st.floats(0, 8)),
+    end_m=st.tuples(st.floats(-3, 3), st.floats(0, 8)), thickness_m=st.floats(0.05, 0.5),
+    velocity_mps=st.one_of(st.just((0.0, 0.0)), st.tuples(st.floats(-1.5, 1.5), st.floats(-2, 2)))
+).filter(lambda o: o.kind != "wall" or o.start_m != o.end_m)
+_scenes = st.builds(
+    Scene, camera=st.builds(Camera, height_m=st.floats(0.2, 2.0), pitch_deg=st.floats(-10, 45),
+                            roll_deg=st.floats(-20, 20), hfov_deg=st.floats(30, 100), vfov_deg=st.floats(20, 80),
+                            max_range_m=st.floats(3, 12)),
+    objects=st.lists(_objects, max_size=4).map(tuple),
+    holes=st.lists(st.builds(Hole, x_m=st.floats(-2, 2), y_m=st.floats(0.5, 6), width_m=st.floats(0.2, 2),
+                             length_m=st.floats(0.2, 2), depth_m=st.floats(0.05, 1)), max_size=1).map(tuple),
+    ground=st.booleans())
+_times = st.lists(st.floats(0, 15), min_size=1, max_size=40)
+
+
+@settings(max_examples=40, deadline=None)
+@given(scene=_scenes, times=_times, shape=st.tuples(st.integers(1, 12), st.integers(1, 12), st.integers(1, 4)),
+       min_height=st.sampled_from((0.0, 0.15)))
+def test_many_frames_at_once_grid_what_one_frame_at_a_time_does(scene, times, shape, min_height):
+    rows, cols, ss = shape
+    rc._VIEWS.clear()
+    many = scene.grids(rows, cols, times, supersample=ss, min_height_m=min_height)
+    rc._VIEWS.clear()
+    assert len(many) == len(times)
+    for t, g in zip(times, many):
+        _same(g, scene.grid(rows, cols, t, supersample=ss, min_height_m=min_height))   # bit for bit
+
+
+@settings(max_examples=40, deadline=None)
+@given(scene=_scenes, times=_times)
+def test_a_cast_of_many_frames_is_every_object_on_every_ray_of_each(scene, times):
+    view = rc.view(scene, 48, 30, None, 0.0)
+    hits = {i: view.hits(o, times, view.blocks_at(o, times)) for i, o in enumerate(scene.objects)
+            if o.velocity_mps != (0.0, 0.0)}
+    best, label = scene._cast_many(view, len(times), hits)
+    for k, t in enumerate(times):
+        ref = full_cast(scene, 48, 30, t)
+        points = view.origin + view.d * np.where(np.isfinite(best[k]), best[k], 0.0)[:, None]
+        assert np.array_equal(best[k].reshape(30, 48).astype(np.float32), ref.depth)
+        assert np.array_equal(label[k].reshape(30, 48), ref.label)
+        assert np.array_equal(points.reshape(30, 48, 3), ref.points)
+
+
+def test_a_chunk_casts_its_movers_once_and_only_on_the_frames_they_meet(monkeypatch):
+    scene = SCENES["street"]                                  # the person meets the view for its first ~10 s
+    calls = []
+    kernel = rc._hit_cylinder
+    monkeypatch.setattr(rc, "_hit_cylinder", lambda o, d, cx, *a: calls.append(np.shape(cx)) or kernel(o, d, cx, *a))
+    rc._VIEWS.clear()
+    times = [k / 15 for k in range(140, 172)]                 # 9.3 s .. 11.4 s: the person passes the camera
+    scene.grids(15, 16, times)
+    lit = [b is not None for b in rc.view(scene, 96, 90, None, 0.0).blocks_at(scene.objects[2], times)]
+    assert 0 < sum(lit) < len(times)
+    assert calls == [(), (sum(lit), 1)] or calls == [(sum(lit), 1), ()]   # the still pole once, the person once
