@@ -18,9 +18,10 @@ def test_the_generated_sequence_is_an_ordinary_grid_file_whose_frames_all_differ
     assert np.isnan(d).any() and np.isinf(d).any() and (np.nanmin(d) < 3)  # unknown, free and near cells
 
 
-def test_a_render_child_reports_its_wall_time_and_peak_rss(tmp_path):
-    wall, rss = run_render(write_grid_sequence(tmp_path / "w.npz", 3.0), tmp_path / "o.wav")
+def test_a_render_child_reports_its_wall_time_cpu_time_and_peak_rss(tmp_path):
+    wall, cpu, rss = run_render(write_grid_sequence(tmp_path / "w.npz", 3.0), tmp_path / "o.wav")
     assert wall > 0 and 20 < rss < 2000 and (tmp_path / "o.wav").is_file()
+    assert 0.1 < cpu < 2 * wall + 1      # the child's own CPU (a one-thread render, imports included)
 
 
 def test_the_section_reports_marginal_speed_baselines_and_rss_for_both_durations():
@@ -37,6 +38,10 @@ def test_the_section_reports_marginal_speed_baselines_and_rss_for_both_durations
     assert {k for k in r if k.startswith("marginal_x_realtime.")} == {
         "marginal_x_realtime.grid.default", "marginal_x_realtime.scene.visual-system", "marginal_x_realtime.scene.default"}
     assert all(r[k] > 0 for k in r if k.startswith("marginal_x_realtime."))
+    # every marginal ratio has its CPU-time twin beside it
+    assert {k.replace("_cpu_x_", "_x_") for k in r if "marginal_cpu_x_realtime" in k} == {
+        k for k in r if "marginal_x_realtime" in k}
+    assert all(r[k] > 0 for k in r if "marginal_cpu_x_realtime" in k)
 
 
 def test_the_engine_baseline_is_the_offline_engine_for_both_grid_presets(tmp_path):
@@ -46,7 +51,8 @@ def test_the_engine_baseline_is_the_offline_engine_for_both_grid_presets(tmp_pat
 
     r = _engine_and_naive(write_grid_sequence(tmp_path / "w.npz", 3.0), 3.0)
     assert set(r) == {"engine_x_realtime", "engine_block_x_realtime", "naive_x_realtime", "encode_ms_per_frame",
-                      "engine_x_realtime.default", "encode_ms_per_frame.default"}
+                      "encode_many_ms_per_frame", "engine_x_realtime.default", "encode_ms_per_frame.default",
+                      "encode_many_ms_per_frame.default"}
     assert all(v > 0 for v in r.values())
 
 
