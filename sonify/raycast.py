@@ -142,6 +142,7 @@ _VIEWS: dict = {}
 _MAX_VIEWS = 8                 # views kept: the few one render or test uses
 _MAX_CACHED_RAYS = 1 << 16     # larger views (a stereo image) are rebuilt per cast: a kept box frame is 24 bytes a ray
 _MAX_KEPT = 32                 # static object hits and box frames kept per view
+_BEHIND_M = 1e-6               # m: the margin of View._behind's analytic cull beyond the 5 cm one
 
 
 def view(scene: Any, width: int, height: int, intrinsics: Sequence[float] | None, offset_m: float) -> "View":
@@ -220,8 +221,30 @@ class View:
 
     def blocks_at(self, obj: Any, times: Sequence[float]) -> list[tuple[int, int, int, int] | None]:
         """Object ``obj``'s rectangle of rays at each of ``times`` (None: it meets no ray then), as
-        :meth:`hit` culls it."""
-        return self.blocks([_shape(obj, t) for t in times])
+        :meth:`hit` culls it; times it is surely wholly behind the camera (:meth:`_behind`) are
+        None without projecting it."""
+        lo, hi = self.keep(("behind", obj), lambda: self._behind(obj))
+        rest = [k for k, t in enumerate(times) if not lo < t < hi]
+        if len(rest) == len(times):
+            return self.blocks([_shape(obj, t) for t in times])
+        out: list[tuple[int, int, int, int] | None] = [None] * len(times)
+        if rest:
+            for k, b in zip(rest, self.blocks([_shape(obj, times[k]) for k in rest])):
+                out[k] = b
+        return out
+
+    def _behind(self, obj: Any) -> tuple[float, float]:
+        """The open interval of times (s) in which every corner of a linearly moving ``obj``'s
+        bounding box is more than :data:`_BEHIND_M` + 5 cm behind the camera: its camera-Z is
+        linear in t, so the interval is a half-line, everything or nothing. :meth:`blocks` culls
+        it there too (5 cm behind); the margin is far beyond rounding (1e-9 m at 4000 km)."""
+        z0 = float(((_corners(_shape(obj, 0.0)) - self.origin) @ self.axes[2]).max())
+        rate = obj.velocity_mps[0] * float(self.axes[2][0]) + obj.velocity_mps[1] * float(self.axes[2][1])  # m/s
+        bound = -0.05 - _BEHIND_M - z0          # behind when rate * t < bound
+        if rate == 0.0:
+            return (-math.inf, math.inf) if bound > 0 else (0.0, 0.0)
+        t1 = bound / rate
+        return (t1, math.inf) if rate < 0 else (-math.inf, t1)
 
     def hits(self, obj: Any, times: Sequence[float], blocks: Sequence[tuple[int, int, int, int] | None]
              ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:

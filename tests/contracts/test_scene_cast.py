@@ -166,3 +166,11 @@ def test_a_chunk_casts_its_movers_once_and_only_on_the_frames_they_meet(monkeypa
     lit = [b is not None for b in rc.view(scene, 96, 90, None, 0.0).blocks_at(scene.objects[2], times)]
     assert 0 < sum(lit) < len(times)
     assert calls == [(), (sum(lit), 1)] or calls == [(sum(lit), 1), ()]   # the still pole once, the person once
+
+
+@settings(max_examples=60, deadline=None)
+@given(scene=_scenes, times=_times)
+def test_the_analytic_behind_cull_agrees_with_projecting_each_frame(scene, times):
+    view = rc.view(scene, 48, 30, None, 0.0)
+    for obj in scene.objects:
+        assert view.blocks_at(obj, times) == view.blocks([rc._shape(obj, t) for t in times])
