@@ -223,6 +223,8 @@ class Scene:
         if rows < 1 or cols < 1 or supersample < 1:
             raise ParameterError(f"Scene.grid: rows, cols and supersample must be >= 1, got {rows}, {cols}, {supersample}")
         ss, times = supersample, [float(t) for t in times]
+        if not times:
+            return []
         view = view_of(self, cols * ss, rows * ss, None, 0.0)
         movers = [(i, o, view.blocks_at(o, times)) for i, o in enumerate(self.objects) if o.velocity_mps != (0.0, 0.0)]
         lit = [k for k in range(len(times)) if any(blocks[k] is not None for _, _, blocks in movers)]

@@ -135,7 +135,7 @@ def test_many_frames_at_once_grid_what_one_frame_at_a_time_does(scene, times, sh
     rc._VIEWS.clear()
     many = scene.grids(rows, cols, times, supersample=ss, min_height_m=min_height)
     rc._VIEWS.clear()
-    assert len(many) == len(times)
+    assert len(many) == len(times) and scene.grids(rows, cols, []) == []
     for t, g in zip(times, many):
         _same(g, scene.grid(rows, cols, t, supersample=ss, min_height_m=min_height))   # bit for bit
 
