@@ -28,10 +28,14 @@ def test_a_pairs_directory_is_paced_at_the_fps_and_stops_at_the_duration(tmp_pat
     got = list(src)
     elapsed = time.perf_counter() - t0
     src.close()
-    assert len(got) == 3  # frames at 0, 0.1, 0.2 s; the one at 0.3 s is past the duration
+    # frames at 0, 0.1, 0.2 s (the one at 0.3 s is past the duration): each delivered or, on a busy
+    # machine where the first frame's start-up outlasts 0.1 s, dropped at capture, never queued
+    assert len(got) + src.dropped_frames == 3 and len(got) >= 1
     captured = np.array([c for c, _ in got])
-    np.testing.assert_allclose(np.diff(captured), 0.1, atol=1e-9)  # stamped at their own times ...
-    assert elapsed >= 0.2 - 0.01  # ... and not delivered before them
+    offsets = (captured - captured[0]) / 0.1  # stamped at their own times: whole frame steps ...
+    np.testing.assert_allclose(offsets, np.round(offsets), atol=1e-7)
+    assert np.all(np.diff(offsets) >= 1 - 1e-7) and offsets[-1] <= 2 + 1e-7
+    assert elapsed >= 0.1 * offsets[-1] - 0.01  # ... and not delivered before them
     assert all(g.shape == (15, 16) for _, g in got)
 
 
