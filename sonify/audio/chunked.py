@@ -107,8 +107,9 @@ class ChunkedEngine(AudioEngine):
 
     # --- synthesis of the pending blocks ---------------------------------------------------------
     def flush(self) -> None:
-        """Synthesise every deferred block (one product per glide segment and block shape), then
-        limit them in order. Called before anything that reads or changes what they depend on."""
+        """Synthesise every deferred block (one product per glide segment, block shape and tile
+        of samples), then limit them in order. Called before anything that reads or changes what
+        they depend on."""
         pending = self._pending
         if not pending:
             return
@@ -125,26 +126,80 @@ class ChunkedEngine(AudioEngine):
             for j, i in enumerate(idx):
                 w[pending[i][4], :, j, :] = pending[i][5]
             w = w.reshape(2 * u, b, 6)
+            w_cur, w_slope, w_tgt = (np.ascontiguousarray(w[:, :, c:c + 2]).reshape(2 * u, 2 * b) for c in (0, 2, 4))
+            outs = [pending[i][0] for i in idx]
+            dst = _consecutive(outs, n)
             if case == 0:
-                hold = e[:n] @ w[:, :, 0:2].reshape(2 * u, 2 * b)
-                hold = hold.reshape(n, b, 2)
-                for j, i in enumerate(idx):
-                    pending[i][0][:] = hold[:, j]
-                continue
-            ramp = e[:m] @ w[:, :, 0:2].reshape(2 * u, 2 * b)
-            ramp += f[:m] @ w[:, :, 2:4].reshape(2 * u, 2 * b)
-            ramp = ramp.reshape(m, b, 2)
-            hold = (e[m:n] @ w[:, :, 4:6].reshape(2 * u, 2 * b)).reshape(n - m, b, 2) if case == 1 else None
-            for j, i in enumerate(idx):
-                out = pending[i][0]
-                out[:m] = ramp[:, j]
-                if hold is not None:
-                    out[m:n] = hold[:, j]
-        limit = self._limit
-        for item in pending:
-            limit(item[0])
+                segments = [(0, n, ((e, w_cur),))]
+            elif case == 1:
+                segments = [(0, m, ((e, w_cur), (f, w_slope))), (m, n, ((e, w_tgt),))]
+            else:
+                segments = [(0, m, ((e, w_cur), (f, w_slope)))]
+            for lo, hi, terms in segments:
+                _products(terms, lo, hi, b, outs, dst)
+        self._limit_all(pending)
         if len(self._ue) > 4 * self.params.max_oscillators:  # a long render of ever new pitches
             self._union.clear()
             self._ue.clear()
             self._uf.clear()
             self._umap.clear()
+
+    def _limit_all(self, pending: list) -> None:
+        """The limiter over the pending blocks in order, as the per-block engine runs it; a block
+        it would leave untouched (gain at rest, peak within the ceiling: ``Limiter.process``'s
+        early return) is only counted, its peak found with the others' in one reduction."""
+        limiter, limit = self.limiter, self._limit
+        n = pending[0][1]
+        whole = _consecutive([item[0] for item in pending], n) if all(item[1] == n for item in pending) else None
+        if whole is None:
+            for item in pending:
+                limit(item[0])
+            return
+        flat = whole.view(np.float32)          # (blocks, 2n) samples
+        peaks = np.maximum(flat.max(axis=1), -flat.min(axis=1)).tolist()  # NaN stays NaN: processed
+        ceiling = limiter.ceiling
+        for item, peak in zip(pending, peaks):
+            if limiter.gain >= 1.0 and peak <= ceiling:
+                limiter.count_untouched()
+            else:
+                limit(item[0])
+
+
+#: samples per tile of a chunk's products (the tile's result stays in cache while it is copied out)
+TILE = 1024
+
+
+def _consecutive(outs: list, n: int) -> np.ndarray | None:
+    """The blocks ``outs`` ((n, 2) float32 each) as one (blocks, n) float64 view (a stereo sample
+    pair per element) when they lie one after another in memory, C-contiguous; else None."""
+    first = outs[0]
+    if first.dtype != np.float32 or first.shape != (n, 2) or not first.flags.c_contiguous:
+        return None
+    base = first.ctypes.data
+    step = 8 * n
+    for j, o in enumerate(outs):
+        if o.ctypes.data != base + j * step or o.shape != (n, 2) or not o.flags.c_contiguous or o.dtype != np.float32:
+            return None
+    return np.lib.stride_tricks.as_strided(first.view(np.float64).reshape(n), shape=(len(outs), n),
+                                           strides=(step, 8))
+
+
+def _products(terms: tuple, lo: int, hi: int, b: int, outs: list, dst: np.ndarray | None) -> None:
+    """Rows lo..hi of every block: Σ table[rows] @ weights over ``terms``, the (rows, 2b) result
+    holding block j's (left, right) in columns 2j, 2j + 1; written a tile of rows at a time into
+    ``dst`` (the blocks' consecutive float64 view) or, without one, block by block into ``outs``."""
+    if hi <= lo:
+        return
+    step = TILE if dst is not None else hi - lo
+    for t0 in range(lo, hi, step):
+        t1 = min(hi, t0 + step)
+        acc = None
+        for table, weights in terms:
+            part = table[t0:t1] @ weights
+            acc = part if acc is None else acc.__iadd__(part)
+        if dst is not None:
+            dst[:, t0:t1] = acc.view(np.float64).T
+        else:
+            acc = acc.reshape(t1 - t0, b, 2)
+            for j, out in enumerate(outs):
+                out[t0:t1] = acc[:, j]

@@ -154,6 +154,12 @@ class Limiter:
         """Back to rest (gain 1), as if nothing loud had ever passed. Allocation-free."""
         self.gain = 1.0
 
+    def count_untouched(self) -> None:
+        """Count a block that :meth:`process` would return from untouched (gain at rest, peak
+        within the ceiling), found so by the caller: the offline chunked engine checks a whole
+        chunk's peaks in one reduction (:mod:`sonify.audio.chunked`)."""
+        self._blocks += 1.0
+
     def process(self, out: np.ndarray) -> None:
         """Limit ``out`` ((n, 2) float32, n <= ``block``) in place.
 
