@@ -53,7 +53,8 @@ class ChunkedEngine(AudioEngine):
         k = self._k
         fader = self._fader
         if (out is None or not k or self._playing or (self._delayed and self._ramp_left > 0)
-                or fader.gain != 1.0 or fader.step != 0.0 or not 0 < n <= self.block):
+                or fader.gain != 1.0 or fader.step != 0.0 or not 0 < n <= self.block
+                or not out.flags.c_contiguous):
             self.flush()
             return super().render(n, out)
         self._defer(n, k, out)
@@ -107,28 +108,35 @@ class ChunkedEngine(AudioEngine):
 
     # --- synthesis of the pending blocks ---------------------------------------------------------
     def flush(self) -> None:
-        """Synthesise every deferred block (one product per glide segment, block shape and tile
-        of samples), then limit them in order. Called before anything that reads or changes what
-        they depend on."""
+        """Synthesise every deferred block (per block shape, one product per glide segment and
+        tile of samples over the pitches those blocks use), then limit them in order. Called
+        before anything that reads or changes what they depend on."""
         pending = self._pending
         if not pending:
             return
         self._pending = []
-        u = len(self._ue)
-        e = np.concatenate(self._ue, axis=1)   # (block + 1, 2u): the union's E, like engine._e
+        # the union pitches these blocks use, and each one's row in this flush's tables
+        used = np.unique(np.concatenate([item[4] for item in pending]))
+        row = np.empty(len(self._ue), dtype=np.intp)
+        row[used] = np.arange(len(used))
+        s = len(used)
+        e = np.concatenate([self._ue[c] for c in used.tolist()], axis=1)  # (block + 1, 2s), like engine._e
         groups: dict[tuple[int, int, int], list[int]] = {}
         for i, (_, n, m, case, _, _) in enumerate(pending):
             groups.setdefault((n, m, case), []).append(i)
-        f = np.concatenate(self._uf, axis=1) if any(key[2] for key in groups) else None
+        f = np.concatenate([self._uf[c] for c in used.tolist()], axis=1) if any(key[2] for key in groups) else None
+        ptrs = [item[0].__array_interface__["data"][0] for item in pending]
         for (n, m, case), idx in groups.items():
             b = len(idx)
-            w = np.zeros((u, 2, b, 6), dtype=np.float32)
-            for j, i in enumerate(idx):
-                w[pending[i][4], :, j, :] = pending[i][5]
-            w = w.reshape(2 * u, b, 6)
-            w_cur, w_slope, w_tgt = (np.ascontiguousarray(w[:, :, c:c + 2]).reshape(2 * u, 2 * b) for c in (0, 2, 4))
+            # W[term] (2s, 2b): rows Im, Re of each pitch, columns (block, channel); terms cur, slope, tgt
+            w = np.zeros((3, s, 2, b, 2), dtype=np.float32)
+            rows = row[np.concatenate([pending[i][4] for i in idx])]
+            cols = np.repeat(np.arange(b), [len(pending[i][4]) for i in idx])
+            vals = np.concatenate([pending[i][5] for i in idx]).reshape(-1, 2, 3, 2)
+            w[:, rows, :, cols, :] = vals.transpose(0, 2, 1, 3)
+            w_cur, w_slope, w_tgt = w.reshape(3, 2 * s, 2 * b)
             outs = [pending[i][0] for i in idx]
-            dst = _consecutive(outs, n)
+            dst = _consecutive(outs, [ptrs[i] for i in idx], n)
             if case == 0:
                 segments = [(0, n, ((e, w_cur),))]
             elif case == 1:
@@ -137,20 +145,20 @@ class ChunkedEngine(AudioEngine):
                 segments = [(0, m, ((e, w_cur), (f, w_slope)))]
             for lo, hi, terms in segments:
                 _products(terms, lo, hi, b, outs, dst)
-        self._limit_all(pending)
+        self._limit_all(pending, ptrs)
         if len(self._ue) > 4 * self.params.max_oscillators:  # a long render of ever new pitches
             self._union.clear()
             self._ue.clear()
             self._uf.clear()
             self._umap.clear()
 
-    def _limit_all(self, pending: list) -> None:
+    def _limit_all(self, pending: list, ptrs: list) -> None:
         """The limiter over the pending blocks in order, as the per-block engine runs it; a block
         it would leave untouched (gain at rest, peak within the ceiling: ``Limiter.process``'s
         early return) is only counted, its peak found with the others' in one reduction."""
         limiter, limit = self.limiter, self._limit
         n = pending[0][1]
-        whole = _consecutive([item[0] for item in pending], n) if all(item[1] == n for item in pending) else None
+        whole = _consecutive([item[0] for item in pending], ptrs, n) if all(item[1] == n for item in pending) else None
         if whole is None:
             for item in pending:
                 limit(item[0])
@@ -169,17 +177,17 @@ class ChunkedEngine(AudioEngine):
 TILE = 1024
 
 
-def _consecutive(outs: list, n: int) -> np.ndarray | None:
-    """The blocks ``outs`` ((n, 2) float32 each) as one (blocks, n) float64 view (a stereo sample
-    pair per element) when they lie one after another in memory, C-contiguous; else None."""
+def _consecutive(outs: list, ptrs: list, n: int) -> np.ndarray | None:
+    """The blocks ``outs`` ((n, 2) float32 each, C-contiguous as ``render`` requires; ``ptrs``
+    their addresses) as one (blocks, n) float64 view (a stereo sample pair per element) when they
+    lie one after another in memory; else None."""
     first = outs[0]
-    if first.dtype != np.float32 or first.shape != (n, 2) or not first.flags.c_contiguous:
+    if first.dtype != np.float32 or not first.flags.c_contiguous:
         return None
-    base = first.ctypes.data
     step = 8 * n
-    for j, o in enumerate(outs):
-        if o.ctypes.data != base + j * step or o.shape != (n, 2) or not o.flags.c_contiguous or o.dtype != np.float32:
-            return None
+    base = ptrs[0]
+    if any(p != base + j * step for j, p in enumerate(ptrs)):
+        return None
     return np.lib.stride_tricks.as_strided(first.view(np.float64).reshape(n), shape=(len(outs), n),
                                            strides=(step, 8))
 
