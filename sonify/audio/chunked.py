@@ -46,6 +46,7 @@ class ChunkedEngine(AudioEngine):
         self._ue: list[np.ndarray] = []        # per union pitch: its E columns (block + 1, 2)
         self._uf: list[np.ndarray] = []        # ... and its F columns
         self._umap: dict[bytes, np.ndarray] = {}  # oscillator keys (bytes) -> their union indices
+        self._scratch = _Scratch()             # flush's tables, weights and tiles, reused
         self.deferred_blocks = 0
 
     # --- deferral --------------------------------------------------------------------------------
@@ -120,16 +121,21 @@ class ChunkedEngine(AudioEngine):
         row = np.empty(len(self._ue), dtype=np.intp)
         row[used] = np.arange(len(used))
         s = len(used)
-        e = np.concatenate([self._ue[c] for c in used.tolist()], axis=1)  # (block + 1, 2s), like engine._e
+        sel = used.tolist()
+        scratch = self._scratch
+        e = np.concatenate([self._ue[c] for c in sel], axis=1,
+                           out=scratch.get("e", (self.block + 1, 2 * s)))  # like engine._e, the used pitches
         groups: dict[tuple[int, int, int], list[int]] = {}
         for i, (_, n, m, case, _, _) in enumerate(pending):
             groups.setdefault((n, m, case), []).append(i)
-        f = np.concatenate([self._uf[c] for c in used.tolist()], axis=1) if any(key[2] for key in groups) else None
+        f = (np.concatenate([self._uf[c] for c in sel], axis=1, out=scratch.get("f", (self.block + 1, 2 * s)))
+             if any(key[2] for key in groups) else None)
         ptrs = [item[0].__array_interface__["data"][0] for item in pending]
         for (n, m, case), idx in groups.items():
             b = len(idx)
             # W[term] (2s, 2b): rows Im, Re of each pitch, columns (block, channel); terms cur, slope, tgt
-            w = np.zeros((3, s, 2, b, 2), dtype=np.float32)
+            w = scratch.get("w", (3, s, 2, b, 2))
+            w.fill(0.0)
             rows = row[np.concatenate([pending[i][4] for i in idx])]
             cols = np.repeat(np.arange(b), [len(pending[i][4]) for i in idx])
             vals = np.concatenate([pending[i][5] for i in idx]).reshape(-1, 2, 3, 2)
@@ -144,7 +150,7 @@ class ChunkedEngine(AudioEngine):
             else:
                 segments = [(0, m, ((e, w_cur), (f, w_slope)))]
             for lo, hi, terms in segments:
-                _products(terms, lo, hi, b, outs, dst)
+                _products(terms, lo, hi, b, outs, dst, scratch)
         self._limit_all(pending, ptrs)
         if len(self._ue) > 4 * self.params.max_oscillators:  # a long render of ever new pitches
             self._union.clear()
@@ -192,22 +198,38 @@ def _consecutive(outs: list, ptrs: list, n: int) -> np.ndarray | None:
                                            strides=(step, 8))
 
 
-def _products(terms: tuple, lo: int, hi: int, b: int, outs: list, dst: np.ndarray | None) -> None:
+def _products(terms: tuple, lo: int, hi: int, b: int, outs: list, dst: np.ndarray | None, scratch: "_Scratch") -> None:
     """Rows lo..hi of every block: Σ table[rows] @ weights over ``terms``, the (rows, 2b) result
-    holding block j's (left, right) in columns 2j, 2j + 1; written a tile of rows at a time into
-    ``dst`` (the blocks' consecutive float64 view) or, without one, block by block into ``outs``."""
-    if hi <= lo:
-        return
-    step = TILE if dst is not None else hi - lo
-    for t0 in range(lo, hi, step):
-        t1 = min(hi, t0 + step)
-        acc = None
-        for table, weights in terms:
-            part = table[t0:t1] @ weights
-            acc = part if acc is None else acc.__iadd__(part)
+    holding block j's (left, right) in columns 2j, 2j + 1; computed a tile of rows at a time (into
+    reused buffers) and written into ``dst`` (the blocks' consecutive float64 view) or, without
+    one, block by block into ``outs``."""
+    for t0 in range(lo, hi, TILE):
+        t1 = min(hi, t0 + TILE)
+        acc = scratch.get("acc", (t1 - t0, 2 * b))
+        np.dot(terms[0][0][t0:t1], terms[0][1], out=acc)
+        if len(terms) > 1:
+            part = scratch.get("part", (t1 - t0, 2 * b))
+            np.dot(terms[1][0][t0:t1], terms[1][1], out=part)
+            acc += part
         if dst is not None:
             dst[:, t0:t1] = acc.view(np.float64).T
         else:
             acc = acc.reshape(t1 - t0, b, 2)
             for j, out in enumerate(outs):
                 out[t0:t1] = acc[:, j]
+
+
+class _Scratch:
+    """Float32 work arrays reused from flush to flush (a fresh array of this size is a new memory
+    map whose pages fault in on every flush): ``get`` hands out a C-contiguous view of a shape,
+    growing the buffer behind a name when it is too small."""
+
+    def __init__(self) -> None:
+        self._bufs: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        buf = self._bufs.get(name)
+        if buf is None or buf.size < size:
+            buf = self._bufs[name] = np.empty(max(size, 2 * buf.size if buf is not None else 0), dtype=np.float32)
+        return buf[:size].reshape(shape)
