@@ -99,14 +99,20 @@ class WavBlocks:
         # few large writes instead of one per frame (the per-call cost is most of a small block's)
         self._buf = np.zeros((max(1, int(self.sample_rate * self.BUFFER_S)), self.channels), dtype=np.float32)
         self._n = 0
+        self._b64 = np.zeros(self._buf.size)  # a buffer's samples in float64, for the sum of squares
 
     BUFFER_S = 0.5
 
     def write(self, block: np.ndarray) -> None:
         block = np.asarray(block, dtype=np.float32).reshape(-1, self.channels)
         self.frames += len(block)
+        size = len(self._buf)
         while len(block):
-            k = min(len(block), len(self._buf) - self._n)
+            if self._n == 0 and len(block) >= size and block.flags.c_contiguous:  # a whole buffer: checked
+                self._write_data(block[:size])  # and written from where it is (the same pieces, no copy)
+                block = block[size:]
+                continue
+            k = min(len(block), size - self._n)
             self._buf[self._n:self._n + k] = block[:k]
             self._n += k
             block = block[k:]
@@ -116,8 +122,13 @@ class WavBlocks:
     def _flush(self) -> None:
         if not self._n:
             return
-        data = self._buf[:self._n]
-        peak = float(np.max(np.abs(data)))
+        self._write_data(self._buf[:self._n])
+        self._n = 0
+
+    def _write_data(self, data: np.ndarray) -> None:
+        """Check ``data`` (at most a buffer of frames), write it, add it to the running peak and
+        sum of squares (float64, through a reused buffer)."""
+        peak = max(float(data.max()), -float(data.min()))  # |x| max without an |x| array; NaN stays NaN
         if self.refuse_clip:
             if not math.isfinite(peak):
                 raise ParameterError(f"{self.path}: refusing to write non-finite samples")
@@ -126,9 +137,9 @@ class WavBlocks:
                                      "would clip (use FLOAT)")
         self._f.write(data)
         self._peak = max(self._peak, peak)
-        b = data.ravel().astype(np.float64)
+        b = self._b64[: data.size]
+        np.copyto(b, data.reshape(-1))
         self._sumsq += float(np.dot(b, b))
-        self._n = 0
 
     def peak_dbfs(self) -> float:
         if not self._f.closed:
