@@ -55,7 +55,7 @@ class ChunkedEngine(AudioEngine):
         fader = self._fader
         if (out is None or not k or self._playing or (self._delayed and self._ramp_left > 0)
                 or fader.gain != 1.0 or fader.step != 0.0 or not 0 < n <= self.block
-                or not out.flags.c_contiguous):
+                or out.dtype != np.float32 or not out.flags.c_contiguous):
             self.flush()
             return super().render(n, out)
         self._defer(n, k, out)
@@ -109,9 +109,10 @@ class ChunkedEngine(AudioEngine):
 
     # --- synthesis of the pending blocks ---------------------------------------------------------
     def flush(self) -> None:
-        """Synthesise every deferred block (per block shape, one product per glide segment and
-        tile of samples over the pitches those blocks use), then limit them in order. Called
-        before anything that reads or changes what they depend on."""
+        """Synthesise every deferred block (per run of blocks of one shape lying one after another
+        in memory, one product per glide segment and tile of samples, over the pitches those
+        blocks use), then limit them in order. Called before anything that reads or changes what
+        they depend on."""
         pending = self._pending
         if not pending:
             return
@@ -125,13 +126,12 @@ class ChunkedEngine(AudioEngine):
         scratch = self._scratch
         e = np.concatenate([self._ue[c] for c in sel], axis=1,
                            out=scratch.get("e", (self.block + 1, 2 * s)))  # like engine._e, the used pitches
-        groups: dict[tuple[int, int, int], list[int]] = {}
-        for i, (_, n, m, case, _, _) in enumerate(pending):
-            groups.setdefault((n, m, case), []).append(i)
-        f = (np.concatenate([self._uf[c] for c in sel], axis=1, out=scratch.get("f", (self.block + 1, 2 * s)))
-             if any(key[2] for key in groups) else None)
+        f = None
+        if any(item[3] for item in pending):
+            f = np.concatenate([self._uf[c] for c in sel], axis=1, out=scratch.get("f", (self.block + 1, 2 * s)))
         ptrs = [item[0].__array_interface__["data"][0] for item in pending]
-        for (n, m, case), idx in groups.items():
+        for idx in _runs(pending, ptrs, lambda item: item[1:4]):
+            _, n, m, case, _, _ = pending[idx[0]]
             b = len(idx)
             # W[term] (2s, 2b): rows Im, Re of each pitch, columns (block, channel); terms cur, slope, tgt
             w = scratch.get("w", (3, s, 2, b, 2))
@@ -141,8 +141,7 @@ class ChunkedEngine(AudioEngine):
             vals = np.concatenate([pending[i][5] for i in idx]).reshape(-1, 2, 3, 2)
             w[:, rows, :, cols, :] = vals.transpose(0, 2, 1, 3)
             w_cur, w_slope, w_tgt = w.reshape(3, 2 * s, 2 * b)
-            outs = [pending[i][0] for i in idx]
-            dst = _consecutive(outs, [ptrs[i] for i in idx], n)
+            dst = _blocks_view(pending[idx[0]][0], b, n)
             if case == 0:
                 segments = [(0, n, ((e, w_cur),))]
             elif case == 1:
@@ -150,7 +149,7 @@ class ChunkedEngine(AudioEngine):
             else:
                 segments = [(0, m, ((e, w_cur), (f, w_slope)))]
             for lo, hi, terms in segments:
-                _products(terms, lo, hi, b, outs, dst, scratch)
+                _products(terms, lo, hi, b, dst, scratch)
         self._limit_all(pending, ptrs)
         if len(self._ue) > 4 * self.params.max_oscillators:  # a long render of ever new pitches
             self._union.clear()
@@ -161,48 +160,51 @@ class ChunkedEngine(AudioEngine):
     def _limit_all(self, pending: list, ptrs: list) -> None:
         """The limiter over the pending blocks in order, as the per-block engine runs it; a block
         it would leave untouched (gain at rest, peak within the ceiling: ``Limiter.process``'s
-        early return) is only counted, its peak found with the others' in one reduction."""
+        early return) is only counted, its peak found with its run's in one reduction."""
         limiter, limit = self.limiter, self._limit
-        n = pending[0][1]
-        whole = _consecutive([item[0] for item in pending], ptrs, n) if all(item[1] == n for item in pending) else None
-        if whole is None:
-            for item in pending:
-                limit(item[0])
-            return
-        flat = whole.view(np.float32)          # (blocks, 2n) samples
-        peaks = np.maximum(flat.max(axis=1), -flat.min(axis=1)).tolist()  # NaN stays NaN: processed
         ceiling = limiter.ceiling
-        for item, peak in zip(pending, peaks):
-            if limiter.gain >= 1.0 and peak <= ceiling:
-                limiter.count_untouched()
-            else:
-                limit(item[0])
+        for idx in _runs(pending, ptrs, lambda item: item[1]):
+            n = pending[idx[0]][1]
+            flat = _blocks_view(pending[idx[0]][0], len(idx), n).view(np.float32)  # (blocks, 2n) samples
+            peaks = np.maximum(flat.max(axis=1), -flat.min(axis=1)).tolist()   # NaN stays NaN: processed
+            for i, peak in zip(idx, peaks):
+                if limiter.gain >= 1.0 and peak <= ceiling:
+                    limiter.count_untouched()
+                else:
+                    limit(pending[i][0])
 
 
 #: samples per tile of a chunk's products (the tile's result stays in cache while it is copied out)
 TILE = 1024
 
 
-def _consecutive(outs: list, ptrs: list, n: int) -> np.ndarray | None:
-    """The blocks ``outs`` ((n, 2) float32 each, C-contiguous as ``render`` requires; ``ptrs``
-    their addresses) as one (blocks, n) float64 view (a stereo sample pair per element) when they
-    lie one after another in memory; else None."""
-    first = outs[0]
-    if first.dtype != np.float32 or not first.flags.c_contiguous:
-        return None
-    step = 8 * n
-    base = ptrs[0]
-    if any(p != base + j * step for j, p in enumerate(ptrs)):
-        return None
-    return np.lib.stride_tricks.as_strided(first.view(np.float64).reshape(n), shape=(len(outs), n),
-                                           strides=(step, 8))
+def _runs(pending: list, ptrs: list, shape) -> list[list[int]]:
+    """The pending blocks split into runs, in order: blocks of one ``shape(item)`` each starting
+    where the one before ended (``ptrs``: their addresses; every deferred block is a C-contiguous
+    (n, 2) float32 array)."""
+    runs: list[list[int]] = []
+    last_key, end = None, -1
+    for i, item in enumerate(pending):
+        key = shape(item)
+        if key == last_key and ptrs[i] == end:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+            last_key = key
+        end = ptrs[i] + 8 * item[1]
+    return runs
 
 
-def _products(terms: tuple, lo: int, hi: int, b: int, outs: list, dst: np.ndarray | None, scratch: "_Scratch") -> None:
-    """Rows lo..hi of every block: Σ table[rows] @ weights over ``terms``, the (rows, 2b) result
+def _blocks_view(first: np.ndarray, b: int, n: int) -> np.ndarray:
+    """``b`` blocks of ``n`` stereo float32 samples lying one after another from ``first`` on, as
+    one (b, n) float64 view (a stereo sample pair per element)."""
+    return np.lib.stride_tricks.as_strided(first.view(np.float64).reshape(n), shape=(b, n), strides=(8 * n, 8))
+
+
+def _products(terms: tuple, lo: int, hi: int, b: int, dst: np.ndarray, scratch: "_Scratch") -> None:
+    """Rows lo..hi of ``b`` blocks: Σ table[rows] @ weights over ``terms``, the (rows, 2b) result
     holding block j's (left, right) in columns 2j, 2j + 1; computed a tile of rows at a time (into
-    reused buffers) and written into ``dst`` (the blocks' consecutive float64 view) or, without
-    one, block by block into ``outs``."""
+    reused buffers) and written into ``dst``, the blocks' (b, n) float64 view."""
     for t0 in range(lo, hi, TILE):
         t1 = min(hi, t0 + TILE)
         acc = scratch.get("acc", (t1 - t0, 2 * b))
@@ -211,12 +213,7 @@ def _products(terms: tuple, lo: int, hi: int, b: int, outs: list, dst: np.ndarra
             part = scratch.get("part", (t1 - t0, 2 * b))
             np.dot(terms[1][0][t0:t1], terms[1][1], out=part)
             acc += part
-        if dst is not None:
-            dst[:, t0:t1] = acc.view(np.float64).T
-        else:
-            acc = acc.reshape(t1 - t0, b, 2)
-            for j, out in enumerate(outs):
-                out[t0:t1] = acc[:, j]
+        dst[:, t0:t1] = acc.view(np.float64).T
 
 
 class _Scratch:
