@@ -6,15 +6,20 @@ small matrix products, a dozen vector operations), not in arithmetic. :class:`Ch
 block (oscillators sounding, no binaural glide, no earcon playing, the output gain at rest), runs
 only the engine's per-block *state* arithmetic (the glide's slope, the weights
 ``Im, Re(phasor · [cur | slope | tgt])``, the phasor advance: the same operations, in the same
-order, as :meth:`AudioEngine._synth`) and defers the products. :meth:`flush` then synthesises every
-deferred block of one shape (samples ``n``, glide length ``m``) as one product per glide segment
-over the union of the chunk's pitches: ``E[:m] @ W_cur + F[:m] @ W_slope`` for the glides and
-``E[m:n] @ W_tgt`` for what holds, ``W`` holding the weights of all those blocks side by side; then
-the limiter runs block by block, in order, exactly as the per-block engine runs it.
+order, as :meth:`AudioEngine._synth`) and defers the products. :meth:`flush` then synthesises each
+run of deferred blocks of one shape (samples ``n``, glide length ``m``) lying one after another in
+memory as one product per glide segment over the pitches those blocks use:
+``E[:m] @ W_cur + F[:m] @ W_slope`` for the glides and ``E[m:n] @ W_tgt`` for what holds, ``W``
+holding the weights of all those blocks side by side, :data:`TILE` samples at a time so that each
+tile's result is still in cache when it is written into the blocks (one transposing copy per tile,
+not a strided copy per block; the work arrays are reused, a fresh array of this size being a new
+memory map whose pages fault in); then the limiter runs in order, exactly as the per-block engine
+runs it, but a block it would return from untouched (gain at rest, peak within the ceiling: its
+first test) is only counted, the peaks of a run found in one reduction.
 
 Exactness: the state (phasors, gains, oscillators, limiter) follows the same arithmetic as the
-per-block engine; only the summation order inside a product differs (BLAS over the chunk's pitch
-union instead of a block's oscillators), so the samples equal the per-block engine's to float32
+per-block engine; only the summation order inside a product differs (BLAS over the pitches of a run
+of blocks instead of a block's oscillators), so the samples equal the per-block engine's to float32
 rounding (tests/audio/test_chunked.py: max difference <= 1e-6, the limiter's counts identical).
 Anything else (a binaural glide, earcons, a fade, ``render`` into the internal buffer as a
 crossfade does) flushes what is pending and renders through the per-block engine itself.

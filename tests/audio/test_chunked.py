@@ -95,3 +95,32 @@ def test_chunked_render_equals_block_render(preset, law, fps, seed, frames):
     assert out[False][1] == out[True][1]
     a, b = out[False][2], out[True][2]
     assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t_s", "motor", "duty"))
+
+
+@settings(max_examples=10, deadline=None)
+@given(order=st.permutations(range(6)), loud=st.booleans(), gaps=st.lists(st.booleans(), min_size=6, max_size=6))
+def test_blocks_anywhere_in_memory_equal_the_block_engine(order, loud, gaps):
+    """Deferred blocks rendered into buffers in any order, adjacent or not (the flush works per
+    run of blocks lying one after another, and the limiter's untouched blocks are only counted):
+    the same samples as the per-block engine to float32 rounding, the same limiter counts."""
+    n = 1000
+    gain = 2.5 if loud else 0.3  # loud: several voices adding up go over the ceiling
+    voices = tuple(Voice(key=i, freq_hz=f, gain=gain, azimuth_deg=-60 + 30 * i, elevation_deg=0.0)
+                   for i, f in enumerate(FREQS[:5]))
+    slots = np.zeros((12 * n, 2), np.float32)  # block j goes to slot order[j], spaced out by the gaps
+    where = [2 * order[j] + (1 if gaps[j] else 0) for j in range(6)]
+    outs = {}
+    for cls in (AudioEngine, ChunkedEngine):
+        e = cls(AudioParams(), block=n)
+        e.set_cues(Cues(0.0, voices))
+        for j in range(6):
+            if j == 3:
+                e.set_cues(Cues(j * n / 48000, voices[:3]))
+            e.render(n, slots[where[j] * n:(where[j] + 1) * n])
+        if cls is ChunkedEngine:
+            e.flush()
+        outs[cls] = np.stack([slots[w * n:(w + 1) * n].copy() for w in where]), e.limiter.stats()
+    assert np.abs(outs[AudioEngine][0] - outs[ChunkedEngine][0]).max() <= 1e-6
+    assert outs[AudioEngine][1] == outs[ChunkedEngine][1]
+    if loud:
+        assert outs[AudioEngine][1]["limited_blocks"] > 0

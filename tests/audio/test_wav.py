@@ -47,3 +47,20 @@ def test_pcm_refuses_to_clip(tmp_path, subtype):
     with pytest.raises(ParameterError, match="exceeds full scale"):
         write_wav(tmp_path / "c.wav", np.full((10, 2), 1.5, np.float32), 48000, subtype=subtype)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_large_blocks_give_the_file_and_levels_small_blocks_give(tmp_path):
+    """WavBlocks writes a large block's whole buffers from where they are: the same bytes, peak
+    and RMS as the same samples written in small blocks through its buffer."""
+    from sonify.audio.wav import WavBlocks
+
+    x = (0.4 * np.sin(np.arange(100_000)[:, None] * [0.01, 0.013])).astype(np.float32)
+    levels = []
+    for name, step in (("small.wav", 1000), ("large.wav", 70_000)):
+        w = WavBlocks(tmp_path / name, 48000)
+        for i in range(0, len(x), step):
+            w.write(x[i:i + step])
+        levels.append((w.peak_dbfs(), w.rms_dbfs(), w.frames))
+        w.close()
+    assert (tmp_path / "small.wav").read_bytes() == (tmp_path / "large.wav").read_bytes()
+    assert levels[0] == levels[1]
