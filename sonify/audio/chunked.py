@@ -93,8 +93,11 @@ class ChunkedEngine(AudioEngine):
         return u
 
     def _defer(self, n: int, k: int, out: np.ndarray) -> None:
-        """:meth:`AudioEngine._synth` without its products: the same state step
-        (:meth:`AudioEngine._gain_step`, :meth:`AudioEngine._advance_phases`), the weights kept."""
+        """:meth:`AudioEngine._synth` without its products: the same state step (the glide's
+        slope, cur and the ramp advanced as :meth:`AudioEngine._gain_step` advances them, the
+        phasors by :meth:`AudioEngine._advance_phases`), the block's phasors and gains
+        ``[cur, slope, tgt]`` kept: :meth:`flush` makes the weights of a run of blocks in one
+        multiply (the per-block step's ``phasor · gain``, elementwise the same)."""
         r = self._ramp_left
         m = (n if r >= n else r) if r > 0 else 0
         v = self._view_cache.get((k, n, m))
@@ -103,12 +106,24 @@ class ChunkedEngine(AudioEngine):
         if r > 0:
             # glide then hold / a glide ending with the block / the glide goes on past the block
             case = (1 if m < n else 2) if m == r else 2
+            cur, slope, tgt, step = v[3:7]
+            sc = self._sc
+            np.subtract(tgt, cur, out=slope)
+            sc[...] = 1.0 / r
+            np.multiply(slope, sc, out=slope)
         else:
             case = 0                           # holding
-        self._gain_step(v, r, n, m)
-        # weights (k, 2, 6): per oscillator its Im and Re rows, columns [cur | slope | tgt]
-        weights = self._w[:, : 2 * k].transpose(1, 0, 2).reshape(k, 2, 6)
-        self._pending.append((out, n, int(m), case, self._unions(k), weights))
+        gains = self._gst[:, :k].copy()        # (3, k, 2): cur, slope, tgt at the block's start
+        self._pending.append((out, n, int(m), case, self._unions(k), (self._phase[:k].copy(), gains)))
+        if r > 0:
+            if m == r:
+                np.copyto(cur, tgt)
+                self._ramp_left = 0.0
+            else:
+                sc[...] = n
+                np.multiply(slope, sc, out=step)
+                np.add(cur, step, out=cur)
+                self._ramp_left = r - n
         self._advance_phases(n, k, v[29])
         self.deferred_blocks += 1
 
@@ -143,8 +158,11 @@ class ChunkedEngine(AudioEngine):
             w.fill(0.0)
             rows = row[np.concatenate([pending[i][4] for i in idx])]
             cols = np.repeat(np.arange(b), [len(pending[i][4]) for i in idx])
-            vals = np.concatenate([pending[i][5] for i in idx]).reshape(-1, 2, 3, 2)
-            w[:, rows, :, cols, :] = vals.transpose(0, 2, 1, 3)
+            # phasor · [cur, slope, tgt] of every oscillator of every block, as (term, osc, channel)
+            ph = np.concatenate([pending[i][5][0] for i in idx])
+            pg = np.multiply(ph[None, :, None], np.concatenate([pending[i][5][1] for i in idx], axis=1))
+            # its Im, Re parts as (osc, term, Im/Re, channel): W's rows 2j, 2j + 1 (float32 on assignment)
+            w[:, rows, :, cols, :] = pg.view(np.float64).reshape(3, -1, 2, 2)[..., ::-1].transpose(1, 0, 3, 2)
             w_cur, w_slope, w_tgt = w.reshape(3, 2 * s, 2 * b)
             dst = _blocks_view(pending[idx[0]][0], b, n)
             if case == 0:
