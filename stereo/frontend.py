@@ -438,7 +438,8 @@ class FrontEnd:
         sel = np.flatnonzero(lost)
         sel = sel[enough.ravel()[gridmod.cell_index(h, w, self.rows, self.cols)[0][sel]]]
         q = np.clip(raw.ravel()[sel], 0, self.nbins - 1).astype(np.int32)
-        st = gridmod.reduce_selected(q, sel, lost, self.rows, self.cols, self.nbins, "nearest", self.nearest)
+        st = gridmod.reduce_selected(q, sel, lost, self.rows, self.cols, self.nbins, "nearest", self.nearest,
+                                     valid_count=n_lost)
         D = st.value / gridmod.SUBPIX + self.geometry.doffs
         with np.errstate(invalid="ignore", divide="ignore"):
             z = np.where(D > 0, self.geometry.fb / D, np.inf)

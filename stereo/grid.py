@@ -149,12 +149,14 @@ def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, row
 
 
 def reduce_selected(q: np.ndarray, sel: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
-                    statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
+                    statistic: str = "nearest", nearest: NearestSettings | None = None,
+                    valid_count: np.ndarray | None = None) -> CellStats:
     """:func:`reduce` of already selected pixels: ``sel`` = their flat indices in ``valid``'s
-    (H, W) image, ``q`` = their bin indices (sixteenths, in [0, nbins))."""
+    (H, W) image, ``q`` = their bin indices (sixteenths, in [0, nbins)). ``valid_count``: the
+    caller's :func:`cell_any_fraction` of ``valid`` when it has one (not counted twice)."""
     _check_statistic(statistic)
     h, w = valid.shape
-    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest, valid_count)
 
 
 def _check_statistic(statistic: str) -> None:
@@ -209,23 +211,30 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
         need = np.minimum(np.maximum(need, (disp * settings.size_per_disparity) ** 2), top[:, None])
     start = nb - 1 - np.argmax((S >= need)[:, ::-1], axis=1)
     c = start.astype(np.float64)
-    r = np.arange(n)
+    # flat gathers (row offset + bin) instead of 2-D fancy indexing: the same values, fewer passes
+    stride = cum.shape[1]
+    base = np.arange(n) * stride + pad
+    cumf, momf = cum.ravel(), mom.ravel()
     for i in range(max(0, settings.iterations)):
         # the first step spans at least the support window: the start bin can lie up to window_px
         # beyond the cluster's near edge, where a narrower centre window would hold no pixel
         kk = max(kc, k) if i == 0 else kc
-        ci = np.clip(np.rint(c).astype(np.int64), 0, nb - 1) + pad
-        m = cum[r, ci + kk + 1] - cum[r, ci - kk]
-        c = np.where(m > 0, (mom[r, ci + kk + 1] - mom[r, ci - kk]) / np.maximum(m, 1), c)
+        ci = np.rint(c).astype(np.int64)
+        np.clip(ci, 0, nb - 1, out=ci)
+        ci += base
+        hi, lo = ci + (kk + 1), ci - kk
+        m = cumf.take(hi) - cumf.take(lo)
+        c = np.where(m > 0, (momf.take(hi) - momf.take(lo)) / np.maximum(m, 1), c)
     out[filled] = origin + c * step
     return out
 
 
 def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: int, w: int, rows: int, cols: int,
-                     nbins: int, statistic: str, nearest: NearestSettings | None = None) -> CellStats:
+                     nbins: int, statistic: str, nearest: NearestSettings | None = None,
+                     valid_count: np.ndarray | None = None) -> CellStats:
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
-    vcount = cell_any_fraction(valid, rows, cols).ravel()
+    vcount = (cell_any_fraction(valid, rows, cols) if valid_count is None else valid_count).ravel()
     if statistic == "nearest" and nbins % NEAREST_STEP == 0:
         # 1/4 px bins (q in [4b, 4b + 3] sixteenths: the bin's centre is 4b + 1.5), over only the
         # range of bins the obstacle pixels use

@@ -424,11 +424,10 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
         ground, obstacle, far = (m.copy() for m in (ground, obstacle, far))
         for m in (ground, obstacle, far):
             m[:, :n] &= seeing
-    # per image row and grid column: pixel counts of ground, obstacle, far
-    # (uint16 sums of each 0/1 mask separately: ~2x faster than one int32 reduceat of the stack)
-    acc = np.uint16 if width.max() < 65536 else np.int64
-    counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
-                       for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
+    # per image row and grid column: pixel counts of ground, obstacle, far (exact int32 differences
+    # of one integral image per mask at the cell edges: ~1.4x faster than np.add.reduceat)
+    counts = np.stack([np.diff(np.diff(cv2.integral(m.view(np.uint8))[:, cedge], axis=0), axis=1)
+                       for m in (ground, obstacle, far)])                       # (3, H, cols) int32
     cut = np.clip(np.minimum(cedge[1:], W) - np.maximum(cedge[:-1], W - right_border), 0, None).astype(np.float32)
     usable = np.maximum(width - cut[None, :], 1.0)
     frac = np.minimum(counts / np.maximum(n_seeing - cut[None, :], np.float32(0.5) * usable), 1.0) \
