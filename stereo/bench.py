@@ -8,7 +8,10 @@ size it times, on the same synthetic frames in the same run with cv2.setNumThrea
   which leaves the first numDisparities columns blind);
 - ``frontend_ms``: ``FrontEnd.process`` (check, rectify, grey, resize, preprocess, full-width match
   of the left-padded pair, periodic-texture check, texture mask, sub-pixel step, ground RANSAC, grid);
-- ``ratio`` = frontend / matcher, and ``fps`` = 1000 / frontend_ms.
+- ``ratio`` = frontend / matcher, and ``fps`` = 1000 / frontend_ms;
+- ``stages_ms``: the front end's own per-stage medians (prepare, preprocess, match, disparity,
+  ground, grid; see FrontEndResult.timings_ms); the text report adds ``padded`` = its match stage
+  over the bare matcher (the full-width padding's cost: the ratio's floor) and a line of stages.
 
 Times are medians over the frames (after one warm-up); the machine's noise makes single runs vary.
 Tests never assert wall times.
@@ -98,8 +101,13 @@ def bench_frontend(frames: int = 15, sizes: Sequence[tuple[int, int]] = ((320, 2
 def format_report(report: dict[str, Any]) -> str:
     lines = [f"{report['benchmark']} (one thread, input {report['input_size'][0]}x{report['input_size'][1]}, "
              f"cv2 {report['cv2']})",
-             f"{'matcher':8} {'match':>9} {'bare ms':>8} {'front ms':>9} {'ratio':>6} {'fps':>6}"]
+             f"{'matcher':8} {'match':>9} {'bare ms':>8} {'front ms':>9} {'ratio':>6} {'fps':>6} {'padded':>7}"]
     for r in report["results"]:
+        st = r.get("stages_ms", {})
+        # the front end's own (left-padded, full-width) match over the bare one: the floor of the ratio
+        padded = st["match"] / r["matcher_ms"] if "match" in st and r["matcher_ms"] > 0 else float("nan")
         lines.append(f"{r['matcher']:8} {r['match_size'][0]:>4}x{r['match_size'][1]:<4} {r['matcher_ms']:>8.2f} "
-                     f"{r['frontend_ms']:>9.2f} {r['ratio']:>6.2f} {r['fps']:>6.1f}")
+                     f"{r['frontend_ms']:>9.2f} {r['ratio']:>6.2f} {r['fps']:>6.1f} {padded:>7.2f}")
+        if st:
+            lines.append("  stages ms: " + " ".join(f"{k} {v:.2f}" for k, v in st.items() if k != "total"))
     return "\n".join(lines)

@@ -143,7 +143,7 @@ def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, row
     _check_statistic(statistic)
     h, w = d.shape
     sel = np.flatnonzero(obstacle)
-    q = (d.ravel()[sel] * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
+    q = (d.ravel().take(sel) * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
     np.minimum(q, nbins - 1, out=q)
     return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
 
@@ -241,14 +241,14 @@ def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: in
         qb = qsel >> 2
         lo = int(qb.min()) if qb.size else 0
         nq = (int(qb.max()) - lo + 1) if qb.size else 1
-        cell = cell_index(h, w, rows, cols)[0][sel]
+        cell = cell_index(h, w, rows, cols)[0].take(sel)
         counts = np.bincount(cell * nq + (qb - lo), minlength=ncell * nq).reshape(ncell, nq)
         ocount = counts.sum(axis=1)
         value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=NEAREST_STEP / SUBPIX,
                                 origin=(lo * NEAREST_STEP + 1.5) / SUBPIX) * SUBPIX
         return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
                          obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
-    key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
+    key = _scaled_index(h, w, rows, cols, nbins).take(sel) + qsel
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
     if statistic == "nearest":
         ocount = counts.sum(axis=1)
