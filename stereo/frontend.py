@@ -380,8 +380,17 @@ class FrontEnd:
         if plane is None:
             return None
         a, b, c = (np.float32(x) for x in plane)
-        Dg = a * self.ground.up + (b * self.ground.vp + c)
-        return Dg > np.float32(self.ground.s.d_near)
+        up, d_near = self.ground.up, np.float32(self.ground.s.d_near)
+        row_off = b * self.ground.vp + c                        # (H, 1), as in the full-image form
+        # Dg is linear along a row: its largest value is at the first or last column (the same
+        # float32 sums as the full image), so only rows that reach d_near there are computed
+        rows = np.flatnonzero(row_off[:, 0] + max(a * up[0, 0], a * up[0, -1]) > d_near)
+        if rows.size == 0:
+            return None                                         # no ray meets the ground that near
+        out = np.zeros((row_off.shape[0], up.shape[1]), dtype=bool)
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
+        out[r0:r1] = a * up + row_off[r0:r1] > d_near
+        return out
 
     def _reduce(self, d: np.ndarray, valid: np.ndarray, obstacle: np.ndarray, hole: np.ndarray, t: float,
                 evidence: tuple[GroundResult, np.ndarray] | None = None,

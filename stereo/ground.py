@@ -421,7 +421,7 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     seeing, n_seeing = _seeing(geo, observable_m, cedge, Dg, H)
     if seeing is not None:        # the border's first pixels, where they cannot see the row's ground
         n = seeing.shape[1]
-        ground, obstacle, far = (m.copy() for m in (ground, obstacle, far))
+        obstacle = obstacle.copy()            # the caller's; ground and far are this function's own
         for m in (ground, obstacle, far):
             m[:, :n] &= seeing
     # per image row and grid column: pixel counts of ground, obstacle, far (exact int32 differences
