@@ -402,7 +402,8 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     (:func:`sonify.grid.ground_clear`).
     Returns (masks: ground, blind; columns: ground_clear_m, observable_m). Per image row and grid
     column, the fractions of ground (within range), obstacle and beyond-range pixels come from
-    one ``np.add.reduceat`` each; the walk itself is :func:`sonify.grid.ground_clear`.
+    one integral image each (cv2.integral, differenced at the cell edges); the walk itself is
+    :func:`sonify.grid.ground_clear`.
     """
     H, W = valid.shape
     redge, cedge = cell_edges(H, W, rows, cols)
