@@ -143,18 +143,20 @@ def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, row
     _check_statistic(statistic)
     h, w = d.shape
     sel = np.flatnonzero(obstacle)
-    q = (d.ravel()[sel] * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
+    q = (d.ravel().take(sel) * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
     np.minimum(q, nbins - 1, out=q)
     return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
 
 
 def reduce_selected(q: np.ndarray, sel: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
-                    statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
+                    statistic: str = "nearest", nearest: NearestSettings | None = None,
+                    valid_count: np.ndarray | None = None) -> CellStats:
     """:func:`reduce` of already selected pixels: ``sel`` = their flat indices in ``valid``'s
-    (H, W) image, ``q`` = their bin indices (sixteenths, in [0, nbins))."""
+    (H, W) image, ``q`` = their bin indices (sixteenths, in [0, nbins)). ``valid_count``: the
+    caller's :func:`cell_any_fraction` of ``valid`` when it has one (not counted twice)."""
     _check_statistic(statistic)
     h, w = valid.shape
-    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest, valid_count)
 
 
 def _check_statistic(statistic: str) -> None:
@@ -209,37 +211,44 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
         need = np.minimum(np.maximum(need, (disp * settings.size_per_disparity) ** 2), top[:, None])
     start = nb - 1 - np.argmax((S >= need)[:, ::-1], axis=1)
     c = start.astype(np.float64)
-    r = np.arange(n)
+    # flat gathers (row offset + bin) instead of 2-D fancy indexing: the same values, fewer passes
+    stride = cum.shape[1]
+    base = np.arange(n) * stride + pad
+    cumf, momf = cum.ravel(), mom.ravel()
     for i in range(max(0, settings.iterations)):
         # the first step spans at least the support window: the start bin can lie up to window_px
         # beyond the cluster's near edge, where a narrower centre window would hold no pixel
         kk = max(kc, k) if i == 0 else kc
-        ci = np.clip(np.rint(c).astype(np.int64), 0, nb - 1) + pad
-        m = cum[r, ci + kk + 1] - cum[r, ci - kk]
-        c = np.where(m > 0, (mom[r, ci + kk + 1] - mom[r, ci - kk]) / np.maximum(m, 1), c)
+        ci = np.rint(c).astype(np.int64)
+        np.clip(ci, 0, nb - 1, out=ci)
+        ci += base
+        hi, lo = ci + (kk + 1), ci - kk
+        m = cumf.take(hi) - cumf.take(lo)
+        c = np.where(m > 0, (momf.take(hi) - momf.take(lo)) / np.maximum(m, 1), c)
     out[filled] = origin + c * step
     return out
 
 
 def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: int, w: int, rows: int, cols: int,
-                     nbins: int, statistic: str, nearest: NearestSettings | None = None) -> CellStats:
+                     nbins: int, statistic: str, nearest: NearestSettings | None = None,
+                     valid_count: np.ndarray | None = None) -> CellStats:
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
-    vcount = cell_any_fraction(valid, rows, cols).ravel()
+    vcount = (cell_any_fraction(valid, rows, cols) if valid_count is None else valid_count).ravel()
     if statistic == "nearest" and nbins % NEAREST_STEP == 0:
         # 1/4 px bins (q in [4b, 4b + 3] sixteenths: the bin's centre is 4b + 1.5), over only the
         # range of bins the obstacle pixels use
         qb = qsel >> 2
         lo = int(qb.min()) if qb.size else 0
         nq = (int(qb.max()) - lo + 1) if qb.size else 1
-        cell = cell_index(h, w, rows, cols)[0][sel]
+        cell = cell_index(h, w, rows, cols)[0].take(sel)
         counts = np.bincount(cell * nq + (qb - lo), minlength=ncell * nq).reshape(ncell, nq)
         ocount = counts.sum(axis=1)
         value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=NEAREST_STEP / SUBPIX,
                                 origin=(lo * NEAREST_STEP + 1.5) / SUBPIX) * SUBPIX
         return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
                          obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
-    key = _scaled_index(h, w, rows, cols, nbins)[sel] + qsel
+    key = _scaled_index(h, w, rows, cols, nbins).take(sel) + qsel
     counts = np.bincount(key, minlength=ncell * nbins).reshape(ncell, nbins)
     if statistic == "nearest":
         ocount = counts.sum(axis=1)

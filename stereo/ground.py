@@ -402,7 +402,8 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     (:func:`sonify.grid.ground_clear`).
     Returns (masks: ground, blind; columns: ground_clear_m, observable_m). Per image row and grid
     column, the fractions of ground (within range), obstacle and beyond-range pixels come from
-    one ``np.add.reduceat`` each; the walk itself is :func:`sonify.grid.ground_clear`.
+    one integral image each (cv2.integral, differenced at the cell edges); the walk itself is
+    :func:`sonify.grid.ground_clear`.
     """
     H, W = valid.shape
     redge, cedge = cell_edges(H, W, rows, cols)
@@ -421,14 +422,13 @@ def ground_evidence(geo: MatchGeometry, g: GroundResult, plane: np.ndarray | Non
     seeing, n_seeing = _seeing(geo, observable_m, cedge, Dg, H)
     if seeing is not None:        # the border's first pixels, where they cannot see the row's ground
         n = seeing.shape[1]
-        ground, obstacle, far = (m.copy() for m in (ground, obstacle, far))
+        obstacle = obstacle.copy()            # the caller's; ground and far are this function's own
         for m in (ground, obstacle, far):
             m[:, :n] &= seeing
-    # per image row and grid column: pixel counts of ground, obstacle, far
-    # (uint16 sums of each 0/1 mask separately: ~2x faster than one int32 reduceat of the stack)
-    acc = np.uint16 if width.max() < 65536 else np.int64
-    counts = np.stack([np.add.reduceat(m.view(np.uint8), starts, axis=1, dtype=acc)
-                       for m in (ground, obstacle, far)]).astype(np.int32)   # (3, H, cols)
+    # per image row and grid column: pixel counts of ground, obstacle, far (exact int32 differences
+    # of one integral image per mask at the cell edges: ~1.4x faster than np.add.reduceat)
+    counts = np.stack([np.diff(np.diff(cv2.integral(m.view(np.uint8))[:, cedge], axis=0), axis=1)
+                       for m in (ground, obstacle, far)])                       # (3, H, cols) int32
     cut = np.clip(np.minimum(cedge[1:], W) - np.maximum(cedge[:-1], W - right_border), 0, None).astype(np.float32)
     usable = np.maximum(width - cut[None, :], 1.0)
     frac = np.minimum(counts / np.maximum(n_seeing - cut[None, :], np.float32(0.5) * usable), 1.0) \
