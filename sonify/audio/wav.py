@@ -66,10 +66,13 @@ def _checked(path, audio: np.ndarray, subtype: str) -> np.ndarray:
 
 def write_samples(path: str | os.PathLike, audio: np.ndarray, sample_rate: int, subtype: str = "FLOAT") -> None:
     """``audio`` (frames, channels) written to ``path`` as given (e.g. an output set's
-    temporary), checked as :func:`write_wav` checks it; WAVEX above 2 channels, no PEAK chunk."""
-    audio = _checked(path, audio, subtype)
+    temporary), checked as :func:`write_wav` checks it; WAVEX above 2 channels, no PEAK chunk.
+    ``path`` may also be a seekable binary file (io.BytesIO): the same bytes, and no fsync, which
+    libsndfile does on closing a named file (about 3 ms, most of writing a 0.5 s stimulus)."""
+    audio = _checked(getattr(path, "name", "the WAV") if hasattr(path, "write") else path, audio, subtype)
     fmt = "WAVEX" if audio.shape[1] > 2 else "WAV"
-    with sf.SoundFile(str(path), "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
+    target = path if hasattr(path, "write") else str(path)
+    with sf.SoundFile(target, "w", sample_rate, audio.shape[1], subtype=subtype, format=fmt) as f:
         _no_peak_chunk(f)
         f.write(audio)
 

@@ -228,10 +228,17 @@ def publish_trial(prep: Prepared, opts: Options, audio: np.ndarray, sr: int, sid
 
 
 def write_wav_file(path: Path, audio: np.ndarray, sr: int, subtype: str) -> None:
-    """The stimulus WAV itself, into ``path`` as given (the trial's temporary)."""
+    """The stimulus WAV itself, into ``path`` as given (the trial's temporary): made in memory and
+    written in one go, the same bytes as libsndfile writes to a file but without its fsync on
+    close (3-4 ms a stimulus here; the output set renames the files into place whole anyway)."""
+    import io
+
     from sonify.audio.wav import write_samples
 
-    write_samples(path, audio, sr, subtype)
+    buf = io.BytesIO()
+    buf.name = str(path)  # what a refusal names
+    write_samples(buf, audio, sr, subtype)
+    path.write_bytes(buf.getbuffer())
 
 
 def _round(x: float) -> float | None:

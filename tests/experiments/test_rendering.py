@@ -115,3 +115,19 @@ def test_itd_ild_stimuli_delay_matches_woodworth(tmp_path, col):
     # cross-correlation sum_n left[n + k] right[n] peaks at k = itd
     assert woodworth_lag(x) == pytest.approx(float(woodworth_itd_s(az)), abs=20e-6)
     assert (rms_db(x[:, 1]) > rms_db(x[:, 0])) == (az > 0)
+
+
+@pytest.mark.parametrize("subtype", ["FLOAT", "PCM_24"])
+def test_a_stimulus_wav_made_in_memory_has_the_bytes_libsndfile_writes_to_a_file(tmp_path, subtype):
+    from sonify.audio.wav import write_samples
+    from sonify.experiments.rendering import write_wav_file
+
+    audio = (np.random.default_rng(3).uniform(-0.9, 0.9, (4801, 2))).astype(np.float32)
+    write_samples(tmp_path / "file.wav", audio, SR, subtype)
+    write_wav_file(tmp_path / "memory.wav", audio, SR, subtype)
+    assert (tmp_path / "memory.wav").read_bytes() == (tmp_path / "file.wav").read_bytes()
+    bad = audio.copy()
+    bad[7, 1] = np.nan
+    with pytest.raises(Exception, match="bad.wav: refusing to write non-finite samples"):
+        write_wav_file(tmp_path / "bad.wav", bad, SR, subtype)
+    assert not (tmp_path / "bad.wav").exists()
