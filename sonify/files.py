@@ -93,6 +93,16 @@ def _key(path: Path) -> Path:
         raise OutputError(f"{path}: a symlink loop (its links lead back to themselves)") from None
 
 
+def _inode(path: Path) -> tuple[int, int] | None:
+    """(device, inode) of the file ``path`` names (symlinks followed), None if there is none:
+    what os.path.samefile compares (hard links, bind mounts)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
 def _same(a: Path, b: Path) -> bool:
     if _key(a) == _key(b):
         return True
@@ -119,6 +129,10 @@ class OutputSet:
         self._dropped: set[Path] = set()
         self._last: Path | None = None
         self._open = False
+        # the outputs indexed as _same compares them (resolved path; existing file's device and
+        # inode), so declaring n outputs costs n look-ups, not n^2 / 2 path resolutions
+        self._by_key: dict[Path, Path] = {}
+        self._by_inode: dict[tuple[int, int], Path] = {}
         self.published: list[Path] = []
 
     # --- declaring ------------------------------------------------------------------------------
@@ -151,14 +165,18 @@ class OutputSet:
             raise OutputError(f"{p}: output folder {p.parent} does not exist")
         if p.is_dir():
             raise OutputError(f"{p}: {role} is a folder, not a file")
-        for other, orole in self.outputs.items():
-            if _same(p, other):
-                raise OutputError(f"{p}: {role} would be the same file as {orole} ({other})")
+        key, inode = _key(p), _inode(p)
+        other = self._by_key.get(key) or (self._by_inode.get(inode) if inode else None)
+        if other is not None:
+            raise OutputError(f"{p}: {role} would be the same file as {self.outputs[other]} ({other})")
         for inp, irole in self.inputs:
             self._check_pair(p, role, inp, irole)
         for folder, irole, files in self._folders:
             self._check_folder(p, role, folder, irole, files)
         self.outputs[p] = role
+        self._by_key.setdefault(key, p)
+        if inode:
+            self._by_inode.setdefault(inode, p)
         return p
 
     @staticmethod

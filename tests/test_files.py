@@ -51,6 +51,34 @@ def test_outputs_clash_with_each_other_and_folders(tmp_path):
         outs.output(tmp_path / "x.mp3", "the output", suffix=".wav")
 
 
+
+def test_outputs_that_are_one_file_through_a_symlink_or_a_hard_link_clash(tmp_path):
+    (tmp_path / "x.wav").write_bytes(b"")
+    os.symlink(tmp_path / "x.wav", tmp_path / "alias.wav")
+    os.link(tmp_path / "x.wav", tmp_path / "hard.wav")
+    for other in ("alias.wav", "hard.wav"):
+        outs = OutputSet()
+        outs.output(tmp_path / "x.wav", "the stimulus of row 1")
+        outs.output(tmp_path / "y.wav", "the stimulus of row 2")
+        with pytest.raises(OutputError, match=f"{other}: the stimulus of row 3 would be the same file as the "
+                                              "stimulus of row 1"):
+            outs.output(tmp_path / other, "the stimulus of row 3")
+
+
+def test_declaring_n_outputs_resolves_each_path_once(tmp_path, monkeypatch):
+    # a stimulus batch into an existing folder declares 7 files a trial up front: comparing every
+    # pair took 1.5 minutes for 200 trials here; the set keeps each declared path's key instead
+    for i in range(300):
+        (tmp_path / f"t{i}.wav").write_bytes(b"")  # existing files: their inodes are compared too
+    calls = []
+    key = files._key
+    monkeypatch.setattr(files, "_key", lambda p: calls.append(p) or key(p))
+    outs = OutputSet()
+    for i in range(600):
+        outs.output(tmp_path / f"t{i}.wav", f"output {i}")
+    assert len(calls) == 600 and len(outs.outputs) == 600
+
+
 def test_temporaries_are_unique_in_the_destination_and_carry_the_pid(tmp_path):
     a, b = OutputSet(), OutputSet()
     pa, pb = a.output(tmp_path / "o.wav", "x"), b.output(tmp_path / "o.wav", "x")
