@@ -168,17 +168,17 @@ def child_env(pycache: Path) -> dict[str, str]:
     return env
 
 
-def bench_stimuli(n: int = TONES, repeats: int = REPEATS) -> dict[str, Any]:
+def bench_stimuli(n: int = TONES, repeats: int = REPEATS, peer: bool = True) -> dict[str, Any]:
     """Stimuli per second for ``n`` binaural tones: sonify with 1 and 2 jobs and slab, each run a
     fresh process, interleaved, best of ``repeats`` after one untimed round (the bytecode cached,
-    :func:`child_env`); the ratios against slab and the start-ups."""
+    :func:`child_env`); the ratios against slab and the start-ups. ``peer=False``: sonify alone."""
     result: dict[str, Any] = {
         "case": f"{n} binaural {TONE_S:g} s tones ({PRESET}, pan law {PAN_LAW}, {RAMP_MS:g} ms raised-cosine ramps, "
                 "48000 Hz), each a WAV; every run a fresh process",
         "cpus": os.cpu_count(),
         "timing": f"best of {repeats} interleaved runs each, after one untimed round (bytecode cached)",
     }
-    slab = _have_slab()
+    slab = peer and _have_slab()
     best: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="sonify-bench-stimuli-") as tmp:
         root = Path(tmp)
@@ -194,7 +194,7 @@ def bench_stimuli(n: int = TONES, repeats: int = REPEATS) -> dict[str, Any]:
     result["sonify_startup_s"] = round(best["sonify_startup"], 2)
     if not slab:
         result["slab_stimuli_per_s"] = None
-        result["slab"] = "not installed (pip install slab)"
+        result["slab"] = "not installed (pip install slab)" if peer else "not run"
         return result
     import importlib.metadata
 

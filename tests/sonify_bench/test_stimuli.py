@@ -1,8 +1,6 @@
 """The [stimuli] benchmark (issue 22's case): the generated table of binaural tones, the peer's
 tones taken from sonify's own cues, and a small run of real ``sonify stimuli`` and slab children."""
 
-import importlib.util
-
 import numpy as np
 import pytest
 import soundfile as sf
@@ -42,15 +40,24 @@ def test_the_children_cache_their_bytecode_outside_the_source_tree(tmp_path, mon
     assert "PYTHONDONTWRITEBYTECODE" not in env and env["PYTHONPYCACHEPREFIX"] == str(tmp_path / "pyc")
 
 
-def test_a_small_run_reports_rates_ratios_and_start_ups_from_real_children():
-    r = bench_stimuli(n=3, repeats=1)
+def test_a_small_run_reports_rates_and_the_start_up_from_real_children():
+    r = bench_stimuli(n=3, repeats=1, peer=False)  # slab's own program: the test below (its import is slow)
     assert r["sonify_stimuli_per_s_1_job"] > 0 and r["sonify_stimuli_per_s_2_jobs"] > 0
-    assert r["sonify_startup_s"] > 0
-    if importlib.util.find_spec("slab") is None:
-        assert r["slab_stimuli_per_s"] is None
-        return
-    assert r["slab_stimuli_per_s"] > 0 and r["slab_loop_stimuli_per_s"] > 0 and r["slab_startup_s"] > 0
-    assert set(REQUIRED) <= set(r)
+    assert r["sonify_startup_s"] > 0 and r["slab_stimuli_per_s"] is None and r["slab"] == "not run"
+
+
+def test_the_ratios_are_slabs_time_over_sonifys(monkeypatch):
+    from sonify.bench import stimuli
+
+    monkeypatch.setattr(stimuli, "_have_slab", lambda: True)
+    monkeypatch.setattr(stimuli, "_work", lambda folder, n, slab: (folder, folder))
+    times = {"sonify_1": 4.0, "sonify_2": 2.5, "sonify_startup": 0.4, "slab": 5.0, "slab_startup": 2.0,
+             "slab_loop": 1.0}
+    monkeypatch.setattr(stimuli, "_round", lambda root, work, env: dict(times))
+    r = bench_stimuli(n=200, repeats=2)
+    assert r["sonify_stimuli_per_s_1_job"] == 50 and r["slab_stimuli_per_s"] == 40
+    assert r["sonify_1_job_vs_slab"] == 1.25 and r["sonify_2_jobs_vs_slab"] == 2.0 and r["sonify_2_jobs_vs_1"] == 1.6
+    assert r["slab_loop_stimuli_per_s"] == 200 and set(REQUIRED) <= set(r)
 
 
 def test_slabs_program_writes_the_ramped_binaural_tones(tmp_path):
