@@ -53,7 +53,9 @@ def child_command(args) -> list[str]:
 #: first set, so re-measure them when a section changes): the sections that do not depend on --seconds
 #: (stimuli, render with its fixed 60 s / 600 s / 1 h sequences, front end, belts, encoders), and
 #: per second of the audio section's timeline (the engine, the naive synthesiser, one render: 2.7 s for 60 s).
-FIXED_S, PER_TIMELINE_S = 115.0, 0.05
+#: The [stimuli] section became issue 22's case (200 tones, 1 and 2 jobs and slab, each a fresh child, 3
+#: rounds and a warm-up): about 40 s quiet against about 12 s before (124 s with the machine at load 6).
+FIXED_S, PER_TIMELINE_S = 145.0, 0.05
 
 
 def duration_text(seconds: float) -> str:
