@@ -320,7 +320,10 @@ def stimuli_options(args, out: str):
 def check_trial_inputs(trials) -> None:
     """Open every file a batch will read, as rendering would (scenes parsed, grid files loaded
     after their header's budget, stereo pairs and calibrations read), so one bad row fails the
-    whole batch before anything is written; errors name the row. Each file is checked once."""
+    whole batch before anything is written; errors name the row. Each file is checked once.
+    A table of objects and belt patterns names no file: then OpenCV is not even imported."""
+    if not any(getattr(t, col, None) for t in trials for col in ("scene", "grid", "left", "right", "calib")):
+        return
     import cv2
 
     from sonify import stereo

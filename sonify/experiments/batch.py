@@ -29,6 +29,7 @@ from sonify.experiments.manifest import MANIFEST, done_row, write_manifest
 from sonify.experiments.methods import write_methods
 from sonify.experiments.pictures import SHEET_PAGE, write_sheet
 from sonify.experiments.placement import moved_levels
+from sonify.experiments.pool import chunks, stop_pool, warm_imports
 from sonify.experiments.prepare import SUBTYPES, Options, Prepared, prepare
 from sonify.experiments.rendering import render_group
 from sonify.experiments.trials import Trial, parse_table
@@ -256,6 +257,11 @@ def _run_group(g: int) -> tuple[int, list[tuple[dict[str, Any] | None, str | Non
     return g, res, time.perf_counter() - t0
 
 
+def _run_groups(groups: range) -> list:
+    """:func:`_run_group` for each group of one chunk (a worker's unit of work)."""
+    return [_run_group(g) for g in groups]
+
+
 @dataclass
 class BatchResult:
     """What a batch did: trials in the table(s), written now, left as they were, the failures (one
@@ -363,11 +369,14 @@ def _run_locked(prepared, jobs, progress, sheet, title, stream, start) -> BatchR
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("fork")
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(_GROUPS)), mp_context=ctx, initializer=die_with_parent)
+        workers = min(jobs, len(_GROUPS))
+        warm_imports()  # once here, inherited by every worker, instead of imported in each
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=die_with_parent)
         try:
-            futures = [pool.submit(_run_group, g) for g in range(len(_GROUPS))]
+            futures = [pool.submit(_run_groups, c) for c in chunks(len(_GROUPS), workers)]
             for f in as_completed(futures):
-                record(*f.result())
+                for done in f.result():
+                    record(*done)
         except BaseException:  # a signal (Interrupted) or an error: the workers must not render on
             for _, opts in prepared:
                 stop_pool(pool, opts.out_dir)
@@ -429,28 +438,6 @@ def _finish(preps, opts, ordered, failures, written, sheet, title, stream, start
     return BatchResult(total=len(preps), rendered=written, unchanged=unchanged,
                        failures=failures, rows=ordered, seconds=time.perf_counter() - start, manifest=manifest,
                        warnings=warnings)
-
-
-def stop_pool(pool, out: Path, wait_s: float = 5.0) -> None:
-    """End a batch's workers now (the parent was interrupted, or failed): pending trials cancelled,
-    each worker sent SIGTERM (which ends it at once, see :func:`die_with_parent`) and waited for
-    (SIGKILL after ``wait_s`` seconds), then the temporaries the workers left in ``out`` removed
-    (their processes are gone, so :func:`sonify.files.clean_stale` takes them)."""
-    from sonify.files import clean_stale
-
-    procs = list((getattr(pool, "_processes", None) or {}).values())  # the executor's worker processes
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.terminate()
-    deadline = time.monotonic() + wait_s
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.join(max(0.0, deadline - time.monotonic()))
-            if p.is_alive():
-                p.kill()
-                p.join(1.0)
-    clean_stale(out)
 
 
 def die_with_parent() -> None:

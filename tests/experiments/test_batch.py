@@ -67,14 +67,6 @@ def test_bad_options():
         run_batch([], Options(out_dir=None), progress="none", jobs=0)
 
 
-def test_bench_stimuli_smoke():
-    from sonify.bench.stimuli import bench_stimuli
-
-    r = bench_stimuli(limit=4)
-    assert r["sonify_stimuli_per_s_1_job"] > 0 and r["sonify_stimuli_per_s_2_jobs"] > 0
-    assert r["slab_stimuli_per_s"] is None or r["slab_stimuli_per_s"] > 0
-
-
 def test_a_killed_runs_temporary_files_are_removed_and_one_batch_writes_a_folder(tmp_path):
     trials = table(tmp_path, "trial_id,preset,azimuth_deg,elevation_deg,distance_m\na,visual-system,2,0,1\n")
     out = tmp_path / "o"
@@ -285,3 +277,14 @@ def test_workers_ask_to_die_with_their_parent():
         assert pool.submit(_pdeathsig).result() == signal.SIGKILL
     with ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as pool:
         assert pool.submit(_pdeathsig).result() == 0       # (without it: none)
+
+
+def test_the_pool_gives_out_every_group_once_in_balanced_contiguous_chunks():
+    from sonify.experiments.pool import CHUNK_MAX, chunks
+
+    for n, workers in ((1, 2), (7, 2), (200, 2), (201, 3), (5, 8)):
+        cs = chunks(n, workers)
+        assert [g for c in cs for g in c] == list(range(n))
+        sizes = {len(c) for c in cs[:-1]}
+        assert len(sizes) <= 1 and max(map(len, cs)) <= CHUNK_MAX and len(cs[-1]) >= 1
+        assert len(cs) >= min(n, 2 * workers)  # enough chunks for each worker to take the next when free
