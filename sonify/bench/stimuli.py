@@ -157,6 +157,16 @@ def _have_slab() -> bool:
     return importlib.util.find_spec("slab") is not None
 
 
+def _slab_version() -> str:
+    """slab's installed version, or "(version unknown)" where it has no package metadata."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("slab")
+    except importlib.metadata.PackageNotFoundError:
+        return "(version unknown)"
+
+
 def child_env(pycache: Path) -> dict[str, str]:
     """The children's environment: this one, with Python's bytecode cached in ``pycache`` even
     where PYTHONDONTWRITEBYTECODE is set (as on these machines: every process then compiles
@@ -196,12 +206,10 @@ def bench_stimuli(n: int = TONES, repeats: int = REPEATS, peer: bool = True) -> 
         result["slab_stimuli_per_s"] = None
         result["slab"] = "not installed (pip install slab)" if peer else "not run"
         return result
-    import importlib.metadata
-
     result["slab_stimuli_per_s"] = round(n / best["slab"], 1)
     result["slab_loop_stimuli_per_s"] = round(n / best["slab_loop"], 1)
     result["slab_startup_s"] = round(best["slab_startup"], 2)
-    result["slab"] = (f"slab {importlib.metadata.version('slab')}: Binaural.tone per voice, itd, ild, summed, ramp, "
+    result["slab"] = (f"slab {_slab_version()}: Binaural.tone per voice, itd, ild, summed, ramp, "
                       "write (voices given)")
     for j, key in ((1, "sonify_1_job_vs_slab"), (2, "sonify_2_jobs_vs_slab")):
         result[key] = round(best["slab"] / best[f"sonify_{j}"], 2)
