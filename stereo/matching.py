@@ -60,12 +60,22 @@ class MatcherSettings:
     #: censored (its surface may lie beyond the reach: the best match inside it is then a wrong,
     #: far one) and set invalid; the column's observable range (max_disparity) shrinks by as much
     censor_px: float = 1.0
+    #: SGBM's smoothness penalties per pixel of the block (P1 = p1_per_px2·b², P2 = p2_per_px2·b²):
+    #: OpenCV's data term sums b² pixel costs, so this keeps their ratio to it whatever the block.
+    #: 8 and 32 are OpenCV's documented choice; halving both (4 and 16) with a 3-px block keeps a
+    #: 2 cm pole at 1 m (5 px wide at 320 px) from being smoothed into the wall behind it (see
+    #: tests/stereo/test_statistic.py)
+    p1_per_px2: float = 8.0
+    p2_per_px2: float = 32.0
 
     def check(self) -> None:
         if self.num_disparities < 16 or self.num_disparities % 16:
             raise ParameterError(f"num_disparities = {self.num_disparities} is not allowed: must be a multiple of 16, >= 16")
         if self.block_size < 3 or self.block_size % 2 == 0:
             raise ParameterError(f"block_size = {self.block_size} is not allowed: must be odd and >= 3")
+        if not 0 < self.p1_per_px2 < self.p2_per_px2:
+            raise ParameterError(f"p1_per_px2 = {self.p1_per_px2}, p2_per_px2 = {self.p2_per_px2} are not allowed: "
+                                 "must be 0 < p1_per_px2 < p2_per_px2")
 
 
 class Matcher:
@@ -165,7 +175,7 @@ class SgbmMatcher(Matcher):
         s = self.settings
         b = s.block_size
         return cv2.StereoSGBM_create(minDisparity=s.min_disparity, numDisparities=s.num_disparities, blockSize=b,
-                                     P1=8 * b * b, P2=32 * b * b, disp12MaxDiff=s.lr_max_diff, preFilterCap=31,
+                                     P1=round(s.p1_per_px2 * b * b), P2=round(s.p2_per_px2 * b * b), disp12MaxDiff=s.lr_max_diff, preFilterCap=31,
                                      uniquenessRatio=s.uniqueness_ratio, speckleWindowSize=s.speckle_window,
                                      speckleRange=s.speckle_range, mode=cv2.StereoSGBM_MODE_SGBM_3WAY)
 

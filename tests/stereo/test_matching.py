@@ -60,6 +60,15 @@ def test_unknown_matcher_and_bad_settings():
         make_matcher("sad", MatcherSettings(num_disparities=40))
     with pytest.raises(ParameterError, match="odd"):
         make_matcher("sgbm", MatcherSettings(block_size=4))
+    with pytest.raises(ParameterError, match="p1_per_px2"):
+        make_matcher("sgbm", MatcherSettings(p1_per_px2=16.0, p2_per_px2=16.0))
+
+
+def test_sgbm_smoothness_scales_with_the_block():
+    m = make_matcher("sgbm", MatcherSettings(block_size=3, p1_per_px2=4.0, p2_per_px2=16.0))
+    assert (m._cv.getP1(), m._cv.getP2()) == (36, 144)
+    m = make_matcher("sgbm", MatcherSettings(block_size=5))
+    assert (m._cv.getP1(), m._cv.getP2()) == (200, 800)      # OpenCV's documented 8·b², 32·b²
 
 
 def test_texture_mask_rejects_blank_keeps_texture():
