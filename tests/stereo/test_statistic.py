@@ -95,8 +95,15 @@ def test_rendered_pole_wins_its_cell():
 
 #: (ahead m, radius m) -> fraction of the pole's cells within 10 % of its exact depth, measured
 #: 2026-12-18 (the same with the size rule off: it changes none of these). A 2 cm pole at 1 m is
-#: missed in 14 of its 24 cells, which report the wall behind: a thin-bar weakness of the matching,
-#: not of the size rule; the bound holds the measured value.
+#: missed in 14 of its 24 cells, which report the wall behind: the matcher's, not the grid's (those
+#: cells hold no pixel within 1.5 px of the pole's disparity). The pole is 5 px wide at 320 px, of
+#: one albedo across, and SGBM's pixel cost is mostly the clipped x-Sobel (intensity enters at a
+#: quarter weight), which is flat inside the pole: a 5x5 intensity SAD puts 88 % of its core pixels
+#: at the pole, the x-Sobel SAD 52 %, SGBM 34 % (62 % with the uniqueness and speckle checks off).
+#: Tried, 32 poles 1-3 cm at 0.6-2 m before walls at 3-8 m: cells right 72 % as is; 79 % with
+#: uniqueness and speckle off (Motorcycle half-res phantoms 1.1 -> 2.2-3.3 %); 77 % with a 3-px
+#: block and P2 = 24·b² (Motorcycle and Aloe better, but under sensor noise alone the varde-belt
+#: duties of test_exposure_walks agree 0.827 instead of 0.947): none kept. The bound holds it.
 THIN_POLE_MEASURED = {(0.6, 0.01): 1.0, (1.0, 0.02): 1.0, (1.0, 0.01): 0.42}
 
 
