@@ -103,6 +103,9 @@ class FrontEndParams:
                                        "±nearest_window_px (a thin pole still wins its cell)")
     nearest_min_pixels: int = param(8, min=1, max=100000, doc="nearest: and at least this many pixels")
     nearest_window_px: float = param(0.5, min=0.0, max=8.0, doc="nearest: half-width of the support window (match px)")
+    nearest_window_frac: float = param(0.01, min=0.0, max=0.5,
+                                       doc="nearest: the support window is at least ± this fraction of the disparity "
+                                           "(a slanted surface spreads over a fraction of d at any resolution)")
     nearest_centre_px: float = param(0.75, gt=0.0, max=8.0,
                                      doc="nearest: half-width of the window whose mean locates the surface (match px)")
     nearest_min_size_m: float = param(0.01, min=0.0, max=1.0,
@@ -259,6 +262,7 @@ class FrontEnd:
         self.d_far = geo.effective_of_depth(params.max_range_m)
         self.nearest = gridmod.NearestSettings(support=params.nearest_support, min_pixels=params.nearest_min_pixels,
                                                window_px=params.nearest_window_px,
+                                               window_frac=params.nearest_window_frac,
                                                centre_px=params.nearest_centre_px,
                                                size_per_disparity=params.nearest_min_size_m / geo.baseline_m,
                                                doffs=float(geo.doffs))

@@ -41,6 +41,12 @@ class NearestSettings:
     noisy-tail pixels never make a surface); ``centre_px``: half-width of the window whose mean
     locates the cluster (a flat-kernel mean shift, ``iterations`` steps from the near edge).
     Windows are in matching pixels: the matcher's noise (≈ 0.5 px) is in pixels at any depth.
+    ``window_frac``: the support window is at least ±this fraction of the bin's disparity (d +
+    doffs): a slanted surface spreads its disparities over a fixed *fraction* of d at any matching
+    resolution, so a fixed ±0.5 px window holds ever less of it as the resolution grows (Aloe at
+    full resolution: the nearest surfaces of 15 of 173 cells held 0.1-3 % of their cell's pixels
+    within ±0.5 px, under the 5 % support, and the cells reported the surface behind; ±1 % of d:
+    2 cells). Below 0.5 px / window_frac of disparity (50 px at 1 %) the pixel window rules, unchanged.
 
     ``size_per_disparity`` (px of image per px of disparity: the smallest surface worth a cell's
     answer, m, over the baseline, m) and ``doffs`` (px): a surface at disparity d must also hold
@@ -51,6 +57,7 @@ class NearestSettings:
     support: float = 0.05
     min_pixels: int = 8
     window_px: float = 0.5
+    window_frac: float = 0.0
     centre_px: float = 0.75
     iterations: int = 5
     size_per_disparity: float = 0.0
@@ -191,7 +198,12 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
         return out
     cnt = counts[filled] if filled.size < ncell else counts
     n = cnt.shape[0]
-    k = max(0, int(round(settings.window_px / step)))
+    # the support half-width per bin: ±window_px, widened to ±window_frac of the bin's disparity
+    kb = np.full(nb, max(0, int(round(settings.window_px / step))), np.int64)
+    if settings.window_frac > 0:
+        rel = settings.window_frac * np.maximum(origin + np.arange(nb) * step + settings.doffs, 0.0) / step
+        np.maximum(kb, np.rint(rel).astype(np.int64), out=kb)
+    k = int(kb.max())
     kc = max(1, int(round(settings.centre_px / step)))
     pad = max(k, kc) + 1
     # cumulative counts and moments with `pad` empty bins either side: window sums are slices
@@ -201,7 +213,11 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     mom = np.zeros_like(cum)
     np.cumsum(cnt * np.arange(nb), axis=1, out=mom[:, pad + 1: pad + 1 + nb])
     mom[:, pad + 1 + nb:] = mom[:, pad + nb: pad + 1 + nb]
-    S = cum[:, pad + 1 + k: pad + 1 + k + nb] - cum[:, pad - k: pad - k + nb]   # pixels within ±k of each bin
+    if settings.window_frac > 0:                                                 # pixels within ±kb of each bin
+        b = np.arange(nb)
+        S = cum[:, pad + 1 + b + kb] - cum[:, pad + b - kb]
+    else:
+        S = cum[:, pad + 1 + k: pad + 1 + k + nb] - cum[:, pad - k: pad - k + nb]
     need = np.maximum(float(settings.min_pixels), settings.support * np.asarray(valid, np.float64).ravel()[
         filled if filled.size < ncell else slice(None)])
     top = S.max(axis=1)
@@ -218,9 +234,9 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
     for i in range(max(0, settings.iterations)):
         # the first step spans at least the support window: the start bin can lie up to window_px
         # beyond the cluster's near edge, where a narrower centre window would hold no pixel
-        kk = max(kc, k) if i == 0 else kc
         ci = np.rint(c).astype(np.int64)
         np.clip(ci, 0, nb - 1, out=ci)
+        kk = (np.maximum(kc, kb[ci]) if settings.window_frac > 0 else max(kc, k)) if i == 0 else kc
         ci += base
         hi, lo = ci + (kk + 1), ci - kk
         m = cumf.take(hi) - cumf.take(lo)

@@ -34,11 +34,13 @@ def aloe():
     return left, right, gt
 
 
-#: measured (right, phantom, farther) on the 12x16 grid, nearest statistic, 2026-12-18. Half
-#: resolution (the walking presets' matching) meets the requirement (>= 90 % right, <= 1 %
-#: phantom, <= 5 % farther); full resolution misses "farther" (15 of 172 cells report a surface
-#: behind the one covering 10 % of the cell; the cause is not yet found): the bound holds it.
-MEASURED = {0.5: (0.971, 0.0, 0.029), 1.0: (0.913, 0.0, 0.087)}
+#: measured (right, phantom, farther) on the 12x16 grid, nearest statistic, 2026-12-18: both
+#: resolutions meet the requirement (>= 90 % right, <= 1 % phantom, <= 5 % farther). Full
+#: resolution used to read 91.3 / 0 / 8.7 %: the leaves' nearest surfaces are slanted, so at full
+#: resolution their disparities spread over 5-10 px and a fixed ±0.5 px support window held only
+#: 0.1-3 % of the cell (under the 5 % support); the window is now at least ±1 % of d
+#: (``nearest_window_frac``).
+MEASURED = {0.5: (0.983, 0.0, 0.017), 1.0: (0.989, 0.0, 0.011)}
 
 
 @pytest.mark.parametrize("scale", [0.5, 1.0])
@@ -58,5 +60,4 @@ def test_aloe_interval_oracle(scale, record_property):
     assert right_ >= min(0.90, m_right - 0.01)
     assert phantom <= max(0.01, m_phantom + 0.006)
     assert farther <= max(0.05, m_farther + 0.006)
-    if scale == 0.5:                                 # the requirement itself, where it is met
-        assert right_ >= 0.90 and phantom <= 0.01 and farther <= 0.05
+    assert right_ >= 0.90 and phantom <= 0.01 and farther <= 0.05

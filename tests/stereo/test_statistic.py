@@ -186,7 +186,7 @@ def motorcycle_oracle(rows: int, cols: int, scale: float) -> tuple[float, float,
 #: measured (right, phantom, farther) with the nearest statistic: full resolution meets the
 #: requirement (>= 90 % right, <= 1 % phantom, <= 5 % farther); half resolution misses the phantom
 #: and farther limits by one cell each (183 cells): the bounds hold the measured values
-ORACLE_MEASURED = {1.0: (0.984, 0.0, 0.016), 0.5: (0.934, 0.011, 0.055)}
+ORACLE_MEASURED = {1.0: (0.978, 0.005, 0.016), 0.5: (0.934, 0.011, 0.055)}
 
 
 @pytest.mark.parametrize("scale", [1.0, 0.5])
