@@ -15,7 +15,8 @@ on disk with running peak and RMS), the mixer's event log is drained as it goes,
 keeps its rows compactly: memory does not grow with the duration (but for the events).
 
 A walk with one preset and no remote encodes ahead, :data:`sonify.pipeline.ENCODE_CHUNK` frames at
-a time, when the encoder offers ``encode_many`` (the same Cues as frame by frame: docs/encoders.md).
+a time, when the encoder offers ``encode_many`` (the same Cues as frame by frame: docs/encoders.md),
+and grids a scene input that many frames at once (``Scene.grids``: the same bits as per frame).
 
 Dependency direction: -> ``sonify.session``, ``sonify.haptics.renderer``, ``sonify.audio``,
 ``sonify.inputs.timeline`` (Timeline, frame_times), ``sonify.pipeline`` (ENCODE_CHUNK), the contracts. Imported by
@@ -189,9 +190,17 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
         if mixer.log_n > 256:
             events.extend(mixer.take_events())
 
+    plain = script is None and control is None and len(slots) == 1  # no switch can happen
     if timeline.scene is not None:  # a scene is gridded with whichever preset is current
         def frames() -> Iterator[DepthGrid]:
-            for t in frame_times(timeline.duration_s, timeline.fps):
+            times = frame_times(timeline.duration_s, timeline.fps)
+            if plain:  # one [grid] throughout: a chunk of frames cast at once (Scene.grids: the same bits)
+                for k in range(0, times.size, ENCODE_CHUNK):
+                    g = conductor.grid_params()
+                    yield from timeline.scene.grids(g.rows, g.cols, times[k:k + ENCODE_CHUNK].tolist(),
+                                                    supersample=g.supersample, min_height_m=g.min_height_m)
+                return
+            for t in times:
                 g = conductor.grid_params()
                 yield timeline.scene.grid(g.rows, g.cols, float(t), supersample=g.supersample,
                                           min_height_m=g.min_height_m)
@@ -215,8 +224,7 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
 
     # a plain walk (one preset, no remote) encodes ahead, a chunk at a time, when the encoder
     # offers encode_many (the same cues: docs/encoders.md); a remote's switches stay per frame
-    ahead = (script is None and control is None and len(slots) == 1 and first is not None
-             and getattr(first.encoder, "encode_many", None) is not None)
+    ahead = plain and first is not None and getattr(first.encoder, "encode_many", None) is not None
 
     def encoded() -> Iterator[tuple[DepthGrid, Cues | None]]:
         source = iter(frames())
