@@ -59,6 +59,7 @@ class Preparer:
         self._col_cache: dict[int, tuple[np.ndarray, complex]] = {}
         self._last_columns: tuple[list | None, list] = (None, [])
         self._layouts: dict[int, tuple] = {}  # per-layout pan and pitch tables
+        self._ahead: dict[int, tuple] = {}  # per bank (id): (bank, keys, gains) pooled by pool_ahead
 
     def prepare(self, cues: Cues) -> Prepared:
         """Pan gains, pooling voices by pitch, the exponential-table columns of their oscillators
@@ -66,7 +67,8 @@ class Preparer:
         p = self.pan
         bank = cues.bank
         if len(bank) and bank.layout is not None and p.pan_law not in BINAURAL_LAWS:
-            keys, gains = self._pool_layout(bank)
+            hit = self._ahead.pop(id(bank), None) if self._ahead else None
+            keys, gains = hit[1:] if hit is not None and hit[0] is bank else self._pool_layout(bank)
             keys, columns = self._columns_of(keys)
             return Prepared(keys, gains, columns, [self._earcon(ev) for ev in cues.events], all_sound=True)
         qs, ls, rs, ws, azs = [], [], [], [], []
@@ -159,6 +161,59 @@ class Preparer:
             return keys.tolist(), pooled.astype(np.complex128)
         on = both.nonzero()[0]  # (flatnonzero and fancy indexing cost several times more here)
         return keys.take(on).tolist(), pooled.take(on, axis=0).astype(np.complex128)
+
+    def pool_ahead(self, cues: list) -> None:
+        """Pool the layout voices of a chunk of Cues now, for their :meth:`prepare` to take (an
+        offline walk encodes a chunk of frames ahead): one bincount per partial over the frames of
+        one layout, each frame's pitches in bins of their own (``frame·2n + bin``), so every bin
+        sums the same weights in the same order as :meth:`_pool_layout` of that frame alone, and
+        gives its keys and gains bit for bit. What an earlier call pooled and no prepare took is
+        dropped. Not for the live path (one thread calls ``prepare``; this keeps a chunk of work)."""
+        self._ahead.clear()
+        if self.pan.pan_law in BINAURAL_LAWS:
+            return
+        banks = [c.bank for c in cues]
+        banks = [b for b in banks if len(b) and b.layout is not None]
+        i = 0
+        while i < len(banks):
+            j = i + 1
+            while j < len(banks) and banks[j].layout is banks[i].layout:
+                j += 1
+            if j - i > 1:
+                self._pool_run(banks[i:j])
+            i = j
+
+    def _pool_run(self, banks: list) -> None:
+        """:meth:`_pool_layout` of each of ``banks`` (one layout), kept in ``_ahead``."""
+        layout = banks[0].layout
+        entry = self._layouts.get(id(layout))
+        if entry is None or entry[0] is not layout:
+            entry = self._layout_entry(layout)
+        _, keys, glr, partials = entry
+        nf, n = len(banks), len(keys)
+        idx = np.concatenate([b.index for b in banks])
+        frame = np.repeat(np.arange(nf) * (2 * n), [len(b) for b in banks])[:, None]
+        w = glr.take(idx, axis=0)
+        w *= (np.concatenate([b.gain for b in banks]) * self._ref)[:, None]
+        pooled = None
+        for cell_bin, ok, a in partials:
+            sel = cell_bin.take(idx, axis=0) + frame
+            wa = w if a == 1.0 else w * a
+            if ok is not None:
+                keep = ok.take(idx)
+                sel, wa = sel[keep], wa[keep]
+            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n * nf)
+            pooled = pooled_p if pooled is None else pooled + pooled_p
+        pooled = pooled.reshape(nf, n, 2)
+        on = pooled.view(np.complex128).reshape(nf, n) != 0          # left + i·right: non-zero iff either is
+        full = on.all(axis=1).tolist()
+        all_keys = keys.tolist()
+        for f, b in enumerate(banks):
+            if full[f]:
+                self._ahead[id(b)] = (b, all_keys, pooled[f].astype(np.complex128))
+            else:
+                k = on[f].nonzero()[0]
+                self._ahead[id(b)] = (b, keys.take(k).tolist(), pooled[f].take(k, axis=0).astype(np.complex128))
 
     def _layout_entry(self, layout) -> tuple:
         if len(self._layouts) >= 8:

@@ -245,7 +245,9 @@ def walk(timeline: Timeline, slots: list[Slot], start: int, sink: Any, *, contro
                     break
             if not chunk and held is None:
                 return
-            yield from zip(chunk, slot.resolved.encode_many(chunk, slot.state, conductor.budget_s))
+            cues = slot.resolved.encode_many(chunk, slot.state, conductor.budget_s)
+            conductor.prepare_ahead(cues)  # their voices pooled for the engine in one go (the same bits)
+            yield from zip(chunk, cues)
         yield held, None
 
     for grid, cues_ahead in encoded():

@@ -72,6 +72,15 @@ class Conductor:
             changed = changed or what is not None
         return changed
 
+    def prepare_ahead(self, cues: list[Cues]) -> None:
+        """Pool the voices of a chunk of Cues the current preset made ahead (an offline walk's
+        ``encode_many``) in one go, for :meth:`step` to hand over frame by frame: the same
+        Prepared, bit for bit (:meth:`sonify.audio.prepare.Preparer.pool_ahead`)."""
+        slot = self.slots[self.state.index]
+        preparer = getattr(slot.engine, "_preparer", None)
+        if preparer is not None and not (slot.quiet or self.state.muted):
+            preparer.pool_ahead(cues)
+
     def step(self, frame: tuple[float, Any] | None, force: bool = False, encoded: Cues | None = None) -> Handoff | None:
         """One pipeline step: ``frame`` = (capture_time_s, DepthGrid) or None (control only);
         hands over and returns a Handoff when there is something new. ``encoded``: the frame's
