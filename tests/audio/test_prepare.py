@@ -45,3 +45,27 @@ def test_partials_above_0_45_sr_are_dropped_and_unknown_timbres_refused():
     assert p.keys == [2000000, 4000000, 6000000]  # 8, 10, 12 kHz are at or above 7.2 kHz
     with pytest.raises(ParameterError, match="unknown timbre"):
         e.prepare(Cues(0, [Voice("a", 200.0, 1.0, 0.0, timbre="kazoo")]))
+
+
+@pytest.mark.parametrize("timbre", TIMBRES)
+def test_a_chunk_pooled_ahead_prepares_as_each_frame_alone(timbre):
+    # Preparer.pool_ahead (an offline walk's chunk): every frame's Prepared equal bit for bit to
+    # one prepared alone, whatever the frames hold: partly silent pitches (gain 0), no voice at
+    # all, two layouts in turn, a bank that pool_ahead never saw, cells above 0.45·sr.
+    rng = np.random.default_rng(7)
+    freqs = np.repeat([110.0, 220.0, 330.0, 9000.0, 2000.0], 6)
+    az = np.tile(np.linspace(-60, 60, 6), 5)
+    layouts = [VoiceLayout(list(range(len(freqs))), freqs * k, az, timbre=timbre) for k in (1.0, 1.5)]
+    frames = []
+    for f in range(24):
+        layout = layouts[(f // 7) % 2]
+        index = np.sort(rng.choice(len(freqs), size=int(rng.integers(0, 20)), replace=False))
+        gain = rng.uniform(0.05, 1.0, size=len(index)) * (rng.random(len(index)) < 0.8)
+        frames.append(Cues(f / 15, VoiceArrays.from_layout(layout, index, gain)))
+    ahead, alone = AudioEngine(AudioParams(), block=512), AudioEngine(AudioParams(), block=512)
+    ahead._preparer.pool_ahead(frames[:20])
+    for c in frames:
+        a, b = ahead.prepare(c), alone.prepare(c)
+        assert a.keys == b.keys and a.all_sound == b.all_sound and a.gains.dtype == b.gains.dtype
+        assert a.gains.shape == b.gains.shape and a.gains.tobytes() == b.gains.tobytes()
+    assert not ahead._preparer._ahead  # each pooled frame was taken
