@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from sonify.grid import DepthGrid
-from sonify.objects import ObjectParams, _components, _ground_coeffs, _ground_links, _pairs, label_objects
+from sonify.objects import ObjectParams, _ground_coeffs, _ground_links, _pairs, label_objects
 
 
 def geometry(grid: DepthGrid) -> tuple:
@@ -80,6 +80,28 @@ def _chunk_pairs(rows: int, cols: int, connectivity: int, nf: int) -> tuple[np.n
     return v
 
 
+def _roots(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """:func:`sonify.objects._components` (each node's root: the smallest node of its component),
+    cheaper over a chunk's thousands of nodes: each round hooks the larger root of every edge still
+    joining two onto the smaller by plain assignment (any of the candidates may win: each points to
+    a smaller node of a neighbouring tree, so no cycle forms) instead of a ``minimum.at``, and
+    drops the edges already joined. A component ends with one root, its smallest node (which
+    nothing can hook lower), whichever the hooking order: the same roots as ``_components``."""
+    root = np.arange(n)
+    while src.size:
+        rs, rd = root[src], root[dst]
+        apart = rs != rd
+        if not apart.any():
+            break
+        rs, rd, src, dst = rs[apart], rd[apart], src[apart], dst[apart]
+        root[np.maximum(rs, rd)] = np.minimum(rs, rd)
+        jumped = root[root]
+        while not (jumped == root).all():
+            root = jumped
+            jumped = root[root]
+    return root
+
+
 def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, np.ndarray]:
     g0 = grids[0]
     rows, cols = g0.shape
@@ -100,7 +122,7 @@ def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, 
         sel = np.flatnonzero(ok)
         ok[sel] = _ground_links(g, s[sel], e[sel], off[sel], p.ground_gap_m, (before[sel], after[sel]))
     s, e = s[ok], e[ok]
-    root = _components(nf * nc, s, e)
+    root = _roots(nf * nc, s, e)
     keep = np.isfinite(fd)
     rk = root[keep]
     counts = np.bincount(rk, minlength=nf * nc)

@@ -66,3 +66,21 @@ def test_a_still_frame_repeated_in_a_chunk_is_labelled_once_and_the_same():
         assert np.array_equal(labels[f], one) and n[f] == k
     labels[0, 0, 0] = 99                       # each frame's labels are its own array
     assert labels[1, 0, 0] != 99
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 400), density=st.floats(0.0, 3.0))
+def test_the_chunk_roots_are_the_per_frame_components(seed, n, density):
+    # _roots hooks by plain assignment (any candidate may win) where _components takes the minimum:
+    # on random graphs (chains, stars, self-loops, repeated edges) both give every node the
+    # smallest node of its component
+    from sonify.objects import _components
+    from sonify.objects_many import _roots
+
+    rng = np.random.default_rng(seed)
+    m = int(density * n)
+    src, dst = rng.integers(0, n, m), rng.integers(0, n, m)
+    if rng.random() < 0.5:  # long chains: the most rounds
+        perm = rng.permutation(n)
+        src, dst = np.concatenate([src, perm[:-1]]), np.concatenate([dst, perm[1:]])
+    assert np.array_equal(_roots(n, src, dst), _components(n, src, dst))
