@@ -300,7 +300,10 @@ class TonalEncoder(Encoder):
         d = np.stack([g.distance.reshape(-1) for g in grids]).astype(np.float64)
         du = np.stack([self.unknown_depths(g, state) for g in grids])  # (its memory: frame by frame)
         depth = np.where(np.isnan(du), d, du)
-        law = 10.0 ** (level_db(p, np.concatenate([d, du], axis=1)) / 20.0)
+        lv = level_db(p, np.concatenate([d, du], axis=1))
+        sounding = lv > -np.inf                                        # (10 ** -inf is 0: skipped)
+        law = np.zeros(lv.shape)
+        law[sounding] = 10.0 ** (lv[sounding] / 20.0)
         law = np.concatenate([law, law[:, n:]], axis=1)
         amp = law.copy()
         amp[:, n:] *= UNKNOWN_SPLIT

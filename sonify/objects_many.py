@@ -43,13 +43,13 @@ def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None =
     # a frame whose arrays are the very ones of an earlier frame of the chunk, at the same geometry
     # (a still scene re-timed), is that frame's segmentation
     seen: dict = {}
-    which = [seen.setdefault((id(g.distance), id(g.masks.get("hole")), geometry(g)), len(seen)) for g in grids]
+    geos = [geometry(g) for g in grids]
+    which = [seen.setdefault((id(g.distance), id(g.masks.get("hole")), k), len(seen)) for g, k in zip(grids, geos)]
     if len(seen) < len(grids):
         first = {k: i for i, k in reversed(list(enumerate(which)))}
         labels, n = label_objects_many([grids[first[k]] for k in range(len(seen))], p)
         return labels[which], n[which]
-    key = geometry(grids[0])
-    if len(grids) == 1 or any(geometry(g) != key for g in grids[1:]):
+    if len(grids) == 1 or any(k != geos[0] for k in geos[1:]):
         if any(g.shape != grids[0].shape for g in grids):
             raise ValueError("label_objects_many: grids of different shapes")
         done = [label_objects(g, p) for g in grids]
