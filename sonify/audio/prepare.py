@@ -204,16 +204,14 @@ class Preparer:
                 sel, wa = sel[keep], wa[keep]
             pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n * nf)
             pooled = pooled_p if pooled is None else pooled + pooled_p
-        pooled = pooled.reshape(nf, n, 2)
-        on = pooled.view(np.complex128).reshape(nf, n) != 0          # left + i·right: non-zero iff either is
-        full = on.all(axis=1).tolist()
-        all_keys = keys.tolist()
+        pooled = pooled.reshape(nf * n, 2)
+        on = (pooled.view(np.complex128).reshape(nf * n) != 0).nonzero()[0]  # left + i·right: non-zero iff either is
+        gains = pooled.take(on, axis=0).astype(np.complex128)    # each frame's rows: a view of its slice
+        keys_on = keys.take(on % n).tolist()
+        bounds = np.searchsorted(on, np.arange(nf + 1) * n).tolist()
         for f, b in enumerate(banks):
-            if full[f]:
-                self._ahead[id(b)] = (b, all_keys, pooled[f].astype(np.complex128))
-            else:
-                k = on[f].nonzero()[0]
-                self._ahead[id(b)] = (b, keys.take(k).tolist(), pooled[f].take(k, axis=0).astype(np.complex128))
+            lo, hi = bounds[f], bounds[f + 1]
+            self._ahead[id(b)] = (b, keys_on[lo:hi], gains[lo:hi])
 
     def _layout_entry(self, layout) -> tuple:
         if len(self._layouts) >= 8:
