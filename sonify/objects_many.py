@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from sonify.grid import DepthGrid
-from sonify.objects import ObjectParams, _ground_coeffs, _ground_links, _pairs, label_objects
+from sonify.objects import ObjectParams, _continues, _ground_coeffs, _pairs, label_objects
 
 
 def geometry(grid: DepthGrid) -> tuple:
@@ -88,8 +88,8 @@ def _roots(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     drops the edges already joined. A component ends with one root, its smallest node (which
     nothing can hook lower), whichever the hooking order: the same roots as ``_components``."""
     root = np.arange(n)
+    rs, rd = src, dst                        # (every node its own root at first)
     while src.size:
-        rs, rd = root[src], root[dst]
         apart = rs != rd
         if not apart.any():
             break
@@ -99,7 +99,29 @@ def _roots(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
         while not (jumped == root).all():
             root = jumped
             jumped = root[root]
+        rs, rd = root[src], root[dst]
     return root
+
+
+def _ground_links_at(flat: np.ndarray, src: np.ndarray, dst: np.ndarray, sel: np.ndarray, gap_m: float,
+                     before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """:func:`sonify.objects._ground_links` (with ``around``) of the links ``sel`` of ``src`` →
+    ``dst`` on the ground points ``flat`` (complex, metres, flat): the same operations on the same
+    values, but the cells one step before and after are gathered only for the links the gap test
+    leaves open (most pass it), not for every link first."""
+    a, b = src[sel], dst[sel]
+    step = flat[b] - flat[a]
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(step) <= gap_m
+    need = np.flatnonzero(~ok)
+    if need.size:
+        at = sel[need]
+        padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
+        k, sn = need.size, step[need]          # both tests (the step before, after) in one pass
+        both = _continues(np.concatenate([flat[a[need]] - padded[before[at]], sn]),
+                          np.concatenate([sn, padded[after[at]] - flat[b[need]]]))
+        ok[need] = both[:k] | both[k:]
+    return ok
 
 
 def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, np.ndarray]:
@@ -120,7 +142,7 @@ def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, 
         z = np.where(np.isfinite(d), d, np.nan).astype(np.float64)
         g = (k_lat * z + 1j * (k_ahead * z)).reshape(nf * rows, cols)  # each frame's ground points
         sel = np.flatnonzero(ok)
-        ok[sel] = _ground_links(g, s[sel], e[sel], off[sel], p.ground_gap_m, (before[sel], after[sel]))
+        ok[sel] = _ground_links_at(g.reshape(-1), s, e, sel, p.ground_gap_m, before, after)
     s, e = s[ok], e[ok]
     root = _roots(nf * nc, s, e)
     keep = np.isfinite(fd)
