@@ -262,7 +262,7 @@ def encode_many(encoder: Any, name: str, origin: Any, grids: Sequence[DepthGrid]
         raise _fail(name, origin, f"returned {got} from encode_many for {len(grids)} frames at {span} "
                                   "(one Cues per frame, in order)")
     bad = first_cues_problem(cues)
-    for i, g in enumerate(grids):
+    for i, g in enumerate(grids if before is not None or bad is not None else ()):  # (all good: no message)
         at = f"on the frame at t = {g.t:.3f} s"
         if before is not None and digest(g) != before[i]:
             raise _fail(name, origin, f"changed its input grid {at} (an encoder must only read the grid)")

@@ -20,6 +20,7 @@ A leaf module (it imports only :mod:`sonify.objects`, :mod:`sonify.grid`, plus n
 from __future__ import annotations
 
 import math
+import struct
 from typing import Sequence
 
 import numpy as np
@@ -28,10 +29,14 @@ from sonify.grid import DepthGrid
 from sonify.objects import ObjectParams, _continues, _ground_coeffs, _pairs, label_objects
 
 
+_PACK = struct.Struct("<4d").pack
+
+
 def geometry(grid: DepthGrid) -> tuple:
-    """What frames must share to be segmented together: shape, field of view and pose (by
-    ``repr``, so that NaN and -0.0 are told apart, as the segmentation's own tables are keyed)."""
-    return (grid.shape, repr((grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg)))
+    """What frames must share to be segmented together: shape, field of view and pose (by their
+    bits, so that NaN and -0.0 are told apart, as the segmentation's own tables are keyed by
+    ``repr``; two NaNs of different payloads only make two runs)."""
+    return (grid.shape, _PACK(grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg))
 
 
 def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None = None) -> tuple[np.ndarray, np.ndarray]:
