@@ -135,27 +135,10 @@ class Preparer:
         """Voices drawn from a fixed layout (one per cell): the pan gains and every cell's partial
         pitches are worked out once per layout; per frame only the sounding cells' gains are
         pooled by pitch (a few vector operations instead of a sort per frame)."""
-        entry = self._layouts.get(id(bank.layout))
-        if entry is None or entry[0] is not bank.layout:
-            entry = self._layout_entry(bank.layout)
-        _, keys, glr, partials = entry
-        idx = bank.index
-        # (left, right) weight of every sounding cell; the pitch of partial p of cell i, channel c,
-        # is bin 2·key + c, so one bincount pools both channels (each bin sums in cell order, as
-        # two per-channel bincounts would).
-        w = glr.take(idx, axis=0)  # take: several times faster than fancy indexing here
-        w *= (bank.gain * self._ref)[:, None]
+        entry = self._layout_entry(bank.layout)
+        keys = entry[1]
         n = len(keys)
-        pooled = None
-        for cell_bin, ok, a in partials:
-            sel = cell_bin.take(idx, axis=0)
-            wa = w if a == 1.0 else w * a
-            if ok is not None:
-                keep = ok.take(idx)
-                sel, wa = sel[keep], wa[keep]
-            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n)
-            pooled = pooled_p if pooled is None else pooled + pooled_p
-        pooled = pooled.reshape(n, 2)
+        pooled = self._pooled(entry, bank.index, bank.gain, None, 2 * n).reshape(n, 2)
         both = pooled.view(np.complex128).reshape(n)  # left + i·right: non-zero iff either is
         if np.count_nonzero(both) == n:
             return keys.tolist(), pooled.astype(np.complex128)
@@ -185,26 +168,12 @@ class Preparer:
 
     def _pool_run(self, banks: list) -> None:
         """:meth:`_pool_layout` of each of ``banks`` (one layout), kept in ``_ahead``."""
-        layout = banks[0].layout
-        entry = self._layouts.get(id(layout))
-        if entry is None or entry[0] is not layout:
-            entry = self._layout_entry(layout)
-        _, keys, glr, partials = entry
+        entry = self._layout_entry(banks[0].layout)
+        keys = entry[1]
         nf, n = len(banks), len(keys)
-        idx = np.concatenate([b.index for b in banks])
         frame = np.repeat(np.arange(nf) * (2 * n), [len(b) for b in banks])[:, None]
-        w = glr.take(idx, axis=0)
-        w *= (np.concatenate([b.gain for b in banks]) * self._ref)[:, None]
-        pooled = None
-        for cell_bin, ok, a in partials:
-            sel = cell_bin.take(idx, axis=0) + frame
-            wa = w if a == 1.0 else w * a
-            if ok is not None:
-                keep = ok.take(idx)
-                sel, wa = sel[keep], wa[keep]
-            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=2 * n * nf)
-            pooled = pooled_p if pooled is None else pooled + pooled_p
-        pooled = pooled.reshape(nf * n, 2)
+        pooled = self._pooled(entry, np.concatenate([b.index for b in banks]),
+                              np.concatenate([b.gain for b in banks]), frame, 2 * n * nf).reshape(nf * n, 2)
         on = (pooled.view(np.complex128).reshape(nf * n) != 0).nonzero()[0]  # left + i·right: non-zero iff either is
         gains = pooled.take(on, axis=0).astype(np.complex128)    # each frame's rows: a view of its slice
         keys_on = keys.take(on % n).tolist()
@@ -213,7 +182,34 @@ class Preparer:
             lo, hi = bounds[f], bounds[f + 1]
             self._ahead[id(b)] = (b, keys_on[lo:hi], gains[lo:hi])
 
+    def _pooled(self, entry: tuple, idx: np.ndarray, gain: np.ndarray, offset: np.ndarray | None,
+                bins: int) -> np.ndarray:
+        """The voices ``idx`` (layout indices) at ``gain`` pooled into ``bins`` float64 bins: the
+        (left, right) weight of every sounding cell; the pitch of partial p of cell i, channel c,
+        is bin 2·key + c (+ ``offset``, per voice: a chunk's frames in bins of their own), so one
+        bincount pools both channels (each bin sums in voice order, as two per-channel bincounts
+        would)."""
+        _, _, glr, partials = entry
+        w = glr.take(idx, axis=0)  # take: several times faster than fancy indexing here
+        w *= (gain * self._ref)[:, None]
+        pooled = None
+        for cell_bin, ok, a in partials:
+            sel = cell_bin.take(idx, axis=0)
+            if offset is not None:
+                sel += offset
+            wa = w if a == 1.0 else w * a
+            if ok is not None:
+                keep = ok.take(idx)
+                sel, wa = sel[keep], wa[keep]
+            pooled_p = np.bincount(sel.reshape(-1), weights=wa.reshape(-1), minlength=bins)
+            pooled = pooled_p if pooled is None else pooled + pooled_p
+        return pooled
+
     def _layout_entry(self, layout) -> tuple:
+        """The layout's pan and pitch tables (cached per layout)."""
+        entry = self._layouts.get(id(layout))
+        if entry is not None and entry[0] is layout:
+            return entry
         if len(self._layouts) >= 8:
             self._layouts.clear()
         gl, gr = pan_gains(self.pan, layout.azimuth_deg)
