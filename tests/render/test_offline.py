@@ -79,3 +79,34 @@ def test_a_belt_preset_renders_its_schedule_over_the_same_span():
         duty = s.duty_at(t)
         assert duty[0] > 0.5 and duty[1] > 0.5 and duty[2] == 0 and duty[3] == 0, (t, duty)
     assert not np.any(s.duty_at(2.0))
+
+
+def test_a_plain_walk_grids_a_scene_a_chunk_at_a_time_to_the_same_samples(monkeypatch):
+    # a moving scene through one preset: the walk casts ENCODE_CHUNK frames at once (Scene.grids),
+    # and the samples, events and cues equal those of a walk that grids one frame at a time
+    from sonify.pipeline import ENCODE_CHUNK
+    from sonify.scene import Scene
+
+    r = resolve(load_preset("default"))
+    calls = []
+    grids = Scene.grids
+
+    def counted(self, *a, **k):
+        calls.append((a[0], a[1], list(a[2]), k))
+        return grids(self, *a, **k)
+
+    def render():
+        tl = open_input(str(SCENE), r, fps=15.0, duration_s=3.0)
+        return render_offline(tl, r, snapshots=3, seed=1)
+
+    monkeypatch.setattr(Scene, "grids", counted)
+    chunked = render()
+    g, times = r.grid, [k / 15.0 for k in range(45)]  # the preset's [grid], every frame time once, in order
+    assert calls == [(g.rows, g.cols, times[k:k + ENCODE_CHUNK],
+                      {"supersample": g.supersample, "min_height_m": g.min_height_m}) for k in (0, ENCODE_CHUNK)]
+    monkeypatch.setattr(Scene, "grids", lambda self, rows, cols, times, **k: [grids(self, rows, cols, [t], **k)[0]
+                                                                              for t in times])  # (= Scene.grid)
+    alone = render()
+    assert chunked.rendered.audio.tobytes() == alone.rendered.audio.tobytes()
+    assert chunked.rendered.events == alone.rendered.events
+    assert [c.bank.gain.tobytes() for _, c in chunked.snapshots] == [c.bank.gain.tobytes() for _, c in alone.snapshots]
