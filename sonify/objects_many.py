@@ -6,7 +6,7 @@
 render's chunk of frames (an encoder's ``encode_many``, docs/encoders.md): one segmentation of
 F frames costs a few times one frame's, not F times.
 
-How: the same links and the same union-find as one frame, over F·N nodes (N cells per frame),
+How: the same links as one frame and a union-find (:func:`_roots`), over F·N nodes (N cells per frame),
 frame f's cells at f·N .. f·N + N - 1 and its neighbour pairs (and the cells one step before and
 after them, for the ground test) offset by f·N. Every test on a link is elementwise (the same
 float32 / float64 operations on the same values), frames share no link, and a component's root is
