@@ -6,7 +6,7 @@
 render's chunk of frames (an encoder's ``encode_many``, docs/encoders.md): one segmentation of
 F frames costs a few times one frame's, not F times.
 
-How: the same links and the same union-find as one frame, over F·N nodes (N cells per frame),
+How: the same links as one frame and a union-find (:func:`_roots`), over F·N nodes (N cells per frame),
 frame f's cells at f·N .. f·N + N - 1 and its neighbour pairs (and the cells one step before and
 after them, for the ground test) offset by f·N. Every test on a link is elementwise (the same
 float32 / float64 operations on the same values), frames share no link, and a component's root is
@@ -20,18 +20,23 @@ A leaf module (it imports only :mod:`sonify.objects`, :mod:`sonify.grid`, plus n
 from __future__ import annotations
 
 import math
+import struct
 from typing import Sequence
 
 import numpy as np
 
 from sonify.grid import DepthGrid
-from sonify.objects import ObjectParams, _components, _ground_coeffs, _ground_links, _pairs, label_objects
+from sonify.objects import ObjectParams, _continues, _ground_coeffs, _pairs, label_objects
+
+
+_PACK = struct.Struct("<4d").pack
 
 
 def geometry(grid: DepthGrid) -> tuple:
-    """What frames must share to be segmented together: shape, field of view and pose (by
-    ``repr``, so that NaN and -0.0 are told apart, as the segmentation's own tables are keyed)."""
-    return (grid.shape, repr((grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg)))
+    """What frames must share to be segmented together: shape, field of view and pose (by their
+    bits, so that NaN and -0.0 are told apart, as the segmentation's own tables are keyed by
+    ``repr``; two NaNs of different payloads only make two runs)."""
+    return (grid.shape, _PACK(grid.hfov_deg, grid.vfov_deg, grid.camera_pitch_deg, grid.camera_roll_deg))
 
 
 def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -43,13 +48,13 @@ def label_objects_many(grids: Sequence[DepthGrid], params: ObjectParams | None =
     # a frame whose arrays are the very ones of an earlier frame of the chunk, at the same geometry
     # (a still scene re-timed), is that frame's segmentation
     seen: dict = {}
-    which = [seen.setdefault((id(g.distance), id(g.masks.get("hole")), geometry(g)), len(seen)) for g in grids]
+    geos = [geometry(g) for g in grids]
+    which = [seen.setdefault((id(g.distance), id(g.masks.get("hole")), k), len(seen)) for g, k in zip(grids, geos)]
     if len(seen) < len(grids):
         first = {k: i for i, k in reversed(list(enumerate(which)))}
         labels, n = label_objects_many([grids[first[k]] for k in range(len(seen))], p)
         return labels[which], n[which]
-    key = geometry(grids[0])
-    if len(grids) == 1 or any(geometry(g) != key for g in grids[1:]):
+    if len(grids) == 1 or any(k != geos[0] for k in geos[1:]):
         if any(g.shape != grids[0].shape for g in grids):
             raise ValueError("label_objects_many: grids of different shapes")
         done = [label_objects(g, p) for g in grids]
@@ -80,6 +85,50 @@ def _chunk_pairs(rows: int, cols: int, connectivity: int, nf: int) -> tuple[np.n
     return v
 
 
+def _roots(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """:func:`sonify.objects._components` (each node's root: the smallest node of its component),
+    cheaper over a chunk's thousands of nodes: each round hooks the larger root of every edge still
+    joining two onto the smaller by plain assignment (any of the candidates may win: each points to
+    a smaller node of a neighbouring tree, so no cycle forms) instead of a ``minimum.at``, and
+    drops the edges already joined. A component ends with one root, its smallest node (which
+    nothing can hook lower), whichever the hooking order: the same roots as ``_components``."""
+    root = np.arange(n)
+    rs, rd = src, dst                        # (every node its own root at first)
+    while src.size:
+        apart = rs != rd
+        if not apart.any():
+            break
+        rs, rd, src, dst = rs[apart], rd[apart], src[apart], dst[apart]
+        root[np.maximum(rs, rd)] = np.minimum(rs, rd)
+        jumped = root[root]
+        while not (jumped == root).all():
+            root = jumped
+            jumped = root[root]
+        rs, rd = root[src], root[dst]
+    return root
+
+
+def _ground_links_at(flat: np.ndarray, src: np.ndarray, dst: np.ndarray, sel: np.ndarray, gap_m: float,
+                     before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """:func:`sonify.objects._ground_links` (with ``around``) of the links ``sel`` of ``src`` →
+    ``dst`` on the ground points ``flat`` (complex, metres, flat): the same operations on the same
+    values, but the cells one step before and after are gathered only for the links the gap test
+    leaves open (most pass it), not for every link first."""
+    a, b = src[sel], dst[sel]
+    step = flat[b] - flat[a]
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(step) <= gap_m
+    need = np.flatnonzero(~ok)
+    if need.size:
+        at = sel[need]
+        padded = np.append(flat, np.nan)                          # index -1: off the grid, NaN
+        k, sn = need.size, step[need]          # both tests (the step before, after) in one pass
+        both = _continues(np.concatenate([flat[a[need]] - padded[before[at]], sn]),
+                          np.concatenate([sn, padded[after[at]] - flat[b[need]]]))
+        ok[need] = both[:k] | both[k:]
+    return ok
+
+
 def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, np.ndarray]:
     g0 = grids[0]
     rows, cols = g0.shape
@@ -98,9 +147,9 @@ def _segment_many(grids: list[DepthGrid], p: ObjectParams) -> tuple[np.ndarray, 
         z = np.where(np.isfinite(d), d, np.nan).astype(np.float64)
         g = (k_lat * z + 1j * (k_ahead * z)).reshape(nf * rows, cols)  # each frame's ground points
         sel = np.flatnonzero(ok)
-        ok[sel] = _ground_links(g, s[sel], e[sel], off[sel], p.ground_gap_m, (before[sel], after[sel]))
+        ok[sel] = _ground_links_at(g.reshape(-1), s, e, sel, p.ground_gap_m, before, after)
     s, e = s[ok], e[ok]
-    root = _components(nf * nc, s, e)
+    root = _roots(nf * nc, s, e)
     keep = np.isfinite(fd)
     rk = root[keep]
     counts = np.bincount(rk, minlength=nf * nc)
