@@ -248,8 +248,10 @@ class FrontEnd:
             self.observable_depth_m = np.where((top >= 0) & (top + geo.doffs > 0), np.float32(geo.fb) / (top + np.float32(geo.doffs)),
                                                np.float32(np.inf)).astype(np.float32)
         self._strip_max = np.maximum(self.matcher.max_disparity(mw)[:nd] + np.float32(0.5), 0)[None, :]
-        self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio) if params.periodic_ratio > 0
-                         else None)
+        # rows averaged per period test: 4 at 240 rows, in proportion above (the same angle of view;
+        # a period is a horizontal property), so the test costs the same at any matching height
+        self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio, vertical=max(4, round(mh / 60)))
+                         if params.periodic_ratio > 0 else None)
         self.pre = PreprocessSettings(match_levels=params.match_levels, equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
