@@ -320,7 +320,7 @@ class FrontEnd:
             # SGBM's fill beside occlusions: no surface rises that fast. Judged on the matcher's own
             # output (not on the masks below), so that every later mask only ever removes pixels
             step = max(2, self.block // 2 + 1)
-            valid &= ~steep_ramps(cv2.multiply(raw, 1, dtype=cv2.CV_32F, scale=1 / 16), valid, step,
+            valid &= ~steep_ramps(raw, valid, step,   # raw int16 sixteenths: the exact integer form
                                   step * self.geometry.baseline_m / p.ramp_plane_m + RAMP_NOISE_PX)
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable

@@ -282,12 +282,16 @@ def steep_ramps(d: np.ndarray, valid: np.ndarray, step: int, max_rise_px: float)
     faster is SGBM's fill between two surfaces beside an occlusion (left of a near object the left
     view sees background the right view does not; the matcher ramps across it), reported as an
     obstacle at an intermediate depth a cell to the object's left. A step edge is steep on one side
-    only, so a thin pole keeps its pixels; a lone outlier rises and falls (opposite directions)."""
+    only, so a thin pole keeps its pixels; a lone outlier rises and falls (opposite directions).
+    ``d``: float disparities (px), or the matcher's raw int16 sixteenths of a px (then the same
+    mask in integer cv2 passes, about 2x faster: see :func:`_steep_ramps_x16`)."""
     h, w = d.shape
     out = np.zeros((h, w), bool)
     k = int(step)
     if w <= 2 * k:
         return out
+    if d.dtype == np.int16:
+        return _steep_ramps_x16(d, valid, k, max_rise_px, out)
     c, lft, rgt = d[:, k:w - k], d[:, : w - 2 * k], d[:, 2 * k:]
     vc, vl, vr = valid[:, k:w - k], valid[:, : w - 2 * k], valid[:, 2 * k:]
     dl, dr = c - lft, rgt - c
@@ -296,6 +300,26 @@ def steep_ramps(d: np.ndarray, valid: np.ndarray, step: int, max_rise_px: float)
     up_r, dn_r = vr & (dr > thr), vr & (dr < -thr)
     ramp = (up_l & up_r) | (dn_l & dn_r) | ((up_l | dn_l) & ~vr) | ((up_r | dn_r) & ~vl)
     out[:, k:w - k] = vc & ramp
+    return out
+
+
+def _steep_ramps_x16(raw: np.ndarray, valid: np.ndarray, k: int, max_rise_px: float, out: np.ndarray) -> np.ndarray:
+    """:func:`steep_ramps` of raw int16 sixteenths, exactly the float form's mask: raw/16 is exact
+    in float32, so dl > thr <=> raw difference > 16·thr <=> > floor(16·thr) (an integer), and the
+    differences (|raw| < 2**14) never saturate int16. uint8 0/1 masks, cv2 passes only."""
+    w = raw.shape[1]
+    t = int(np.floor(np.float64(np.float32(max_rise_px)) * 16.0))
+    v = valid.view(np.uint8) if valid.dtype == np.bool_ else valid.astype(np.uint8)
+    c, vc, vl, vr = raw[:, k:w - k], v[:, k:w - k], v[:, : w - 2 * k], v[:, 2 * k:]
+    dl, dr = cv2.subtract(c, raw[:, : w - 2 * k]), cv2.subtract(raw[:, 2 * k:], c)
+    up_l = cv2.bitwise_and(cv2.compare(dl, t, cv2.CMP_GT), vl)
+    dn_l = cv2.bitwise_and(cv2.compare(dl, -t, cv2.CMP_LT), vl)
+    up_r = cv2.bitwise_and(cv2.compare(dr, t, cv2.CMP_GT), vr)
+    dn_r = cv2.bitwise_and(cv2.compare(dr, -t, cv2.CMP_LT), vr)
+    ramp = cv2.bitwise_or(cv2.bitwise_and(up_l, up_r), cv2.bitwise_and(dn_l, dn_r))
+    cv2.bitwise_or(ramp, cv2.bitwise_and(cv2.bitwise_or(up_l, dn_l), cv2.bitwise_xor(vr, 1)), dst=ramp)
+    cv2.bitwise_or(ramp, cv2.bitwise_and(cv2.bitwise_or(up_r, dn_r), cv2.bitwise_xor(vl, 1)), dst=ramp)
+    out[:, k:w - k] = cv2.bitwise_and(ramp, vc).view(np.bool_)
     return out
 
 

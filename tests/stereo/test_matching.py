@@ -117,6 +117,20 @@ def ramp_row(values):
     return steep_ramps(d, np.isfinite(d), 2, 0.5)[0], np.nan_to_num(d)
 
 
+def test_steep_ramps_of_raw_sixteenths_is_the_float_form():
+    """The front end passes the matcher's raw int16 (sixteenths of a px): the same mask as the float
+    form of raw / 16, thresholds on and between sixteenths included, noisy and smooth maps."""
+    rng = np.random.default_rng(3)
+    for trial in range(6):
+        raw = rng.integers(-16, 16 * 80, size=(60, 90)).astype(np.int16)
+        if trial % 2:
+            raw = cv2.GaussianBlur(raw.astype(np.float32), (0, 0), 2.0).astype(np.int16)
+        valid = (raw >= 0) & (rng.random(raw.shape) > 0.1)
+        for step, thr in ((2, 0.5), (3, 0.3 + 3 * 0.063 / 0.5), (3, 2.0625), (4, 1.0)):
+            want = steep_ramps(raw.astype(np.float32) / 16, valid, step, thr)
+            assert np.array_equal(steep_ramps(raw, valid, step, thr), want), (trial, step, thr)
+
+
 def test_steep_ramps_flags_the_fill_not_edges_poles_or_slopes():
     """steep_ramps(d, valid, step=2, max_rise=0.5 px): a ramp rising on both sides is flagged, its
     last pixel before an invalid band too; a step edge, a 2-px pole, a lone outlier, a slanted
