@@ -122,14 +122,19 @@ class Calibration:
 
     # --- rectification --------------------------------------------------------------------------
     def maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(left map1, left map2, right map1, right map2) for cv2.remap (fixed-point, fast)."""
+        """(left map x, left map y, right map x, right map y) for cv2.remap, float32 (CV_32FC1).
+
+        Float maps, not OpenCV's fixed-point CV_16SC2 pair: measured here at 640 x 480 (uint8,
+        INTER_LINEAR, one thread) the remap takes ~0.83 ms against ~1.07, and lands closer to the
+        exact bilinear interpolation (RMS 0.29 against 0.31 grey levels on a distorted, rotated
+        rig; identical on an ideal one); they take 8 bytes a pixel instead of 6."""
         if self.full is None:
             raise ParameterError("an already-rectified (short form) calibration has no rectification maps")
         if not self._maps:
             f = self.full
             size = self.image_size
-            m1 = cv2.initUndistortRectifyMap(f["K1"], f["D1"], f["R1"], f["P1"], size, cv2.CV_16SC2)
-            m2 = cv2.initUndistortRectifyMap(f["K2"], f["D2"], f["R2"], f["P2"], size, cv2.CV_16SC2)
+            m1 = cv2.initUndistortRectifyMap(f["K1"], f["D1"], f["R1"], f["P1"], size, cv2.CV_32FC1)
+            m2 = cv2.initUndistortRectifyMap(f["K2"], f["D2"], f["R2"], f["P2"], size, cv2.CV_32FC1)
             self._maps.extend([m1[0], m1[1], m2[0], m2[1]])
         return tuple(self._maps)  # type: ignore[return-value]
 
@@ -153,7 +158,7 @@ class Calibration:
             f = self.full
             m = []
             for K, D, R, P in ((f["K1"], f["D1"], f["R1"], f["P1"]), (f["K2"], f["D2"], f["R2"], f["P2"])):
-                a, b = cv2.initUndistortRectifyMap(S @ K, D, R, S @ P, key, cv2.CV_16SC2)
+                a, b = cv2.initUndistortRectifyMap(S @ K, D, R, S @ P, key, cv2.CV_32FC1)
                 m.extend([a, b])
             cache[key] = tuple(m)
         return cache[key]
