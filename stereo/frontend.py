@@ -414,15 +414,22 @@ class FrontEnd:
         Motorcycle (0.9 % of the pixels ambiguous): one top-row cell reported 4.25 m (truth 3.7 m),
         now unknown."""
         p = self.params
+        holes = (gridmod.cell_any_fraction(hole, self.rows, self.cols) if hole.any()
+                 else np.zeros((self.rows, self.cols), np.int64))
+        total = gridmod.cell_index(*d.shape, self.rows, self.cols)[1]
+
+        def wanted(n_valid: np.ndarray, n_obst: np.ndarray) -> np.ndarray:   # the cells whose statistic is
+            obst = ((n_obst >= np.maximum(p.min_obstacle_fraction * n_valid, 1))      # used below (the same
+                    | (holes.ravel() >= np.maximum(p.hole_min_fraction * n_valid, 1)))  # tests): no output changes
+            return obst & ~((n_valid / np.maximum(total, 1)).astype(np.float32) < p.confidence_floor)
+
         st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic,
-                                      self.nearest)   # d >= 0
+                                      self.nearest, wanted=wanted)   # d >= 0
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs
         with np.errstate(invalid="ignore", divide="ignore"):
             z = np.where(D_cell > 0, self.geometry.fb / D_cell, np.inf)
-        holes = (gridmod.cell_any_fraction(hole, self.rows, self.cols) if hole.any()
-                 else np.zeros((self.rows, self.cols), np.int64))
         with np.errstate(invalid="ignore"):
             hole_cell = holes >= np.maximum(p.hole_min_fraction * st.valid, 1)
             is_obstacle = (st.obstacle >= np.maximum(p.min_obstacle_fraction * st.valid, 1)) | hole_cell

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -144,15 +145,18 @@ def reduce(q: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, co
 
 
 def reduce_disparity(d: np.ndarray, obstacle: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
-                     statistic: str = "nearest", nearest: NearestSettings | None = None) -> CellStats:
+                     statistic: str = "nearest", nearest: NearestSettings | None = None,
+                     wanted: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> CellStats:
     """:func:`reduce` of disparities ``d`` (px, >= 0) quantised to round(16·d) (clipped to the
-    last bin) — quantised only at the obstacle pixels."""
+    last bin) — quantised only at the obstacle pixels. ``wanted`` (nearest only): from the flat
+    per-cell (valid, obstacle) pixel counts, the cells whose value the caller will use; the others
+    get NaN without the cluster search (a cell already decided free or unknown by its counts)."""
     _check_statistic(statistic)
     h, w = d.shape
     sel = np.flatnonzero(obstacle)
     q = (d.ravel().take(sel) * np.float32(SUBPIX) + np.float32(0.5)).astype(np.int32)
     np.minimum(q, nbins - 1, out=q)
-    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest)
+    return _reduce_selected(q, sel, valid, h, w, rows, cols, nbins, statistic, nearest, wanted=wanted)
 
 
 def reduce_selected(q: np.ndarray, sel: np.ndarray, valid: np.ndarray, rows: int, cols: int, nbins: int,
@@ -172,7 +176,7 @@ def _check_statistic(statistic: str) -> None:
 
 
 def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSettings, step: float = 1.0,
-                    origin: float = 0.0) -> np.ndarray:
+                    origin: float = 0.0, cells: np.ndarray | None = None) -> np.ndarray:
     """Per row of ``counts`` (ncell, nbins; bin b is the disparity origin + b·step px): the centre
     of the nearest supported cluster of disparities, in px (NaN where the row is empty).
 
@@ -189,11 +193,14 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
        centre, which is unbiased where the near edge (and any fixed quantile) is biased toward the
        camera by the noise.
 
-    All cells at once: cumulative sums and gathers, no per-cell loop.
+    All cells at once: cumulative sums and gathers, no per-cell loop. ``cells`` (ncell bool): only
+    these rows are searched (the others come back NaN); each row's answer depends on its own counts
+    only, so the searched rows are exactly as without it.
     """
     ncell, nb = counts.shape
     out = np.full(ncell, np.nan)
-    filled = np.flatnonzero(counts.any(axis=1)) if ncell else np.zeros(0, np.int64)
+    any_ = counts.any(axis=1) if cells is None else counts.any(axis=1) & cells
+    filled = np.flatnonzero(any_) if ncell else np.zeros(0, np.int64)
     if nb == 0 or filled.size == 0:
         return out
     cnt = counts[filled] if filled.size < ncell else counts
@@ -247,7 +254,8 @@ def nearest_cluster(counts: np.ndarray, valid: np.ndarray, settings: NearestSett
 
 def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: int, w: int, rows: int, cols: int,
                      nbins: int, statistic: str, nearest: NearestSettings | None = None,
-                     valid_count: np.ndarray | None = None) -> CellStats:
+                     valid_count: np.ndarray | None = None,
+                     wanted: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> CellStats:
     _, total = cell_index(h, w, rows, cols)
     ncell = rows * cols
     vcount = (cell_any_fraction(valid, rows, cols) if valid_count is None else valid_count).ravel()
@@ -261,7 +269,8 @@ def _reduce_selected(qsel: np.ndarray, sel: np.ndarray, valid: np.ndarray, h: in
         counts = np.bincount(cell * nq + (qb - lo), minlength=ncell * nq).reshape(ncell, nq)
         ocount = counts.sum(axis=1)
         value = nearest_cluster(counts, vcount, nearest or NearestSettings(), step=NEAREST_STEP / SUBPIX,
-                                origin=(lo * NEAREST_STEP + 1.5) / SUBPIX) * SUBPIX
+                                origin=(lo * NEAREST_STEP + 1.5) / SUBPIX,
+                                cells=None if wanted is None else wanted(vcount, ocount)) * SUBPIX
         return CellStats(value=value.reshape(rows, cols), valid=vcount.reshape(rows, cols),
                          obstacle=ocount.reshape(rows, cols), total=total.reshape(rows, cols))
     key = _scaled_index(h, w, rows, cols, nbins).take(sel) + qsel

@@ -121,3 +121,17 @@ def test_nearest_wide_support_window_finds_the_centre(window_px):
     v = gridmod.disparity_grid(d, ok, ok, 1, 1, "nearest", d_max=16.0, nearest=s).value[0, 0]
     assert abs(v - 10.0) < 0.1, v
     assert abs(nearest_reference(d.ravel(), d.size, s) - v) < 1e-9
+
+
+def test_nearest_cluster_restricted_to_cells_is_the_same_there():
+    """``cells`` only skips rows: the searched rows are exactly as without it, the others NaN."""
+    rng = np.random.default_rng(5)
+    counts = rng.poisson(0.3, size=(40, 120))
+    counts[::7] = 0
+    valid = counts.sum(axis=1) + rng.integers(0, 50, size=40)
+    s = gridmod.NearestSettings(support=0.05, min_pixels=3, window_px=0.5, window_frac=0.01, doffs=2.0)
+    cells = rng.random(40) < 0.5
+    full = gridmod.nearest_cluster(counts, valid, s, step=0.25, origin=1.0)
+    part = gridmod.nearest_cluster(counts, valid, s, step=0.25, origin=1.0, cells=cells)
+    assert np.array_equal(part[cells], full[cells], equal_nan=True)
+    assert np.isnan(part[~cells]).all()
