@@ -248,8 +248,10 @@ class FrontEnd:
             self.observable_depth_m = np.where((top >= 0) & (top + geo.doffs > 0), np.float32(geo.fb) / (top + np.float32(geo.doffs)),
                                                np.float32(np.inf)).astype(np.float32)
         self._strip_max = np.maximum(self.matcher.max_disparity(mw)[:nd] + np.float32(0.5), 0)[None, :]
-        self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio) if params.periodic_ratio > 0
-                         else None)
+        # rows averaged per period test: 4 at 240 rows, in proportion above (the same angle of view;
+        # a period is a horizontal property), so the test costs the same at any matching height
+        self.periodic = (PeriodicDetector(nd - 1, ratio=params.periodic_ratio, vertical=max(4, round(mh / 60)))
+                         if params.periodic_ratio > 0 else None)
         self.pre = PreprocessSettings(match_levels=params.match_levels, equalize=params.equalize, bilateral=params.bilateral, canny=params.canny)
         self.ground = GroundTracker(geo, GroundSettings(
             enabled=params.ground, tolerance_m=params.ground_tolerance_m, noise_px=params.ground_noise_px,
@@ -318,7 +320,7 @@ class FrontEnd:
             # SGBM's fill beside occlusions: no surface rises that fast. Judged on the matcher's own
             # output (not on the masks below), so that every later mask only ever removes pixels
             step = max(2, self.block // 2 + 1)
-            valid &= ~steep_ramps(cv2.multiply(raw, 1, dtype=cv2.CV_32F, scale=1 / 16), valid, step,
+            valid &= ~steep_ramps(raw, valid, step,   # raw int16 sixteenths: the exact integer form
                                   step * self.geometry.baseline_m / p.ramp_plane_m + RAMP_NOISE_PX)
         valid[:, : self.matcher.blind_columns] = False
         valid[:, -(self.block // 2 + 1):] = False  # windows cut by the right border: unreliable
@@ -412,15 +414,22 @@ class FrontEnd:
         Motorcycle (0.9 % of the pixels ambiguous): one top-row cell reported 4.25 m (truth 3.7 m),
         now unknown."""
         p = self.params
+        holes = (gridmod.cell_any_fraction(hole, self.rows, self.cols) if hole.any()
+                 else np.zeros((self.rows, self.cols), np.int64))
+        total = gridmod.cell_index(*d.shape, self.rows, self.cols)[1]
+
+        def wanted(n_valid: np.ndarray, n_obst: np.ndarray) -> np.ndarray:   # the cells whose statistic is
+            obst = ((n_obst >= np.maximum(p.min_obstacle_fraction * n_valid, 1))      # used below (the same
+                    | (holes.ravel() >= np.maximum(p.hole_min_fraction * n_valid, 1)))  # tests): no output changes
+            return obst & ~((n_valid / np.maximum(total, 1)).astype(np.float32) < p.confidence_floor)
+
         st = gridmod.reduce_disparity(d, obstacle, valid, self.rows, self.cols, self.nbins, p.statistic,
-                                      self.nearest)   # d >= 0
+                                      self.nearest, wanted=wanted)   # d >= 0
         conf = st.confidence
         d_cell = st.value / gridmod.SUBPIX
         D_cell = d_cell + self.geometry.doffs
         with np.errstate(invalid="ignore", divide="ignore"):
             z = np.where(D_cell > 0, self.geometry.fb / D_cell, np.inf)
-        holes = (gridmod.cell_any_fraction(hole, self.rows, self.cols) if hole.any()
-                 else np.zeros((self.rows, self.cols), np.int64))
         with np.errstate(invalid="ignore"):
             hole_cell = holes >= np.maximum(p.hole_min_fraction * st.valid, 1)
             is_obstacle = (st.obstacle >= np.maximum(p.min_obstacle_fraction * st.valid, 1)) | hole_cell
