@@ -3,7 +3,8 @@ environment without them.
 
 On some machines ``OPENBLAS_CORETYPE`` and ``OPENBLAS_L2_SIZE`` are set to values that make numpy's
 BLAS 3-4x slower. They are read once, when numpy loads its BLAS, so they cannot be undone inside a
-running process: ``sonify bench`` re-runs itself in a child without them (one thread), and the live
+running process: ``sonify bench`` re-runs itself in a child without them, on one BLAS thread (it
+does so also where they are unset but BLAS would use more than one thread), and the live
 benchmark starts its ``sonify live`` children the same way. Either way the report says what was unset.
 
 This module imports nothing of ours: every benchmark module (and the CLI) may use it.
@@ -34,9 +35,15 @@ def slowdown_vars(environ: Mapping[str, str] | None = None) -> list[str]:
 
 
 def needs_clean_rerun(environ: Mapping[str, str] | None = None) -> bool:
-    """True when this process has a BLAS-slowing variable and is not already the clean child."""
+    """True when this process is not already the clean child and has a BLAS-slowing variable or
+    BLAS threads other than one: every benchmark measures at one thread, its ``sonify render``
+    children as much as its in-process baselines (a multi-threaded BLAS on the small products of
+    the audio engine, on a busy 2-core machine, ran the engine-alone baseline 2.6x slower than
+    the same engine in a one-thread child and made the end-to-end ratio meaningless)."""
     environ = os.environ if environ is None else environ
-    return bool(slowdown_vars(environ)) and not environ.get(CHILD_FLAG)
+    if environ.get(CHILD_FLAG):
+        return False
+    return bool(slowdown_vars(environ)) or environ.get("OPENBLAS_NUM_THREADS") != "1"
 
 
 def clean_env(environ: Mapping[str, str] | None = None, *, pythonpath: bool = False,

@@ -54,6 +54,20 @@ def test_reruns_without_the_slowing_variables(monkeypatch, run_cli, no_benchmark
     assert (env["OPENBLAS_NUM_THREADS"], env["OMP_NUM_THREADS"]) == ("1", "1")
 
 
+def test_reruns_on_one_blas_thread_where_blas_would_use_more(monkeypatch, run_cli, no_benchmarks):
+    """No slowing variable, but BLAS free to use every core: the in-process baselines (the engine
+    alone) would run multi-threaded while the render children run on one; re-run on one thread."""
+    seen = []
+    monkeypatch.setattr(subprocess, "call", lambda argv, env: seen.append((argv, env)) or 0)
+    for v in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "SONIFY_BENCH_CHILD", "OPENBLAS_NUM_THREADS"):
+        monkeypatch.delenv(v, raising=False)
+    code, out, _ = run_cli("bench", "--seconds", "2")
+    assert code == 0 and out == "" and no_benchmarks == []
+    (argv, env), = seen
+    assert (env["SONIFY_BENCH_CHILD"], env["SONIFY_BENCH_UNSET"]) == ("1", "")  # nothing unset to report
+    assert (env["OPENBLAS_NUM_THREADS"], env["OMP_NUM_THREADS"]) == ("1", "1")
+
+
 @pytest.mark.parametrize("child", [True, False])
 def test_runs_here_in_the_child_or_without_the_variables(monkeypatch, run_cli, no_benchmarks, child):
     monkeypatch.setattr(subprocess, "call", lambda *a, **k: pytest.fail("must not re-run"))
@@ -63,6 +77,7 @@ def test_runs_here_in_the_child_or_without_the_variables(monkeypatch, run_cli, n
     else:
         monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
         monkeypatch.delenv("OPENBLAS_L2_SIZE", raising=False)
+        monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")  # already one BLAS thread: measured here
     code, out, _ = run_cli("bench", "--seconds", "2", "--live")
     assert code == 0 and no_benchmarks == [(2.0, True)]
     assert out.splitlines() == ["[audio]", "  engine_x_realtime: 42"]

@@ -19,7 +19,9 @@ def test_slowdown_vars_in_fixed_order():
 def test_rerun_only_once_and_only_when_needed():
     assert needs_clean_rerun(SLOW)
     assert not needs_clean_rerun({**SLOW, CHILD_FLAG: "1"})
-    assert not needs_clean_rerun({"HOME": "/h"})
+    assert not needs_clean_rerun({"HOME": "/h", "OPENBLAS_NUM_THREADS": "1"})
+    assert needs_clean_rerun({"HOME": "/h"})  # BLAS on more than one thread: re-run on one
+    assert needs_clean_rerun({"HOME": "/h", "OPENBLAS_NUM_THREADS": "2"})
 
 
 def test_clean_env_removes_the_variables_and_adds_extra():
