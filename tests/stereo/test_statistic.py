@@ -104,6 +104,18 @@ def test_rendered_pole_wins_its_cell():
 #: uniqueness and speckle off (Motorcycle half-res phantoms 1.1 -> 2.2-3.3 %); 77 % with a 3-px
 #: block and P2 = 24·b² (Motorcycle and Aloe better, but under sensor noise alone the varde-belt
 #: duties of test_exposure_walks agree 0.827 instead of 0.947): none kept. The bound holds it.
+#: Tried 2026-12-18, not kept: a brightness pass for thin bars after the sub-pixel step (both views
+#: averaged over 16-row bands; a bar = a rising and a falling column step >= 8 grey levels 2-12 px
+#: apart, straight down >= 2 bands; its 16-row window, 1 px of surround each side, matched by
+#: TM_CCOEFF_NORMED over d(4 m)..nd-1, kept at ZNCC >= 0.6, best - runner-up >= 0.05, nearer than
+#: 3 m, in >= 2 consecutive bands within 1 px; written where SGBM gave none or a farther value). This
+#: pole 10 -> 15 of 24 cells; 27 poles 1-3 cm at 0.6-2 m before walls at 3-8 m (x -0.3/0/0.3 m):
+#: cells right 268 -> 276 of 355, but cells nearer than the truth where no pole is 24 -> 26 (two
+#: new, beside the pole), and 1.3-1.5 ms a frame at 320x240 (over a 1 ms budget). The renderer's
+#: pole is textured like the wall behind it: its band profile often has no clean edge pair (weak
+#: texture steps inside it break the pairing), and in 3 of the 9 bands looked at the window's best
+#: match is ambiguous (runner-up within 0.02). With >= 3 bands: no new phantom cell, but this pole
+#: 10 -> 14 and the family 268 -> 271 only. (The prototype: helper-h's report.)
 THIN_POLE_MEASURED = {(0.6, 0.01): 1.0, (1.0, 0.02): 1.0, (1.0, 0.01): 0.42}
 
 
