@@ -337,7 +337,10 @@ class PeriodicDetector:
     at least ``min_contrast`` grey levels (not sensor noise on a blank surface). Random and smooth
     textures rise and stay up. Shifts 2..10 px are tested at the matching width (rows averaged
     ``vertical`` at a time: a period is a horizontal property), longer periods on an image halved
-    per octave (shifts 5..10 there), so the cost is about 13 shifts whatever the range.
+    per octave (shifts 5..10 there), so the cost is about 13 shifts whatever the range. One shift
+    at a time on purpose: all shifts at once (one gather into an (h, w, shifts) image blurred as
+    channels, exactly the same mask) measured 2.5-9x slower per level of 30x160 px and more (the
+    gathers and the running maximum over the shift axis cost more than the ~7 calls per shift).
     Measured: every pixel of striped fences with periods of 2–55 px flagged; 0.16 % of
     Motorcycle's pixels and < 0.02 % of the synthetic textured scenes' pixels."""
 
