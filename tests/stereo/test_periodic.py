@@ -71,6 +71,33 @@ def test_no_phantoms_and_fence_blocks_over_many_scenes():
     assert phantoms == 0 and free == 0
 
 
+#: phantom cells over CASES matched at full input size (640x480), measured 2026-12-18: 7, each the
+#: same cell (4, 9) above a 0.8 m fence 1-1.5 m ahead, at every period alike (so not the periodic
+#: check's), reading 7.5-7.6 m where the ground shows at 12.4 m beyond the fence; the bound holds it.
+PHANTOMS_AT_640 = 7
+
+
+def test_fences_matched_at_full_size_block_and_hold_their_measured_phantoms():
+    """The same scenes matched at 640x480 (``match_scale`` 1, as a larger camera would): the fence's
+    cells stay blocked at their distance, and no phantom comes nearer than 7 m (the one cell that
+    reads nearer than its truth is far behind the fence the walker meets first)."""
+    phantoms, lines = 0, []
+    for z, period, h in CASES:
+        res, truth, cover = run(z, period, h, match_scale=1.0)
+        g = res.grid.distance
+        with np.errstate(invalid="ignore"):
+            bad = np.isfinite(g) & (g < 0.7 * truth)
+        fence_cells = cover >= 0.5
+        opened = fence_cells & np.isposinf(g)
+        wrong = fence_cells & np.isfinite(g) & (np.abs(g - z) > 0.15 * z)
+        phantoms += int(bad.sum())
+        if opened.any() or wrong.any() or (bad.any() and g[bad].min() < 7.0):
+            lines.append(f"{z} m, period {period * 100:.1f} cm: {opened.sum()} fence cells free, "
+                         f"{wrong.sum()} at a wrong distance {np.round(g[wrong], 2)}, phantoms {np.round(g[bad], 2)}")
+    assert not lines, "\n".join(lines)
+    assert phantoms <= PHANTOMS_AT_640
+
+
 def test_periodic_matcher_without_the_check_makes_phantoms():
     """The scene is a real trap: with the check off, SGBM reports the fence far too near."""
     res, truth, _ = run(3.0, 0.12, 1.0, periodic_ratio=0.0)
