@@ -50,17 +50,24 @@ def run(z: float, period: float, h: float, matcher: str = "sgbm", **over):
     return res, nearest_surface(sc), cover
 
 
+def outcome(z: float, period: float, h: float, **over) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(grid distance, phantom cells (nearer than 0.7x the nearest true surface), fence cells
+    reported free, fence cells at a distance more than 15 % off) of one fence scene."""
+    res, truth, cover = run(z, period, h, **over)
+    g = res.grid.distance
+    with np.errstate(invalid="ignore"):
+        bad = np.isfinite(g) & (g < 0.7 * truth)
+    fence_cells = cover >= 0.5
+    opened = fence_cells & np.isposinf(g)
+    wrong = fence_cells & np.isfinite(g) & (np.abs(g - z) > 0.15 * z)
+    return g, bad, opened, wrong
+
+
 def test_no_phantoms_and_fence_blocks_over_many_scenes():
     assert len(CASES) >= 20
     phantoms, free, lines = 0, 0, []
     for z, period, h in CASES:
-        res, truth, cover = run(z, period, h)
-        g = res.grid.distance
-        with np.errstate(invalid="ignore"):
-            bad = np.isfinite(g) & (g < 0.7 * truth)
-        fence_cells = cover >= 0.5
-        opened = fence_cells & np.isposinf(g)
-        wrong = fence_cells & np.isfinite(g) & (np.abs(g - z) > 0.15 * z)
+        g, bad, opened, wrong = outcome(z, period, h)
         phantoms += int(bad.sum())
         free += int(opened.sum())
         if bad.any() or opened.any() or wrong.any():
@@ -83,13 +90,7 @@ def test_fences_matched_at_full_size_block_and_hold_their_measured_phantoms():
     reads nearer than its truth is far behind the fence the walker meets first)."""
     phantoms, lines = 0, []
     for z, period, h in CASES:
-        res, truth, cover = run(z, period, h, match_scale=1.0)
-        g = res.grid.distance
-        with np.errstate(invalid="ignore"):
-            bad = np.isfinite(g) & (g < 0.7 * truth)
-        fence_cells = cover >= 0.5
-        opened = fence_cells & np.isposinf(g)
-        wrong = fence_cells & np.isfinite(g) & (np.abs(g - z) > 0.15 * z)
+        g, bad, opened, wrong = outcome(z, period, h, match_scale=1.0)
         phantoms += int(bad.sum())
         if opened.any() or wrong.any() or (bad.any() and g[bad].min() < 7.0):
             lines.append(f"{z} m, period {period * 100:.1f} cm: {opened.sum()} fence cells free, "
