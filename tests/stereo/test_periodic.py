@@ -150,3 +150,21 @@ def test_stripes_count_from_six_grey_levels_of_contrast(source):
         for amplitude, flagged in ((5, 0.0), (6, 1.0), (10, 1.0)):
             grey = np.tile(np.where(x % period < period // 2, 120, 120 + amplitude), (240, 1)).astype(np.uint8)
             assert detect(grey).mean() == flagged, (period, amplitude)
+
+
+def test_the_front_ends_detector_covers_the_same_view_at_any_matching_size():
+    """The rows averaged per period test grow with the matching height (4 at 240 rows, 8 at 480),
+    so a test covers the same angle of view; at 640x480 the front end's own detector still flags
+    the fence stripes and leaves random texture alone."""
+    dets = {}
+    for scale in (0.5, 1.0):
+        r = render_stereo(fence(2.0, 1.0), 640, 480, stripes={1: B})
+        fe = FrontEnd(build(FrontEndParams, {"max_range_m": 8.0, "match_scale": scale}, "test"),
+                      r.calibration, ROWS, COLS, 1.2, 10.0)
+        dets[scale] = fe.periodic
+    assert dets[0.5].vertical * 2 == dets[1.0].vertical == 8
+    for z, period in ((1.0, 0.12), (2.0, B), (4.0, 0.03)):
+        r = render_stereo(fence(z, 1.0), 640, 480, stripes={1: period})
+        assert dets[1.0](r.left)[r.label == 1].mean() >= 0.95, (z, period)
+    for name in ("near", "mid", "far"):
+        assert dets[1.0](rendered(name).left).mean() <= 0.08, name
